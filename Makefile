@@ -1,0 +1,32 @@
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test install lint bench clean
+
+$(STAMP): pyproject.toml constraints.txt
+	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt torch==2.13.0
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/multiswipt run scenarios/large_area.yaml
+
+test: $(STAMP)
+	$(BIN)/python -m pytest tests
+	$(BIN)/ruff check multiswipt agents tests benchmarks
+
+lint: $(STAMP)
+	$(BIN)/ruff check multiswipt agents tests benchmarks
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_env.py
+	$(BIN)/python benchmarks/bench_update.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,1 @@
+"""Reinforcement-learning agents over plain arrays and gymnasium spaces (no multiswipt imports)."""
