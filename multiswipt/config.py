@@ -1,0 +1,349 @@
+"""Scenario schema: every parameter of the model, typed, with units in the names.
+
+A scenario YAML mirrors these classes, so an error can name its key path
+(``physics.altitude_m: must be > 0``). Defaults are the project's choices documented in
+``docs/MODEL.md``: the paper's values where it gives them, our errata where it is silent or wrong.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be used; the message is one line naming the key path or file."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=False)
+
+
+def _field_error(field: str, message: str) -> ValueError:
+    # The '@field:' prefix lets the formatter append the field to the section's key path.
+    return ValueError(f"@{field}: {message}")
+
+
+class PhysicsConfig(_Section):
+    """The system model's parameters (MODEL_NOTES; paper Table II)."""
+
+    altitude_m: float = Field(5.0, gt=0, description="UAV altitude H (table: 5 m; text: 10 m)")
+    slot_s: float = Field(1.0, gt=0, description="slot length tau")
+    horizon_slots: int = Field(30, ge=1, description="slots per episode T")
+    max_speed_mps: float = Field(30.0, gt=0, description="v_max")
+    carrier_hz: float = Field(2.4e9, gt=0, description="carrier frequency f_c")
+    los_a: float = Field(4.88, gt=0, description="LoS probability parameter a1")
+    los_b: float = Field(0.43, gt=0, description="LoS probability parameter b1")
+    eta_los_db: float = Field(0.1, ge=0, description="additional LoS loss")
+    eta_nlos_db: float = Field(21.0, ge=0, description="additional NLoS loss")
+    beamwidth_rad: float = Field(math.pi / 6, description="half-power beamwidth beta, in (0, pi/2)")
+    antenna_gain_constant: float = Field(2.28, gt=0, description="G = constant / beta^2 inside the beam")
+    noise_density_dbm_per_hz: float = Field(-174.0, description="thermal noise density")
+    bandwidth_hz: float = Field(1e6, gt=0, description="bandwidth B")
+    uav_transmit_power_w: float = Field(40.0, gt=0, description="P_tran")
+    terminal_transmit_power_w: float = Field(0.1, gt=0, description="P_i")
+    power_split: float = Field(0.8, gt=0, le=1, description="PS ratio eta (fraction to EH)")
+    min_rate_bps: float = Field(22e6, ge=0, description="R_min on both links")
+    harvest_max_w: float = Field(0.024, gt=0, description="P_max of the logistic harvester")
+    harvest_a: float = Field(150.0, gt=0, description="logistic steepness a2 (1/W)")
+    harvest_b_w: float = Field(0.014, ge=0, description="logistic midpoint b2")
+    task_probability: float = Field(0.5, ge=0, le=1, description="Bernoulli task arrival per slot")
+    task_bits: float = Field(1e3, gt=0, description="task size D")
+    cycles_per_bit: float = Field(100.0, gt=0, description="computation density C")
+    uplink_overhead_bits: float = Field(100.0, ge=0, description="delta_up")
+    downlink_bits: float = Field(1e3, ge=0, description="downlink data D_r")
+    downlink_overhead_bits: float = Field(100.0, ge=0, description="delta_down")
+    uav_cpu_hz: float = Field(5e9, gt=0, description="f_u")
+    terminal_cpu_hz: float = Field(1e9, gt=0, description="f_i")
+    capacitance: float = Field(1e-28, gt=0, description="effective capacitance k")
+    cpu_exponent: float = Field(3.0, gt=0, description="nu")
+    reserve_j: float = Field(10e-6, ge=0, description="energy reserve delta_e")
+    daily_drain_w: float = Field(50e-6, ge=0, description="daily consumption dE1 (per second)")
+    battery_max_j: float = Field(800e-6, gt=0, description="E_max (the table swaps E_max and E_min)")
+    battery_min_j: float = Field(5e-6, ge=0, description="E_min")
+    blade_power_w: float = Field(79.86, ge=0, description="P0, blade profile power in hover")
+    induced_power_w: float = Field(88.63, ge=0, description="P_ind, induced power in hover")
+    tip_speed_mps: float = Field(120.0, gt=0, description="U_tip")
+    hover_induced_velocity_mps: float = Field(4.03, gt=0, description="v0")
+    fuselage_drag_ratio: float = Field(0.6, ge=0, description="d0")
+    air_density_kg_m3: float = Field(1.225, gt=0, description="rho")
+    rotor_solidity: float = Field(0.05, gt=0, description="s")
+    rotor_disc_area_m2: float = Field(0.503, gt=0, description="A")
+
+    @model_validator(mode="after")
+    def _check(self) -> PhysicsConfig:
+        if not 0.0 < self.beamwidth_rad < math.pi / 2:
+            raise _field_error("beamwidth_rad", f"{self.beamwidth_rad} rad is outside (0, pi/2)")
+        if self.battery_min_j >= self.battery_max_j:
+            raise _field_error("battery_min_j", f"E_min {self.battery_min_j} J must be below battery_max_j "
+                                                f"{self.battery_max_j} J")
+        if self.cycles_per_bit * self.task_bits > self.slot_s * self.terminal_cpu_hz:
+            raise _field_error("cycles_per_bit", f"C*D = {self.cycles_per_bit * self.task_bits:g} cycles "
+                                                 f"exceeds tau*f_i = {self.slot_s * self.terminal_cpu_hz:g}")
+        return self
+
+    @property
+    def beam_radius_m(self) -> float:
+        """Ground radius of the beam, H tan(beta)."""
+        return self.altitude_m * math.tan(self.beamwidth_rad)
+
+
+class RewardConfig(_Section):
+    """Reward weights (paper eq. (22)-(24))."""
+
+    energy_weight: float = Field(0.3, ge=0, description="rho1, on E_total in J")
+    fairness_weight: float = Field(1.0, ge=0, description="rho2, on F_energy in uJ")
+    bias_weight: float = Field(0.5, ge=0, le=1, description="rho3 in [0, 1] (not given; default 0.5)")
+    bias_base: float = Field(50.0, ge=0, description="R_b, baseline of the terminal bias reward")
+    charging_bonus: float = Field(300.0, ge=0, description="C, bonus for serving the lowest-energy terminal")
+    out_of_bound_penalty: float = Field(800.0, ge=0, description="R_bar")
+
+
+Area = tuple[float, float, float, float]
+
+
+class LayoutConfig(_Section):
+    """Where the terminals are and how their batteries start."""
+
+    kind: Literal["paper", "poisson", "blobs", "explicit"] = "paper"
+    preset: Literal["uniform", "clustered", "asymmetric"] = Field(
+        "uniform", description="paper layout name (kind: paper)")
+    area_m: Area = Field((-20.0, -20.0, 20.0, 20.0), description="(x_min, y_min, x_max, y_max)")
+    n_terminals: int = Field(5, ge=1, description="terminal count (kind: poisson)")
+    min_spacing_m: float = Field(5.0, ge=0, description="Poisson-disk / blob minimum spacing")
+    blob_counts: list[int] = Field(default_factory=lambda: [12, 8, 6, 4],
+                                   description="terminals per Gaussian group (kind: blobs)")
+    blob_std_m: float = Field(8.0, gt=0, description="spread of each group (kind: blobs)")
+    n_background: int = Field(4, ge=0, description="uniform background terminals (kind: blobs)")
+    coords_m: list[tuple[float, float]] | None = Field(None, description="explicit positions (kind: explicit)")
+    seed: int = Field(0, ge=0, description="seed of positions and initial batteries")
+    battery_init_low_fraction: float = Field(0.25, ge=0, le=1)
+    battery_init_high_fraction: float = Field(0.75, ge=0, le=1)
+    battery_resample: bool = Field(False, description="draw new initial batteries every episode")
+
+    @model_validator(mode="after")
+    def _check(self) -> LayoutConfig:
+        x0, y0, x1, y1 = self.area_m
+        if not (x1 > x0 and y1 > y0):
+            raise _field_error("area_m", f"{list(self.area_m)} is not (x_min, y_min, x_max, y_max) with max > min")
+        if self.battery_init_low_fraction > self.battery_init_high_fraction:
+            raise _field_error("battery_init_low_fraction", "must not exceed battery_init_high_fraction")
+        if self.kind == "explicit" and not self.coords_m:
+            raise _field_error("coords_m", "kind 'explicit' needs a non-empty list of [x, y] positions")
+        if self.kind == "blobs" and (not self.blob_counts or min(self.blob_counts) < 1):
+            raise _field_error("blob_counts", "needs at least one group, each with at least 1 terminal")
+        return self
+
+    @property
+    def terminal_count(self) -> int:
+        """Number of terminals this layout will place."""
+        if self.kind == "paper":
+            return 5
+        if self.kind == "poisson":
+            return self.n_terminals
+        if self.kind == "blobs":
+            return sum(self.blob_counts) + self.n_background
+        return len(self.coords_m or [])
+
+
+class FleetConfig(_Section):
+    """How many UAVs and how the terminals are split among them."""
+
+    n_uavs: int = Field(1, ge=1, description="number of UAVs = clusters")
+    clustering: Literal["kmeans", "balanced"] = "kmeans"
+    start: Literal["centre", "depot"] = Field("centre", description="UAV start: cluster centre or one depot")
+    depot_m: tuple[float, float] = (0.0, 0.0)
+    region_margin_m: float = Field(5.0, ge=0, description="growth of each cluster's bounding box")
+    kmeans_inits: int = Field(10, ge=1)
+
+
+class ObservationConfig(_Section):
+    """What each UAV observes."""
+
+    mode: Literal["paper", "rich"] = "paper"
+    max_terminals: int | None = Field(None, ge=1, description="padding size of the rich observation "
+                                                              "(default: the largest cluster)")
+
+
+class AgentConfig(_Section):
+    """Learner or heuristic controlling the UAVs."""
+
+    algorithm: str = Field("sac_sk", description="sac_sk, sac, td3, ddpg, ppo, or a heuristic's name")
+    sharing: Literal["shared", "independent"] = "shared"
+    profile: Literal["cpu", "paper"] = "cpu"
+    id_in_obs: bool = Field(False, description="append a one-hot UAV id to a shared policy's input")
+    hyperparameters: dict[str, Any] = Field(default_factory=dict)
+
+
+class TrainConfig(_Section):
+    """Training budget and bookkeeping."""
+
+    steps: int = Field(20_000, ge=0, description="env steps per UAV")
+    eval_interval: int = Field(0, ge=0, description="env steps between evaluations (0: only at the end)")
+    checkpoint_interval: int = Field(0, ge=0, description="env steps between checkpoints (0: only at the end)")
+    seed: int = Field(0, ge=0)
+
+
+class EvalConfig(_Section):
+    """Evaluation on fixed seeds."""
+
+    episodes: int = Field(5, ge=1)
+    seed: int = Field(10_000, ge=0, description="first of the fixed evaluation seeds")
+    baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"])
+
+
+class Scenario(_Section):
+    """A whole scenario file."""
+
+    name: str = "scenario"
+    seed: int = Field(0, ge=0, description="scenario seed: cluster streams are derived from it")
+    physics: PhysicsConfig = Field(default_factory=PhysicsConfig)
+    reward: RewardConfig = Field(default_factory=RewardConfig)
+    layout: LayoutConfig = Field(default_factory=LayoutConfig)
+    fleet: FleetConfig = Field(default_factory=FleetConfig)
+    observation: ObservationConfig = Field(default_factory=ObservationConfig)
+    agent: AgentConfig = Field(default_factory=AgentConfig)
+    train: TrainConfig = Field(default_factory=TrainConfig)
+    eval: EvalConfig = Field(default_factory=EvalConfig)
+
+    @model_validator(mode="after")
+    def _check(self) -> Scenario:
+        n_terminals = self.layout.terminal_count
+        if self.fleet.n_uavs > n_terminals:
+            raise ValueError(f"@fleet.n_uavs: {self.fleet.n_uavs} UAVs for {n_terminals} terminals")
+        return self
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # The paper's Table II (with the E_min/E_max swap corrected), one UAV over 5 terminals.
+    "paper": {},
+    # The text's variant of Sec. V-A1: altitude 10 m.
+    "paper_text": {"physics": {"altitude_m": 10.0}},
+}
+
+
+def preset(name: str) -> Scenario:
+    """A named preset scenario (``paper`` or ``paper_text``)."""
+    if name not in PRESETS:
+        raise ScenarioError(f"preset: unknown preset {name!r} (choose from {', '.join(PRESETS)})")
+    return Scenario.model_validate({"name": name, **copy.deepcopy(PRESETS[name])})
+
+
+def _format_error(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    loc = [str(p) for p in first["loc"]]
+    msg = str(first["msg"])
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if msg.startswith("@"):
+        field, _, msg = msg[1:].partition(": ")
+        loc.append(field)
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif first["type"] == "missing":
+        msg = "required key is missing"
+    key = ".".join(loc) if loc else "(top level)"
+    more = len(err.errors()) - 1
+    tail = f" (and {more} more)" if more else ""
+    return f"{source}: {key}: {msg}{tail}"
+
+
+def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
+    """Validate a mapping as a scenario; errors become one-line ``ScenarioError``s."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: the top level must be a mapping of sections, got {type(data).__name__}")
+    base: dict[str, Any] = {}
+    data = copy.deepcopy(data)
+    preset_name = data.pop("preset", None)
+    if preset_name is not None:
+        if preset_name not in PRESETS:
+            raise ScenarioError(f"{source}: preset: unknown preset {preset_name!r} (choose from {', '.join(PRESETS)})")
+        base = copy.deepcopy(PRESETS[preset_name])
+    merged = _deep_merge(base, data)
+    try:
+        return Scenario.model_validate(merged)
+    except ValidationError as err:
+        raise ScenarioError(_format_error(err, source)) from None
+
+
+def _deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``train.steps=20000`` -> (["train", "steps"], 20000); the value is read as YAML."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ScenarioError(f"--set {text!r}: expected KEY.PATH=VALUE")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML") from None
+    return [p for p in key.strip().split(".")], value
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``--set`` overrides to a raw scenario mapping (validation happens afterwards)."""
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = data
+        for part in path[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ScenarioError(f"--set {'.'.join(path)}: {part} is not a section")
+            node = child
+        node[path[-1]] = value
+    return data
+
+
+def read_scenario_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The raw mapping of a scenario YAML file, with one-line errors for unreadable files."""
+    p = Path(path)
+    if not p.exists():
+        raise ScenarioError(f"{p}: no such scenario file")
+    if p.is_dir():
+        raise ScenarioError(f"{p}: is a directory, not a scenario file")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"{p}: cannot read ({err.__class__.__name__})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{p}: not valid YAML{where}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{p}: the top level must be a mapping of sections, got {type(data).__name__}")
+    data.setdefault("name", p.stem)
+    return data
+
+
+def load_scenario(path: str | os.PathLike[str], overrides: list[str] | None = None) -> Scenario:
+    """Read, override and validate a scenario file."""
+    data = read_scenario_file(path)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return scenario_from_dict(data, source=str(path))
+
+
+def scenario_to_yaml(scenario: Scenario) -> str:
+    """The resolved scenario (every default filled in) as YAML."""
+    return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
