@@ -30,7 +30,7 @@ class SlotOutcome:
     served_index: np.ndarray        # (N,) int: padded index of the served terminal, -1 if none
     served_was_lowest: np.ndarray   # (N,) bool: it had the lowest battery of the cluster
     served_weight: np.ndarray       # (N,) w_i of the served terminal (0 if none)
-    served_distance_m: np.ndarray   # (N,) horizontal distance to the served terminal (nan if none)
+    served_distance_m: np.ndarray   # (N,) horizontal distance to the served terminal (-1 if none)
     downlink_bps: np.ndarray        # (N,) rates of the served terminal (0 if none)
     uplink_bps: np.ndarray          # (N,)
     harvest_w: np.ndarray           # (N,) EH rate of the served terminal
@@ -234,7 +234,7 @@ class World:
             slot=self.slot, position_m=position, speed_mps=speed, heading_rad=np.mod(heading, 2 * np.pi),
             out_of_bound=out_of_bound, served=served, served_index=np.where(served, pick, -1),
             served_was_lowest=served_was_lowest, served_weight=np.where(served, self.weights[rows, pick], 0.0),
-            served_distance_m=np.where(served, dist[rows, pick], np.nan),
+            served_distance_m=np.where(served, dist[rows, pick], -1.0),
             downlink_bps=down_s, uplink_bps=up_s, harvest_w=harvest_w, offload_s=tau_up,
             harvest_s=t_eh, info_s=t_id, swipt_s=tau_s, timing_violation=violation,
             charged_j=charged_j, move_j=move_j, uav_transmit_j=uav_tx_j, uav_compute_j=uav_com_j,

@@ -1,0 +1,142 @@
+"""What both environments share: a world, its observations, rewards, infos and episode metrics.
+
+The single-UAV gymnasium env and the PettingZoo fleet env are thin faces over one ``FleetCore``,
+so with one UAV they produce the same numbers step for step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from multiswipt.config import Scenario
+from multiswipt.metrics import EpisodeMetrics
+from multiswipt.network import Network, build_network, build_world
+from multiswipt.reward import TERMS, reward_terms
+from multiswipt.world import SlotOutcome
+
+#: Scalar info keys of every slot, per UAV (SlotOutcome field or reward term).
+_OUTCOME_KEYS = (
+    "speed_mps", "heading_rad", "out_of_bound", "served", "served_was_lowest", "served_weight",
+    "served_distance_m", "downlink_bps", "uplink_bps", "harvest_w", "offload_s", "harvest_s",
+    "info_s", "swipt_s", "timing_violation", "charged_j", "move_j", "uav_transmit_j",
+    "uav_compute_j", "terminal_compute_j", "terminal_transmit_j", "total_j",
+)
+INFO_KEYS = (*_OUTCOME_KEYS, *(f"reward_{t}" for t in TERMS), "reward",
+             "tasks_offloaded", "tasks_local", "tasks_dropped")
+#: Features per terminal slot in the rich observation.
+RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
+
+
+class FleetCore:
+    """N UAVs over their clusters: reset, step on agent actions, observations, rewards, infos."""
+
+    def __init__(self, scenario: Scenario, network: Network | None = None,
+                 clusters: np.ndarray | None = None) -> None:
+        self.scenario = scenario
+        self.network = network if network is not None else build_network(scenario)
+        pad = scenario.observation.max_terminals
+        self.world = build_world(scenario, self.network, clusters, pad_to=pad)
+        self.n_uavs = self.world.n_uavs
+        self.cluster_ids = self.world.cluster_ids
+        regions = self.world.regions_m
+        self.region_centre_m = 0.5 * (regions[:, :2] + regions[:, 2:])
+        self.region_half_m = np.maximum(0.5 * (regions[:, 2:] - regions[:, :2]), 1e-9)
+        # One length scale for the whole fleet (all clusters, even when simulating a subset), so a
+        # shared policy sees metres the same way everywhere.
+        all_regions = self.network.partition.regions_m
+        self.rich_scale_m = float(max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9))
+        self.mode = scenario.observation.mode
+        self.observation_space = self._make_observation_space()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.metrics = EpisodeMetrics(self.n_uavs)
+        self.last_outcome: SlotOutcome | None = None
+        self.rng: np.random.Generator | None = None
+        self.trails: list[np.ndarray] = []
+
+    # -- spaces and observations ----------------------------------------------------------------
+    def _make_observation_space(self) -> spaces.Box:
+        if self.mode == "paper":
+            return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        m = self.world.width
+        low = np.concatenate([[0.0, -1.0, -1.0], np.tile([-2.0, -2.0, 0.0, 0.0, 0.0], m)])
+        high = np.concatenate([[1.0, 1.0, 1.0], np.tile([2.0, 2.0, 1.0, 1.0, 1.0], m)])
+        return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+    def observations(self) -> np.ndarray:
+        """(N, obs_dim) float32 observations of every UAV."""
+        w = self.world
+        if self.mode == "paper":
+            # The paper's state (x_u, y_u), scaled to [-1, 1] over the UAV's own region.
+            return ((w.position_m - self.region_centre_m) / self.region_half_m).astype(np.float32)
+        s = self.rich_scale_m
+        time_left = np.full((self.n_uavs, 1), 1.0 - w.slot / w.physics.horizon_slots)
+        own = (w.position_m - self.region_centre_m) / self.region_half_m
+        rel = (w.terminal_xy_m - w.position_m[:, None, :]) / s
+        feats = np.concatenate([
+            np.clip(rel, -2.0, 2.0),
+            (w.battery_j / w.physics.battery_max_j)[..., None],
+            w.tasks[..., None].astype(float),
+            w.mask[..., None].astype(float),
+        ], axis=-1) * w.mask[..., None]
+        obs = np.concatenate([time_left, own, feats.reshape(self.n_uavs, -1)], axis=1)
+        return obs.astype(np.float32)
+
+    # -- episode --------------------------------------------------------------------------------
+    def reset(self, key: int) -> np.ndarray:
+        """Start an episode from an episode key; returns the observations."""
+        self.world.reset(key)
+        self.metrics = EpisodeMetrics(self.n_uavs)
+        self.last_outcome = None
+        return self.observations()
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
+        """Apply (N, 2) actions; returns (observations, rewards, truncated, info table (N, K))."""
+        speed, heading = self.world.action_to_motion(actions)
+        outcome = self.world.step(speed, heading)
+        terms = reward_terms(outcome, self.scenario.reward)
+        self.metrics.add(outcome, terms)
+        self.last_outcome = outcome
+        self.trails.append(outcome.position_m)
+        total = terms.total
+        table = np.stack([
+            *(np.asarray(getattr(outcome, k), dtype=float) for k in _OUTCOME_KEYS),
+            *(getattr(terms, t) for t in TERMS), total,
+            outcome.offloaded.sum(axis=1), outcome.local.sum(axis=1), outcome.dropped.sum(axis=1),
+        ], axis=1)
+        return self.observations(), total, self.world.done, table
+
+    def infos(self, table: np.ndarray | None) -> list[dict]:
+        """One info dict per UAV: the slot's breakdown, its batteries, served terminal and cluster."""
+        w = self.world
+        batteries = list(w.battery_j)
+        if table is None:
+            return [{"cluster": int(c), "slot": w.slot, "battery_j": b}
+                    for c, b in zip(self.cluster_ids.tolist(), batteries)]
+        out = self.last_outcome
+        served_global = np.where(out.served, w.index[np.arange(self.n_uavs), np.maximum(out.served_index, 0)], -1)
+        rows = table.tolist()
+        infos = []
+        for c, row, b, g in zip(self.cluster_ids.tolist(), rows, batteries, served_global.tolist()):
+            d = dict(zip(INFO_KEYS, row))
+            d["cluster"] = c
+            d["slot"] = w.slot
+            d["served_terminal"] = g
+            d["battery_j"] = b
+            infos.append(d)
+        if w.done:
+            per = self.metrics.clusters()
+            names = list(per)
+            stacked = np.stack([per[k] for k in names], axis=1).tolist()
+            for d, vals in zip(infos, stacked):
+                d["episode"] = dict(zip(names, vals))
+        return infos
+
+    def reset_seeded(self, seed: int | None) -> np.ndarray:
+        """Reset from a seed (reseeds the env's generator) or from the next key of the generator."""
+        if seed is not None or self.rng is None:
+            self.rng = np.random.default_rng(seed)
+        key = int(self.rng.integers(0, 2**63 - 1))
+        self.trails = [self.world.starts_m.copy()]
+        obs = self.reset(key)
+        return obs
