@@ -171,31 +171,74 @@ class ObservationConfig(_Section):
                                                               "(default: the largest cluster)")
 
 
+#: Learning algorithms of the ``agents`` package (``agent.algorithm``).
+LEARNERS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
+#: Non-learned controllers of ``multiswipt.heuristics`` (``agent.algorithm`` or ``eval.baselines``).
+HEURISTICS: tuple[str, ...] = ("random", "hover", "greedy", "tour")
+
+
 class AgentConfig(_Section):
     """Learner or heuristic controlling the UAVs."""
 
     algorithm: str = Field("sac_sk", description="sac_sk, sac, td3, ddpg, ppo, or a heuristic's name")
-    sharing: Literal["shared", "independent"] = "shared"
-    profile: Literal["cpu", "paper"] = "cpu"
+    sharing: Literal["shared", "independent"] = Field(
+        "shared", description="shared: one learner over every UAV; independent: one per cluster")
+    profile: Literal["cpu", "paper"] = Field("cpu", description="network profile of the learner")
     id_in_obs: bool = Field(False, description="append a one-hot UAV id to a shared policy's input")
-    hyperparameters: dict[str, Any] = Field(default_factory=dict)
+    hyperparameters: dict[str, Any] = Field(default_factory=dict,
+                                            description="overrides of the learner's hyperparameters")
+
+    @model_validator(mode="after")
+    def _check(self) -> AgentConfig:
+        if self.algorithm not in LEARNERS + HEURISTICS:
+            raise _field_error("algorithm", f"unknown algorithm {self.algorithm!r} (choose from "
+                                            f"{', '.join(LEARNERS + HEURISTICS)})")
+        return self
+
+    @property
+    def learned(self) -> bool:
+        """Whether the algorithm trains (a learner) rather than a fixed heuristic."""
+        return self.algorithm in LEARNERS
 
 
 class TrainConfig(_Section):
-    """Training budget and bookkeeping."""
+    """Training budget and bookkeeping (counted in env steps = slots per UAV; rounded up to episodes)."""
 
     steps: int = Field(20_000, ge=0, description="env steps per UAV")
     eval_interval: int = Field(0, ge=0, description="env steps between evaluations (0: only at the end)")
+    eval_episodes: int = Field(2, ge=1, description="episodes of each evaluation during training")
     checkpoint_interval: int = Field(0, ge=0, description="env steps between checkpoints (0: only at the end)")
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, description="seed of the learners and of the training episodes")
+    torch_threads: int = Field(1, ge=1, description="torch threads per training process")
+    tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 
 
 class EvalConfig(_Section):
-    """Evaluation on fixed seeds."""
+    """Evaluation of the deterministic policy on fixed seeds, beside the baselines."""
 
-    episodes: int = Field(5, ge=1)
+    episodes: int = Field(5, ge=1, description="evaluation episodes (seeds seed, seed+1, ...)")
     seed: int = Field(10_000, ge=0, description="first of the fixed evaluation seeds")
-    baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"])
+    seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
+    baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"],
+                                 description="heuristics evaluated on the same seeds")
+    cluster_3d: int | None = Field(None, ge=0, description="cluster of the 3-D trajectory figure "
+                                                           "(default: the largest)")
+
+    @model_validator(mode="after")
+    def _check(self) -> EvalConfig:
+        for name in self.baselines:
+            if name not in HEURISTICS:
+                raise _field_error("baselines", f"unknown baseline {name!r} (choose from {', '.join(HEURISTICS)})")
+        if self.seeds is not None and (not self.seeds or min(self.seeds) < 0):
+            raise _field_error("seeds", "needs at least one seed, each >= 0")
+        return self
+
+    @property
+    def seed_list(self) -> list[int]:
+        """The fixed evaluation seeds."""
+        if self.seeds is not None:
+            return list(self.seeds)
+        return [self.seed + k for k in range(self.episodes)]
 
 
 class Scenario(_Section):
