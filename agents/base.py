@@ -1,0 +1,182 @@
+"""The ``Learner`` interface every algorithm implements, and checkpoint helpers.
+
+A checkpoint is one ``torch.save`` file holding how the learner was built (algorithm, spaces,
+config, seed) and its ``state_dict`` (networks, targets, optimizers, temperature, RNG states,
+counters, act-time windows, rollout state). The replay buffer, when included, goes to a file of
+its own beside it (``path + ".buffer.npz"``). Both are written to a temporary file first and moved
+into place with ``os.replace``, so a crash never leaves a half-written checkpoint.
+"""
+
+from __future__ import annotations
+
+import abc
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.config import config_to_dict
+
+
+def buffer_path(path: str | os.PathLike) -> Path:
+    """Where the replay buffer of checkpoint ``path`` lives."""
+    return Path(str(path) + ".buffer.npz")
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def atomic_savez(arrays: dict[str, np.ndarray], path: str | os.PathLike) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+class _HybridMethod:
+    """``Cls.load(path)`` builds a new learner; ``obj.load(path)`` restores into ``obj``."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.__doc__ = fn.__doc__
+
+    def __get__(self, obj, cls):
+        target = obj if obj is not None else cls
+        return lambda *args, **kwargs: self.fn(target, *args, **kwargs)
+
+
+def _load(target: Any, path: str | os.PathLike, map_location: str | None = None) -> Learner:
+    """Restore a checkpoint (and its replay buffer when its file exists)."""
+    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    if isinstance(target, type):
+        from agents import make_learner
+
+        meta = ckpt["meta"]
+        target = make_learner(
+            meta["algo"],
+            gym.spaces.Box(meta["obs_low"], meta["obs_high"], dtype=np.float32),
+            gym.spaces.Box(meta["act_low"], meta["act_high"], dtype=np.float32),
+            num_envs=meta["num_envs"], overrides=meta["config"], seed=meta["seed"],
+            profile=meta.get("profile", "cpu"), device=map_location or meta.get("device", "cpu"),
+        )
+    target.load_state_dict(ckpt["state"])
+    bpath = buffer_path(path)
+    if bpath.exists() and target.has_buffer:
+        with np.load(bpath) as data:
+            target.buffer_load_state_dict(dict(data))
+    return target
+
+
+class Learner(abc.ABC):
+    """One learning agent over ``B`` parallel streams (``num_envs``)."""
+
+    algo: str = ""
+    has_buffer: bool = False
+
+    def __init__(
+        self,
+        observation_space: gym.spaces.Box,
+        action_space: gym.spaces.Box,
+        num_envs: int,
+        config: Any,
+        seed: int,
+        device: str,
+        profile: str = "cpu",
+    ):
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.num_envs = num_envs
+        self.config = config
+        self.seed = seed
+        self.profile = profile
+        self.device = torch.device(device)
+        self.obs_dim = int(np.prod(observation_space.shape))
+        self.act_dim = int(np.prod(action_space.shape))
+        self.act_low = np.asarray(action_space.low, dtype=np.float32).reshape(-1)
+        self.act_high = np.asarray(action_space.high, dtype=np.float32).reshape(-1)
+        self.rng = np.random.default_rng(seed)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed)
+        self.num_timesteps = 0
+        self.n_updates = 0
+
+    # -- action scaling: networks act in [-1, 1]^A -------------------------------------------
+    def to_env_action(self, a: np.ndarray) -> np.ndarray:
+        return (self.act_low + 0.5 * (a + 1.0) * (self.act_high - self.act_low)).astype(np.float32)
+
+    def from_env_action(self, a: np.ndarray) -> np.ndarray:
+        span = np.where(self.act_high > self.act_low, self.act_high - self.act_low, 1.0)
+        return np.clip(2.0 * (np.asarray(a, np.float32) - self.act_low) / span - 1.0, -1.0, 1.0)
+
+    # -- the interface --------------------------------------------------------------------
+    @abc.abstractmethod
+    def act(
+        self, obs: np.ndarray, deterministic: bool = False, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Actions ``(B, act_dim)`` within the action space for observations ``(B, obs_dim)``."""
+
+    @abc.abstractmethod
+    def observe(self, obs, action, reward, next_obs, terminated, truncated) -> None:
+        """Record a batch of B transitions (one vectorised env step)."""
+
+    @abc.abstractmethod
+    def update(self) -> dict[str, float]:
+        """Do the gradient work due; its losses ({} when nothing was due)."""
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly, except the replay buffer."""
+        return {
+            "num_timesteps": self.num_timesteps,
+            "n_updates": self.n_updates,
+            "np_rng": self.rng.bit_generator.state,
+            "torch_rng": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        self.num_timesteps = int(d["num_timesteps"])
+        self.n_updates = int(d["n_updates"])
+        self.rng.bit_generator.state = d["np_rng"]
+        self.generator.set_state(d["torch_rng"])
+
+    def buffer_state_dict(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError(f"{self.algo} has no replay buffer")
+
+    def buffer_load_state_dict(self, d: dict[str, np.ndarray]) -> None:
+        raise NotImplementedError(f"{self.algo} has no replay buffer")
+
+    def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
+        """Write a checkpoint (and the replay buffer beside it when ``include_buffer``)."""
+        meta = {
+            "algo": self.algo, "num_envs": self.num_envs, "seed": self.seed,
+            "profile": self.profile, "device": str(self.device),
+            "config": config_to_dict(self.config),
+            "obs_low": np.asarray(self.observation_space.low, np.float32),
+            "obs_high": np.asarray(self.observation_space.high, np.float32),
+            "act_low": self.act_low, "act_high": self.act_high,
+        }
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        atomic_torch_save({"meta": meta, "state": self.state_dict()}, path)
+        if include_buffer and self.has_buffer:
+            atomic_savez(self.buffer_state_dict(), buffer_path(path))
+
+    load = _HybridMethod(_load)
+
+
+def optimizer(params, lr: float) -> torch.optim.Adam:
+    """Adam over few tensors, fused kernel."""
+    return torch.optim.Adam(list(params), lr=lr, fused=True)
+
+
+def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
+    """Polyak averaging in one foreach call."""
+    with torch.no_grad():
+        t = [p for p in target.parameters()]
+        s = [p for p in source.parameters()]
+        torch._foreach_lerp_(t, s, tau)

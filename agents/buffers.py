@@ -1,0 +1,215 @@
+"""Replay buffer with observation windows rebuilt by index, a rolling act-time window, and the
+PPO rollout buffer.
+
+Windows. The SRU sees the last W observations of the current episode. The replay buffer stores
+each transition once (``obs``, ``action``, ``reward``, ``next_obs``, ``terminated``) in a
+``(rows, num_envs)`` ring, plus ``episode_start`` (True when ``obs`` is the first observation of an
+episode: the stream's previous transition ended with terminated or truncated, or there was none).
+At sampling time the window of transition (row t, stream e) is ``obs[t-W+1 .. t, e]`` gathered
+by index. Step ``t-k`` is valid when no episode starts in ``t-k+1 .. t`` and it has not been
+overwritten (or never written); invalid steps are zeros with mask False (left padding). The window
+of ``next_obs`` is the same window shifted by one with ``next_obs[t, e]`` appended (always valid:
+it belongs to the episode of ``obs[t, e]``). Nothing is stored W times over.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+
+def _window_mask(starts: np.ndarray, avail: np.ndarray, window: int) -> np.ndarray:
+    """Validity ``(B, W)`` (oldest first) from ``starts[:, j]`` = episode start at step ``t - j``
+    (j = 0..W-2) and ``avail`` = how many steps before ``t`` exist in storage."""
+    b = starts.shape[0]
+    mask = np.ones((b, window), dtype=bool)
+    if window == 1:
+        return mask
+    crossed = np.logical_or.accumulate(starts, axis=1)  # crossed[:, k-1]: a start in t-k+1..t
+    k = np.arange(1, window)
+    valid = ~crossed & (k[None, :] <= avail[:, None])
+    mask[:, : window - 1] = valid[:, ::-1]
+    return mask
+
+
+class ReplayBuffer:
+    """Ring buffer of ``capacity`` transitions from ``num_envs`` parallel streams."""
+
+    def __init__(self, capacity: int, num_envs: int, obs_dim: int, act_dim: int, window: int = 1):
+        self.num_envs = num_envs
+        self.window = window
+        self.rows = max(1, -(-capacity // num_envs))
+        self.obs = np.zeros((self.rows, num_envs, obs_dim), dtype=np.float32)
+        self.next_obs = np.zeros((self.rows, num_envs, obs_dim), dtype=np.float32)
+        self.actions = np.zeros((self.rows, num_envs, act_dim), dtype=np.float32)
+        self.rewards = np.zeros((self.rows, num_envs), dtype=np.float32)
+        self.terminated = np.zeros((self.rows, num_envs), dtype=bool)
+        self.episode_start = np.zeros((self.rows, num_envs), dtype=bool)
+        self.pos = 0
+        self.full = False
+        self.last_done = np.ones(num_envs, dtype=bool)
+
+    def __len__(self) -> int:
+        return (self.rows if self.full else self.pos) * self.num_envs
+
+    def add(self, obs, action, reward, next_obs, terminated, truncated) -> None:
+        """Store one vectorised step (arrays with a leading ``num_envs`` axis)."""
+        p = self.pos
+        self.obs[p] = obs
+        self.next_obs[p] = next_obs
+        self.actions[p] = action
+        self.rewards[p] = reward
+        self.terminated[p] = terminated
+        self.episode_start[p] = self.last_done
+        self.last_done = np.logical_or(terminated, truncated)
+        self.pos = (p + 1) % self.rows
+        self.full = self.full or self.pos == 0
+
+    def windows(self, rows: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Observation windows ``(B, W, D)`` and masks ``(B, W)`` of transitions (rows, envs)."""
+        w = self.window
+        if w == 1:
+            return self.obs[rows, envs][:, None], np.ones((len(rows), 1), dtype=bool)
+        back = np.arange(w - 1, -1, -1)  # offsets of the window steps, oldest first
+        idx = (rows[:, None] - back[None, :]) % self.rows
+        starts = self.episode_start[idx[:, ::-1][:, : w - 1], envs[:, None]]  # steps t, t-1, ...
+        avail = rows if not self.full else (rows - self.pos) % self.rows
+        mask = _window_mask(starts, avail, w)
+        obs = self.obs[idx, envs[:, None]]
+        obs[~mask] = 0.0
+        return obs, mask
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """A uniform minibatch with windows of obs and next_obs."""
+        n_rows = self.rows if self.full else self.pos
+        rows = rng.integers(0, n_rows, size=batch_size)
+        envs = rng.integers(0, self.num_envs, size=batch_size)
+        obs, mask = self.windows(rows, envs)
+        nxt = self.next_obs[rows, envs][:, None]
+        next_obs = np.concatenate([obs[:, 1:], nxt], axis=1)
+        next_mask = np.concatenate([mask[:, 1:], np.ones((batch_size, 1), dtype=bool)], axis=1)
+        return {
+            "obs": obs, "mask": mask, "actions": self.actions[rows, envs],
+            "rewards": self.rewards[rows, envs], "next_obs": next_obs, "next_mask": next_mask,
+            "terminated": self.terminated[rows, envs].astype(np.float32),
+        }
+
+    _ARRAYS = ("obs", "next_obs", "actions", "rewards", "terminated", "episode_start")
+
+    def state_dict(self) -> dict[str, Any]:
+        n = self.rows if self.full else self.pos
+        d: dict[str, Any] = {k: getattr(self, k)[:n] for k in self._ARRAYS}
+        d.update(pos=np.int64(self.pos), full=np.bool_(self.full), last_done=self.last_done)
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        for k in self._ARRAYS:
+            arr = np.asarray(d[k])
+            if arr.shape[1:] != getattr(self, k).shape[1:] or len(arr) > self.rows:
+                raise ValueError(f"replay buffer field {k}: shape {arr.shape} does not fit")
+            getattr(self, k)[: len(arr)] = arr
+        self.pos = int(d["pos"])
+        self.full = bool(d["full"])
+        self.last_done = np.asarray(d["last_done"], dtype=bool).copy()
+
+
+class ObsWindow:
+    """Rolling window of the last W observations per stream, for acting."""
+
+    def __init__(self, window: int):
+        self.window = window
+        self.obs: np.ndarray | None = None
+        self.mask: np.ndarray | None = None
+        self.pending_reset: np.ndarray | None = None
+
+    def push(self, obs: np.ndarray, episode_start: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Append ``obs (B, D)``; streams with ``episode_start`` (or pending resets) start afresh.
+        A change of B resets every stream. Returns the windows ``(B, W, D)`` and masks."""
+        b, d = obs.shape
+        if self.obs is None or self.obs.shape[0] != b or self.obs.shape[2] != d:
+            self.obs = np.zeros((b, self.window, d), dtype=np.float32)
+            self.mask = np.zeros((b, self.window), dtype=bool)
+            self.pending_reset = np.zeros(b, dtype=bool)
+        assert self.mask is not None and self.pending_reset is not None
+        reset = self.pending_reset.copy()
+        if episode_start is not None:
+            reset |= np.asarray(episode_start, dtype=bool).reshape(b)
+        if self.window > 1:
+            self.obs[:, :-1] = self.obs[:, 1:]
+            self.mask[:, :-1] = self.mask[:, 1:]
+            self.obs[reset, :-1] = 0.0
+            self.mask[reset, :-1] = False
+        self.obs[:, -1] = obs
+        self.mask[:, -1] = True
+        self.pending_reset[:] = False
+        return self.obs, self.mask
+
+    def mark_done(self, done: np.ndarray) -> None:
+        """Streams whose episode ended: their next push starts a new window."""
+        if self.pending_reset is not None and len(done) == len(self.pending_reset):
+            self.pending_reset |= np.asarray(done, dtype=bool)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"obs": self.obs, "mask": self.mask, "pending_reset": self.pending_reset}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        self.obs = None if d["obs"] is None else np.array(d["obs"])
+        self.mask = None if d["mask"] is None else np.array(d["mask"])
+        self.pending_reset = None if d["pending_reset"] is None else np.array(d["pending_reset"])
+
+
+class RolloutBuffer:
+    """PPO rollout storage ``(n_steps, num_envs)`` and GAE."""
+
+    FIELDS = ("obs", "actions", "logprobs", "values", "rewards", "dones")
+
+    def __init__(self, n_steps: int, num_envs: int, obs_dim: int, act_dim: int):
+        self.n_steps, self.num_envs = n_steps, num_envs
+        self.obs = np.zeros((n_steps, num_envs, obs_dim), dtype=np.float32)
+        self.actions = np.zeros((n_steps, num_envs, act_dim), dtype=np.float32)
+        self.logprobs = np.zeros((n_steps, num_envs), dtype=np.float32)
+        self.values = np.zeros((n_steps, num_envs), dtype=np.float32)
+        self.rewards = np.zeros((n_steps, num_envs), dtype=np.float32)
+        self.dones = np.zeros((n_steps, num_envs), dtype=np.float32)  # episode ended after step t
+        self.pos = 0
+
+    @property
+    def full(self) -> bool:
+        return self.pos == self.n_steps
+
+    def add(self, obs, actions, logprobs, values, rewards, dones) -> None:
+        p = self.pos
+        self.obs[p], self.actions[p], self.logprobs[p] = obs, actions, logprobs
+        self.values[p], self.rewards[p], self.dones[p] = values, rewards, dones
+        self.pos += 1
+
+    def advantages(
+        self, last_values: np.ndarray, gamma: float, lam: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """GAE advantages and returns; ``last_values`` = V(next_obs) after the last step."""
+        adv = np.zeros_like(self.rewards)
+        last = np.zeros(self.num_envs, dtype=np.float32)
+        for t in range(self.n_steps - 1, -1, -1):
+            next_v = last_values if t == self.n_steps - 1 else self.values[t + 1]
+            nonterminal = 1.0 - self.dones[t]
+            delta = self.rewards[t] + gamma * next_v * nonterminal - self.values[t]
+            last = delta + gamma * lam * nonterminal * last
+            adv[t] = last
+        return adv, adv + self.values
+
+    def state_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {k: getattr(self, k).copy() for k in self.FIELDS}
+        d["pos"] = self.pos
+        return d
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        for k in self.FIELDS:
+            getattr(self, k)[...] = d[k]
+        self.pos = int(d["pos"])
+
+
+def to_tensors(batch: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    """numpy -> torch once per minibatch."""
+    return {k: torch.from_numpy(v).to(device) for k, v in batch.items()}

@@ -1,0 +1,228 @@
+"""Hyperparameters: one dataclass per algorithm family (a docstring per field) and presets.
+
+``preset(algo, profile)`` returns the config of ``algo`` in {"sac_sk", "sac", "td3", "ddpg",
+"ppo"} for ``profile`` in {"cpu", "paper"}; ``apply_overrides`` sets any field by name.
+
+* ``paper``: the paper's SAC-SK settings (gamma 0.92, actor lr 3e-4, critic lr 1e-3, batch 1024,
+  tau 5e-3, replay 1e6, policy update every 2 steps, initial temperature 0.2 tuned to -|A|) and its
+  widths (actor SRU 1x128 -> KAN 256, 256; critic SRU 2x128 -> KAN 128, 128). The baselines use the
+  same training settings with MLP(256, 256) networks.
+* ``cpu`` (the default): the same algorithm settings with batch 256 and narrower SRU/KAN widths
+  (actor SRU 1x64 -> KAN 64, 64; critic SRU 1x64 -> KAN 64, 64), chosen by measurement
+  (docs/AGENTS.md: cost per update and learning figures).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+ALGORITHMS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
+PROFILES: tuple[str, ...] = ("cpu", "paper")
+
+
+@dataclass
+class NetArch:
+    """Network shape shared by the off-policy learners."""
+
+    network: str = "mlp"
+    """torso kind: "mlp" or "sru_kan" (SRU -> KAN layers, the SAC-SK networks)"""
+    actor_hidden: tuple[int, ...] = (256, 256)
+    """MLP actor hidden widths"""
+    critic_hidden: tuple[int, ...] = (256, 256)
+    """MLP critic hidden widths"""
+    actor_sru_hidden: int = 64
+    """SRU hidden size of the actor"""
+    actor_sru_layers: int = 1
+    """number of SRU layers of the actor"""
+    actor_kan: tuple[int, ...] = (64, 64)
+    """KAN layer widths of the actor (after the SRU)"""
+    critic_sru_hidden: int = 64
+    """SRU hidden size of each critic"""
+    critic_sru_layers: int = 1
+    """number of SRU layers of each critic"""
+    critic_kan: tuple[int, ...] = (64, 64)
+    """KAN layer widths of each critic"""
+    kan_grid_size: int = 5
+    """number of grid intervals of the KAN splines"""
+    kan_grid_range: tuple[float, float] = (-1.0, 1.0)
+    """range of the KAN grid (extended by 3 knots each side; bases vanish outside)"""
+    kan_fused: bool = False
+    """evaluate the KAN bases through torch.compile (faster at large batch, compiles on first use)"""
+    window: int = 1
+    """observations the SRU sees (the last W of the episode, left-padded); MLPs use the newest"""
+
+
+@dataclass
+class OffPolicyConfig(NetArch):
+    """Replay-based learners (SAC, SAC-SK, TD3, DDPG)."""
+
+    gamma: float = 0.92
+    """discount factor"""
+    tau: float = 5e-3
+    """target smoothing coefficient"""
+    batch_size: int = 256
+    """minibatch size sampled from the replay buffer"""
+    buffer_size: int = 1_000_000
+    """replay buffer capacity in transitions"""
+    learning_starts: int = 5_000
+    """transitions collected with uniform random actions before learning starts"""
+    actor_lr: float = 3e-4
+    """learning rate of the policy"""
+    critic_lr: float = 1e-3
+    """learning rate of the critics"""
+    gradient_steps: int = 1
+    """gradient steps per call of observe (one vectorised env step)"""
+    policy_frequency: int = 2
+    """one policy (and temperature) update every this many critic updates"""
+    target_network_frequency: int = 1
+    """target networks are updated every this many critic updates"""
+    max_grad_norm: float = 0.0
+    """gradient-norm clip for every network (0 = off)"""
+
+
+@dataclass
+class SACConfig(OffPolicyConfig):
+    """SAC (MLP networks) and SAC-SK (``network="sru_kan"``)."""
+
+    alpha: float = 0.2
+    """initial entropy temperature"""
+    autotune: bool = True
+    """tune the temperature towards ``target_entropy``"""
+    alpha_lr: float = 3e-4
+    """learning rate of log(alpha)"""
+    target_entropy: float | None = None
+    """entropy target; None = -|A|"""
+    n_critics: int = 2
+    """number of Q-functions (the minimum is used for targets)"""
+
+
+@dataclass
+class TD3Config(OffPolicyConfig):
+    """TD3; DDPG is the preset with one critic, no target smoothing and no policy delay."""
+
+    exploration_noise: float = 0.1
+    """std of the Gaussian exploration noise (in units of half the action range)"""
+    policy_noise: float = 0.2
+    """std of the target policy smoothing noise (0 = none, DDPG)"""
+    noise_clip: float = 0.5
+    """clip of the target policy smoothing noise"""
+    n_critics: int = 2
+    """number of Q-functions (1 = DDPG)"""
+
+
+@dataclass
+class PPOConfig:
+    """PPO with a clipped objective, GAE, value loss and entropy bonus."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    """hidden widths of the policy and the value MLPs (tanh activations)"""
+    gamma: float = 0.92
+    """discount factor"""
+    gae_lambda: float = 0.95
+    """lambda of generalised advantage estimation"""
+    learning_rate: float = 3e-4
+    """Adam learning rate"""
+    n_steps: int = 2048
+    """env steps per rollout (per stream; a rollout holds n_steps * num_envs transitions)"""
+    batch_size: int = 64
+    """minibatch size"""
+    n_epochs: int = 10
+    """epochs over each rollout"""
+    clip_coef: float = 0.2
+    """policy ratio clip"""
+    clip_vloss: bool = False
+    """clip the value loss as the policy ratio"""
+    ent_coef: float = 0.0
+    """entropy bonus coefficient"""
+    vf_coef: float = 0.5
+    """value loss coefficient"""
+    max_grad_norm: float = 0.5
+    """gradient-norm clip"""
+    norm_adv: bool = True
+    """normalise advantages per minibatch"""
+    target_kl: float | None = None
+    """stop the epochs of a rollout early above this approximate KL (None = never)"""
+    log_std_init: float = 0.0
+    """initial log-std of the state-independent Gaussian policy"""
+    reward_scale: float = 1.0
+    """rewards are multiplied by this before the value targets are computed"""
+    window: int = 1
+    """observation window (PPO's MLPs read the newest observation only; kept for symmetry)"""
+
+
+CONFIG_CLASSES: dict[str, type] = {
+    "sac_sk": SACConfig,
+    "sac": SACConfig,
+    "td3": TD3Config,
+    "ddpg": TD3Config,
+    "ppo": PPOConfig,
+}
+
+_PAPER_TRAINING: dict[str, Any] = dict(
+    gamma=0.92, actor_lr=3e-4, critic_lr=1e-3, batch_size=1024, tau=5e-3,
+    buffer_size=1_000_000, policy_frequency=2, target_network_frequency=1,
+)
+_PAPER_SRU_KAN: dict[str, Any] = dict(
+    network="sru_kan", actor_sru_hidden=128, actor_sru_layers=1, actor_kan=(256, 256),
+    critic_sru_hidden=128, critic_sru_layers=2, critic_kan=(128, 128),
+)
+_CPU_SRU_KAN: dict[str, Any] = dict(
+    network="sru_kan", actor_sru_hidden=64, actor_sru_layers=1, actor_kan=(64, 64),
+    critic_sru_hidden=64, critic_sru_layers=1, critic_kan=(64, 64),
+)
+
+PRESETS: dict[tuple[str, str], dict[str, Any]] = {
+    ("sac_sk", "paper"): {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
+    ("sac_sk", "cpu"): {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256},
+    ("sac", "paper"): {**_PAPER_TRAINING},
+    ("sac", "cpu"): {**_PAPER_TRAINING, "batch_size": 256},
+    ("td3", "paper"): {**_PAPER_TRAINING},
+    ("td3", "cpu"): {**_PAPER_TRAINING, "batch_size": 256},
+    ("ddpg", "paper"): {**_PAPER_TRAINING, "n_critics": 1, "policy_noise": 0.0,
+                        "policy_frequency": 1},
+    ("ddpg", "cpu"): {**_PAPER_TRAINING, "batch_size": 256, "n_critics": 1,
+                      "policy_noise": 0.0, "policy_frequency": 1},
+    ("ppo", "paper"): {"gamma": 0.92},
+    ("ppo", "cpu"): {"gamma": 0.92},
+}
+
+
+def _coerce(value: Any, current: Any) -> Any:
+    """YAML gives lists where the dataclass holds tuples."""
+    if isinstance(current, tuple) and isinstance(value, list):
+        return tuple(value)
+    return value
+
+
+def apply_overrides(cfg: Any, overrides: dict[str, Any] | None, algo: str) -> Any:
+    """A copy of ``cfg`` with ``overrides`` set; an unknown key raises a one-line ValueError."""
+    names = {f.name for f in dataclasses.fields(cfg)}
+    changes = {}
+    for key, value in (overrides or {}).items():
+        if key not in names:
+            raise ValueError(f"agent.{key}: unknown hyperparameter for {algo}")
+        changes[key] = _coerce(value, getattr(cfg, key))
+    return dataclasses.replace(cfg, **changes)
+
+
+def preset(algo: str, profile: str = "cpu", overrides: dict[str, Any] | None = None) -> Any:
+    """The config of ``algo`` under ``profile``, with ``overrides`` applied."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"agent.algo: unknown algorithm {algo!r} (expected one of {ALGORITHMS})")
+    if profile not in PROFILES:
+        raise ValueError(f"agent.profile: unknown profile {profile!r} (expected one of {PROFILES})")
+    cfg = CONFIG_CLASSES[algo](**PRESETS[(algo, profile)])
+    return apply_overrides(cfg, overrides, algo)
+
+
+def config_to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain dict of a config (tuples kept)."""
+    return {f.name: getattr(cfg, f.name) for f in dataclasses.fields(cfg)}
+
+
+__all__ = [
+    "ALGORITHMS", "PROFILES", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
+    "PPOConfig", "PRESETS", "preset", "apply_overrides", "config_to_dict", "field",
+]

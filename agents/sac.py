@@ -1,0 +1,117 @@
+"""Soft Actor-Critic (Haarnoja et al. 2018) with twin critics, target critics, delayed policy
+updates and automatic temperature; SAC-SK is this algorithm with the SRU -> KAN networks
+(``network="sru_kan"`` in the config), not a copy of it.
+
+Reads top to bottom as CleanRL's ``sac_continuous_action.py``; the twin critics are one
+ensemble module (one batched product per layer) and all optimizers are fused Adam.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+
+from agents.base import optimizer, soft_update
+from agents.config import SACConfig
+from agents.nets.actor_critic import EnsembleCritic, GaussianActor
+from agents.off_policy import OffPolicyLearner
+
+
+class SAC(OffPolicyLearner):
+    """SAC / SAC-SK learner."""
+
+    config: SACConfig
+
+    def _build(self) -> None:
+        cfg, dev = self.config, self.device
+        self.actor = GaussianActor(cfg, self.obs_dim, self.act_dim).to(dev)
+        self.critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics).to(dev)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
+        self.target_entropy = (
+            -float(self.act_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
+        )
+        self.log_alpha = torch.tensor(
+            [float(cfg.alpha)], device=dev, dtype=torch.float32
+        ).log().requires_grad_(cfg.autotune)
+        self.alpha_opt = optimizer([self.log_alpha], cfg.alpha_lr) if cfg.autotune else None
+
+    def _policy(self, obs, mask, deterministic):
+        if deterministic:
+            return self.actor.deterministic(obs, mask)
+        return self.actor.sample(obs, mask, self.generator)[0]
+
+    def _train_step(self, b):
+        cfg = self.config
+        alpha = self.log_alpha.detach().exp()
+
+        # ---- critics: soft Bellman targets from the target twins --------------------------
+        with torch.no_grad():
+            next_a, next_logp = self.actor.sample(b["next_obs"], b["next_mask"], self.generator)
+            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a).min(0).values
+            target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
+                q_next - alpha * next_logp
+            )
+        q = self.critic(b["obs"], b["mask"], b["actions"])  # (E, B)
+        per_critic = (q - target).square().mean(1)
+        qf_loss = per_critic.sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        qf_loss.backward()
+        self._clip(list(self.critic.parameters()))
+        self.critic_opt.step()
+
+        losses = {f"losses/qf{i + 1}_loss": per_critic[i] for i in range(cfg.n_critics)}
+        losses["losses/qf_loss"] = qf_loss / cfg.n_critics
+        losses["losses/qf1_values"] = q[0].mean()
+
+        # ---- policy and temperature, every policy_frequency critic updates --------------
+        if self.n_updates % cfg.policy_frequency == 0:
+            self.critic.requires_grad_(False)
+            pi, logp = self.actor.sample(b["obs"], b["mask"], self.generator)
+            q_pi = self.critic(b["obs"], b["mask"], pi).min(0).values
+            actor_loss = (alpha * logp - q_pi).mean()
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self._clip(list(self.actor.parameters()))
+            self.actor_opt.step()
+            self.critic.requires_grad_(True)
+            self._last_losses["losses/actor_loss"] = actor_loss.detach()
+            self._last_losses["losses/entropy"] = -logp.detach().mean()
+            if self.alpha_opt is not None:
+                alpha_loss = (-self.log_alpha.exp() * (logp.detach() + self.target_entropy)).mean()
+                self.alpha_opt.zero_grad(set_to_none=True)
+                alpha_loss.backward()
+                self.alpha_opt.step()
+                self._last_losses["losses/alpha_loss"] = alpha_loss.detach()
+
+        # ---- targets ----------------------------------------------------------------------
+        if self.n_updates % cfg.target_network_frequency == 0:
+            soft_update(self.critic_target, self.critic, cfg.tau)
+
+        losses.update(self._last_losses)
+        losses["losses/alpha"] = self.log_alpha.detach().exp()[0]
+        return losses
+
+    def _nets_state(self):
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "alpha_opt": None if self.alpha_opt is None else self.alpha_opt.state_dict(),
+        }
+
+    def _load_nets_state(self, d):
+        self.actor.load_state_dict(d["actor"])
+        self.critic.load_state_dict(d["critic"])
+        self.critic_target.load_state_dict(d["critic_target"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
+        with torch.no_grad():
+            self.log_alpha.copy_(d["log_alpha"])
+        if self.alpha_opt is not None:
+            self.alpha_opt.load_state_dict(d["alpha_opt"])

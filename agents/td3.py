@@ -1,0 +1,98 @@
+"""TD3 (Fujimoto et al. 2018) and DDPG (Lillicrap et al. 2016) in one learner.
+
+DDPG is the ``ddpg`` preset of ``TD3Config``: one critic, no target policy smoothing, a policy
+(and target) update every critic update. Reads as CleanRL's ``td3_continuous_action.py``.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+
+from agents.base import optimizer, soft_update
+from agents.config import TD3Config
+from agents.nets.actor_critic import DeterministicActor, EnsembleCritic
+from agents.off_policy import OffPolicyLearner
+
+
+class TD3(OffPolicyLearner):
+    """TD3 / DDPG learner."""
+
+    config: TD3Config
+
+    def _build(self) -> None:
+        cfg, dev = self.config, self.device
+        self.actor = DeterministicActor(cfg, self.obs_dim, self.act_dim).to(dev)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics).to(dev)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
+
+    def _noise(self, shape, std: float, like: torch.Tensor) -> torch.Tensor:
+        return std * torch.randn(shape, generator=self.generator, dtype=like.dtype,
+                                 device=like.device)
+
+    def _policy(self, obs, mask, deterministic):
+        a = self.actor(obs, mask)
+        if deterministic or self.config.exploration_noise <= 0:
+            return a
+        return (a + self._noise(a.shape, self.config.exploration_noise, a)).clamp(-1.0, 1.0)
+
+    def _train_step(self, b):
+        cfg = self.config
+
+        # ---- critics: targets from the smoothed target policy -----------------------------
+        with torch.no_grad():
+            next_a = self.actor_target(b["next_obs"], b["next_mask"])
+            if cfg.policy_noise > 0:
+                noise = self._noise(next_a.shape, cfg.policy_noise, next_a)
+                next_a = (next_a + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1.0, 1.0)
+            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a).min(0).values
+            target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * q_next
+        q = self.critic(b["obs"], b["mask"], b["actions"])
+        per_critic = (q - target).square().mean(1)
+        qf_loss = per_critic.sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        qf_loss.backward()
+        self._clip(list(self.critic.parameters()))
+        self.critic_opt.step()
+
+        losses = {f"losses/qf{i + 1}_loss": per_critic[i] for i in range(cfg.n_critics)}
+        losses["losses/qf_loss"] = qf_loss / cfg.n_critics
+        losses["losses/qf1_values"] = q[0].mean()
+
+        # ---- delayed policy update and target updates ------------------------------------
+        if self.n_updates % cfg.policy_frequency == 0:
+            self.critic.requires_grad_(False)
+            actor_loss = -self.critic(b["obs"], b["mask"], self.actor(b["obs"], b["mask"]))[0].mean()
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            self._clip(list(self.actor.parameters()))
+            self.actor_opt.step()
+            self.critic.requires_grad_(True)
+            self._last_losses["losses/actor_loss"] = actor_loss.detach()
+            soft_update(self.actor_target, self.actor, cfg.tau)
+            soft_update(self.critic_target, self.critic, cfg.tau)
+
+        losses.update(self._last_losses)
+        return losses
+
+    def _nets_state(self):
+        return {
+            "actor": self.actor.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+        }
+
+    def _load_nets_state(self, d):
+        self.actor.load_state_dict(d["actor"])
+        self.actor_target.load_state_dict(d["actor_target"])
+        self.critic.load_state_dict(d["critic"])
+        self.critic_target.load_state_dict(d["critic_target"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.critic_opt.load_state_dict(d["critic_opt"])
