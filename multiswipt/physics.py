@@ -18,7 +18,7 @@ NOISE_DENSITY_DBM_PER_HZ = -174.0
 # Below this rate a link carries nothing; keeps 1/R finite.
 _RATE_FLOOR_BPS = 1e-9
 # Relative slack on the beam edge, so H tan(beta) at the edge is not lost to rounding.
-_BEAM_EDGE_RTOL = 1e-12
+BEAM_EDGE_RTOL = 1e-12
 
 
 def horizontal_distance_m(uav_xy_m: ArrayLike, terminal_xy_m: ArrayLike) -> np.ndarray:
@@ -82,7 +82,7 @@ def antenna_gain(horizontal_m: ArrayLike, altitude_m: float, beamwidth_rad: floa
     as inside despite rounding in tan().
     """
     d = np.asarray(horizontal_m, dtype=float)
-    edge = beam_radius_m(altitude_m, beamwidth_rad) * (1.0 + _BEAM_EDGE_RTOL)
+    edge = beam_radius_m(altitude_m, beamwidth_rad) * (1.0 + BEAM_EDGE_RTOL)
     return np.where(d <= edge, gain_constant / beamwidth_rad**2, 0.0)
 
 
@@ -163,9 +163,9 @@ def harvest_time_s(battery_j: ArrayLike, battery_max_j: float, harvest_w: ArrayL
     A full battery or a harvest rate of 0 gives 0; the remaining slot time is never negative.
     """
     room_j = np.maximum(battery_max_j - np.asarray(battery_j, dtype=float), 0.0)
-    rate = np.asarray(harvest_w, dtype=float)
     remaining_s = np.maximum(slot_s - np.asarray(offload_s, dtype=float), 0.0)
-    fill_s = np.where(rate > 0.0, room_j / np.where(rate > 0.0, rate, 1.0), 0.0)
+    # room / max(rate, tiny) is huge for rate 0 unless room is 0 too; both cases end at the min.
+    fill_s = room_j / np.maximum(np.asarray(harvest_w, dtype=float), 1e-300)
     return np.minimum(fill_s, remaining_s)
 
 
@@ -193,8 +193,8 @@ def offload_energy_j(terminal_power_w: float, offload_s: ArrayLike) -> np.ndarra
 def uav_transmit_energy_j(transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike,
                           serving: ArrayLike) -> np.ndarray:
     """UAV transmit energy E_u_tran = P_tran max(t_id, t_eh) when it serves a terminal, else 0 (Sec. II-D1, the term E_u-tran of eq. (12))."""
-    active = np.maximum(np.asarray(info_s, dtype=float), np.asarray(harvest_s, dtype=float))
-    return np.where(np.asarray(serving, dtype=bool), transmit_power_w * np.where(np.isfinite(active), active, 0.0), 0.0)
+    active_s = np.maximum(info_s, harvest_s)
+    return np.where(serving, transmit_power_w * active_s, 0.0)
 
 
 def propulsion_power_w(

@@ -30,14 +30,19 @@ def _combine(h: np.ndarray, value: np.ndarray | int) -> np.ndarray:
     return _mix(h + _GOLDEN + np.asarray(value, dtype=np.uint64))
 
 
-def stream_uniform(key: int, cluster_ids: np.ndarray, slot: int, purpose: int, width: int) -> np.ndarray:
-    """Uniforms in [0, 1) of shape (N, width): row n is cluster ``cluster_ids[n]``'s stream."""
+def stream_uniform(key: int, cluster_ids: np.ndarray, slot: int | np.ndarray, purpose: int,
+                   width: int) -> np.ndarray:
+    """Uniforms in [0, 1): shape (N, width) for one slot, (S, N, width) for an array of S slots.
+
+    Row n is cluster ``cluster_ids[n]``'s stream, column m its m-th terminal.
+    """
+    slots = np.asarray(slot, dtype=np.uint64)
     with np.errstate(over="ignore"):
         h = _mix(np.asarray(key, dtype=np.uint64) + _GOLDEN)
         h = _combine(h, np.asarray(cluster_ids, dtype=np.uint64)[:, None])
-        h = _combine(h, np.uint64(slot))
+        h = _combine(h, slots[..., None, None] if slots.ndim else slots)
         h = _combine(h, np.uint64(purpose))
-        h = _combine(h, np.arange(width, dtype=np.uint64)[None, :])
+        h = _combine(h, np.arange(width, dtype=np.uint64))
     # The top 53 bits give a double in [0, 1).
     return (h >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
 

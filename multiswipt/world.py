@@ -17,7 +17,7 @@ from multiswipt import streams
 from multiswipt.config import PhysicsConfig
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SlotOutcome:
     """Everything that happened in one slot; per-UAV arrays are (N,), per-terminal (N, M)."""
 
@@ -70,6 +70,8 @@ class World:
         pad_to: padded terminal width M (default: the largest cluster).
         battery_resample: draw fresh initial batteries from the cluster streams every episode.
         battery_fractions: range of resampled batteries, as fractions of E_max.
+        exact_links: evaluate the physics functions at every served distance instead of the link
+            table (see ``LinkTable``); slower, for verification.
     """
 
     def __init__(
@@ -85,6 +87,7 @@ class World:
         pad_to: int | None = None,
         battery_resample: bool = False,
         battery_fractions: tuple[float, float] = (0.25, 0.75),
+        exact_links: bool = False,
     ) -> None:
         self.physics = physics
         labels = np.asarray(labels, dtype=np.int64)
@@ -113,6 +116,7 @@ class World:
         self.initial_battery_j = np.where(self.mask, np.asarray(initial_battery_j, float)[safe], 0.0)
         self.battery_resample = battery_resample
         self.battery_fractions = battery_fractions
+        self.exact_links = exact_links
         self._constants()
         self.episode_key = 0
         self.reset(0)
@@ -127,88 +131,108 @@ class World:
                                                  p.capacitance, p.cpu_exponent)
         self.uav_compute_s = ph.compute_time_s(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz)
         self.drain_j = p.daily_drain_w * p.slot_s
+        self.serve_radius_m = service_radius_m(p)
+        self.link_table = LinkTable(self._link, max(self.serve_radius_m, 0.0))
+        # Offloading energy grows with distance, so its worst case inside the service radius
+        # tells which terminals can afford to offload without evaluating every link.
+        self.max_offload_j = float(self.link_table.values[LinkTable.OFFLOAD_J, -1])
+        self._rows = np.arange(self.n_uavs)
+        self._region_lo = self.regions_m[:, :2].copy()
+        self._region_hi = self.regions_m[:, 2:].copy()
+        self._flat_base = self._rows * self.width
+        self._counts = self.mask.sum(axis=1)
+
+    def _link(self, dist_m: np.ndarray) -> np.ndarray:
+        """Link figures at horizontal distances, stacked in ``LinkTable.FIELDS`` order."""
+        p = self.physics
+        loss_db = ph.path_loss_db(dist_m, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
+                                  p.eta_los_db, p.eta_nlos_db)
+        gain = ph.channel_gain(loss_db)
+        ant = ph.antenna_gain(dist_m, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
+        down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, self.noise_w,
+                                    p.bandwidth_hz)
+        up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, self.noise_w, p.bandwidth_hz)
+        tau_up = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
+        offload_j = ph.offload_energy_j(p.terminal_transmit_power_w, tau_up)
+        t_id = ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down)
+        harvest_w = ph.harvest_power_w(
+            ph.harvested_input_power_w(gain, ant, p.uav_transmit_power_w, p.power_split),
+            p.harvest_max_w, p.harvest_a, p.harvest_b_w)
+        return np.stack([down, up, tau_up, offload_j, t_id, harvest_w])
+
+    def link_figures(self, dist_m: np.ndarray) -> np.ndarray:
+        """``LinkTable.FIELDS`` at distances within the service radius (table or exact)."""
+        return self._link(dist_m) if self.exact_links else self.link_table(dist_m)
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, episode_key: int) -> None:
-        """Start an episode: UAVs at their starts, batteries at their initial levels, slot 0's tasks."""
+        """Start an episode: UAVs at their starts, batteries at their initial levels, slot 0's tasks.
+
+        The whole episode's task arrivals are drawn here, in one call over slots and clusters.
+        """
+        p = self.physics
         self.episode_key = int(episode_key)
         self.slot = 0
         self.position_m = self.starts_m.copy()
         if self.battery_resample:
             lo, hi = self.battery_fractions
             u = streams.stream_uniform(self.episode_key, self.cluster_ids, 0, streams.BATTERY, self.width)
-            self.battery_j = np.where(self.mask, (lo + (hi - lo) * u) * self.physics.battery_max_j, 0.0)
+            self.battery_j = np.where(self.mask, (lo + (hi - lo) * u) * p.battery_max_j, 0.0)
         else:
             self.battery_j = self.initial_battery_j.copy()
-        self.tasks = self._draw_tasks(0)
-
-    def _draw_tasks(self, slot: int) -> np.ndarray:
-        u = streams.stream_uniform(self.episode_key, self.cluster_ids, slot, streams.TASKS, self.width)
-        return (u < self.physics.task_probability) & self.mask
+        slots = np.arange(p.horizon_slots + 1)
+        u = streams.stream_uniform(self.episode_key, self.cluster_ids, slots, streams.TASKS, self.width)
+        self._task_plan = (u < p.task_probability) & self.mask
+        self.tasks = self._task_plan[0]
 
     def action_to_motion(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Agent action in [-1, 1]^2 -> (speed v = (a0 + 1)/2 v_max, heading theta = (a1 + 1) pi)."""
-        a = np.clip(np.asarray(action, dtype=float).reshape(self.n_uavs, 2), -1.0, 1.0)
-        return (a[:, 0] + 1.0) * 0.5 * self.physics.max_speed_mps, (a[:, 1] + 1.0) * np.pi
+        a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(self.n_uavs, 2), -1.0), 1.0)
+        return (a[:, 0] + 1.0) * (0.5 * self.physics.max_speed_mps), (a[:, 1] + 1.0) * np.pi
 
     # -- one slot ---------------------------------------------------------------------------
     def step(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:
         """Advance every UAV by one slot; returns the slot's outcome."""
         p = self.physics
-        speed = np.clip(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0, p.max_speed_mps)
+        speed = np.minimum(np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
+                           p.max_speed_mps)
         heading = np.asarray(heading_rad, dtype=float).reshape(self.n_uavs)
-        step_m = speed[:, None] * p.slot_s * np.stack([np.cos(heading), np.sin(heading)], axis=1)
-        wanted = self.position_m + step_m
-        lo, hi = self.regions_m[:, :2], self.regions_m[:, 2:]
-        position = np.clip(wanted, lo, hi)
-        out_of_bound = np.any(wanted < lo, axis=1) | np.any(wanted > hi, axis=1)
+        direction = np.empty((self.n_uavs, 2))
+        np.cos(heading, out=direction[:, 0])
+        np.sin(heading, out=direction[:, 1])
+        wanted = self.position_m + direction * (speed * p.slot_s)[:, None]
+        position = np.minimum(np.maximum(wanted, self._region_lo), self._region_hi)
+        out_of_bound = np.logical_or.reduce(position != wanted, axis=1)
 
-        # Links from each UAV to its own cluster's terminals, (N, M).
+        # Horizontal distance from each UAV to its own cluster's terminals, (N, M).
         diff = self.terminal_xy_m - position[:, None, :]
-        dist = np.sqrt(np.sum(diff * diff, axis=-1))
-        loss_db = ph.path_loss_db(dist, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                                  p.eta_los_db, p.eta_nlos_db)
-        gain = ph.channel_gain(loss_db)
-        ant = ph.antenna_gain(dist, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-        down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, self.noise_w,
-                                    p.bandwidth_hz)
-        up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, self.noise_w, p.bandwidth_hz)
-        offload_s = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
-        offload_j = ph.offload_energy_j(p.terminal_transmit_power_w, np.where(np.isfinite(offload_s), offload_s, 0.0))
-
+        dist = np.hypot(diff[..., 0], diff[..., 1])
         battery = self.battery_j
         budget_j = battery - (p.battery_min_j + p.reserve_j)
         tasks = self.tasks
-        # The greedy rule: serve the nearest terminal with a task that both links and its energy allow.
-        servable = (tasks & (ant > 0.0) & (down >= p.min_rate_bps) & (up >= p.min_rate_bps)
-                    & (offload_j < budget_j))
-        key = np.where(servable, dist, np.inf)
-        pick = np.argmin(key, axis=1)
-        rows = np.arange(self.n_uavs)
-        served = servable[rows, pick]
-        offloaded = np.zeros_like(servable)
-        offloaded[rows, pick] = served
-        local = tasks & ~offloaded & (self.local_compute_j < budget_j)
-        dropped = tasks & ~offloaded & ~local
+        # The greedy rule: serve the nearest terminal with a task that the beam, R_min on both links
+        # (together: the service radius) and its own energy allow.
+        servable = tasks & (dist <= self.serve_radius_m)
+        tight = servable & (budget_j <= self.max_offload_j)
+        if tight.any():
+            # Rare: a terminal near its reserve; check its own offloading energy.
+            offload_all = self.link_figures(np.minimum(dist, self.serve_radius_m))[LinkTable.OFFLOAD_J]
+            servable &= ~tight | (offload_all < budget_j)
+        pick = np.where(servable, dist, np.inf).argmin(axis=1)
+        flat = self._flat_base + pick
+        served = servable.ravel()[flat]
+        b_s = battery.ravel()[flat]
+        d_s = dist.ravel()[flat]
+        on = served.astype(float)
 
-        # Served terminal's SWIPT timing and harvest, (N,).
-        g_s, a_s = gain[rows, pick], ant[rows, pick]
-        down_s = np.where(served, down[rows, pick], 0.0)
-        up_s = np.where(served, up[rows, pick], 0.0)
-        harvest_w = np.where(served, ph.harvest_power_w(
-            ph.harvested_input_power_w(g_s, a_s, p.uav_transmit_power_w, p.power_split),
-            p.harvest_max_w, p.harvest_a, p.harvest_b_w), 0.0)
-        tau_up = np.where(served, offload_s[rows, pick], 0.0)
-        t_eh = np.where(served, ph.harvest_time_s(battery[rows, pick], p.battery_max_j, harvest_w,
-                                                  p.slot_s, tau_up), 0.0)
-        t_id = np.where(served, ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits,
-                                                        np.where(served, down_s, 1.0)), 0.0)
-        t_c = np.where(served, self.uav_compute_s, 0.0)
-        tau_s = ph.swipt_time_s(t_c, t_eh, t_id)
+        # The served terminal's link, SWIPT timing and harvest, (N,); zero where nobody is served.
+        down, up, tau_up, offload_j, t_id, harvest_w = (
+            self.link_figures(np.minimum(d_s, self.serve_radius_m)) * on[None, :])
+        t_eh = ph.harvest_time_s(b_s, p.battery_max_j, harvest_w, p.slot_s, tau_up)
+        tau_s = ph.swipt_time_s(self.uav_compute_s * on, t_eh, t_id)
         violation = served & (tau_up + tau_s > p.slot_s * (1.0 + 1e-12))
         charged_j = harvest_w * t_eh
-        lowest_j = np.min(np.where(self.mask, battery, np.inf), axis=1)
-        served_was_lowest = served & (battery[rows, pick] <= lowest_j)
+        lowest_j = np.minimum.reduce(np.where(self.mask, battery, np.inf), axis=1)
 
         # Energies of the slot.
         move_j = ph.propulsion_power_w(speed, p.blade_power_w, p.induced_power_w, p.tip_speed_mps,
@@ -216,26 +240,28 @@ class World:
                                        p.air_density_kg_m3, p.rotor_solidity,
                                        p.rotor_disc_area_m2) * p.slot_s
         uav_tx_j = ph.uav_transmit_energy_j(p.uav_transmit_power_w, t_id, t_eh, served)
-        uav_com_j = np.where(served, self.uav_compute_j, 0.0)
-        term_com = np.where(local, self.local_compute_j, 0.0)
-        term_tx = np.where(offloaded, offload_j, 0.0)
-        gain_j = np.zeros_like(battery)
-        gain_j[rows, pick] = np.where(served, charged_j, 0.0)
-        new_battery = np.where(
-            self.mask,
-            ph.battery_update_j(battery, self.drain_j, term_com, term_tx, gain_j, p.battery_min_j,
-                                p.battery_max_j),
-            0.0)
-        term_com_sum = term_com.sum(axis=1)
-        term_tx_sum = term_tx.sum(axis=1)
+        offloaded = np.zeros(servable.shape, dtype=bool)
+        offloaded.ravel()[flat] = served
+        local = tasks & ~offloaded & (budget_j > self.local_compute_j)
+        dropped = tasks & ~offloaded & ~local
+        term_com = local * self.local_compute_j
+        term_tx = np.zeros(battery.shape)
+        term_tx.ravel()[flat] = offload_j
+        gain_j = np.zeros(battery.shape)
+        gain_j.ravel()[flat] = charged_j
+        new_battery = ph.battery_update_j(battery, self.drain_j, term_com, term_tx, gain_j,
+                                          p.battery_min_j, p.battery_max_j) * self.mask
+        term_com_sum = np.add.reduce(term_com, axis=1)
+        term_tx_sum = offload_j
+        uav_com_j = self.uav_compute_j * on
         total_j = move_j + uav_tx_j + uav_com_j + term_com_sum + term_tx_sum
 
         outcome = SlotOutcome(
             slot=self.slot, position_m=position, speed_mps=speed, heading_rad=np.mod(heading, 2 * np.pi),
             out_of_bound=out_of_bound, served=served, served_index=np.where(served, pick, -1),
-            served_was_lowest=served_was_lowest, served_weight=np.where(served, self.weights[rows, pick], 0.0),
-            served_distance_m=np.where(served, dist[rows, pick], -1.0),
-            downlink_bps=down_s, uplink_bps=up_s, harvest_w=harvest_w, offload_s=tau_up,
+            served_was_lowest=served & (b_s <= lowest_j), served_weight=self.weights.ravel()[flat] * on,
+            served_distance_m=np.where(served, d_s, -1.0),
+            downlink_bps=down, uplink_bps=up, harvest_w=harvest_w, offload_s=tau_up,
             harvest_s=t_eh, info_s=t_id, swipt_s=tau_s, timing_violation=violation,
             charged_j=charged_j, move_j=move_j, uav_transmit_j=uav_tx_j, uav_compute_j=uav_com_j,
             terminal_compute_j=term_com_sum, terminal_transmit_j=term_tx_sum, total_j=total_j,
@@ -245,10 +271,78 @@ class World:
         self.position_m = position
         self.battery_j = new_battery
         self.slot += 1
-        self.tasks = self._draw_tasks(self.slot)
+        self.tasks = self._task_plan[min(self.slot, p.horizon_slots)]
         return outcome
 
     @property
     def done(self) -> bool:
         """Whether the horizon T has been reached."""
         return self.slot >= self.physics.horizon_slots
+
+
+def service_radius_m(physics: PhysicsConfig) -> float:
+    """Largest horizontal distance at which a terminal can be served: inside the beam and with
+    R_min met on both links (-1 if nowhere).
+
+    Rates fall monotonically with distance (longer range, lower LoS probability), so the radius is
+    the beam edge or the first R_min crossing, found by bisection on the physics functions.
+    """
+    p = physics
+    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
+
+    def worst_rate(d: float) -> float:
+        dist = np.array([d])
+        gain = ph.channel_gain(ph.path_loss_db(dist, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
+                                               p.eta_los_db, p.eta_nlos_db))
+        ant = ph.antenna_gain(dist, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
+        down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
+        up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
+        return float(min(down[0], up[0]))
+
+    edge = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad) * (1.0 + ph.BEAM_EDGE_RTOL)
+    if worst_rate(0.0) < p.min_rate_bps or worst_rate(0.0) <= 0.0:
+        return -1.0
+    if worst_rate(edge) >= p.min_rate_bps:
+        return edge
+    lo, hi = 0.0, edge
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if worst_rate(mid) >= p.min_rate_bps:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * max(edge, 1.0):
+            break
+    return lo
+
+
+class LinkTable:
+    """The link figures of a terminal as a function of its horizontal distance, tabulated.
+
+    Within the service radius every link figure (rates, offloading time and energy, ID time,
+    harvest rate) depends on the horizontal distance alone, so the world evaluates the physics
+    functions once on a uniform grid and interpolates linearly: a handful of numpy calls per
+    slot instead of dozens. With 2^13 intervals the relative error stays below 1e-7 (tested
+    against the physics functions); ``World(exact_links=True)`` skips the table.
+    """
+
+    FIELDS = ("downlink_bps", "uplink_bps", "offload_s", "offload_j", "info_s", "harvest_w")
+    OFFLOAD_J = 3
+
+    def __init__(self, exact, radius_m: float, intervals: int = 8192) -> None:
+        self.radius_m = radius_m
+        self.intervals = intervals
+        self.grid_m = np.linspace(0.0, radius_m, intervals + 1)
+        values = exact(self.grid_m) if radius_m > 0 else exact(np.zeros(intervals + 1))
+        self.values = np.where(np.isfinite(values), values, 0.0)
+        # Row-major by grid point, so one gather fetches every field of a distance.
+        self._rows = np.ascontiguousarray(self.values[:, :-1].T)
+        self._slopes = np.ascontiguousarray(np.diff(self.values, axis=1).T)
+        self._scale = intervals / radius_m if radius_m > 0 else 0.0
+
+    def __call__(self, dist_m: np.ndarray) -> np.ndarray:
+        """Fields (K, ...) at distances (...) in [0, radius]."""
+        x = dist_m * self._scale
+        i = np.minimum(x.astype(np.intp), self.intervals - 1)
+        out = self._rows[i] + self._slopes[i] * (x - i)[..., None]
+        return np.moveaxis(out, -1, 0)
