@@ -1,0 +1,322 @@
+"""Non-learned controllers: the baselines any learned policy must beat.
+
+Every controller has a trained policy's ``act``::
+
+    act(obs (N, obs_dim), deterministic=True, episode_start=None) -> actions (N, 2) float32 in [-1, 1]
+
+with a0 -> speed v = (a0 + 1)/2 v_max and a1 -> heading theta = (a1 + 1) pi
+(``World.action_to_motion``), so evaluation treats heuristics and learners alike.
+
+**They read the simulator, not the observation.** The paper's observation is only the UAV's own
+position, which says nothing of batteries or where the terminals are; a heuristic is therefore
+bound to a :class:`~multiswipt.envs.core.FleetCore` and reads ``core.world`` (positions,
+batteries, terminal positions, mask) at each call. ``obs`` only fixes the number of UAVs. This is
+privileged information a learned policy with the ``paper`` observation does not have; with the
+``rich`` observation it sees the same things (its own cluster's positions and batteries).
+
+| name     | controller            | what it does                                                      |
+|----------|-----------------------|-------------------------------------------------------------------|
+| random   | :class:`RandomController` | uniform random actions (own generator, reproducible)          |
+| hover    | :class:`HoverController`  | fly to the cluster centre (members' mean) and hover there     |
+| greedy   | :class:`GreedyController` | fly to the lowest-battery terminal, hover while it charges    |
+| tour     | :class:`TourController`   | TSP tour of the cluster's terminals, dwelling at low batteries|
+
+All targets lie inside the UAV's region (terminals, or their mean), so no controller but
+``random`` ever pays the out-of-bound penalty. Per-UAV work is vectorised over UAVs; only the tour
+construction (once per bind) loops over clusters.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import networkx as nx
+import numpy as np
+from networkx.algorithms import approximation as nx_approx
+
+HEURISTIC_NAMES: tuple[str, ...] = ("random", "hover", "greedy", "tour")
+
+
+def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: float, slot_s: float,
+                 speed_cap_mps: float | np.ndarray | None = None) -> np.ndarray:
+    """Actions (N, 2) that fly each UAV straight at its target without overshooting.
+
+    speed v = min(cap, d / tau) (cap = ``speed_cap_mps``, default v_max), heading
+    theta = atan2(dy, dx) in [0, 2 pi); returned as a0 = 2 v / v_max - 1, a1 = theta / pi - 1
+    (float32, in [-1, 1]). A target closer than cap * tau is reached exactly in one slot (up to
+    float32 rounding of the action, about 1e-6 m); a UAV on its target gets speed 0.
+
+    Args:
+        position_m: (N, 2) current positions.
+        target_m: (N, 2) targets.
+        max_speed_mps: v_max, the scale of a0.
+        slot_s: slot length tau.
+        speed_cap_mps: optional cruise speed (scalar or (N,)), at most v_max.
+    """
+    pos = np.asarray(position_m, dtype=float).reshape(-1, 2)
+    diff = np.asarray(target_m, dtype=float).reshape(-1, 2) - pos
+    dist = np.hypot(diff[:, 0], diff[:, 1])
+    cap = max_speed_mps if speed_cap_mps is None else np.minimum(speed_cap_mps, max_speed_mps)
+    speed = np.minimum(cap, dist / slot_s)
+    heading = np.mod(np.arctan2(diff[:, 1], diff[:, 0]), 2.0 * np.pi)
+    a0 = 2.0 * speed / max_speed_mps - 1.0
+    a1 = heading / np.pi - 1.0
+    return np.clip(np.stack([a0, a1], axis=1), -1.0, 1.0).astype(np.float32)
+
+
+class _Controller:
+    """Shared plumbing: binding to a core, UAV count checks, episode-start detection."""
+
+    name = "controller"
+
+    def __init__(self, core: Any) -> None:
+        self.bind(core)
+
+    def bind(self, core: Any) -> None:
+        """Attach to a ``FleetCore`` (its ``world`` is read at every ``act``) and reset."""
+        self.core = core
+        self.n_uavs = int(core.n_uavs)
+        self._build()
+        self.reset()
+
+    def _build(self) -> None:
+        """Per-bind precomputation (cluster centres, tours)."""
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        """Start an episode for every UAV, or only for ``rows`` (bool (N,) or indices)."""
+        self._last_slot = -1
+
+    @property
+    def world(self) -> Any:
+        return self.core.world
+
+    def _begin(self, obs: np.ndarray, episode_start: np.ndarray | None) -> None:
+        n = np.atleast_2d(np.asarray(obs)).shape[0]
+        if n != self.n_uavs:
+            raise ValueError(f"obs: {n} rows for {self.n_uavs} UAVs")
+        slot = int(self.world.slot)
+        if episode_start is not None and np.any(episode_start):
+            self.reset(np.asarray(episode_start, dtype=bool).reshape(self.n_uavs))
+        elif slot < self._last_slot:
+            # The world went back in time: a new episode the caller did not flag.
+            self.reset()
+        self._last_slot = slot
+
+    def _towards(self, target_m: np.ndarray, speed_cap_mps: float | None = None) -> np.ndarray:
+        w = self.world
+        return move_towards(w.position_m, target_m, w.physics.max_speed_mps, w.physics.slot_s,
+                            speed_cap_mps)
+
+    def act(self, obs: np.ndarray, deterministic: bool = True,
+            episode_start: np.ndarray | None = None) -> np.ndarray:
+        """(N, 2) float32 actions in [-1, 1] for the bound core's current state."""
+        self._begin(obs, episode_start)
+        return self._act()
+
+    def _act(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n_uavs={self.n_uavs})"
+
+
+def _cluster_centres_m(world: Any) -> np.ndarray:
+    """(N, 2) mean position of each cluster's real terminals."""
+    m = world.mask[..., None]
+    return np.sum(np.where(m, world.terminal_xy_m, 0.0), axis=1) / np.maximum(m.sum(axis=1), 1)
+
+
+class RandomController(_Controller):
+    """Uniform random actions in [-1, 1]^2 from its own generator.
+
+    ``deterministic`` is ignored (a random baseline stays random). ``reset`` does not reseed, so
+    successive episodes differ; the same seed gives the same sequence of actions.
+    """
+
+    name = "random"
+
+    def __init__(self, core: Any, seed: int = 0) -> None:
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        super().__init__(core)
+
+    def reseed(self, seed: int) -> None:
+        """Restart the action stream from ``seed``."""
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+
+    def _act(self) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, size=(self.n_uavs, 2)).astype(np.float32)
+
+
+class HoverController(_Controller):
+    """Fly to the cluster centre (mean of its terminals) and hover there.
+
+    Speed min(cap, d / tau): the last slot lands exactly on the centre, then speed 0.
+    """
+
+    name = "hover"
+
+    def __init__(self, core: Any, speed_cap_mps: float | None = None) -> None:
+        self.speed_cap_mps = speed_cap_mps
+        super().__init__(core)
+
+    def _build(self) -> None:
+        self.target_m = _cluster_centres_m(self.world)
+
+    def _act(self) -> np.ndarray:
+        return self._towards(self.target_m, self.speed_cap_mps)
+
+
+class GreedyController(_Controller):
+    """Fly to the cluster's lowest-battery terminal and hover over it while it charges.
+
+    The target changes only when it is full (within ``full_tol`` of E_max) or another terminal's
+    battery is lower than the target's by more than ``margin_fraction`` E_max (hysteresis, so the
+    UAV does not dither between terminals of nearly equal energy).
+    """
+
+    name = "greedy"
+
+    def __init__(self, core: Any, margin_fraction: float = 0.05, full_fraction: float = 0.999,
+                 speed_cap_mps: float | None = None) -> None:
+        self.margin_fraction = float(margin_fraction)
+        self.full_fraction = float(full_fraction)
+        self.speed_cap_mps = speed_cap_mps
+        self.target = np.zeros(0, dtype=np.int64)
+        super().__init__(core)
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        super().reset(rows)
+        if rows is None or self.target.shape[0] != self.n_uavs:
+            self.target = np.full(self.n_uavs, -1, dtype=np.int64)
+        else:
+            self.target[np.asarray(rows)] = -1
+
+    def _act(self) -> np.ndarray:
+        w = self.world
+        e_max = w.physics.battery_max_j
+        battery = np.where(w.mask, w.battery_j, np.inf)
+        rows = np.arange(self.n_uavs)
+        lowest = np.argmin(battery, axis=1)
+        has = self.target >= 0
+        current = np.where(has, battery[rows, np.maximum(self.target, 0)], np.inf)
+        full = current >= self.full_fraction * e_max
+        if_full = np.argmin(np.where(np.arange(w.width) == self.target[:, None], np.inf, battery), axis=1)
+        undercut = battery[rows, lowest] < current - self.margin_fraction * e_max
+        new = np.where(~has | undercut, lowest, np.where(full, if_full, self.target))
+        # A full target whose cluster has no other real terminal stays the target.
+        new = np.where(np.isfinite(battery[rows, new]), new, np.where(has, self.target, lowest))
+        self.target = new
+        return self._towards(w.terminal_xy_m[rows, new], self.speed_cap_mps)
+
+
+class TourController(_Controller):
+    """A charging tour: a travelling-salesman cycle over each cluster's terminals.
+
+    The cycle comes from ``networkx.algorithms.approximation.traveling_salesman_problem``
+    (Christofides on the complete graph with Euclidean weights), built once per bind. At each
+    episode start the tour is rotated to begin at the lowest-battery terminal, then the UAV visits
+    the stops in order, cyclically, and dwells at a stop while its battery is below the cluster's
+    mean, for at most ``max_dwell_slots`` slots.
+
+    Attributes:
+        tours: per UAV, the cycle as padded terminal indices (each real terminal exactly once).
+    """
+
+    name = "tour"
+
+    def __init__(self, core: Any, max_dwell_slots: int = 3, arrive_tol_m: float = 1e-3,
+                 speed_cap_mps: float | None = None) -> None:
+        self.max_dwell_slots = int(max_dwell_slots)
+        self.arrive_tol_m = float(arrive_tol_m)
+        self.speed_cap_mps = speed_cap_mps
+        self.pointer = np.zeros(0, dtype=np.int64)
+        self.dwell = np.zeros(0, dtype=np.int64)
+        super().__init__(core)
+
+    def _build(self) -> None:
+        w = self.world
+        self.tours: list[np.ndarray] = []
+        self.lengths = np.zeros(self.n_uavs, dtype=np.int64)
+        self.order = np.zeros((self.n_uavs, w.width), dtype=np.int64)  # padded, cyclic per row
+        for n in range(self.n_uavs):  # once per bind
+            members = np.flatnonzero(w.mask[n])
+            cycle = members[_tsp_order(w.terminal_xy_m[n, members])]
+            self.tours.append(cycle)
+            self.lengths[n] = cycle.size
+            self.order[n, :cycle.size] = cycle
+
+    def global_tours(self) -> list[np.ndarray]:
+        """Each tour as global terminal indices (``world.index``)."""
+        return [self.world.index[n, t] for n, t in enumerate(self.tours)]
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        super().reset(rows)
+        w = self.world
+        battery = np.where(w.mask, w.battery_j, np.inf)
+        lowest = np.argmin(battery, axis=1)
+        # Position of the lowest-battery terminal in each tour.
+        start = np.argmax(self.order == lowest[:, None], axis=1)
+        if rows is None or self.pointer.shape[0] != self.n_uavs:
+            self.pointer = start
+            self.dwell = np.zeros(self.n_uavs, dtype=np.int64)
+        else:
+            sel = np.asarray(rows)
+            self.pointer[sel] = start[sel]
+            self.dwell[sel] = 0
+
+    def current_stop(self) -> np.ndarray:
+        """(N,) padded index of each UAV's current stop."""
+        return self.order[np.arange(self.n_uavs), self.pointer]
+
+    def _act(self) -> np.ndarray:
+        w = self.world
+        rows = np.arange(self.n_uavs)
+        stop = self.current_stop()
+        d = np.hypot(*(w.terminal_xy_m[rows, stop] - w.position_m).T)
+        at_stop = d <= self.arrive_tol_m
+        mean = np.sum(np.where(w.mask, w.battery_j, 0.0), axis=1) / np.maximum(w.mask.sum(axis=1), 1)
+        low = w.battery_j[rows, stop] < mean
+        self.dwell = np.where(at_stop, self.dwell + 1, 0)
+        # Slot 1 at a stop is its arrival; it stays for up to max_dwell_slots more while low.
+        leave = at_stop & (~low | (self.dwell > self.max_dwell_slots))
+        self.pointer = np.where(leave, (self.pointer + 1) % self.lengths, self.pointer)
+        self.dwell = np.where(leave, 0, self.dwell)
+        return self._towards(w.terminal_xy_m[rows, self.current_stop()], self.speed_cap_mps)
+
+
+def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
+    """A short cycle through the points (indices, each once), by networkx's Christofides."""
+    n = xy_m.shape[0]
+    if n <= 3:  # every cycle through three points or fewer has the same length
+        return np.arange(n)
+    g = nx.Graph()
+    diff = xy_m[:, None, :] - xy_m[None, :, :]
+    dist = np.hypot(diff[..., 0], diff[..., 1])
+    iu, ju = np.triu_indices(n, 1)
+    g.add_weighted_edges_from(zip(iu.tolist(), ju.tolist(), dist[iu, ju].tolist()))
+    path = nx_approx.traveling_salesman_problem(g, weight="weight", cycle=True,
+                                                method=nx_approx.christofides)
+    # The cycle repeats its first node at the end; keep first visits only.
+    seen: dict[int, None] = dict.fromkeys(int(v) for v in path)
+    return np.asarray(list(seen), dtype=np.int64)
+
+
+HEURISTICS: dict[str, type[_Controller]] = {
+    "random": RandomController,
+    "hover": HoverController,
+    "greedy": GreedyController,
+    "tour": TourController,
+}
+
+
+def make_heuristic(name: str, core: Any, seed: int = 0, **kwargs: Any) -> _Controller:
+    """The heuristic called ``name`` bound to ``core`` (``seed`` is used by ``random`` only)."""
+    if name not in HEURISTICS:
+        raise ValueError(f"agent.algorithm: unknown heuristic {name!r} "
+                         f"(choose from {', '.join(HEURISTIC_NAMES)})")
+    cls = HEURISTICS[name]
+    if cls is RandomController:
+        return cls(core, seed=seed, **kwargs)
+    return cls(core, **kwargs)
