@@ -1,0 +1,72 @@
+"""Our SRU against the authors' implementation (the ``sru`` package, a dev dependency)."""
+
+import pytest
+import torch
+
+from agents.nets.sru import SRU
+
+sru = pytest.importorskip("sru")
+
+
+def _pair(input_size: int, hidden: int, layers: int):
+    torch.manual_seed(0)
+    ours = SRU(input_size, hidden, layers).double()
+    ref = sru.SRU(input_size, hidden, num_layers=layers, dropout=0.0, rescale=False,
+                  layer_norm=False, highway_bias=0.0, has_skip_term=True).double()
+    with torch.no_grad():
+        for mine, theirs in zip(ours.layers, ref.rnn_lst, strict=True):
+            # make the recurrent weights and biases non-trivial so every term is exercised
+            mine.bias.uniform_(-0.5, 0.5)
+            theirs.weight.copy_(mine.weight[0])
+            theirs.weight_c.copy_(mine.weight_c[0])
+            theirs.bias.copy_(mine.bias[0])
+    return ours, ref
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+@pytest.mark.parametrize("length", [1, 8])
+@pytest.mark.parametrize("sizes", [(16, 16), (5, 16)], ids=["equal", "unequal"])
+@pytest.mark.parametrize("masked", [False, True], ids=["full", "left-padded"])
+def test_sru_matches_reference(length, sizes, masked):
+    input_size, hidden = sizes
+    ours, ref = _pair(input_size, hidden, layers=2)
+    x = torch.randn(length, 4, input_size, dtype=torch.float64)
+    mask = None
+    if masked:
+        mask = torch.zeros(length, 4, dtype=torch.bool)
+        mask[: length // 2, 1:] = True  # left padding on three of the four sequences
+    x1 = x.clone().requires_grad_(True)
+    x2 = x.clone().requires_grad_(True)
+    h1, c1 = ours(x1, mask_pad=mask)
+    h2, c2 = ref(x2, mask_pad=mask)
+    torch.testing.assert_close(h1, h2, atol=1e-5, rtol=0)
+    torch.testing.assert_close(c1, c2, atol=1e-5, rtol=0)
+    g = torch.randn_like(h1)
+    (h1 * g).sum().backward()
+    (h2 * g).sum().backward()
+    torch.testing.assert_close(x1.grad, x2.grad, atol=1e-5, rtol=0)
+
+
+def test_left_padding_equals_the_unpadded_suffix():
+    ours, _ = _pair(5, 8, layers=2)
+    x = torch.randn(6, 3, 5, dtype=torch.float64)
+    mask = torch.zeros(6, 3, dtype=torch.bool)
+    mask[:2] = True
+    h_pad, _ = ours(x, mask_pad=mask)
+    h_suffix, _ = ours(x[2:])
+    torch.testing.assert_close(h_pad[-1], h_suffix[-1])
+
+
+def test_ensemble_axis_equals_separate_modules():
+    torch.manual_seed(1)
+    ens = SRU(5, 8, 2, ensemble_size=2).double()
+    x = torch.randn(2, 4, 3, 5, dtype=torch.float64)
+    h, _ = ens(x)
+    for e in range(2):
+        single = SRU(5, 8, 2).double()
+        with torch.no_grad():
+            for a, b in zip(single.layers, ens.layers, strict=True):
+                a.weight.copy_(b.weight[e : e + 1])
+                a.weight_c.copy_(b.weight_c[e : e + 1])
+                a.bias.copy_(b.bias[e : e + 1])
+        torch.testing.assert_close(single(x[e])[0], h[e])
