@@ -73,4 +73,4 @@ def test_small_kan_fits_a_smooth_2d_function():
         loss.backward()
         opt.step()
     # target variance is about 0.25; a working spline branch gets far below 1 % of it
-    assert loss.item() < 2e-3, loss.item()
+    assert loss.item() < 1e-3, loss.item()  # base branch alone: about 0.09
