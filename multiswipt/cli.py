@@ -1,0 +1,216 @@
+"""The ``multiswipt`` command line: run, scale, evaluate, inspect.
+
+Every user error (a bad scenario or override, a missing run folder or checkpoint, an unwritable
+output path) prints one line ``error: <message>`` to stderr and exits with status 2. A run stopped
+by Ctrl-C or SIGTERM writes its checkpoint and metrics so far and exits with 130; a run that
+failed (a non-finite loss, a cluster whose task failed twice) exits with 1.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.")
+
+SetOpt = typer.Option(None, "--set", help="override a scenario key: KEY.PATH=VALUE (repeatable)")
+OutOpt = typer.Option(Path("runs"), "--out", help="folder that holds the run folders")
+QuietOpt = typer.Option(False, "--quiet", "-q", help="no progress bars or tables (for scripts)")
+BackendOpt = typer.Option("local", "--backend", help="local (in-process) or ray")
+AddressOpt = typer.Option(None, "--address", help="join a running Ray cluster (host:port)")
+
+
+def _consoles(quiet: bool):
+    from rich.console import Console
+
+    return Console(quiet=quiet), Console(stderr=True, quiet=quiet)
+
+
+def _fail(message: str, code: int = 2) -> None:
+    first = " ".join(str(message).split()) or "unknown error"
+    print(f"error: {first}", file=sys.stderr)
+    raise typer.Exit(code)
+
+
+def _guard(fn: Callable[[], int]) -> None:
+    """Run a command body; user errors become one line on stderr and exit 2."""
+    from multiswipt.config import ScenarioError
+    from multiswipt.orchestration.run_dir import UserError
+
+    debug = bool(os.environ.get("MULTISWIPT_DEBUG"))
+    try:
+        code = fn()
+    except typer.Exit:
+        raise
+    except (ScenarioError, UserError) as err:
+        if debug:
+            raise
+        _fail(str(err))
+    except ValueError as err:
+        if debug:
+            raise
+        _fail(str(err))
+    except PermissionError as err:
+        if debug:
+            raise
+        _fail(f"{err.filename}: permission denied")
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        raise typer.Exit(130) from None
+    raise typer.Exit(code or 0)
+
+
+def _backend(backend: str) -> str:
+    from multiswipt.orchestration.backends import BACKENDS
+
+    if backend not in BACKENDS:
+        _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    return backend
+
+
+def _load(scenario: Path, overrides: list[str] | None):
+    from multiswipt.config import load_scenario
+
+    return load_scenario(scenario, overrides or [])
+
+
+@app.command()
+def run(
+    scenario: Path | None = typer.Argument(None, help="scenario YAML file"),
+    set_: list[str] | None = SetOpt,
+    out: Path = OutOpt,
+    quiet: bool = QuietOpt,
+    backend: str = BackendOpt,
+    address: str | None = AddressOpt,
+    resume: Path | None = typer.Option(None, "--resume", help="continue the run in RUN_DIR"),
+) -> None:
+    """Partition, train, evaluate and report into a new run folder."""
+
+    def body() -> int:
+        from multiswipt.orchestration.run import resume_run, start_run, summary_table
+        from multiswipt.orchestration.training import install_signal_handlers
+
+        b = _backend(backend)
+        out_console, err_console = _consoles(quiet)
+        if resume is not None:
+            if scenario is not None or set_:
+                _fail("--resume: give only the run folder (its scenario.yaml is used as it is)")
+        elif scenario is None:
+            _fail("run: missing SCENARIO (or --resume RUN_DIR)")
+        restore = install_signal_handlers()
+        try:
+            if resume is not None:
+                outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
+                                     console=err_console)
+            else:
+                sc = _load(scenario, set_)
+                outcome = start_run(sc, out, backend=b, address=address, quiet=quiet,
+                                    console=err_console)
+        finally:
+            restore()
+        for m in outcome.messages:
+            print(f"{'error' if outcome.exit_code else 'note'}: {m}", file=sys.stderr)
+        if outcome.status == "interrupted":
+            print(f"interrupted: checkpoint and metrics so far in {outcome.run_dir}; "
+                  f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
+        else:
+            summary_table(outcome.metrics, out_console)
+            t = outcome.timing
+            out_console.print(f"run folder: {outcome.run_dir}  (train {t.get('train_wall_s', 0):.1f} s, "
+                              f"eval {t.get('eval_s', 0):.1f} s)")
+        if quiet:
+            print(outcome.run_dir)
+        return outcome.exit_code
+
+    _guard(body)
+
+
+@app.command()
+def scale(
+    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    uavs: str = typer.Option("1,2,4,8,16", "--uavs", help="comma-separated UAV counts"),
+    seeds: int = typer.Option(1, "--seeds", min=1, help="training seeds per UAV count"),
+    set_: list[str] | None = SetOpt,
+    out: Path = OutOpt,
+    quiet: bool = QuietOpt,
+    backend: str = BackendOpt,
+    address: str | None = AddressOpt,
+) -> None:
+    """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and plots."""
+
+    def body() -> int:
+        from multiswipt.orchestration.scale import parse_counts, run_scale
+        from multiswipt.orchestration.training import install_signal_handlers
+
+        b = _backend(backend)
+        counts = parse_counts(uavs)
+        sc = _load(scenario, set_)
+        out_console, err_console = _consoles(quiet)
+        restore = install_signal_handlers()
+        try:
+            outcome = run_scale(sc, counts, seeds, out, backend=b, address=address, quiet=quiet,
+                                console=out_console)
+        finally:
+            restore()
+        if quiet:
+            print(outcome.run_dir)
+        return outcome.exit_code
+
+    _guard(body)
+
+
+@app.command()
+def evaluate(
+    run_dir: Path = typer.Argument(..., help="a run folder"),
+    episodes: int | None = typer.Option(None, "--episodes", min=1, help="episodes per evaluation"),
+    cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
+    render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
+    quiet: bool = QuietOpt,
+) -> None:
+    """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
+
+    def body() -> int:
+        from multiswipt.orchestration.inspect_run import evaluate_run
+
+        out_console, _ = _consoles(quiet)
+        outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,
+                               console=out_console)
+        if quiet:
+            print(outcome)
+        return 0
+
+    _guard(body)
+
+
+@app.command()
+def inspect(
+    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    set_: list[str] | None = SetOpt,
+) -> None:
+    """Link budget, derived figures and partition summary of a scenario."""
+
+    def body() -> int:
+        from rich.console import Console
+
+        from multiswipt.inspect import print_inspect
+
+        sc = _load(scenario, set_)
+        print_inspect(sc, Console())
+        return 0
+
+    _guard(body)
+
+
+def main(argv: list[str] | None = None) -> Any:
+    """Console-script entry point."""
+    return app(args=argv, prog_name="multiswipt")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,143 @@
+"""Where training jobs run: in this process (``local``) or as Ray tasks (``ray``).
+
+Both backends run the very same ``run_job`` on the very same ``Job``s (each independent cluster
+in its own ``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is
+retried once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from multiswipt.config import Scenario
+from multiswipt.network import Network
+from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.training import STOP, Job, JobResult, run_job
+
+BACKENDS = ("local", "ray")
+#: Comma-separated job names whose Ray task raises (tests of the failure path).
+FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
+
+
+def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: bool) -> JobResult:
+    if fail:
+        raise RuntimeError(f"{job.name}: injected failure ({FAIL_ENV})")
+    return run_job(scenario, network, job, resume=resume, carry_checkpoint=True)
+
+
+def _point_task(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    import torch
+
+    torch.set_num_threads(1)
+    return fn(*args, **kwargs)
+
+
+def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
+    """Start (or join) Ray; one-line errors when it is missing or unreachable."""
+    try:
+        import ray
+    except ImportError:
+        raise UserError("--backend ray: Ray is not installed (pip install 'multiswipt[ray]')") from None
+    if ray.is_initialized():
+        return ray
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                              "configure_logging": False}
+    try:
+        if address:
+            ray.init(address=address, **kwargs)
+        else:
+            cpus = num_cpus or int(os.environ.get("MULTISWIPT_RAY_CPUS", "0")) or None
+            ray.init(num_cpus=cpus, **kwargs)
+    except Exception as err:  # ConnectionError, RuntimeError, ValueError from a bad address
+        where = address or "a local instance"
+        raise UserError(f"--address: cannot start or join Ray at {where} ({str(err).splitlines()[0]})") from None
+    return ray
+
+
+def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str = "local",
+             address: str | None = None, resume: bool = False,
+             progress: Callable[[str, int, int, float], None] | None = None,
+             tb_dir: str | None = None) -> list[JobResult]:
+    """Run every job; results in job order."""
+    if backend == "local" or len(jobs) <= 1:
+        results = []
+        for job in jobs:
+            results.append(run_job(scenario, network, job, resume=resume, progress=progress,
+                                   tb_dir=tb_dir))
+            if STOP:
+                # Jobs not yet started are left as they are; a resume starts them.
+                results.extend(JobResult(j.name, j.clusters, status="interrupted",
+                                         message=f"{j.name}: not started")
+                               for j in jobs[len(results):])
+                break
+        return results
+    ray = ray_init(address)
+    task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
+    failing = set(filter(None, os.environ.get(FAIL_ENV, "").split(",")))
+    refs = [task.remote(scenario, network, job, resume, job.name in failing) for job in jobs]
+    results: list[JobResult | None] = [None] * len(jobs)
+    pending = dict(zip(refs, range(len(jobs))))
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+        if STOP and not done:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            for i in pending.values():
+                results[i] = JobResult(jobs[i].name, jobs[i].clusters, status="interrupted",
+                                       message=f"{jobs[i].name}: cancelled by signal")
+            break
+        for ref in done:
+            i = pending.pop(ref)
+            try:
+                res = ray.get(ref)
+            except Exception as err:
+                first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
+                res = JobResult(jobs[i].name, jobs[i].clusters, status="failed",
+                                message=f"{jobs[i].name}: Ray task failed twice ({first})")
+            _materialise(res, jobs[i])
+            results[i] = res
+            if progress is not None and res.curves:
+                progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
+    return [r for r in results if r is not None]
+
+
+def _materialise(res: JobResult, job: Job) -> None:
+    """Write a remote job's final checkpoint where the driver expects it, if it is not there."""
+    if not res.checkpoint or job.ckpt_dir is None:
+        return
+    where = Path(job.ckpt_dir) / job.name
+    if not where.is_dir():
+        where.mkdir(parents=True)
+        for name, data in res.checkpoint.items():
+            (where / name).write_bytes(data)
+    res.checkpoint = {}
+
+
+def run_points(fn: Callable[..., Any], calls: list[tuple[tuple, dict]], backend: str,
+               address: str | None = None) -> list[Any]:
+    """Run independent calls ``fn(*args, **kwargs)`` (scale points); exceptions are returned."""
+    if backend == "local":
+        out = []
+        for args, kwargs in calls:
+            try:
+                out.append(fn(*args, **kwargs))
+            except UserError:
+                raise
+            except Exception as err:  # noqa: BLE001 - reported per point
+                out.append(err)
+            if STOP:
+                break
+        return out
+    ray = ray_init(address)
+    task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_point_task)
+    refs = [task.remote(fn, *args, **kwargs) for args, kwargs in calls]
+    out = []
+    for ref in refs:
+        try:
+            out.append(ray.get(ref))
+        except Exception as err:  # noqa: BLE001
+            out.append(err)
+    return out

@@ -1,0 +1,134 @@
+"""Deterministic evaluation on fixed seeds, per cluster and fleet-wide, and the heuristic
+baselines on the same seeds (each heuristic bound to the evaluation env's core).
+
+Episode ``j`` of an evaluation is ``env.reset(seed=seeds[j])``, so anyone can replay it with the
+fleet env alone. Figures are means over the episodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from multiswipt.config import Scenario
+from multiswipt.network import Network
+
+
+class RowsController:
+    """Several controllers, each acting for some rows (UAVs) of one env."""
+
+    def __init__(self, parts: list[tuple[list[int], Any]], n_rows: int) -> None:
+        self.parts = parts
+        self.n_rows = n_rows
+
+    def act(self, obs: np.ndarray, deterministic: bool = True,
+            episode_start: np.ndarray | None = None) -> np.ndarray:
+        out = np.zeros((self.n_rows, 2), dtype=np.float32)
+        for rows, ctrl in self.parts:
+            start = None if episode_start is None else np.asarray(episode_start)[rows]
+            out[rows] = ctrl.act(obs[rows], deterministic, start)
+        return out
+
+    def reset(self) -> None:
+        for _, ctrl in self.parts:
+            if hasattr(ctrl, "reset"):
+                ctrl.reset()
+
+
+def run_episodes(core, controller, seeds: list[int], keep_trails: bool = False,
+                 frames: Callable[[Any], None] | None = None) -> dict[str, Any]:
+    """Run one deterministic episode per seed on ``core``; per-episode cluster and fleet figures."""
+    horizon = core.scenario.physics.horizon_slots
+    clusters: list[dict[str, np.ndarray]] = []
+    fleets: list[dict[str, float]] = []
+    trails = None
+    for j, s in enumerate(seeds):
+        obs = core.reset_seeded(int(s))
+        if hasattr(controller, "reseed"):
+            controller.reseed(int(s))
+        if hasattr(controller, "reset"):
+            controller.reset()
+        start = np.ones(core.n_uavs, dtype=bool)
+        if frames is not None and j == 0:
+            frames(core)
+        for _ in range(horizon):
+            act = controller.act(obs, deterministic=True, episode_start=start)
+            start = None
+            obs, _, _, _ = core.step(act)
+            if frames is not None and j == 0:
+                frames(core)
+        clusters.append(core.metrics.clusters())
+        fleets.append(core.metrics.fleet())
+        if keep_trails and j == 0:
+            trails = np.array(core.trails)  # (T+1, N, 2)
+    return {"clusters": clusters, "fleet": fleets, "trails": trails}
+
+
+def summarise(scenario: Scenario, network: Network, cluster_ids: list[int], raw: dict[str, Any]
+              ) -> dict[str, Any]:
+    """Means over episodes: a list of per-cluster dicts and a fleet dict."""
+    sizes = network.partition.sizes()
+    keys = list(raw["clusters"][0])
+    rows = []
+    for n, c in enumerate(cluster_ids):
+        row: dict[str, Any] = {"cluster": int(c), "n_terminals": int(sizes[c])}
+        for k in keys:
+            row[k] = float(np.mean([ep[k][n] for ep in raw["clusters"]]))
+        rows.append(row)
+    fleet = {k: float(np.mean([ep[k] for ep in raw["fleet"]])) for k in raw["fleet"][0]}
+    fleet["episode_returns"] = [float(ep["return"]) for ep in raw["fleet"]]
+    return {"clusters": rows, "fleet": fleet}
+
+
+def evaluate_controller(scenario: Scenario, network: Network, make_controller: Callable[[Any], Any],
+                        seeds: list[int], clusters: list[int] | None = None,
+                        keep_trails: bool = False, frames: Callable[[Any], None] | None = None
+                        ) -> dict[str, Any]:
+    """Evaluate the controller ``make_controller(core)`` on a fresh env over ``clusters``."""
+    from multiswipt.envs.fleet_v0 import FleetEnv
+
+    env = FleetEnv(scenario, network=network,
+                   clusters=None if clusters is None else np.asarray(clusters, dtype=np.int64))
+    core = env.core
+    ctrl = make_controller(core)
+    raw = run_episodes(core, ctrl, seeds, keep_trails=keep_trails, frames=frames)
+    out = summarise(scenario, network, core.cluster_ids.tolist(), raw)
+    if keep_trails:
+        out["trails"] = raw["trails"]
+    return out
+
+
+def heuristic_factory(name: str, seed: int) -> Callable[[Any], Any]:
+    """``core -> controller`` for a heuristic baseline."""
+    from multiswipt.heuristics import make_heuristic
+
+    return lambda core: make_heuristic(name, core, seed=seed)
+
+
+def evaluate_baselines(scenario: Scenario, network: Network, seeds: list[int],
+                       names: list[str] | None = None, keep_trails: bool = False
+                       ) -> dict[str, dict[str, Any]]:
+    """Every baseline of ``eval.baselines`` on the fleet, on the same seeds."""
+    names = list(scenario.eval.baselines if names is None else names)
+    return {n: evaluate_controller(scenario, network, heuristic_factory(n, seeds[0]), seeds,
+                                   keep_trails=keep_trails) for n in names}
+
+
+#: Figures compared against the baselines (summary, clusters.csv, margins).
+COMPARED = ("return", "mean_energy_uj", "final_energy_uj", "jain")
+
+
+def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Policy minus baseline, fleet-wide, for each compared figure (and in percent)."""
+    out: dict[str, Any] = {}
+    for name, res in baselines.items():
+        b = res["fleet"]
+        d: dict[str, float | None] = {}
+        for k in COMPARED:
+            diff = policy_fleet[k] - b[k]
+            d[k] = diff
+            d[f"{k}_pct"] = 100.0 * diff / abs(b[k]) if abs(b[k]) > 1e-12 else None
+        out[name] = d
+    return out

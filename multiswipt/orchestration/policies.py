@@ -1,0 +1,106 @@
+"""From a scenario's ``agent`` section to the thing that acts: a ``PolicyMap`` of learners, or a
+heuristic bound to an env's core. The only module of the orchestrator that touches ``agents``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.config import Scenario
+from multiswipt.orchestration.run_dir import UserError
+
+
+def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
+    """The hyperparameter overrides of a learner, with the replay buffer sized to the run.
+
+    Unless the scenario sets ``buffer_size``, the buffer holds every transition the run makes
+    (never more than the preset's capacity), so a buffer that never wraps behaves exactly as the
+    preset's would while not reserving a million rows.
+    """
+    hp = dict(scenario.agent.hyperparameters)
+    if scenario.agent.algorithm != "ppo" and "buffer_size" not in hp:
+        from agents import preset
+
+        cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
+        need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
+        hp["buffer_size"] = int(min(cap, need))
+    return hp
+
+
+def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_space, seed: int):
+    """A ``PolicyMap`` over ``agent_ids``: shared (one learner) or independent (one per agent).
+
+    Hyperparameter errors of the agents package become one-line ``UserError``s.
+    """
+    from agents import PolicyMap, make_learner, with_agent_id
+
+    a = scenario.agent
+    id_in_obs = a.id_in_obs and a.sharing == "shared"
+    space = with_agent_id(obs_space, len(agent_ids)) if id_in_obs else obs_space
+
+    counter = iter(range(10**6))
+
+    def make(num_envs: int):
+        # Independent learners over several agents get distinct seeds in agent order.
+        k = next(counter)
+        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, profile=a.profile,
+                            overrides=learner_overrides(scenario, num_envs), seed=seed + 7919 * k,
+                            device="cpu")
+
+    try:
+        return PolicyMap(agent_ids, sharing=a.sharing if len(agent_ids) > 1 else "shared", make=make,
+                         id_in_obs=id_in_obs)
+    except ValueError as err:
+        msg = str(err)
+        raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
+    except TypeError as err:
+        raise UserError(f"agent.hyperparameters: {err}") from None
+
+
+def check_agent(scenario: Scenario) -> None:
+    """Build the scenario's learner once on a dummy space, so bad overrides fail before any work."""
+    if not scenario.agent.learned:
+        return
+    from gymnasium import spaces
+
+    box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+    make_policy_map(scenario, ["uav_0"], box, box, seed=0)
+
+
+def learner_seed(scenario: Scenario, job_index: int) -> int:
+    """Seed of a training job's learner: the train seed, and the cluster for independent jobs."""
+    return int(np.random.SeedSequence([scenario.train.seed, 17, job_index]).generate_state(1)[0])
+
+
+class PolicyController:
+    """A ``PolicyMap`` behind the array interface the heuristics have (rows = UAVs of an env)."""
+
+    def __init__(self, policy_map, agent_ids: list[str]) -> None:
+        self.pm = policy_map
+        self.agent_ids = list(agent_ids)
+
+    def act(self, obs: np.ndarray, deterministic: bool = True,
+            episode_start: np.ndarray | None = None) -> np.ndarray:
+        d = dict(zip(self.agent_ids, obs))
+        starts = (False if episode_start is None
+                  else {a: bool(s) for a, s in zip(self.agent_ids, np.asarray(episode_start).reshape(-1))})
+        out = self.pm.act(d, deterministic=deterministic, episode_start=starts)
+        return np.stack([np.asarray(out[a], dtype=np.float32) for a in self.agent_ids])
+
+    def reset(self) -> None:
+        pass
+
+
+def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], obs_space,
+                    action_space):
+    """A policy map restored from a checkpoint folder, with one-line errors."""
+    pm = make_policy_map(scenario, agent_ids, obs_space, action_space, seed=0)
+    if not (directory / "policy_map.json").exists():
+        raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
+    try:
+        pm.load(directory)
+    except Exception as err:  # torch/pickle/zip/json raise many types on a damaged file
+        raise UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})") from None
+    return pm

@@ -1,0 +1,423 @@
+"""``multiswipt run``: partition, build the fleet env, train, evaluate, report, into a run folder.
+
+Run folder::
+
+    scenario.yaml      the resolved scenario (every default filled in)
+    run.json           status (running / interrupted / failed / partial / done), jobs, backend
+    partition.csv      terminal -> cluster, positions, initial battery
+    metrics.json       evaluation of the policy and the baselines, margins (no wall times)
+    timing.json        wall seconds of training and evaluation (kept apart so metrics.json is
+                       reproducible)
+    clusters.csv       one row per cluster: policy figures and each baseline's
+    curves.csv         per training episode and cluster: return and every reward term
+    losses.csv         per training episode and job: mean of each loss
+    evals.csv          periodic evaluations during training (train.eval_interval)
+    checkpoints/<job>/ policy map (learners, replay buffers), trainer state
+    plots/             learning_curves, clusters_vs_baselines, fleet_top_view, trajectory_3d
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.config import Scenario, load_scenario, scenario_to_yaml
+from multiswipt.network import Network, build_network
+from multiswipt.orchestration import backends
+from multiswipt.orchestration.evaluation import (
+    COMPARED,
+    RowsController,
+    evaluate_baselines,
+    evaluate_controller,
+    margins,
+)
+from multiswipt.orchestration.policies import (
+    PolicyController,
+    check_agent,
+    learner_seed,
+    load_policy_map,
+)
+from multiswipt.orchestration.run_dir import (
+    UserError,
+    atomic_write_text,
+    create_unique_dir,
+    latest_dir,
+    read_json,
+    run_name,
+    write_csv,
+    write_json,
+)
+from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
+
+EXIT_INTERRUPTED = 130
+EXIT_FAILED = 1
+
+
+@dataclass
+class RunOutcome:
+    """What a run ended with."""
+
+    run_dir: Path
+    status: str
+    exit_code: int
+    metrics: dict[str, Any] = field(default_factory=dict)
+    messages: list[str] = field(default_factory=list)
+    timing: dict[str, float] = field(default_factory=dict)
+
+
+def make_jobs(scenario: Scenario, run_dir: Path, network: Network) -> list[Job]:
+    """Shared: one job over the fleet; independent: one job per cluster, each in its own env."""
+    if not scenario.agent.learned:
+        return []
+    ckpt = str(run_dir / "checkpoints")
+    if scenario.agent.sharing == "shared":
+        return [Job("fleet", None, learner_seed(scenario, 0), ckpt)]
+    return [Job(f"cluster_{k}", [k], learner_seed(scenario, k + 1), ckpt)
+            for k in range(network.n_uavs)]
+
+
+def write_partition(network: Network, path: Path) -> None:
+    part = network.partition
+    rows = [{"terminal": i, "cluster": int(part.labels[i]), "x_m": float(p[0]), "y_m": float(p[1]),
+             "initial_battery_uj": float(network.initial_battery_j[i] * 1e6),
+             "weight": float(part.weights[i])}
+            for i, p in enumerate(network.layout.positions_m)]
+    write_csv(path, rows)
+
+
+def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
+                   clusters: list[int] | None = None):
+    """``core -> controller`` of the trained policy (from its checkpoints) over ``clusters``."""
+    from multiswipt.envs.fleet_v0 import FleetEnv
+
+    if not scenario.agent.learned:
+        from multiswipt.orchestration.evaluation import heuristic_factory
+
+        return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])
+    ckpt = run_dir / "checkpoints"
+
+    def load(job: Job, agent_ids: list[str]):
+        env = FleetEnv(scenario, network=network,
+                       clusters=None if job.clusters is None else np.asarray(job.clusters))
+        where = latest_dir(ckpt / job.name)
+        if where is None:
+            raise UserError(f"{ckpt / job.name}: missing checkpoint")
+        pm = load_policy_map(scenario, where, list(env.possible_agents),
+                             env.observation_space(env.possible_agents[0]),
+                             env.action_space(env.possible_agents[0]))
+        return pm
+
+    def make(core):
+        ids = core.cluster_ids.tolist()
+        agents = [f"uav_{c}" for c in ids]
+        if scenario.agent.sharing == "shared":
+            pm = load(jobs[0], [])
+            if len(ids) == network.n_uavs:
+                return PolicyController(pm, agents)
+            # A shared policy over a subset of clusters: rows act through the fleet's map.
+            learner = next(iter(pm.learners.values()))
+            return _SubsetShared(pm, learner, ids, network.n_uavs)
+        parts = []
+        by_cluster = {j.clusters[0]: j for j in jobs}
+        for n, c in enumerate(ids):
+            pm = load(by_cluster[c], [])
+            parts.append(([n], PolicyController(pm, [f"uav_{c}"])))
+        return RowsController(parts, len(ids))
+
+    return make
+
+
+class _SubsetShared:
+    """A shared fleet policy acting for some clusters only (one-hot ids keep their fleet index)."""
+
+    def __init__(self, pm, learner, ids: list[int], n_total: int) -> None:
+        self.pm, self.learner, self.ids, self.n_total = pm, learner, ids, n_total
+
+    def act(self, obs, deterministic=True, episode_start=None):
+        o = np.asarray(obs, np.float32)
+        if self.pm.id_in_obs:
+            o = np.concatenate([o, np.eye(self.n_total, dtype=np.float32)[self.ids]], axis=1)
+        return np.asarray(self.learner.act(o, deterministic, episode_start), np.float32)
+
+    def reset(self):
+        pass
+
+
+def _cluster_table(scenario: Scenario, policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
+                   statuses: dict[int, str]) -> list[dict[str, Any]]:
+    from multiswipt.metrics import ENERGY_PARTS
+
+    rows = []
+    by = {c["cluster"]: c for c in policy["clusters"]}
+    for k in sorted(set(by) | set(statuses)):
+        row: dict[str, Any] = {"cluster": k, "status": statuses.get(k, "done")}
+        c = by.get(k)
+        if c is not None:
+            row.update({
+                "n_terminals": c["n_terminals"], "return": c["return"],
+                "mean_energy_uj": c["mean_energy_uj"], "final_energy_uj": c["final_energy_uj"],
+                "jain": c["jain"], "final_jain": c["final_jain"], "energy_total_j": c["energy_total_j"],
+                **{f"energy_{p}": c[f"energy_{p}"] for p in ENERGY_PARTS},
+                "tasks_offloaded": c["tasks_offloaded"], "tasks_local": c["tasks_local"],
+                "tasks_dropped": c["tasks_dropped"], "out_of_bound_slots": c["out_of_bound_slots"],
+            })
+        for name, res in baselines.items():
+            b = next((x for x in res["clusters"] if x["cluster"] == k), None)
+            if b is None:
+                continue
+            for key in COMPARED:
+                row[f"{name}_{key}"] = b[key]
+                if c is not None:
+                    row[f"{key}_vs_{name}"] = c[key] - b[key]
+        rows.append(row)
+    return rows
+
+
+def _fleet_curves(curves: list[dict[str, Any]], network: Network) -> list[dict[str, Any]]:
+    """Per-episode fleet rows: sums of returns and terms, terminal-weighted mean battery."""
+    sizes = network.partition.sizes()
+    by_ep: dict[int, list[dict[str, Any]]] = {}
+    for r in curves:
+        by_ep.setdefault(int(r["episode"]), []).append(r)
+    out = []
+    for ep in sorted(by_ep):
+        rows = by_ep[ep]
+        if len(rows) != network.n_uavs:
+            continue
+        f: dict[str, Any] = {"episode": ep, "step": rows[0]["step"], "cluster": "fleet"}
+        w = np.array([sizes[int(r["cluster"])] for r in rows], float)
+        for k in CURVE_FIGURES:
+            vals = np.array([float(r[k]) for r in rows])
+            if k in ("mean_energy_uj", "final_energy_uj"):
+                f[k] = float((vals * w).sum() / w.sum())
+            elif k in ("jain", "final_jain"):
+                f[k] = ""
+            else:
+                f[k] = float(vals.sum())
+        out.append(f)
+    return out
+
+
+def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
+    curves, losses, evals = [], [], []
+    for r in results:
+        curves += r.curves
+        losses += r.losses
+        evals += r.evals
+    curves.sort(key=lambda r: (int(r["episode"]), int(r["cluster"])))
+    return curves, losses, evals
+
+
+def _progress(quiet: bool, total_steps: int, console):
+    """A rich progress bar (steps/s, recent return, time left) and its callback; None when quiet."""
+    if quiet or total_steps <= 0:
+        return None, None
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    prog = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("{task.fields[rate]} steps/s"), TextColumn("return {task.fields[ret]}"),
+                    TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
+                    console=console, transient=False)
+    task = prog.add_task("train", total=total_steps, rate="-", ret="-")
+    done: dict[str, int] = {}
+    t0 = time.perf_counter()
+    start = {"steps": None}
+
+    def cb(job: str, steps: int, total: int, ret: float) -> None:
+        done[job] = steps
+        n = sum(done.values())
+        if start["steps"] is None:
+            start["steps"] = n
+        dt = max(time.perf_counter() - t0, 1e-9)
+        rate = f"{(n - start['steps']) / dt:.0f}"
+        prog.update(task, completed=n, description=f"train {job}", rate=rate, ret=f"{ret:.0f}")
+
+    return prog, cb
+
+
+def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
+            address: str | None = None, quiet: bool = False, console=None) -> RunOutcome:
+    """Train (or continue), evaluate and report in ``run_dir``."""
+    from multiswipt import report
+
+    STOP.clear()
+    network = build_network(scenario)
+    jobs = make_jobs(scenario, run_dir, network)
+    run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
+                "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
+                "status": "running", "jobs": [j.name for j in jobs]}
+    write_json(run_dir / "run.json", run_info)
+    if not (run_dir / "partition.csv").exists():
+        write_partition(network, run_dir / "partition.csv")
+    (run_dir / "plots").mkdir(exist_ok=True)
+
+    # -- train ------------------------------------------------------------------------------
+    horizon = scenario.physics.horizon_slots
+    from multiswipt.orchestration.training import episodes_for
+
+    total = episodes_for(scenario.train.steps, horizon) * horizon * max(len(jobs), 1)
+    prog, cb = _progress(quiet, total if jobs else 0, console)
+    tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
+    t_train = time.perf_counter()
+    if prog is not None:
+        prog.start()
+    try:
+        results = backends.run_jobs(scenario, network, jobs, backend=backend, address=address,
+                                    resume=resume, progress=cb, tb_dir=tb_dir)
+    finally:
+        if prog is not None:
+            prog.stop()
+    train_s = time.perf_counter() - t_train
+    curves, losses, evals = _merge_results(results)
+    write_csv(run_dir / "curves.csv", curves + _fleet_curves(curves, network),
+              ["episode", "step", "cluster", *CURVE_FIGURES])
+    if losses:
+        write_csv(run_dir / "losses.csv", losses)
+    if evals:
+        write_csv(run_dir / "evals.csv", evals)
+    report.learning_curves(curves, run_dir / "plots" / "learning_curves.png")
+
+    statuses = {}
+    messages = []
+    for r in results:
+        for c in (r.clusters if r.clusters is not None else range(network.n_uavs)):
+            statuses[int(c)] = r.status
+        if r.message:
+            messages.append(r.message)
+    train_wall = sum(r.wall_s for r in results)
+    base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
+            "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
+            "n_terminals": int(network.layout.n_terminals), "train_seed": scenario.train.seed,
+            "train": {r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps}
+                      for r in results}}
+    timing = {"train_wall_s": train_wall, "train_elapsed_s": train_s}
+
+    if any(r.status == "interrupted" for r in results) or STOP:
+        base["status"] = "interrupted"
+        base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
+        write_json(run_dir / "metrics.json", base)
+        write_json(run_dir / "timing.json", timing)
+        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages})
+        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages, timing)
+
+    # -- evaluate ---------------------------------------------------------------------------
+    t_eval = time.perf_counter()
+    seeds = scenario.eval.seed_list
+    ok_jobs = [j for j, r in zip(jobs, results) if r.status == "done"]
+    failed = [r for r in results if r.status != "done"]
+    trails = None
+    if not failed:
+        res = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
+                                  seeds, keep_trails=True)
+        trails = res.pop("trails")
+        policy = res
+    else:
+        # Some clusters have no policy: evaluate the others, each on its own cluster.
+        rows = []
+        for j in ok_jobs:
+            ids = j.clusters if j.clusters is not None else list(range(network.n_uavs))
+            r = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, ok_jobs),
+                                    seeds, clusters=ids)
+            rows += r["clusters"]
+        policy = {"clusters": rows, "fleet": None}
+    baselines = evaluate_baselines(scenario, network, seeds)
+    eval_s = time.perf_counter() - t_eval
+    timing["eval_s"] = eval_s
+
+    metrics = dict(base)
+    metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")
+    metrics["eval"] = {"seeds": seeds, "policy": policy, "baselines": baselines}
+    if policy["fleet"] is not None:
+        metrics["margins"] = margins(policy["fleet"], baselines)
+    if messages:
+        metrics["messages"] = messages
+    write_json(run_dir / "metrics.json", metrics)
+    write_json(run_dir / "timing.json", timing)
+    write_csv(run_dir / "clusters.csv", _cluster_table(scenario, policy, baselines, statuses))
+
+    label = scenario.agent.algorithm
+    ids = [c["cluster"] for c in policy["clusters"]]
+    if policy["clusters"]:
+        report.cluster_bars(policy, baselines, label, run_dir / "plots" / "clusters_vs_baselines.png")
+    all_ids = list(range(network.n_uavs))
+    report.fleet_top_view(network, trails, all_ids, run_dir / "plots" / "fleet_top_view.png")
+    sizes = network.partition.sizes()
+    focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
+    focus = min(focus, network.n_uavs - 1)
+    report.trajectory_3d(network, trails, all_ids, focus, scenario.physics.altitude_m,
+                         run_dir / "plots" / "trajectory_3d.png")
+    status = metrics["status"]
+    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
+    code = 0 if status == "done" else EXIT_FAILED
+    del ids
+    return RunOutcome(run_dir, status, code, metrics, messages, timing)
+
+
+def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
+    """A new run folder for ``scenario`` (never an existing one), then ``execute``."""
+    check_agent(scenario)
+    run_dir = create_unique_dir(out_root, run_name(scenario))
+    atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
+    return execute(scenario, run_dir, resume=False, **kwargs)
+
+
+def open_run(run_dir: str | Path) -> tuple[Path, Scenario]:
+    """A run folder and its resolved scenario, with one-line errors."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: no such run folder")
+    if not (run_dir / "scenario.yaml").exists():
+        raise UserError(f"{run_dir}: not a run folder (no scenario.yaml)")
+    return run_dir, load_scenario(run_dir / "scenario.yaml")
+
+
+def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
+    """Continue an interrupted run in its own folder, from its checkpoints."""
+    run_dir, scenario = open_run(run_dir)
+    info = read_json(run_dir / "run.json")
+    if info.get("status") == "done":
+        raise UserError(f"{run_dir}: the run is already complete")
+    check_agent(scenario)
+    return execute(scenario, run_dir, resume=True, **kwargs)
+
+
+def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -> None:
+    """The short summary printed at the end of a run: fleet figures and margins."""
+    from rich.table import Table
+
+    ev = metrics.get("eval")
+    if not ev:
+        return
+    table = Table(title=f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
+                        f"{metrics['n_terminals']} terminals, {len(ev['seeds'])} seeds)")
+    for col in ("policy", "return", "mean battery uJ", "final battery uJ", "Jain", "energy J",
+                "offloaded", "dropped"):
+        table.add_column(col, justify="right" if col != "policy" else "left")
+    rows = []
+    if ev["policy"]["fleet"] is not None:
+        rows.append((f"{metrics['algorithm']} ({metrics['sharing']})", ev["policy"]["fleet"]))
+    rows += list((n, r["fleet"]) for n, r in ev["baselines"].items())
+    for name, f in rows:
+        table.add_row(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}",
+                      f"{f['final_energy_uj']:.1f}", f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}",
+                      f"{f['tasks_offloaded']:.0f}", f"{f['tasks_dropped']:.0f}")
+    console.print(table)
+    for name, m in (metrics.get("margins") or {}).items():
+        if name not in ("hover", "random"):
+            continue
+        r, e = m["return"], m["mean_energy_uj"]
+        rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
+        ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
+        verdict = "beats" if r > 0 and e > 0 else "does not beat"
+        console.print(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")

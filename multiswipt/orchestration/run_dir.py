@@ -1,0 +1,168 @@
+"""Run folders: naming, atomic writes, never overwriting, and the state a resume needs.
+
+A run folder is ``<root>/<scenario>__<algo>__<sharing>__n<uavs>__s<seed>__<time>/``. Every file in
+it is written atomically (a temporary file in the same folder, then ``os.replace``), so a run
+stopped at any moment leaves either the old or the new version of a file, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from multiswipt.config import Scenario
+
+
+class UserError(Exception):
+    """An error the user can fix (bad path, missing checkpoint ...): printed as one line."""
+
+
+def run_name(scenario: Scenario, stamp: str | None = None) -> str:
+    """``<scenario>__<algo>__<sharing>__n<uavs>__s<seed>__<time>``."""
+    stamp = stamp or time.strftime("%Y%m%d-%H%M%S")
+    a = scenario.agent
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in scenario.name) or "scenario"
+    return f"{safe}__{a.algorithm}__{a.sharing}__n{scenario.fleet.n_uavs}__s{scenario.train.seed}__{stamp}"
+
+
+def create_unique_dir(root: str | os.PathLike[str], name: str) -> Path:
+    """Create ``root/name`` (or ``name-1``, ``name-2`` ...): an existing folder is never reused."""
+    root = Path(root)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"{root}: cannot create the output folder ({err.strerror or err})") from None
+    if not root.is_dir():
+        raise UserError(f"{root}: is not a folder")
+    if not os.access(root, os.W_OK | os.X_OK):
+        raise UserError(f"{root}: the output folder is not writable")
+    for k in range(1000):
+        path = root / (name if k == 0 else f"{name}-{k}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise UserError(f"{path}: cannot create the run folder ({err.strerror or err})") from None
+        return path
+    raise UserError(f"{root}: too many run folders named {name}")
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise UserError(f"{path}: cannot write ({err.strerror or err})") from None
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write text atomically (UTF-8)."""
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe values: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        try:
+            value = value.item()
+        except (ValueError, TypeError):
+            value = value.tolist()
+            return _clean(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write ``obj`` as indented JSON, atomically (numpy values converted, NaN -> null)."""
+    atomic_write_text(path, json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n")
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Read JSON with a one-line error when the file is missing or corrupt."""
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"{path}: missing")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        raise UserError(f"{path}: corrupt (not valid JSON)") from None
+
+
+def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
+              columns: list[str] | None = None) -> None:
+    """Write rows (dicts) as CSV atomically; columns default to the union of keys, in order."""
+    rows = list(rows)
+    if columns is None:
+        columns = []
+        for r in rows:
+            for k in r:
+                if k not in columns:
+                    columns.append(k)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: _fmt(r.get(k, "")) for k in columns})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _fmt(value: Any) -> Any:
+    value = _clean(value)
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+def read_csv(path: str | os.PathLike[str]) -> list[dict[str, str]]:
+    """Rows of a CSV file as dicts of strings."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def replace_dir(tmp: Path, final: Path) -> None:
+    """Make the fully written folder ``tmp`` the new ``final``, keeping the old one until then.
+
+    The old version is renamed to ``<final>.old`` first, so at every moment one complete version
+    exists under ``final`` or ``final.old`` (``latest_dir`` finds it).
+    """
+    old = final.with_name(final.name + ".old")
+    if old.exists():
+        shutil.rmtree(old)
+    if final.exists():
+        os.replace(final, old)
+    os.replace(tmp, final)
+    if old.exists():
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def latest_dir(final: Path) -> Path | None:
+    """The complete version of a folder written by ``replace_dir`` (``final`` or ``final.old``)."""
+    if final.is_dir():
+        return final
+    old = final.with_name(final.name + ".old")
+    if old.is_dir():
+        return old
+    return None

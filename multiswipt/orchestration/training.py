@@ -1,0 +1,339 @@
+"""The training loop: one job = one policy map trained over one FleetEnv (the whole fleet, or one
+cluster simulated alone), in whole episodes of T slots.
+
+* Episode ``e`` of a job is reset with ``episode_seed(train.seed, e)``; cluster streams are keyed
+  by the cluster id, so cluster k sees the same episodes alone and inside the fleet.
+* Checkpoints are taken at episode boundaries: the policy map with its replay buffers, the
+  episode counter and the curves so far. Nothing else is needed to continue exactly.
+* ``STOP`` is a flag set by SIGINT/SIGTERM and checked every step; the job finishes the episode
+  under way (at most T steps), writes a checkpoint and returns ``interrupted``.
+* A non-finite loss stops the job without writing a checkpoint, so the last good one stays.
+"""
+
+from __future__ import annotations
+
+import math
+import pickle
+import random
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.config import Scenario
+from multiswipt.metrics import FIGURES
+from multiswipt.network import Network
+from multiswipt.orchestration.run_dir import UserError, latest_dir, replace_dir, write_json
+
+#: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
+CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "mean_energy_uj",
+                 "final_energy_uj", "jain", "final_jain", "energy_total_j", "served_slots",
+                 "out_of_bound_slots", "tasks_dropped")
+
+
+class StopFlag:
+    """Set by a signal handler; checked by the training loop every step."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def clear(self) -> None:
+        self.signum = None
+
+
+STOP = StopFlag()
+
+
+def install_signal_handlers() -> Callable[[], None]:
+    """SIGINT/SIGTERM set ``STOP`` (a second one aborts at once); returns a function restoring."""
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum, frame):
+        if STOP:
+            raise KeyboardInterrupt
+        STOP.signum = signum
+
+    for s in previous:
+        signal.signal(s, handler)
+
+    def restore() -> None:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+    return restore
+
+
+def episode_seed(train_seed: int, episode: int) -> int:
+    """The reset seed of training episode ``episode``."""
+    return int(np.random.SeedSequence([train_seed, 1, episode]).generate_state(1)[0])
+
+
+def episodes_for(steps: int, horizon: int) -> int:
+    """Whole episodes covering ``steps`` env steps."""
+    return math.ceil(steps / horizon) if steps > 0 else 0
+
+
+def interval_episodes(interval_steps: int, horizon: int) -> int:
+    """An interval in env steps as whole episodes (0 stays 0: only at the end)."""
+    return max(1, math.ceil(interval_steps / horizon)) if interval_steps > 0 else 0
+
+
+@dataclass
+class Job:
+    """One training job: a policy over the whole fleet (``clusters=None``) or over one cluster."""
+
+    name: str
+    clusters: list[int] | None
+    seed: int
+    ckpt_dir: str | None = None  # checkpoints go to <ckpt_dir>/<name>/
+
+
+@dataclass
+class JobResult:
+    """What a job returns (picklable, so Ray can carry it)."""
+
+    name: str
+    clusters: list[int] | None
+    status: str = "done"            # done | interrupted | failed
+    message: str = ""
+    episodes: int = 0
+    steps: int = 0
+    wall_s: float = 0.0
+    curves: list[dict[str, Any]] = field(default_factory=list)
+    losses: list[dict[str, Any]] = field(default_factory=list)
+    evals: list[dict[str, Any]] = field(default_factory=list)
+    checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
+
+
+def _set_threads(scenario: Scenario) -> None:
+    import torch
+
+    torch.set_num_threads(scenario.train.torch_threads)
+
+
+def _seed_globals(seed: int) -> None:
+    import torch
+
+    random.seed(seed)
+    np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
+
+
+def _global_rng_state() -> dict[str, Any]:
+    import torch
+
+    return {"python": random.getstate(), "numpy": np.random.get_state(),
+            "torch": torch.get_rng_state()}
+
+
+def _set_global_rng_state(state: dict[str, Any]) -> None:
+    import torch
+
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+
+
+def _finite(losses: dict[str, float]) -> tuple[bool, str]:
+    for k, v in losses.items():
+        if not math.isfinite(v):
+            return False, f"{k} = {v}"
+    return True, ""
+
+
+class Trainer:
+    """Runs one job to the end (or to a stop), checkpointing at episode boundaries."""
+
+    def __init__(self, scenario: Scenario, network: Network, job: Job,
+                 progress: Callable[[str, int, int, float], None] | None = None,
+                 stop: StopFlag | None = None, tb_dir: str | None = None) -> None:
+        from multiswipt.envs.fleet_v0 import FleetEnv
+        from multiswipt.orchestration.policies import make_policy_map
+
+        _set_threads(scenario)
+        _seed_globals(job.seed)
+        self.scenario = scenario
+        self.network = network
+        self.job = job
+        self.progress = progress
+        self.stop = STOP if stop is None else stop
+        clusters = None if job.clusters is None else np.asarray(job.clusters, dtype=np.int64)
+        self.env = FleetEnv(scenario, network=network, clusters=clusters)
+        self.agents = list(self.env.possible_agents)
+        self.pm = make_policy_map(scenario, self.agents, self.env.observation_space(self.agents[0]),
+                                  self.env.action_space(self.agents[0]), seed=job.seed)
+        self.horizon = scenario.physics.horizon_slots
+        self.n_episodes = episodes_for(scenario.train.steps, self.horizon)
+        self.ckpt_every = interval_episodes(scenario.train.checkpoint_interval, self.horizon)
+        self.eval_every = interval_episodes(scenario.train.eval_interval, self.horizon)
+        self.result = JobResult(job.name, job.clusters)
+        self.tb = _tensorboard(tb_dir, job.name) if tb_dir else None
+
+    # -- checkpoints -----------------------------------------------------------------------
+    @property
+    def ckpt_path(self) -> Path | None:
+        return None if self.job.ckpt_dir is None else Path(self.job.ckpt_dir) / self.job.name
+
+    def save_checkpoint(self) -> None:
+        final = self.ckpt_path
+        if final is None:
+            return
+        tmp = final.with_name(final.name + ".tmp")
+        if tmp.exists():
+            import shutil
+
+            shutil.rmtree(tmp)
+        try:
+            tmp.mkdir(parents=True)
+            self.pm.save(tmp, include_buffer=True)
+            r = self.result
+            state = {"episodes": r.episodes, "steps": r.steps, "wall_s": r.wall_s, "curves": r.curves,
+                     "losses": r.losses, "evals": r.evals, "rng": _global_rng_state()}
+            (tmp / "trainer.pkl").write_bytes(pickle.dumps(state))
+            write_json(tmp / "trainer.json", {"job": self.job.name, "clusters": self.job.clusters,
+                                              "episodes": r.episodes, "steps": r.steps,
+                                              "of_episodes": self.n_episodes})
+            replace_dir(tmp, final)
+        except OSError as err:
+            raise UserError(f"{final}: cannot write the checkpoint ({err.strerror or err})") from None
+
+    def try_resume(self) -> bool:
+        """Continue from this job's checkpoint if there is one; True when one was loaded."""
+        final = self.ckpt_path
+        where = None if final is None else latest_dir(final)
+        if where is None:
+            return False
+        if not (where / "trainer.pkl").exists():
+            raise UserError(f"{where}: corrupt checkpoint (no trainer.pkl)")
+        try:
+            state = pickle.loads((where / "trainer.pkl").read_bytes())
+            self.pm.load(where)
+        except Exception as err:
+            raise UserError(f"{where}: corrupt checkpoint ({err.__class__.__name__})") from None
+        r = self.result
+        r.episodes, r.steps, r.wall_s = state["episodes"], state["steps"], state["wall_s"]
+        r.curves, r.losses, r.evals = state["curves"], state["losses"], state["evals"]
+        _set_global_rng_state(state["rng"])
+        return True
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self) -> JobResult:
+        r = self.result
+        t0 = time.perf_counter() - r.wall_s
+        total = self.n_episodes * self.horizon
+        if r.episodes >= self.n_episodes:
+            r.status = "done"
+            return r
+        while r.episodes < self.n_episodes:
+            ok, why = self._episode()
+            r.wall_s = time.perf_counter() - t0
+            if not ok:
+                r.status = "failed"
+                r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
+                             "stopped, the last good checkpoint is kept")
+                return r
+            r.episodes += 1
+            r.steps += self.horizon
+            if self.eval_every and r.episodes % self.eval_every == 0:
+                self._evaluate()
+            if self.progress is not None:
+                self.progress(self.job.name, r.steps, total, r.curves[-1]["return"])
+            last = r.episodes >= self.n_episodes
+            if last or self.stop or (self.ckpt_every and r.episodes % self.ckpt_every == 0):
+                self.save_checkpoint()
+            if self.stop and not last:
+                r.status = "interrupted"
+                r.message = f"{self.job.name}: stopped by signal after episode {r.episodes}"
+                return r
+        r.status = "done"
+        if self.tb is not None:
+            self.tb.close()
+        return r
+
+    def _episode(self) -> tuple[bool, str]:
+        env, pm = self.env, self.pm
+        obs, _ = env.reset(seed=episode_seed(self.scenario.train.seed, self.result.episodes))
+        start = True
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        for _ in range(self.horizon):
+            actions = pm.act(obs, deterministic=False, episode_start=start)
+            start = False
+            next_obs, rewards, terms, truncs, _ = env.step(actions)
+            pm.observe(obs, actions, rewards, next_obs, terms, truncs)
+            losses = pm.update()
+            if losses:
+                ok, why = _finite(losses)
+                if not ok:
+                    return False, why
+                for k, v in losses.items():
+                    sums[k] = sums.get(k, 0.0) + v
+                    counts[k] = counts.get(k, 0) + 1
+            obs = next_obs
+        ep = self.result.episodes
+        per = env.core.metrics.clusters()
+        for n, c in enumerate(env.core.cluster_ids.tolist()):
+            row = {"episode": ep + 1, "step": (ep + 1) * self.horizon, "cluster": c}
+            row.update({k: float(per[k][n]) for k in CURVE_FIGURES})
+            self.result.curves.append(row)
+        if sums:
+            row = {"episode": ep + 1, "job": self.job.name}
+            row.update({k: sums[k] / counts[k] for k in sums})
+            self.result.losses.append(row)
+        if self.tb is not None:
+            step = (ep + 1) * self.horizon
+            fleet = env.core.metrics.fleet()
+            self.tb.add_scalar("charts/episodic_return", fleet["return"], step)
+            self.tb.add_scalar("charts/mean_energy_uj", fleet["mean_energy_uj"], step)
+            for k in sums:
+                self.tb.add_scalar(k, sums[k] / counts[k], step)
+        return True, ""
+
+    def _evaluate(self) -> None:
+        from multiswipt.orchestration.evaluation import evaluate_controller
+        from multiswipt.orchestration.policies import PolicyController
+
+        sc = self.scenario
+        seeds = [sc.eval.seed_list[0] + k for k in range(sc.train.eval_episodes)]
+        res = evaluate_controller(sc, self.network, lambda core: PolicyController(self.pm, self.agents),
+                                  seeds, clusters=self.job.clusters)
+        step = self.result.steps
+        for c in res["clusters"]:
+            self.result.evals.append({"episode": self.result.episodes, "step": step,
+                                      "cluster": c["cluster"], "return": c["return"],
+                                      "mean_energy_uj": c["mean_energy_uj"], "jain": c["jain"]})
+        if self.tb is not None:
+            self.tb.add_scalar("eval/episodic_return", res["fleet"]["return"], step)
+
+
+def _tensorboard(tb_dir: str, name: str):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise UserError("train.tensorboard: TensorBoard is not installed "
+                        "(pip install 'multiswipt[tensorboard]')") from None
+    return SummaryWriter(str(Path(tb_dir) / name))
+
+
+def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False,
+            progress: Callable[[str, int, int, float], None] | None = None,
+            stop: StopFlag | None = None, tb_dir: str | None = None,
+            carry_checkpoint: bool = False) -> JobResult:
+    """Build the trainer of ``job``, resume it when asked and a checkpoint exists, run it."""
+    trainer = Trainer(scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir)
+    if resume:
+        trainer.try_resume()
+    result = trainer.run()
+    if carry_checkpoint and result.status == "done" and trainer.ckpt_path is not None:
+        where = latest_dir(trainer.ckpt_path)
+        if where is not None:
+            result.checkpoint = {p.name: p.read_bytes() for p in where.iterdir()
+                                 if p.is_file() and not p.name.endswith(".buffer.npz")}
+    return result
