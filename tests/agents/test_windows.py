@@ -37,6 +37,7 @@ def _check(buf: ReplayBuffer, history, window: int, oldest_step: int):
     for (step, e), (row, episode, nxt) in history.items():
         if step < oldest_step:
             continue
+        assert buf.next_obs[row, e, 0] == nxt
         obs, mask = buf.windows(np.array([row]), np.array([e]))
         # expected: the last `window` obs of the episode, but nothing overwritten
         avail = step - oldest_step + 1
