@@ -1,0 +1,3 @@
+# expect: observation.mode: Input should be 'paper' or 'rich'
+observation:
+  mode: full

@@ -1,0 +1,3 @@
+# expect: physics.task_probability: Input should be less than or equal to 1
+physics:
+  task_probability: 1.5

@@ -1,0 +1,2 @@
+# expect: physics: Input should be a valid dictionary
+physics: 3

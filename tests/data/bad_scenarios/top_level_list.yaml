@@ -1,0 +1,3 @@
+# expect: the top level must be a mapping of sections, got list
+- physics
+- reward

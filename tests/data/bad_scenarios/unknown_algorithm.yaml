@@ -1,0 +1,3 @@
+# expect: agent.algorithm: unknown algorithm 'sac_kan'
+agent:
+  algorithm: sac_kan

@@ -1,0 +1,3 @@
+# expect: eval.baselines: unknown baseline 'oracle'
+eval:
+  baselines: [greedy, oracle]

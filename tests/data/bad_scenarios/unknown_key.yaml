@@ -1,0 +1,3 @@
+# expect: physics.altitudee_m: unknown key
+physics:
+  altitudee_m: 5.0

@@ -1,0 +1,3 @@
+# expect: physic: unknown key
+physic:
+  altitude_m: 5.0

@@ -1,0 +1,3 @@
+# expect: physics.altitude_m: Input should be a valid number
+physics:
+  altitude_m: high
