@@ -1,4 +1,8 @@
-"""Episode figures per cluster and fleet-wide (MODEL_NOTES, "Objectives and metrics")."""
+"""Episode figures per cluster and fleet-wide (MODEL_NOTES, "Objectives and metrics").
+
+A slot is recorded as two array references (its per-UAV table and its batteries); the figures are
+computed from the stacked episode when asked for, so recording costs nothing per slot.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +10,7 @@ import numpy as np
 
 from multiswipt import physics as ph
 from multiswipt.reward import TERMS, RewardTerms
+from multiswipt.slot_kernel import ROW
 from multiswipt.world import SlotOutcome
 
 #: Energy parts of E_total, as SlotOutcome field names.
@@ -19,6 +24,11 @@ FIGURES = (
     "tasks_offloaded", "tasks_local", "tasks_dropped",
     "served_slots", "out_of_bound_slots", "timing_violations", "slots",
 )
+_SUMMED = {
+    "energy_total_j": "total_j", **{f"energy_{p}": p for p in ENERGY_PARTS},
+    "tasks_offloaded": "tasks_offloaded", "tasks_local": "tasks_local", "tasks_dropped": "tasks_dropped",
+    "served_slots": "served", "out_of_bound_slots": "out_of_bound", "timing_violations": "timing_violation",
+}
 
 
 class EpisodeMetrics:
@@ -26,46 +36,44 @@ class EpisodeMetrics:
 
     def __init__(self, n_clusters: int) -> None:
         self.n = n_clusters
-        self._sums = {k: np.zeros(n_clusters) for k in FIGURES}
-        self._fleet_energy_uj = 0.0
-        self._fleet_jain = 0.0
-        self._final_battery: np.ndarray | None = None
+        self._tables: list[np.ndarray] = []
+        self._rewards: list[np.ndarray] = []
+        self._batteries: list[np.ndarray] = []
         self._mask: np.ndarray | None = None
 
     def add(self, outcome: SlotOutcome, terms: RewardTerms) -> None:
         """Fold one slot into the episode."""
-        s = self._sums
-        s["return"] += terms.total
-        for t in TERMS:
-            s[f"reward_{t}"] += getattr(terms, t)
-        mask = outcome.mask
-        s["mean_energy_uj"] += ph.mean_energy(outcome.battery_j, mask) * 1e6
-        s["jain"] += ph.jain_index(outcome.battery_j, mask)
-        s["energy_total_j"] += outcome.total_j
-        for p in ENERGY_PARTS:
-            s[f"energy_{p}"] += getattr(outcome, p)
-        s["tasks_offloaded"] += outcome.offloaded.sum(axis=1)
-        s["tasks_local"] += outcome.local.sum(axis=1)
-        s["tasks_dropped"] += outcome.dropped.sum(axis=1)
-        s["served_slots"] += outcome.served
-        s["out_of_bound_slots"] += outcome.out_of_bound
-        s["timing_violations"] += outcome.timing_violation
-        s["slots"] += 1.0
-        real = outcome.battery_j[mask]
-        self._fleet_energy_uj += float(real.mean()) * 1e6
-        self._fleet_jain += float(ph.jain_index(real))
-        self._final_battery = outcome.battery_j
-        self._mask = mask
+        self._tables.append(outcome.table)
+        self._rewards.append(terms.stacked)
+        self._batteries.append(outcome.battery_j)
+        self._mask = outcome.mask
+
+    @property
+    def slots(self) -> int:
+        """Slots recorded so far."""
+        return len(self._tables)
 
     def clusters(self) -> dict[str, np.ndarray]:
         """Per-cluster figures (N,): sums over the episode, time means for energy and fairness."""
-        out = {k: v.copy() for k, v in self._sums.items()}
-        slots = np.maximum(out["slots"], 1.0)
-        out["mean_energy_uj"] /= slots
-        out["jain"] /= slots
-        if self._final_battery is not None:
-            out["final_energy_uj"] = ph.mean_energy(self._final_battery, self._mask) * 1e6
-            out["final_jain"] = ph.jain_index(self._final_battery, self._mask)
+        out = {k: np.zeros(self.n) for k in FIGURES}
+        if not self._tables:
+            return out
+        tables = np.sum(self._tables, axis=0)          # (K, N) sums over slots
+        rewards = np.sum(self._rewards, axis=0)        # (len(TERMS) + 1, N)
+        batteries = np.stack(self._batteries)          # (T, N, M)
+        mask = self._mask
+        for i, t in enumerate(TERMS):
+            out[f"reward_{t}"] = rewards[i]
+        out["return"] = rewards[len(TERMS)]
+        for name, field in _SUMMED.items():
+            out[name] = tables[ROW[field]]
+        means = ph.mean_energy(batteries, mask) * 1e6  # (T, N)
+        jains = ph.jain_index(batteries, mask)
+        out["mean_energy_uj"] = means.mean(axis=0)
+        out["jain"] = jains.mean(axis=0)
+        out["final_energy_uj"] = means[-1]
+        out["final_jain"] = jains[-1]
+        out["slots"] = np.full(self.n, float(self.slots))
         return out
 
     def fleet(self) -> dict[str, float]:
@@ -73,13 +81,16 @@ class EpisodeMetrics:
         per = self.clusters()
         out = {k: float(v.sum()) for k, v in per.items() if k not in
                ("mean_energy_uj", "final_energy_uj", "jain", "final_jain", "slots")}
-        slots = max(float(self._sums["slots"][0]) if self.n else 0.0, 1.0)
-        out["slots"] = slots
-        out["mean_energy_uj"] = self._fleet_energy_uj / slots
-        out["jain"] = self._fleet_jain / slots
-        if self._final_battery is not None:
-            real = self._final_battery[self._mask]
-            out["final_energy_uj"] = float(real.mean()) * 1e6
-            out["final_jain"] = float(ph.jain_index(real))
+        out["slots"] = float(self.slots)
         out["return_per_uav"] = out["return"] / max(self.n, 1)
+        if not self._batteries:
+            out.update(mean_energy_uj=0.0, final_energy_uj=0.0, jain=0.0, final_jain=0.0)
+            return out
+        real = np.stack(self._batteries)[:, self._mask]  # (T, I) all terminals of the fleet
+        means = real.mean(axis=1) * 1e6
+        jains = ph.jain_index(real)
+        out["mean_energy_uj"] = float(means.mean())
+        out["jain"] = float(jains.mean())
+        out["final_energy_uj"] = float(means[-1])
+        out["final_jain"] = float(jains[-1])
         return out

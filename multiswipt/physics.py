@@ -1,7 +1,9 @@
 """The paper's system model as pure, vectorised numpy functions (SI units).
 
-Every function takes numbers or arrays of any broadcastable shape and returns arrays; none holds
-state or reads a config object. Equation numbers are the paper's (Sec. II, system model);
+Every function takes floats or numpy arrays of any broadcastable shape and returns arrays; none
+holds state or reads a config object. The functions the compiled slot kernel uses
+(``multiswipt.slot_kernel``) are also valid numba code on floats, so the kernel calls these very
+formulas. Equation numbers are the paper's (Sec. II, system model);
 ``docs/MODEL.md`` maps each one to its function. The whole domain is safe: the UAV straight above
 a terminal, speed 0, a terminal at the beam edge, a full battery and a harvest rate of 0 all give
 finite numbers.
@@ -160,12 +162,13 @@ def harvest_time_s(battery_j: ArrayLike, battery_max_j: float, harvest_w: ArrayL
                    slot_s: float, offload_s: ArrayLike) -> np.ndarray:
     """Energy-harvesting time t_eh = min((E_max - E_i) / E_rate, tau - tau_up) (the second term of tau_S, after eq. (1)).
 
-    A full battery or a harvest rate of 0 gives 0; the remaining slot time is never negative.
+    A full battery gives 0; a harvest rate of 0 gives the formula's limit, the remaining slot time;
+    neither divides by zero, and the remaining time is never negative.
     """
-    room_j = np.maximum(battery_max_j - np.asarray(battery_j, dtype=float), 0.0)
-    remaining_s = np.maximum(slot_s - np.asarray(offload_s, dtype=float), 0.0)
+    room_j = np.maximum(battery_max_j - battery_j, 0.0)
+    remaining_s = np.maximum(slot_s - offload_s, 0.0)
     # room / max(rate, tiny) is huge for rate 0 unless room is 0 too; both cases end at the min.
-    fill_s = room_j / np.maximum(np.asarray(harvest_w, dtype=float), 1e-300)
+    fill_s = room_j / np.maximum(harvest_w, 1e-300)
     return np.minimum(fill_s, remaining_s)
 
 
@@ -190,11 +193,15 @@ def offload_energy_j(terminal_power_w: float, offload_s: ArrayLike) -> np.ndarra
     return terminal_power_w * np.asarray(offload_s, dtype=float)
 
 
+def serving_transmit_energy_j(transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike) -> np.ndarray:
+    """UAV transmit energy of a serving slot, P_tran max(t_id, t_eh) (Sec. II-D1, E_u-tran in eq. (12))."""
+    return transmit_power_w * np.maximum(info_s, harvest_s)
+
+
 def uav_transmit_energy_j(transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike,
                           serving: ArrayLike) -> np.ndarray:
-    """UAV transmit energy E_u_tran = P_tran max(t_id, t_eh) when it serves a terminal, else 0 (Sec. II-D1, the term E_u-tran of eq. (12))."""
-    active_s = np.maximum(info_s, harvest_s)
-    return np.where(serving, transmit_power_w * active_s, 0.0)
+    """UAV transmit energy E_u_tran: ``serving_transmit_energy_j`` where it serves a terminal, else 0."""
+    return np.where(serving, serving_transmit_energy_j(transmit_power_w, info_s, harvest_s), 0.0)
 
 
 def propulsion_power_w(
@@ -214,7 +221,7 @@ def propulsion_power_w(
            + 0.5 d0 rho s A v^3.
     The induced term is written in a cancellation-free form, so it stays positive at high speed.
     """
-    v = np.abs(np.asarray(speed_mps, dtype=float))
+    v = np.abs(speed_mps)
     v2 = v * v
     blade = blade_power_w * (1.0 + 3.0 * v2 / tip_speed_mps**2)
     # sqrt(1 + x^2) - x == 1 / (sqrt(1 + x^2) + x) with x = v^2 / (2 v0^2): no cancellation.
@@ -228,8 +235,30 @@ def battery_update_j(battery_j: ArrayLike, drain_j: ArrayLike, compute_j: ArrayL
                      transmit_j: ArrayLike, harvested_j: ArrayLike,
                      battery_min_j: float, battery_max_j: float) -> np.ndarray:
     """Terminal battery E_i(t+1) = clip(E_i - dE1 - E_i_com - E_i_tran + dE_charge, E_min, E_max) (eq. (15), with dE2 the harvested energy)."""
-    nxt = (np.asarray(battery_j, dtype=float) - drain_j - compute_j - transmit_j + harvested_j)
-    return np.clip(nxt, battery_min_j, battery_max_j)
+    nxt = battery_j - drain_j - compute_j - transmit_j + harvested_j
+    return np.minimum(np.maximum(nxt, battery_min_j), battery_max_j)
+
+
+def jain_from_sums(total: ArrayLike, squares: ArrayLike, count: ArrayLike) -> np.ndarray:
+    """Jain fairness from sum E_i, sum E_i^2 and I: (sum E_i)^2 / (I sum E_i^2) (eq. (18)); 1 when all are 0."""
+    # All-zero energies: 0/0 -> 1 (perfectly fair), by adding 1 to both sides exactly then.
+    zero = squares == 0.0
+    return (total * total + zero) / (count * squares + zero)
+
+
+def energy_objective_from_sums_uj(total: ArrayLike, squares: ArrayLike, count: ArrayLike) -> np.ndarray:
+    """F_energy = J * mean_i E_i in uJ (eq. (17)), from sum E_i, sum E_i^2 and I (I >= 1)."""
+    return jain_from_sums(total, squares, count) * (total / np.maximum(count, 1)) * 1e6
+
+
+def _masked_sums(values: ArrayLike, mask: ArrayLike | None, axis: int):
+    e = np.asarray(values, dtype=float)
+    if mask is None:
+        n = e.shape[axis]
+    else:
+        e = e * mask
+        n = np.add.reduce(mask, axis=axis)
+    return np.add.reduce(e, axis=axis), np.add.reduce(e * e, axis=axis), n
 
 
 def jain_index(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
@@ -238,23 +267,15 @@ def jain_index(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1)
     ``mask`` (same shape, bool) restricts the index to the terminals it marks, so clusters of
     different sizes padded into one array each get their own index.
     """
-    e = np.asarray(values, dtype=float)
-    m = np.ones_like(e, dtype=bool) if mask is None else np.broadcast_to(np.asarray(mask, dtype=bool), e.shape)
-    e = np.where(m, e, 0.0)
-    n = np.sum(m, axis=axis)
-    num = np.sum(e, axis=axis) ** 2
-    den = n * np.sum(e * e, axis=axis)
-    return np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 1.0)
+    return jain_from_sums(*_masked_sums(values, mask, axis))
 
 
 def mean_energy(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
     """Mean of ``values`` along ``axis`` over the entries ``mask`` marks (0 for an empty mask)."""
-    e = np.asarray(values, dtype=float)
-    m = np.ones_like(e, dtype=bool) if mask is None else np.broadcast_to(np.asarray(mask, dtype=bool), e.shape)
-    n = np.sum(m, axis=axis)
-    return np.sum(np.where(m, e, 0.0), axis=axis) / np.maximum(n, 1)
+    total, _, n = _masked_sums(values, mask, axis)
+    return total / np.maximum(n, 1)
 
 
 def energy_objective_uj(batteries_j: ArrayLike, mask: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
     """Fairness-weighted mean energy F_energy = J * mean_i E_i, in uJ (eq. (17))."""
-    return jain_index(batteries_j, mask, axis) * mean_energy(batteries_j, mask, axis) * 1e6
+    return energy_objective_from_sums_uj(*_masked_sums(batteries_j, mask, axis))

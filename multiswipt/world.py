@@ -8,51 +8,66 @@ only here; ``reward`` and ``metrics`` read the ``SlotOutcome`` it returns.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from multiswipt import physics as ph
-from multiswipt import streams
+from multiswipt import slot_kernel, streams
 from multiswipt.config import PhysicsConfig
 
+_BOOL_FIELDS = frozenset({"out_of_bound", "served", "served_was_lowest", "timing_violation"})
 
-@dataclass(slots=True)
+
 class SlotOutcome:
-    """Everything that happened in one slot; per-UAV arrays are (N,), per-terminal (N, M)."""
+    """Everything that happened in one slot.
 
-    slot: int
-    position_m: np.ndarray          # (N, 2) position after the move
-    speed_mps: np.ndarray           # (N,)
-    heading_rad: np.ndarray         # (N,)
-    out_of_bound: np.ndarray        # (N,) bool: the move left the region and was clipped
-    served: np.ndarray              # (N,) bool: a terminal offloaded and was charged this slot
-    served_index: np.ndarray        # (N,) int: padded index of the served terminal, -1 if none
-    served_was_lowest: np.ndarray   # (N,) bool: it had the lowest battery of the cluster
-    served_weight: np.ndarray       # (N,) w_i of the served terminal (0 if none)
-    served_distance_m: np.ndarray   # (N,) horizontal distance to the served terminal (-1 if none)
-    downlink_bps: np.ndarray        # (N,) rates of the served terminal (0 if none)
-    uplink_bps: np.ndarray          # (N,)
-    harvest_w: np.ndarray           # (N,) EH rate of the served terminal
-    offload_s: np.ndarray           # (N,) tau_up
-    harvest_s: np.ndarray           # (N,) t_eh
-    info_s: np.ndarray              # (N,) t_id
-    swipt_s: np.ndarray             # (N,) tau_S
-    timing_violation: np.ndarray    # (N,) bool: tau_up + tau_S > tau
-    charged_j: np.ndarray           # (N,) dE_charge of the served terminal
-    move_j: np.ndarray              # (N,) E_u-move
-    uav_transmit_j: np.ndarray      # (N,) E_u-tran
-    uav_compute_j: np.ndarray       # (N,) E_u-com
-    terminal_compute_j: np.ndarray  # (N,) sum of E_i-com over the cluster
-    terminal_transmit_j: np.ndarray  # (N,) sum of E_i-tran over the cluster
-    total_j: np.ndarray             # (N,) E_total of the slot
-    battery_before_j: np.ndarray    # (N, M)
-    battery_j: np.ndarray           # (N, M) after the update
-    had_task: np.ndarray            # (N, M) bool
-    offloaded: np.ndarray           # (N, M) bool
-    local: np.ndarray               # (N, M) bool
-    dropped: np.ndarray             # (N, M) bool
-    mask: np.ndarray                # (N, M) bool: real terminals
+    Per-UAV fields (N,) are rows of ``table`` (K, N), in ``slot_kernel.UAV_FIELDS`` order:
+    speed, heading, out_of_bound, served, served_index (padded, -1 if none), served_was_lowest
+    (it had the lowest battery of its cluster), served_weight w_i, served_distance_m (-1 if none),
+    downlink_bps, uplink_bps, harvest_w, offload_s (tau_up), harvest_s (t_eh), info_s (t_id),
+    swipt_s (tau_S), timing_violation (tau_up + tau_S > tau), charged_j (dE_charge), move_j,
+    uav_transmit_j, uav_compute_j, terminal_compute_j and terminal_transmit_j (cluster sums),
+    total_j (E_total), tasks_offloaded / _local / _dropped (counts), energy_objective_uj
+    (F_energy after the slot). Each is also an attribute (flags as bool, served_index as int).
+    Per-terminal fields are (N, M): battery_before_j, battery_j, had_task, offloaded, local,
+    dropped, mask.
+    """
+
+    __slots__ = ("slot", "position_m", "table", "battery_before_j", "battery_j", "had_task",
+                 "offloaded", "local", "dropped", "mask")
+
+    def __init__(self, slot: int, position_m: np.ndarray, table: np.ndarray, battery_before_j: np.ndarray,
+                 battery_j: np.ndarray, had_task: np.ndarray, offloaded: np.ndarray, local: np.ndarray,
+                 dropped: np.ndarray, mask: np.ndarray) -> None:
+        self.slot = slot
+        self.position_m = position_m
+        self.table = table
+        self.battery_before_j = battery_before_j
+        self.battery_j = battery_j
+        self.had_task = had_task
+        self.offloaded = offloaded
+        self.local = local
+        self.dropped = dropped
+        self.mask = mask
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """Every field by name (per-UAV rows and per-terminal arrays)."""
+        out = {name: getattr(self, name) for name in slot_kernel.UAV_FIELDS}
+        for name in ("position_m", "battery_before_j", "battery_j", "had_task", "offloaded", "local",
+                     "dropped", "mask"):
+            out[name] = getattr(self, name)
+        return out
+
+
+def _row_property(name: str, row: int) -> property:
+    if name in _BOOL_FIELDS:
+        return property(lambda self: self.table[row] != 0.0)
+    if name == "served_index":
+        return property(lambda self: self.table[row].astype(np.int64))
+    return property(lambda self: self.table[row])
+
+
+for _name, _row in slot_kernel.ROW.items():
+    setattr(SlotOutcome, _name, _row_property(_name, _row))
 
 
 class World:
@@ -141,6 +156,19 @@ class World:
         self._region_hi = self.regions_m[:, 2:].copy()
         self._flat_base = self._rows * self.width
         self._counts = self.mask.sum(axis=1)
+        self.use_kernel = slot_kernel.AVAILABLE and not self.exact_links
+        prm = dict(max_speed_mps=p.max_speed_mps, slot_s=p.slot_s,
+                   battery_floor_j=p.battery_min_j + p.reserve_j, local_compute_j=self.local_compute_j,
+                   uav_compute_j=self.uav_compute_j, uav_compute_s=self.uav_compute_s,
+                   drain_j=self.drain_j, battery_min_j=p.battery_min_j, battery_max_j=p.battery_max_j,
+                   uav_transmit_power_w=p.uav_transmit_power_w, serve_radius_m=self.serve_radius_m,
+                   max_offload_j=self.max_offload_j, link_scale=self.link_table.scale,
+                   blade_power_w=p.blade_power_w, induced_power_w=p.induced_power_w,
+                   tip_speed_mps=p.tip_speed_mps, hover_induced_velocity_mps=p.hover_induced_velocity_mps,
+                   fuselage_drag_ratio=p.fuselage_drag_ratio, air_density_kg_m3=p.air_density_kg_m3,
+                   rotor_solidity=p.rotor_solidity, rotor_disc_area_m2=p.rotor_disc_area_m2)
+        self._kernel_params = np.array([prm[k] for k in slot_kernel.PARAMS], dtype=float)
+        self._txy = np.ascontiguousarray(self.terminal_xy_m)
 
     def _link(self, dist_m: np.ndarray) -> np.ndarray:
         """Link figures at horizontal distances, stacked in ``LinkTable.FIELDS`` order."""
@@ -193,6 +221,31 @@ class World:
     # -- one slot ---------------------------------------------------------------------------
     def step(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:
         """Advance every UAV by one slot; returns the slot's outcome."""
+        if not self.use_kernel:
+            return self.step_numpy(speed_mps, heading_rad)
+        n, m = self.n_uavs, self.width
+        speed = np.asarray(speed_mps, dtype=float).reshape(n)
+        heading = np.asarray(heading_rad, dtype=float).reshape(n)
+        position = np.empty((n, 2))
+        table = np.empty((len(slot_kernel.UAV_FIELDS), n))
+        battery = np.empty((n, m))
+        offloaded = np.empty((n, m), dtype=bool)
+        local = np.empty((n, m), dtype=bool)
+        dropped = np.empty((n, m), dtype=bool)
+        slot_kernel.slot(speed, heading, self.position_m, self.regions_m, self._txy, self.mask,
+                         self.battery_j, self.tasks, self.weights, self.link_table.rows,
+                         self.link_table.slopes, self._kernel_params,
+                         position, table, battery, offloaded, local, dropped)
+        outcome = SlotOutcome(self.slot, position, table, self.battery_j, battery, self.tasks,
+                              offloaded, local, dropped, self.mask)
+        self.position_m = position
+        self.battery_j = battery
+        self.slot += 1
+        self.tasks = self._task_plan[min(self.slot, self.physics.horizon_slots)]
+        return outcome
+
+    def step_numpy(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:
+        """The same slot in plain numpy: the readable reference the compiled kernel is tested against."""
         p = self.physics
         speed = np.minimum(np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
                            p.max_speed_mps)
@@ -228,7 +281,7 @@ class World:
         # The served terminal's link, SWIPT timing and harvest, (N,); zero where nobody is served.
         down, up, tau_up, offload_j, t_id, harvest_w = (
             self.link_figures(np.minimum(d_s, self.serve_radius_m)) * on[None, :])
-        t_eh = ph.harvest_time_s(b_s, p.battery_max_j, harvest_w, p.slot_s, tau_up)
+        t_eh = ph.harvest_time_s(b_s, p.battery_max_j, harvest_w, p.slot_s, tau_up) * on
         tau_s = ph.swipt_time_s(self.uav_compute_s * on, t_eh, t_id)
         violation = served & (tau_up + tau_s > p.slot_s * (1.0 + 1e-12))
         charged_j = harvest_w * t_eh
@@ -256,18 +309,20 @@ class World:
         uav_com_j = self.uav_compute_j * on
         total_j = move_j + uav_tx_j + uav_com_j + term_com_sum + term_tx_sum
 
-        outcome = SlotOutcome(
-            slot=self.slot, position_m=position, speed_mps=speed, heading_rad=np.mod(heading, 2 * np.pi),
-            out_of_bound=out_of_bound, served=served, served_index=np.where(served, pick, -1),
-            served_was_lowest=served & (b_s <= lowest_j), served_weight=self.weights.ravel()[flat] * on,
-            served_distance_m=np.where(served, d_s, -1.0),
-            downlink_bps=down, uplink_bps=up, harvest_w=harvest_w, offload_s=tau_up,
-            harvest_s=t_eh, info_s=t_id, swipt_s=tau_s, timing_violation=violation,
-            charged_j=charged_j, move_j=move_j, uav_transmit_j=uav_tx_j, uav_compute_j=uav_com_j,
-            terminal_compute_j=term_com_sum, terminal_transmit_j=term_tx_sum, total_j=total_j,
-            battery_before_j=battery, battery_j=new_battery, had_task=tasks, offloaded=offloaded,
-            local=local, dropped=dropped, mask=self.mask,
+        per_uav = dict(
+            speed_mps=speed, heading_rad=np.mod(heading, 2 * np.pi), out_of_bound=out_of_bound,
+            served=served, served_index=np.where(served, pick, -1), served_was_lowest=served & (b_s <= lowest_j),
+            served_weight=self.weights.ravel()[flat] * on, served_distance_m=np.where(served, d_s, -1.0),
+            downlink_bps=down, uplink_bps=up, harvest_w=harvest_w, offload_s=tau_up, harvest_s=t_eh,
+            info_s=t_id, swipt_s=tau_s, timing_violation=violation, charged_j=charged_j, move_j=move_j,
+            uav_transmit_j=uav_tx_j, uav_compute_j=uav_com_j, terminal_compute_j=term_com_sum,
+            terminal_transmit_j=term_tx_sum, total_j=total_j, tasks_offloaded=offloaded.sum(axis=1),
+            tasks_local=local.sum(axis=1), tasks_dropped=dropped.sum(axis=1),
+            energy_objective_uj=ph.energy_objective_uj(new_battery, self.mask),
         )
+        table = np.stack([np.asarray(per_uav[f], dtype=float) for f in slot_kernel.UAV_FIELDS])
+        outcome = SlotOutcome(self.slot, position, table, battery, new_battery, tasks, offloaded,
+                              local, dropped, self.mask)
         self.position_m = position
         self.battery_j = new_battery
         self.slot += 1
@@ -336,13 +391,13 @@ class LinkTable:
         values = exact(self.grid_m) if radius_m > 0 else exact(np.zeros(intervals + 1))
         self.values = np.where(np.isfinite(values), values, 0.0)
         # Row-major by grid point, so one gather fetches every field of a distance.
-        self._rows = np.ascontiguousarray(self.values[:, :-1].T)
-        self._slopes = np.ascontiguousarray(np.diff(self.values, axis=1).T)
-        self._scale = intervals / radius_m if radius_m > 0 else 0.0
+        self.rows = np.ascontiguousarray(self.values[:, :-1].T)
+        self.slopes = np.ascontiguousarray(np.diff(self.values, axis=1).T)
+        self.scale = intervals / radius_m if radius_m > 0 else 0.0
 
     def __call__(self, dist_m: np.ndarray) -> np.ndarray:
         """Fields (K, ...) at distances (...) in [0, radius]."""
-        x = dist_m * self._scale
+        x = dist_m * self.scale
         i = np.minimum(x.astype(np.intp), self.intervals - 1)
-        out = self._rows[i] + self._slopes[i] * (x - i)[..., None]
+        out = self.rows[i] + self.slopes[i] * (x - i)[..., None]
         return np.moveaxis(out, -1, 0)

@@ -13,17 +13,12 @@ from multiswipt.config import Scenario
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
 from multiswipt.reward import TERMS, reward_terms
+from multiswipt.slot_kernel import UAV_FIELDS
 from multiswipt.world import SlotOutcome
 
-#: Scalar info keys of every slot, per UAV (SlotOutcome field or reward term).
-_OUTCOME_KEYS = (
-    "speed_mps", "heading_rad", "out_of_bound", "served", "served_was_lowest", "served_weight",
-    "served_distance_m", "downlink_bps", "uplink_bps", "harvest_w", "offload_s", "harvest_s",
-    "info_s", "swipt_s", "timing_violation", "charged_j", "move_j", "uav_transmit_j",
-    "uav_compute_j", "terminal_compute_j", "terminal_transmit_j", "total_j",
-)
-INFO_KEYS = (*_OUTCOME_KEYS, *(f"reward_{t}" for t in TERMS), "reward",
-             "tasks_offloaded", "tasks_local", "tasks_dropped")
+#: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
+INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
+_INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
 
@@ -50,6 +45,8 @@ class FleetCore:
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.metrics = EpisodeMetrics(self.n_uavs)
+        self._index_ext = np.concatenate([self.world.index, np.full((self.n_uavs, 1), -1)], axis=1).ravel()
+        self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
         self.last_outcome: SlotOutcome | None = None
         self.rng: np.random.Generator | None = None
         self.trails: list[np.ndarray] = []
@@ -98,13 +95,9 @@ class FleetCore:
         self.metrics.add(outcome, terms)
         self.last_outcome = outcome
         self.trails.append(outcome.position_m)
-        total = terms.total
-        table = np.stack([
-            *(np.asarray(getattr(outcome, k), dtype=float) for k in _OUTCOME_KEYS),
-            *(getattr(terms, t) for t in TERMS), total,
-            outcome.offloaded.sum(axis=1), outcome.local.sum(axis=1), outcome.dropped.sum(axis=1),
-        ], axis=1)
-        return self.observations(), total, self.world.done, table
+        rewards = terms.stacked
+        table = np.concatenate([outcome.table[_INFO_ROWS], rewards]).T
+        return self.observations(), rewards[-1], self.world.done, table
 
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: the slot's breakdown, its batteries, served terminal and cluster."""
@@ -114,7 +107,8 @@ class FleetCore:
             return [{"cluster": int(c), "slot": w.slot, "battery_j": b}
                     for c, b in zip(self.cluster_ids.tolist(), batteries)]
         out = self.last_outcome
-        served_global = np.where(out.served, w.index[np.arange(self.n_uavs), np.maximum(out.served_index, 0)], -1)
+        # Padded index -1 (nobody served) lands on the -1 appended to each row.
+        served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
         rows = table.tolist()
         infos = []
         for c, row, b, g in zip(self.cluster_ids.tolist(), rows, batteries, served_global.tolist()):
