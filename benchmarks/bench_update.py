@@ -1,0 +1,225 @@
+"""Speed of the agents: KAN layer, SAC against stable-baselines3, milliseconds per update.
+
+    python benchmarks/bench_update.py            # everything (a few minutes on one core)
+    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles
+
+Everything runs on one thread (``--threads``) so the figures compare like with like.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents import PolicyMap, make_learner
+from agents.nets.kan import KANLayer
+
+# -- KAN layer ----------------------------------------------------------------------------
+
+
+def cox_de_boor(x: torch.Tensor, grid_size: int, grid_range, order: int = 3) -> torch.Tensor:
+    """The textbook recursion (efficient-kan's ``b_splines``): ``(*x.shape, G + order)``."""
+    lo, hi = grid_range
+    h = (hi - lo) / grid_size
+    knots = torch.arange(-order, grid_size + order + 1, dtype=x.dtype) * h + lo
+    x = x.unsqueeze(-1)
+    b = ((x >= knots[:-1]) & (x < knots[1:])).to(x.dtype)
+    for k in range(1, order + 1):
+        left = (x - knots[: -(k + 1)]) / (knots[k:-1] - knots[: -(k + 1)]) * b[..., :-1]
+        right = (knots[k + 1 :] - x) / (knots[k + 1 :] - knots[1:(-k)]) * b[..., 1:]
+        b = left + right
+    return b
+
+
+def timeit(fn, repeat: int = 20, warmup: int = 3) -> float:
+    """Median milliseconds of ``fn()``."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def bench_kan(batch: int = 1024, width: int = 256, grid: int = 5) -> None:
+    nb = grid + 3
+    torch.manual_seed(0)
+    x = torch.randn(batch, width, requires_grad=True)
+    eager = KANLayer(width, width, grid)
+    fused = KANLayer(width, width, grid, fused=True)
+    fused.load_state_dict(eager.state_dict())
+    w_base, w_spline = eager.base_weight[0], eager.spline_weight[0]
+
+    def reference():  # same layer, bases by Cox-de Boor (efficient-kan's layout)
+        bases = cox_de_boor(x, grid, (-1.0, 1.0)).transpose(1, 2).reshape(batch, -1)
+        y = torch.nn.functional.silu(x) @ w_base + bases @ w_spline
+        y.sum().backward()
+
+    bare_in = torch.randn(batch, width * nb, requires_grad=True)
+    bare_w = torch.randn(width * nb, width, requires_grad=True)
+
+    def bare():  # the spline matrix product alone, same shape, gradients for both operands
+        (bare_in @ bare_w).sum().backward()
+
+    def ours(layer):
+        return lambda: layer(x).sum().backward()
+
+    fused(x)  # compile outside the timing
+    t_ref, t_bare = timeit(reference), timeit(bare)
+    t_eager, t_fused = timeit(ours(eager)), timeit(ours(fused))
+    print(f"\n## KAN layer forward+backward, batch {batch}, {width} -> {width}, grid {grid}")
+    print("| variant | ms | vs Cox-de Boor | vs bare spline matmul |")
+    print("|---|---|---|---|")
+    for name, t in [("Cox-de Boor reference", t_ref), ("bare spline matmul", t_bare),
+                    ("KANLayer (eager)", t_eager), ("KANLayer (fused=True)", t_fused)]:
+        print(f"| {name} | {t:.2f} | {t_ref / t:.2f}x faster | {t / t_bare:.2f}x |")
+
+
+# -- SAC against stable-baselines3 ----------------------------------------------------------
+
+
+def _our_sac_steps_per_s(steps: int, starts: int) -> float:
+    env = gym.make("Pendulum-v1")
+    learner = make_learner("sac", env.observation_space, env.action_space, overrides={
+        "actor_hidden": (256, 256), "critic_hidden": (256, 256), "batch_size": 256,
+        "learning_starts": starts, "policy_frequency": 1, "gradient_steps": 1,
+        "gamma": 0.99, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha": 1.0}, seed=0)
+    obs, _ = env.reset(seed=0)
+    start = True
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        a = learner.act(obs[None], episode_start=np.array([start]))
+        nxt, r, te, tr, _ = env.step(a[0])
+        learner.observe(obs[None], a, np.array([r]), nxt[None], np.array([te]), np.array([tr]))
+        learner.update()
+        start = te or tr
+        obs = env.reset()[0] if start else nxt
+    return steps / (time.perf_counter() - t0)
+
+
+def _sb3_sac_steps_per_s(steps: int, starts: int) -> float:
+    from stable_baselines3 import SAC
+
+    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), batch_size=256, learning_starts=starts,
+                train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]},
+                device="cpu", seed=0, verbose=0)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    return steps / (time.perf_counter() - t0)
+
+
+def bench_sb3(steps: int = 3000, starts: int = 500) -> None:
+    ours = _our_sac_steps_per_s(steps, starts)
+    sb3 = _sb3_sac_steps_per_s(steps, starts)
+    ours2 = _our_sac_steps_per_s(steps, starts)  # again, so drift on a shared machine shows
+    print(f"\n## SAC on Pendulum-v1, MLP (256, 256), batch 256, 1 gradient step per env step "
+          f"({steps} steps, first {starts} random)")
+    print("| implementation | env steps / s |")
+    print("|---|---|")
+    print(f"| ours (run 1) | {ours:.0f} |\n| stable-baselines3 | {sb3:.0f} |\n"
+          f"| ours (run 2) | {ours2:.0f} |")
+    print(f"ratio ours / sb3: {min(ours, ours2) / sb3:.2f}x (worse of our two runs)")
+
+
+# -- milliseconds per update ------------------------------------------------------------------
+
+OBS = gym.spaces.Box(-1.0, 1.0, (8,), np.float32)
+ACT = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+
+def _filled(algo: str, profile: str, overrides: dict, num_envs: int = 1, fill: int = 2048):
+    learner = make_learner(algo, OBS, ACT, num_envs=num_envs, profile=profile,
+                           overrides={"learning_starts": 0, **overrides})
+    rng = np.random.default_rng(0)
+    for i in range(fill // num_envs):
+        o = rng.uniform(-1, 1, (num_envs, 8)).astype(np.float32)
+        learner.observe(o, rng.uniform(-1, 1, (num_envs, 2)), rng.normal(size=num_envs), o,
+                        np.zeros(num_envs, bool), np.full(num_envs, i % 50 == 49))
+    learner.pending_steps = 0
+    return learner
+
+
+def ms_per_update(learner, n: int = 20) -> float:
+    def step():
+        learner.pending_steps = 1
+        learner.update()
+    return timeit(step, repeat=n, warmup=3)
+
+
+def bench_updates() -> None:
+    print("\n## Milliseconds per update (one critic + one policy step on average, obs 8, act 2)")
+    print("| learner | batch 256 | batch 1024 |")
+    print("|---|---|---|")
+    for name, algo, profile in [("SAC (MLP 256, 256)", "sac", "cpu"),
+                                ("SAC-SK cpu profile", "sac_sk", "cpu"),
+                                ("SAC-SK paper profile", "sac_sk", "paper"),
+                                ("TD3 (MLP 256, 256)", "td3", "cpu")]:
+        row = [ms_per_update(_filled(algo, profile, {"batch_size": b})) for b in (256, 1024)]
+        print(f"| {name} | {row[0]:.2f} | {row[1]:.2f} |")
+
+
+def bench_profiles() -> None:
+    print("\n## SAC-SK width candidates for the cpu profile (batch 256, ms per update)")
+    print("| SRU hidden | KAN widths (actor = critic) | ms per update |")
+    print("|---|---|---|")
+    for w in (32, 64, 128):
+        ov = {"batch_size": 256, "actor_sru_hidden": w, "actor_kan": (w, w),
+              "critic_sru_hidden": w, "critic_sru_layers": 1, "critic_kan": (w, w)}
+        print(f"| {w} | ({w}, {w}) | {ms_per_update(_filled('sac_sk', 'cpu', ov)):.2f} |")
+
+
+def bench_window() -> None:
+    print("\n## SAC-SK cpu profile: window W (batch 256, ms per update)")
+    print("| W | ms per update |")
+    print("|---|---|")
+    for w in (1, 2, 4, 8):
+        print(f"| {w} | {ms_per_update(_filled('sac_sk', 'cpu', {'window': w})):.2f} |")
+
+
+def bench_shared() -> None:
+    print("\n## Multi-agent: ms per env step (act + observe + update), SAC-SK cpu profile")
+    print("| agents | shared (one learner, batched) | independent (one learner each) |")
+    print("|---|---|---|")
+    rng = np.random.default_rng(0)
+    for n in (1, 4, 16):
+        ids = [f"uav_{i}" for i in range(n)]
+        row = []
+        for sharing in ("shared", "independent"):
+            pm = PolicyMap(ids, sharing, lambda k: make_learner(
+                "sac_sk", OBS, ACT, num_envs=k, overrides={"learning_starts": 64}))
+            obs = {a: rng.uniform(-1, 1, 8).astype(np.float32) for a in ids}
+            rew = {a: 0.0 for a in ids}
+            false = {a: False for a in ids}
+
+            def step(pm=pm, obs=obs, rew=rew, false=false):
+                act = pm.act(obs)
+                pm.observe(obs, act, rew, obs, false, false)
+                pm.update()
+            for _ in range(64 // n + 1):
+                step()
+            row.append(timeit(step, repeat=10, warmup=2))
+        print(f"| {n} | {row[0]:.2f} | {row[1]:.2f} |")
+
+
+SECTIONS = {"kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
+            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--only", default=",".join(SECTIONS))
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    for name in args.only.split(","):
+        SECTIONS[name]()
+
+
+if __name__ == "__main__":
+    main()
