@@ -19,6 +19,7 @@ from multiswipt.world import SlotOutcome
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
 _INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
+_INFO_KEYS_EXT = (*INFO_KEYS, "cluster", "slot", "served_terminal", "battery_j")
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
 
@@ -34,6 +35,7 @@ class FleetCore:
         self.world = build_world(scenario, self.network, clusters, pad_to=pad)
         self.n_uavs = self.world.n_uavs
         self.cluster_ids = self.world.cluster_ids
+        self._cluster_list = self.cluster_ids.tolist()
         regions = self.world.regions_m
         self.region_centre_m = 0.5 * (regions[:, :2] + regions[:, 2:])
         self.region_half_m = np.maximum(0.5 * (regions[:, 2:] - regions[:, :2]), 1e-9)
@@ -41,6 +43,7 @@ class FleetCore:
         # shared policy sees metres the same way everywhere.
         all_regions = self.network.partition.regions_m
         self.rich_scale_m = float(max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9))
+        self._mask3 = self.world.mask[..., None].astype(float)
         self.mode = scenario.observation.mode
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -66,18 +69,19 @@ class FleetCore:
         if self.mode == "paper":
             # The paper's state (x_u, y_u), scaled to [-1, 1] over the UAV's own region.
             return ((w.position_m - self.region_centre_m) / self.region_half_m).astype(np.float32)
-        s = self.rich_scale_m
-        time_left = np.full((self.n_uavs, 1), 1.0 - w.slot / w.physics.horizon_slots)
-        own = (w.position_m - self.region_centre_m) / self.region_half_m
-        rel = (w.terminal_xy_m - w.position_m[:, None, :]) / s
-        feats = np.concatenate([
-            np.clip(rel, -2.0, 2.0),
-            (w.battery_j / w.physics.battery_max_j)[..., None],
-            w.tasks[..., None].astype(float),
-            w.mask[..., None].astype(float),
-        ], axis=-1) * w.mask[..., None]
-        obs = np.concatenate([time_left, own, feats.reshape(self.n_uavs, -1)], axis=1)
-        return obs.astype(np.float32)
+        # Rich: [time left, own position in the region, then per terminal slot
+        # (dx, dy) / scale, battery / E_max, task flag, present flag], zero for padding slots.
+        n, m = self.n_uavs, w.width
+        obs = np.empty((n, 3 + 5 * m), dtype=np.float32)
+        obs[:, 0] = 1.0 - w.slot / w.physics.horizon_slots
+        obs[:, 1:3] = (w.position_m - self.region_centre_m) / self.region_half_m
+        feats = obs[:, 3:].reshape(n, m, 5)
+        rel = (w.terminal_xy_m - w.position_m[:, None, :]) * (self._mask3 / self.rich_scale_m)
+        feats[..., :2] = np.minimum(np.maximum(rel, -2.0), 2.0)
+        feats[..., 2] = w.battery_j * (1.0 / w.physics.battery_max_j)
+        feats[..., 3] = w.tasks
+        feats[..., 4] = w.mask
+        return obs
 
     # -- episode --------------------------------------------------------------------------------
     def reset(self, key: int) -> np.ndarray:
@@ -109,15 +113,9 @@ class FleetCore:
         out = self.last_outcome
         # Padded index -1 (nobody served) lands on the -1 appended to each row.
         served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
-        rows = table.tolist()
-        infos = []
-        for c, row, b, g in zip(self.cluster_ids.tolist(), rows, batteries, served_global.tolist()):
-            d = dict(zip(INFO_KEYS, row))
-            d["cluster"] = c
-            d["slot"] = w.slot
-            d["served_terminal"] = g
-            d["battery_j"] = b
-            infos.append(d)
+        slot = w.slot
+        infos = [dict(zip(_INFO_KEYS_EXT, [*row, c, slot, g, b]))
+                 for row, c, g, b in zip(table.tolist(), self._cluster_list, served_global.tolist(), batteries)]
         if w.done:
             per = self.metrics.clusters()
             names = list(per)

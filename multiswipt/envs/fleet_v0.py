@@ -35,6 +35,9 @@ DEFAULT_FLEET: dict[str, Any] = {
 }
 
 
+_HOVER = np.array([-1.0, -1.0])
+
+
 class FleetEnv(ParallelEnv):
     """N UAVs over their clusters; see the module docstring."""
 
@@ -75,10 +78,11 @@ class FleetEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset()")
-        act = np.zeros((len(self.possible_agents), 2))
-        for i, agent in enumerate(self.possible_agents):
-            if agent in actions:
-                act[i] = actions[agent]
+        try:
+            act = np.array([actions[a] for a in self.possible_agents], dtype=float)
+        except KeyError:
+            # An agent without an action hovers (speed 0).
+            act = np.array([actions.get(a, _HOVER) for a in self.possible_agents], dtype=float)
         self._obs, rewards, truncated, table = self.core.step(act)
         agents = self.possible_agents
         obs = dict(zip(agents, self._obs))
