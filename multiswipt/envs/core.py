@@ -19,7 +19,8 @@ from multiswipt.world import SlotOutcome
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
 _INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
-_INFO_KEYS_EXT = (*INFO_KEYS, "cluster", "slot", "served_terminal", "battery_j")
+#: The slot breakdown of ``info["breakdown"]``: one float field per INFO_KEYS entry.
+BREAKDOWN_DTYPE = np.dtype([(k, np.float64) for k in INFO_KEYS])
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
 
@@ -104,18 +105,25 @@ class FleetCore:
         return self.observations(), rewards[-1], self.world.done, table
 
     def infos(self, table: np.ndarray | None) -> list[dict]:
-        """One info dict per UAV: the slot's breakdown, its batteries, served terminal and cluster."""
+        """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
+
+        ``info["breakdown"]`` is a numpy record with one named field per ``INFO_KEYS`` entry
+        (rates, harvest, timing, every energy term, every reward term and the reward): the whole
+        slot at the cost of one array view per UAV, so a 64-UAV step stays cheap. After the
+        last slot ``info["episode"]`` holds the cluster's episode figures.
+        """
         w = self.world
         batteries = list(w.battery_j)
         if table is None:
-            return [{"cluster": int(c), "slot": w.slot, "battery_j": b}
-                    for c, b in zip(self.cluster_ids.tolist(), batteries)]
+            return [{"cluster": c, "slot": w.slot, "battery_j": b}
+                    for c, b in zip(self._cluster_list, batteries)]
         out = self.last_outcome
         # Padded index -1 (nobody served) lands on the -1 appended to each row.
         served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
+        records = list(np.ascontiguousarray(table).view(BREAKDOWN_DTYPE).reshape(self.n_uavs))
         slot = w.slot
-        infos = [dict(zip(_INFO_KEYS_EXT, [*row, c, slot, g, b]))
-                 for row, c, g, b in zip(table.tolist(), self._cluster_list, served_global.tolist(), batteries)]
+        infos = [{"cluster": c, "slot": slot, "served_terminal": g, "battery_j": b, "breakdown": r}
+                 for c, g, b, r in zip(self._cluster_list, served_global.tolist(), batteries, records)]
         if w.done:
             per = self.metrics.clusters()
             names = list(per)

@@ -79,8 +79,8 @@ class FleetEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset()")
         try:
-            act = np.array([actions[a] for a in self.possible_agents], dtype=float)
-        except KeyError:
+            act = np.concatenate([actions[a] for a in self.possible_agents]).reshape(-1, 2)
+        except (KeyError, ValueError):
             # An agent without an action hovers (speed 0).
             act = np.array([actions.get(a, _HOVER) for a in self.possible_agents], dtype=float)
         self._obs, rewards, truncated, table = self.core.step(act)
