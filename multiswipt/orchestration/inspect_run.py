@@ -1,0 +1,153 @@
+"""``multiswipt evaluate RUN_DIR``: reload a run's checkpoints and evaluate them again.
+
+Writes a new folder ``RUN_DIR/evaluations/<time>/`` (the run's own files are never touched):
+``evaluation.json`` and ``clusters.csv``; with ``--cross`` the generalisation matrices
+``cross_return.csv`` / ``cross_mean_energy_uj.csv`` and their heatmaps; with ``--render`` the first
+episode's frames ``frames/frame_###.png`` and ``episode.gif``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.network import build_network
+from multiswipt.orchestration.evaluation import evaluate_baselines, evaluate_controller, margins
+from multiswipt.orchestration.run import _cluster_table, make_jobs, open_run, policy_factory
+from multiswipt.orchestration.run_dir import (
+    UserError,
+    create_unique_dir,
+    latest_dir,
+    write_csv,
+    write_json,
+)
+
+
+def _check_checkpoints(run_dir: Path, jobs) -> None:
+    for j in jobs:
+        where = latest_dir(run_dir / "checkpoints" / j.name)
+        if where is None:
+            raise UserError(f"{run_dir / 'checkpoints' / j.name}: missing checkpoint")
+
+
+def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
+                 policy: dict[str, Any]) -> dict[str, np.ndarray]:
+    """Figures of cluster j's policy (rows) on cluster k (columns), each k simulated alone."""
+    n = network.n_uavs
+    keys = ("return", "mean_energy_uj")
+    out = {k: np.full((n, n), np.nan) for k in keys}
+    if not scenario.agent.learned or scenario.agent.sharing == "shared":
+        # One policy for every cluster: every row is that policy's per-cluster result.
+        for c in policy["clusters"]:
+            for k in keys:
+                out[k][:, c["cluster"]] = c[k]
+        return out
+    factory = policy_factory(scenario, network, run_dir, jobs)
+    for src in range(n):
+        # The controller of cluster src's policy, built once over a one-cluster env.
+        src_ctrl = factory(_OneCore(src))
+        for dst in range(n):
+            res = evaluate_controller(scenario, network, lambda core, c=src_ctrl: _Relabel(c), seeds,
+                                      clusters=[dst])
+            for k in keys:
+                out[k][src, dst] = res["clusters"][0][k]
+    return out
+
+
+class _OneCore:
+    """The minimal core a policy factory needs to build cluster ``k``'s controller."""
+
+    def __init__(self, k: int) -> None:
+        self.cluster_ids = np.array([k])
+        self.n_uavs = 1
+
+
+class _Relabel:
+    """A one-row controller used on another cluster (the row keeps the policy's agent name)."""
+
+    def __init__(self, ctrl) -> None:
+        self.ctrl = ctrl
+
+    def act(self, obs, deterministic=True, episode_start=None):
+        return self.ctrl.act(obs, deterministic, episode_start)
+
+    def reset(self):
+        if hasattr(self.ctrl, "reset"):
+            self.ctrl.reset()
+
+
+def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
+    """Frames (PNG) and an animated GIF of one deterministic fleet episode."""
+    from multiswipt import report
+    from multiswipt.envs.render import top_view_rgb
+
+    frames: list[np.ndarray] = []
+    evaluate_controller(scenario, network, factory, [seed], frames=lambda core: frames.append(top_view_rgb(core)))
+    fdir = out_dir / "frames"
+    fdir.mkdir()
+    for i, f in enumerate(frames):
+        report.write_png(f, fdir / f"frame_{i:03d}.png")
+    report.write_gif(frames, out_dir / "episode.gif")
+    return len(frames)
+
+
+def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool = False,
+                 render: bool = False, console=None) -> Path:
+    """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder."""
+    from multiswipt import report
+
+    run_dir, scenario = open_run(run_dir)
+    network = build_network(scenario)
+    jobs = make_jobs(scenario, run_dir, network)
+    _check_checkpoints(run_dir, jobs)
+    seeds = (scenario.eval.seed_list if episodes is None
+             else [scenario.eval.seed + k for k in range(episodes)])
+    factory = policy_factory(scenario, network, run_dir, jobs)
+    policy = evaluate_controller(scenario, network, factory, seeds)
+    baselines = evaluate_baselines(scenario, network, seeds)
+    out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
+    result: dict[str, Any] = {"run": run_dir.name, "seeds": seeds, "policy": policy,
+                              "baselines": baselines, "margins": margins(policy["fleet"], baselines)}
+    write_csv(out / "clusters.csv", _cluster_table(scenario, policy, baselines, {}))
+    labels = [f"c{k}" for k in range(network.n_uavs)]
+    if cross:
+        mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)
+        for key, mat in mats.items():
+            rows = [{"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
+                    for j in range(len(labels))]
+            write_csv(out / f"cross_{key}.csv", rows)
+            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png")
+        result["cross"] = {k: v.tolist() for k, v in mats.items()}
+    if render:
+        result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
+    write_json(out / "evaluation.json", result)
+    if console is not None:
+        _print(console, scenario, policy, baselines, result.get("cross"), labels, out)
+    return out
+
+
+def _print(console, scenario, policy, baselines, cross, labels, out: Path) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"{scenario.name}: {scenario.agent.algorithm} per cluster")
+    for col in ("cluster", "terminals", "return", "mean uJ", *[f"{b} return" for b in baselines]):
+        t.add_column(col, justify="right")
+    for c in policy["clusters"]:
+        k = c["cluster"]
+        t.add_row(str(k), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
+                  *[f"{next(x for x in b['clusters'] if x['cluster'] == k)['return']:.1f}"
+                    for b in baselines.values()])
+    console.print(t)
+    if cross is not None:
+        ct = Table(title="cross evaluation: return (row: policy of cluster, column: cluster)")
+        ct.add_column("policy")
+        for lab in labels:
+            ct.add_column(lab, justify="right")
+        for j, row in enumerate(cross["return"]):
+            ct.add_row(labels[j], *[f"{v:.0f}" for v in row])
+        console.print(ct)
+    console.print(f"evaluation folder: {out}")
+

@@ -1,0 +1,179 @@
+"""The orchestrator through the CLI, in subprocesses, on a tiny scenario."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import TINY_HP, cli_env, multiswipt, popen
+
+ALGORITHMS = ("sac_sk", "sac", "td3", "ddpg", "ppo")
+
+
+def _run_dir(proc: subprocess.CompletedProcess) -> Path:
+    return Path(proc.stdout.strip().splitlines()[-1])
+
+
+def _metrics(run: Path) -> dict:
+    return json.loads((run / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def reference(tiny_yaml, tmp_path_factory) -> Path:
+    """An uninterrupted shared SAC-SK run of the tiny scenario."""
+    out = tmp_path_factory.mktemp("runs_ref")
+    return _run_dir(multiswipt("run", tiny_yaml, "--out", out, "--quiet", check=True))
+
+
+def test_run_folder_layout(reference: Path) -> None:
+    assert reference.name.startswith("tiny__sac_sk__shared__n2__s0__")
+    for name in ("scenario.yaml", "metrics.json", "clusters.csv", "curves.csv", "timing.json",
+                 "partition.csv", "checkpoints/fleet/policy_map.json",
+                 "plots/learning_curves.png", "plots/clusters_vs_baselines.png",
+                 "plots/fleet_top_view.png", "plots/trajectory_3d.png"):
+        assert (reference / name).exists(), name
+    m = _metrics(reference)
+    assert m["status"] == "done"
+    assert set(m["eval"]["baselines"]) == {"random", "hover"}
+    assert len(m["eval"]["policy"]["clusters"]) == 2
+    assert set(m["margins"]) == {"random", "hover"}
+    rows = (reference / "clusters.csv").read_text().splitlines()
+    assert len(rows) == 3 and "return_vs_hover" in rows[0] and "tasks_dropped" in rows[0]
+    curves = (reference / "curves.csv").read_text().splitlines()
+    assert "reward_out_of_bound" in curves[0] and "reward_charging" in curves[0]
+    assert len(curves) == 1 + 20 * 3  # 20 episodes x (2 clusters + fleet)
+
+
+def test_every_algorithm_both_sharing_modes(tiny_yaml, tmp_path) -> None:
+    # One subprocess runs the CLI for every combination (saves the import time of ten).
+    calls = [["run", str(tiny_yaml), "--out", str(tmp_path), "--quiet", "--set", "train.steps=30",
+              "--set", "train.eval_interval=0", "--set", f"agent.algorithm={a}",
+              "--set", f"agent.sharing={s}", "--set", f"agent.hyperparameters={TINY_HP[a]}"]
+             for a in ALGORITHMS for s in ("shared", "independent")]
+    driver = ("import json, sys\nfrom multiswipt.cli import main\ncodes = []\n"
+              "for argv in json.loads(sys.argv[1]):\n"
+              "    try:\n        main(argv)\n    except SystemExit as e:\n        codes.append(e.code)\n"
+              "print(json.dumps(codes))\n")
+    proc = subprocess.run([sys.executable, "-c", driver, json.dumps(calls)], capture_output=True,
+                          text=True, timeout=170, env=cli_env())
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == [0] * len(calls), proc.stderr
+    runs = sorted(p.name.split("__")[1] + "/" + p.name.split("__")[2] for p in tmp_path.iterdir())
+    assert runs == sorted(f"{a}/{s}" for a in ALGORITHMS for s in ("shared", "independent"))
+    for p in tmp_path.iterdir():
+        m = _metrics(p)
+        assert m["status"] == "done", p.name
+        if "independent" in p.name:
+            assert sorted(m["train"]) == ["cluster_0", "cluster_1"]
+
+
+def test_same_seed_same_metrics(reference, tiny_yaml, tmp_path) -> None:
+    again = _run_dir(multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", check=True))
+    assert again != reference
+    assert (again / "metrics.json").read_text() == (reference / "metrics.json").read_text()
+    assert (again / "curves.csv").read_text() == (reference / "curves.csv").read_text()
+
+
+def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path) -> None:
+    proc = popen("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "train.checkpoint_interval=10")
+    deadline = time.time() + 90
+    ckpt = None
+    while time.time() < deadline and proc.poll() is None:
+        found = list(tmp_path.glob("*/checkpoints/fleet/trainer.json"))
+        if found:
+            ckpt = found[0]
+            break
+        time.sleep(0.05)
+    assert ckpt is not None, "no checkpoint appeared"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    run = ckpt.parents[2]
+    assert "--resume" in err
+    part = _metrics(run)
+    assert part["status"] == "interrupted" and part["train"]["fleet"]["episodes"] < 20
+    resumed = multiswipt("run", "--resume", run, "--quiet", check=True)
+    assert _run_dir(resumed) == run
+    # checkpoint_interval is bookkeeping: the resolved scenario differs only there.
+    assert (run / "metrics.json").read_text() == (reference / "metrics.json").read_text()
+
+
+def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
+    args = ("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "agent.sharing=independent",
+            "--set", "train.steps=40")
+    local = _run_dir(multiswipt(*args, check=True))
+    ray = _run_dir(multiswipt(*args, "--backend", "ray", timeout=170, check=True))
+    assert (ray / "metrics.json").read_text() == (local / "metrics.json").read_text()
+    # evaluate --cross on an independent run: a real generalisation matrix.
+    ev = multiswipt("evaluate", local, "--cross", "--episodes", "1", "--quiet", check=True)
+    folder = Path(ev.stdout.strip().splitlines()[-1])
+    for name in ("evaluation.json", "clusters.csv", "cross_return.csv", "cross_return.png"):
+        assert (folder / name).exists(), name
+    assert len((folder / "cross_return.csv").read_text().splitlines()) == 3
+
+
+def test_scale_and_evaluate_render(reference, tiny_yaml, tmp_path) -> None:
+    proc = multiswipt("scale", tiny_yaml, "--uavs", "1,2", "--seeds", "2", "--out", tmp_path, "--quiet",
+                      "--set", "train.steps=20", "--set", "train.eval_interval=0", check=True)
+    root = _run_dir(proc)
+    lines = (root / "scaling.csv").read_text().splitlines()
+    assert len(lines) == 5 and lines[0].startswith("n_uavs,seed,status")
+    assert "train_wall_s" in lines[0] and "fleet_mean_energy_uj" in lines[0]
+    assert (root / "plots" / "scaling_fleet_return.png").exists()
+    assert (root / "plots" / "scaling_train_wall_s.png").exists()
+    ev = multiswipt("evaluate", reference, "--cross", "--render", "--episodes", "1", "--quiet", check=True)
+    folder = Path(ev.stdout.strip().splitlines()[-1])
+    assert (folder / "episode.gif").exists() and (folder / "frames" / "frame_000.png").exists()
+    assert (folder / "cross_return.png").exists()
+
+
+def _one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> None:
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert "Traceback" not in proc.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def test_malformed_scenarios_and_overrides(tiny_yaml, tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("physics: {altitude_m: -3}\n")
+    _one_line_error(multiswipt("run", bad, "--out", tmp_path), "physics.altitude_m")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("physics: [1, 2\n")
+    _one_line_error(multiswipt("run", broken, "--out", tmp_path), "not valid YAML")
+    _one_line_error(multiswipt("run", tmp_path / "nope.yaml"), "no such scenario file")
+    _one_line_error(multiswipt("run", tiny_yaml, "--set", "train.steps=-5"), "train.steps")
+    _one_line_error(multiswipt("run", tiny_yaml, "--set", "agent.algorithm=sarsa"), "agent.algorithm")
+    _one_line_error(multiswipt("run", tiny_yaml, "--set", "train.nope=1"), "train.nope", "unknown key")
+    _one_line_error(multiswipt("run", tiny_yaml, "--set", "trainsteps"), "KEY.PATH=VALUE")
+    _one_line_error(multiswipt("inspect", tiny_yaml, "--set", "fleet.n_uavs=99"), "fleet.n_uavs")
+    _one_line_error(multiswipt("scale", tiny_yaml, "--uavs", "1,x"), "--uavs")
+    _one_line_error(multiswipt("run", tiny_yaml, "--out", tmp_path,
+                               "--set", "agent.hyperparameters={bogus_key: 1}"), "agent.bogus_key")
+    assert not list(tmp_path.glob("tiny__*")), "a failed check must not leave a run folder"
+
+
+def test_path_and_checkpoint_errors(reference, tiny_yaml, tmp_path) -> None:
+    _one_line_error(multiswipt("evaluate", tmp_path / "missing"), "no such run folder")
+    _one_line_error(multiswipt("run", "--resume", tmp_path), "not a run folder")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    _one_line_error(multiswipt("run", tiny_yaml, "--out", blocker / "runs"), "cannot create")
+    # A copy of the reference run with its checkpoint damaged, then removed.
+    import shutil
+
+    copy = tmp_path / reference.name
+    shutil.copytree(reference, copy)
+    (copy / "checkpoints" / "fleet" / "shared.pt").write_bytes(b"not a checkpoint")
+    _one_line_error(multiswipt("evaluate", copy), "corrupt checkpoint")
+    shutil.rmtree(copy / "checkpoints" / "fleet")
+    _one_line_error(multiswipt("evaluate", copy), "missing checkpoint")
+    _one_line_error(multiswipt("run", "--resume", reference), "already complete")
