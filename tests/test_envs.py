@@ -1,0 +1,355 @@
+"""Tests for multiswipt.envs: the gymnasium single-UAV env and the PettingZoo fleet env.
+
+API checkers of both libraries, our own whole-episode determinism test (PettingZoo's seed test
+long checked only the first step), single env == fleet env with one UAV, factories, render,
+state, infos, and the SuperSuit + Stable-Baselines3 path with parameter sharing.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import multiswipt.envs  # noqa: F401  (registers multiswipt/SwiptMec-v0)
+from multiswipt.config import preset, scenario_from_dict, scenario_to_yaml
+from multiswipt.envs import ENV_ID, fleet_v0
+from multiswipt.envs.swipt_mec import SwiptMecEnv
+from multiswipt.metrics import ENERGY_PARTS
+from multiswipt.reward import TERMS
+
+SMALL_FLEET = {
+    "name": "small_fleet",
+    "layout": {"kind": "poisson", "area_m": [-25, -25, 25, 25], "n_terminals": 9, "min_spacing_m": 4.0,
+               "seed": 4},
+    "fleet": {"n_uavs": 3},
+}
+
+
+# ------------------------------------------------------------------------------ helpers
+def info_value(info: dict, key: str):
+    """A per-slot figure from an info dict: a top-level key, or a field of its breakdown record."""
+    if key in info:
+        return info[key]
+    breakdown = info.get("breakdown")
+    if breakdown is not None and breakdown.dtype.names and key in breakdown.dtype.names:
+        return breakdown[key]
+    raise KeyError(key)
+
+
+def assert_same(a, b, path: str = "") -> None:
+    """Exact equality of nested env outputs (dicts, arrays, numpy records, numbers)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {set(a) ^ set(b)}"
+        for k in a:
+            assert_same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, np.void):
+        assert a.dtype == b.dtype, path
+        np.testing.assert_array_equal(np.array(a.tolist()), np.array(b.tolist()), err_msg=path)
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{path}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == np.asarray(b).dtype, path
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    else:
+        assert a == b or (a != a and b != b), f"{path}: {a!r} != {b!r}"
+
+
+def run_fleet(env, seed: int | None, actions: np.ndarray) -> list:
+    """reset(seed) then step through ``actions`` (T, N, 2) until truncation; every output."""
+    obs, infos = env.reset(seed=seed)
+    record = [("reset", obs, infos)]
+    for a in actions:
+        out = env.step({agent: a[i].astype(np.float32) for i, agent in enumerate(env.possible_agents)})
+        record.append(("step", *out))
+        if all(out[3].values()):
+            break
+    assert not env.agents
+    return record
+
+
+def run_single(env, seed: int | None, actions: np.ndarray) -> list:
+    obs, info = env.reset(seed=seed)
+    record = [("reset", obs, info)]
+    for a in actions:
+        out = env.step(a.astype(np.float32))
+        record.append(("step", *out))
+        if out[2] or out[3]:
+            break
+    return record
+
+
+# ------------------------------------------------------------------------------ API checkers
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_gymnasium_check_env(mode):
+    env = gym.make(ENV_ID, scenario={"observation": {"mode": mode}})
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.unwrapped.observation_space.shape == ((2,) if mode == "paper" else (3 + 5 * 5,))
+
+
+def test_gymnasium_make_default_is_the_paper_preset():
+    env = gym.make(ENV_ID).unwrapped
+    assert isinstance(env, SwiptMecEnv)
+    assert env.scenario.physics == preset("paper").physics
+    obs, info = env.reset(seed=0)
+    np.testing.assert_allclose(obs, [0.0, 0.0])  # the UAV starts at the origin, centre of the area
+    steps = 0
+    truncated = False
+    while not truncated:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert not terminated and np.isfinite(reward)
+        assert env.observation_space.contains(obs)
+        steps += 1
+    assert steps == 30
+
+
+def test_pettingzoo_parallel_api():
+    parallel_api_test(fleet_v0.parallel_env(), num_cycles=1000)
+
+
+def test_pettingzoo_parallel_api_paper_mode():
+    parallel_api_test(fleet_v0.parallel_env(scenario={**SMALL_FLEET, "observation": {"mode": "paper"}}),
+                      num_cycles=100)
+
+
+def test_pettingzoo_seed_test():
+    parallel_seed_test(fleet_v0.parallel_env)
+
+
+# ------------------------------------------------------------------------------ determinism
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_whole_episode_determinism_fleet(mode):
+    sc = {**SMALL_FLEET, "observation": {"mode": mode}}
+    a, b = fleet_v0.parallel_env(scenario=sc), fleet_v0.parallel_env(scenario=sc)
+    n = len(a.possible_agents)
+    acts = np.random.default_rng(0).uniform(-1, 1, (2, 30, n, 2))
+    first_a, first_b = run_fleet(a, 7, acts[0]), run_fleet(b, 7, acts[0])
+    second_a, second_b = run_fleet(a, None, acts[1]), run_fleet(b, None, acts[1])
+    assert len(first_a) == len(second_a) == 31
+    assert_same(first_a, first_b, "episode 1")
+    assert_same(second_a, second_b, "episode 2")
+    # reset() without a seed starts a new episode (new tasks), and the seed reproduces episode 1
+    rewards_1 = [r[2] for r in first_a[1:]]
+    rewards_2 = [r[2] for r in run_fleet(a, None, acts[0])[1:]]
+    assert rewards_1 != rewards_2
+    assert_same(run_fleet(a, 7, acts[0]), first_a, "replay")
+
+
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_whole_episode_determinism_single(mode):
+    sc = {"observation": {"mode": mode}}
+    a, b = gym.make(ENV_ID, scenario=sc).unwrapped, gym.make(ENV_ID, scenario=sc).unwrapped
+    acts = np.random.default_rng(1).uniform(-1, 1, (2, 30, 2))
+    assert_same(run_single(a, 3, acts[0]), run_single(b, 3, acts[0]), "episode 1")
+    assert_same(run_single(a, None, acts[1]), run_single(b, None, acts[1]), "episode 2")
+
+
+def test_spaces_are_the_same_objects():
+    env = fleet_v0.parallel_env()
+    for agent in env.possible_agents:
+        assert env.observation_space(agent) is env.observation_space(agent)
+        assert env.action_space(agent) is env.action_space(agent)
+    assert env.possible_agents == [f"uav_{k}" for k in range(4)]
+    env.reset(seed=0)
+    assert env.agents == env.possible_agents
+
+
+# ------------------------------------------------------------------------------ single == fleet
+@pytest.mark.parametrize("layout", ["uniform", "clustered", "asymmetric"])
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_one_uav_fleet_equals_single_env(layout, mode):
+    sc = scenario_from_dict({"preset": "paper", "layout": {"kind": "paper", "preset": layout},
+                             "observation": {"mode": mode}})
+    fleet = fleet_v0.parallel_env(scenario=sc)
+    single = gym.make(ENV_ID, scenario=sc).unwrapped
+    assert fleet.possible_agents == ["uav_0"]
+    acts = np.random.default_rng(2).uniform(-1, 1, (2, 30, 1, 2))
+    for episode, seed in enumerate((11, None)):
+        f = run_fleet(fleet, seed, acts[episode])
+        s = run_single(single, seed, acts[episode][:, 0])
+        assert len(f) == len(s) == 31
+        assert_same(f[0][1]["uav_0"], s[0][1], "reset obs")
+        assert_same(f[0][2]["uav_0"], s[0][2], "reset info")
+        for t, (fs, ss) in enumerate(zip(f[1:], s[1:])):
+            _, obs, rew, term, trunc, info = fs
+            _, s_obs, s_rew, s_term, s_trunc, s_info = ss
+            assert_same(obs["uav_0"], s_obs, f"obs {t}")
+            assert rew["uav_0"] == s_rew, t
+            assert term["uav_0"] == s_term and trunc["uav_0"] == s_trunc, t
+            assert_same(info["uav_0"], s_info, f"info {t}")
+
+
+def test_single_env_refuses_a_fleet():
+    with pytest.raises(ValueError, match="fleet.n_uavs"):
+        SwiptMecEnv(scenario=SMALL_FLEET)
+
+
+# ------------------------------------------------------------------------------ factories
+def test_parallel_env_from_another_directory(tmp_path):
+    code = textwrap.dedent("""
+        from multiswipt.envs import fleet_v0
+        env = fleet_v0.parallel_env()
+        obs, infos = env.reset(seed=0)
+        obs, rew, term, trunc, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        print(len(env.possible_agents), sorted(rew) == sorted(env.possible_agents))
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["4", "True"]
+
+
+def test_parallel_env_from_path_object_and_mapping(tmp_path):
+    sc = scenario_from_dict(SMALL_FLEET)
+    path = tmp_path / "fleet.yaml"
+    path.write_text(scenario_to_yaml(sc), encoding="utf-8")
+    envs = [fleet_v0.parallel_env(scenario=str(path)), fleet_v0.parallel_env(scenario=path),
+            fleet_v0.parallel_env(scenario=sc), fleet_v0.parallel_env(scenario=SMALL_FLEET),
+            fleet_v0.env(scenario=sc)]
+    acts = np.random.default_rng(3).uniform(-1, 1, (30, 3, 2))
+    runs = [run_fleet(e, 5, acts) for e in envs]
+    for e in envs:
+        assert e.possible_agents == ["uav_0", "uav_1", "uav_2"]
+        assert e.scenario == sc
+    for r in runs[1:]:
+        assert_same(r, runs[0])
+
+
+def test_parallel_env_bad_scenario_path(tmp_path):
+    with pytest.raises(ValueError, match="no such scenario file"):
+        fleet_v0.parallel_env(scenario=tmp_path / "missing.yaml")
+
+
+# ------------------------------------------------------------------------------ render, state, infos
+def test_render_rgb_array():
+    env = fleet_v0.parallel_env(render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step({a: env.action_space(a).sample() for a in env.agents})
+    img = env.render()
+    assert isinstance(img, np.ndarray) and img.dtype == np.uint8
+    assert img.ndim == 3 and img.shape[2] == 3 and img.shape[0] > 0 and img.shape[1] > 0
+    assert img.min() < img.max()  # something is drawn
+    single = gym.make(ENV_ID, render_mode="rgb_array").unwrapped
+    single.reset(seed=0)
+    single_img = single.render()
+    assert single_img.dtype == np.uint8 and single_img.ndim == 3 and single_img.shape[2] == 3
+    assert fleet_v0.parallel_env().render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        fleet_v0.parallel_env(render_mode="human")
+
+
+def test_state():
+    env = fleet_v0.parallel_env()
+    obs, _ = env.reset(seed=1)
+    n = len(env.possible_agents)
+    dim = env.observation_space("uav_0").shape[0]
+    for _ in range(3):
+        state = env.state()
+        assert state.shape == env.state_space.shape == (n * dim,)
+        assert state.dtype == np.float32
+        np.testing.assert_array_equal(state, np.concatenate([obs[a] for a in env.possible_agents]))
+        assert env.state_space.contains(state)
+        obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
+
+
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_observations_stay_in_their_space(mode):
+    env = fleet_v0.parallel_env(scenario={**SMALL_FLEET, "observation": {"mode": mode}})
+    rng = np.random.default_rng(4)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        while env.agents:
+            for agent, o in obs.items():
+                assert env.observation_space(agent).contains(o), (agent, o)
+            # full speed, often out of bound: positions stay inside the region
+            obs, *_ = env.step({a: np.array([1.0, rng.uniform(-1, 1)], np.float32) for a in env.agents})
+
+
+def test_infos_carry_cluster_terms_energies_and_batteries():
+    env = fleet_v0.parallel_env(scenario=SMALL_FLEET)
+    sc = env.scenario
+    p = sc.physics
+    obs, infos = env.reset(seed=2)
+    for agent in env.possible_agents:
+        assert infos[agent]["cluster"] == int(agent.split("_")[1])
+        assert np.asarray(infos[agent]["battery_j"]).ndim == 1
+    rng = np.random.default_rng(2)
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step(
+            {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+        for agent, info in infos.items():
+            assert info["cluster"] == int(agent.split("_")[1])
+            reward_parts = [float(info_value(info, f"reward_{t}")) for t in TERMS]
+            assert float(info_value(info, "reward")) == pytest.approx(rewards[agent], rel=1e-12)
+            assert sum(reward_parts) == pytest.approx(rewards[agent], rel=1e-9, abs=1e-9)
+            energy_parts = [float(info_value(info, part)) for part in ENERGY_PARTS]
+            assert all(e >= 0.0 for e in energy_parts)
+            assert sum(energy_parts) == pytest.approx(float(info_value(info, "total_j")), rel=1e-12)
+            for key in ("charged_j", "harvest_w", "downlink_bps", "uplink_bps", "served"):
+                info_value(info, key)
+            battery = np.asarray(info["battery_j"])
+            cluster = env.core.world.mask[info["cluster"]]
+            assert np.all(battery[cluster] >= p.battery_min_j) and np.all(battery[cluster] <= p.battery_max_j)
+            assert info["slot"] == env.core.world.slot
+    for info in infos.values():
+        assert "episode" in info  # the cluster's episode figures after the last slot
+
+
+# ------------------------------------------------------------------------------ third-party wrappers
+@pytest.mark.slow
+def test_supersuit_stable_baselines3_ppo_shared_policy():
+    supersuit = pytest.importorskip("supersuit")
+    sb3 = pytest.importorskip("stable_baselines3")
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    torch.manual_seed(0)
+    env = fleet_v0.parallel_env()
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(env)
+    vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
+    # VecMonitor writes SB3's own episode record; see the xfail test below for why it is needed.
+    vec = VecMonitor(vec)
+    assert vec.num_envs == 4  # one vector entry per UAV: a single shared policy over all of them
+    # PPO(seed=...) would call vec.seed(), which SuperSuit's ConcatVecEnv does not implement.
+    model = sb3.PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, device="cpu", verbose=0)
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps >= 256
+    assert len(model.ep_info_buffer) > 0
+    obs = vec.reset()
+    actions, _ = model.predict(obs, deterministic=True)
+    assert actions.shape == (4, 2)
+    vec.close()
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=KeyError,
+                   reason="envs/core.py FleetCore.infos puts the cluster's episode figures under "
+                          "info['episode'], the key SB3 and gymnasium reserve for their {'r', 'l', 't'} "
+                          "record: PPO.learn fails with KeyError 'r' without a VecMonitor")
+def test_supersuit_stable_baselines3_ppo_without_monitor():
+    supersuit = pytest.importorskip("supersuit")
+    sb3 = pytest.importorskip("stable_baselines3")
+    vec = supersuit.pettingzoo_env_to_vec_env_v1(fleet_v0.parallel_env(scenario=SMALL_FLEET))
+    vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
+    model = sb3.PPO("MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, device="cpu", verbose=0)
+    model.learn(total_timesteps=32)  # one rollout spans a whole 30-slot episode, then logs
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="envs/core.py FleetCore.infos puts the episode figures under info['episode'], "
+                          "which gymnasium's RecordEpisodeStatistics asserts is free")
+def test_gymnasium_record_episode_statistics():
+    env = gym.wrappers.RecordEpisodeStatistics(gym.make(ENV_ID))
+    env.reset(seed=0)
+    truncated = False
+    while not truncated:
+        _, _, _, truncated, info = env.step(env.action_space.sample())
+    assert info["episode"]["l"] == 30
