@@ -22,7 +22,7 @@ class ScenarioError(ValueError):
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=False)
+    model_config = ConfigDict(extra="forbid", validate_assignment=False, allow_inf_nan=False)
 
 
 def _field_error(field: str, message: str) -> ValueError:
@@ -257,6 +257,11 @@ class Scenario(_Section):
 
     @model_validator(mode="after")
     def _check(self) -> Scenario:
+        low_j = self.layout.battery_init_low_fraction * self.physics.battery_max_j
+        if low_j < self.physics.battery_min_j:
+            raise ValueError(f"@layout.battery_init_low_fraction: {self.layout.battery_init_low_fraction} * "
+                             f"E_max = {low_j:g} J lies below physics.battery_min_j "
+                             f"({self.physics.battery_min_j:g} J)")
         n_terminals = self.layout.terminal_count
         if self.fleet.n_uavs > n_terminals:
             raise ValueError(f"@fleet.n_uavs: {self.fleet.n_uavs} UAVs for {n_terminals} terminals")

@@ -145,8 +145,6 @@ def test_several_errors_are_summarised_on_one_line():
 
 
 @pytest.mark.parametrize("key", ["altitude_m", "max_speed_mps", "uav_transmit_power_w", "bandwidth_hz"])
-@pytest.mark.xfail(strict=True, reason="config.py: float fields accept .inf (pydantic allow_inf_nan); "
-                                       "a non-finite physical parameter should be a one-line error")
 def test_non_finite_parameters_are_rejected(key):
     msg = one_line_error(scenario_from_dict, {"physics": {key: math.inf}})
     assert f"physics.{key}" in msg

@@ -300,7 +300,7 @@ def test_infos_carry_cluster_terms_energies_and_batteries():
             assert np.all(battery[cluster] >= p.battery_min_j) and np.all(battery[cluster] <= p.battery_max_j)
             assert info["slot"] == env.core.world.slot
     for info in infos.values():
-        assert "episode" in info  # the cluster's episode figures after the last slot
+        assert "episode_metrics" in info  # the cluster's episode figures after the last slot
 
 
 # ------------------------------------------------------------------------------ third-party wrappers
@@ -315,7 +315,7 @@ def test_supersuit_stable_baselines3_ppo_shared_policy():
     env = fleet_v0.parallel_env()
     vec = supersuit.pettingzoo_env_to_vec_env_v1(env)
     vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
-    # VecMonitor writes SB3's own episode record; see the xfail test below for why it is needed.
+    # VecMonitor adds SB3's episode statistics (the test below runs without it).
     vec = VecMonitor(vec)
     assert vec.num_envs == 4  # one vector entry per UAV: a single shared policy over all of them
     # PPO(seed=...) would call vec.seed(), which SuperSuit's ConcatVecEnv does not implement.
@@ -330,10 +330,6 @@ def test_supersuit_stable_baselines3_ppo_shared_policy():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=KeyError,
-                   reason="envs/core.py FleetCore.infos puts the cluster's episode figures under "
-                          "info['episode'], the key SB3 and gymnasium reserve for their {'r', 'l', 't'} "
-                          "record: PPO.learn fails with KeyError 'r' without a VecMonitor")
 def test_supersuit_stable_baselines3_ppo_without_monitor():
     supersuit = pytest.importorskip("supersuit")
     sb3 = pytest.importorskip("stable_baselines3")
@@ -343,9 +339,6 @@ def test_supersuit_stable_baselines3_ppo_without_monitor():
     model.learn(total_timesteps=32)  # one rollout spans a whole 30-slot episode, then logs
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="envs/core.py FleetCore.infos puts the episode figures under info['episode'], "
-                          "which gymnasium's RecordEpisodeStatistics asserts is free")
 def test_gymnasium_record_episode_statistics():
     env = gym.wrappers.RecordEpisodeStatistics(gym.make(ENV_ID))
     env.reset(seed=0)

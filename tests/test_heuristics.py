@@ -46,7 +46,7 @@ def run_episode(env, controller, seed):
         actions_seen.append(act)
         obs, rew, _, _, infos = env.step({a: act[i] for i, a in enumerate(agents)})
         total += sum(rew.values())
-    return total, [infos[a]["episode"] for a in agents], np.stack(actions_seen)
+    return total, [infos[a]["episode_metrics"] for a in agents], np.stack(actions_seen)
 
 
 def test_registry_and_factory(fleet):

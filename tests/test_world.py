@@ -440,9 +440,6 @@ def test_reset_restores_the_start():
     np.testing.assert_array_equal(world.battery_j, start_bat)
 
 
-@pytest.mark.xfail(strict=True, reason="layout.battery_init_low_fraction * E_max may lie below E_min: "
-                                       "the world starts with batteries below E_min (neither config "
-                                       "nor World.reset prevents it)")
 def test_initial_batteries_are_not_below_e_min():
     data = {**EXPLICIT, "layout": {**EXPLICIT["layout"], "battery_init_low_fraction": 0.0,
                                    "battery_init_high_fraction": 0.001}}

@@ -107,10 +107,11 @@ class FleetCore:
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
 
+        (``episode_metrics``, not ``episode``: gymnasium's and SB3's episode recorders own that key.)
         ``info["breakdown"]`` is a numpy record with one named field per ``INFO_KEYS`` entry
         (rates, harvest, timing, every energy term, every reward term and the reward): the whole
         slot at the cost of one array view per UAV, so a 64-UAV step stays cheap. After the
-        last slot ``info["episode"]`` holds the cluster's episode figures.
+        last slot ``info["episode_metrics"]`` holds the cluster's episode figures.
         """
         w = self.world
         batteries = list(w.battery_j)
@@ -129,7 +130,7 @@ class FleetCore:
             names = list(per)
             stacked = np.stack([per[k] for k in names], axis=1).tolist()
             for d, vals in zip(infos, stacked):
-                d["episode"] = dict(zip(names, vals))
+                d["episode_metrics"] = dict(zip(names, vals))
         return infos
 
     def reset_seeded(self, seed: int | None) -> np.ndarray:
