@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
-from sklearn.cluster import KMeans
 
 from multiswipt.layout import Area, _check_area, _check_inside, _check_positions
 
@@ -83,6 +82,9 @@ class Partition:
 def _kmeans(
     pos: np.ndarray, n_clusters: int, seed: int, n_init: int
 ) -> tuple[np.ndarray, np.ndarray]:
+    # Imported here: scikit-learn takes seconds to import, and N = 1 never needs it.
+    from sklearn.cluster import KMeans
+
     km = KMeans(n_clusters=n_clusters, n_init=n_init, random_state=seed).fit(pos)
     return km.labels_.astype(np.int64), np.asarray(km.cluster_centers_, dtype=np.float64)
 
