@@ -24,6 +24,7 @@ OutOpt = typer.Option(Path("runs"), "--out", help="folder that holds the run fol
 QuietOpt = typer.Option(False, "--quiet", "-q", help="no progress bars or tables (for scripts)")
 BackendOpt = typer.Option("local", "--backend", help="local (in-process) or ray")
 AddressOpt = typer.Option(None, "--address", help="join a running Ray cluster (host:port)")
+PlotsOpt = typer.Option(True, "--plots/--no-plots", help="write the PNG plots")
 
 
 def _consoles(quiet: bool):
@@ -66,9 +67,10 @@ def _guard(fn: Callable[[], int]) -> None:
     raise typer.Exit(code or 0)
 
 
-def _backend(backend: str) -> str:
-    from multiswipt.orchestration.backends import BACKENDS
+BACKENDS = ("local", "ray")
 
+
+def _backend(backend: str) -> str:
     if backend not in BACKENDS:
         _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
     return backend
@@ -89,29 +91,39 @@ def run(
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
     resume: Path | None = typer.Option(None, "--resume", help="continue the run in RUN_DIR"),
+    plots: bool = PlotsOpt,
 ) -> None:
     """Partition, train, evaluate and report into a new run folder."""
 
     def body() -> int:
-        from multiswipt.orchestration.run import resume_run, start_run, summary_table
-        from multiswipt.orchestration.training import install_signal_handlers
+        from multiswipt.orchestration.run_dir import open_run
 
         b = _backend(backend)
-        out_console, err_console = _consoles(quiet)
         if resume is not None:
             if scenario is not None or set_:
                 _fail("--resume: give only the run folder (its scenario.yaml is used as it is)")
+            open_run(resume)
         elif scenario is None:
             _fail("run: missing SCENARIO (or --resume RUN_DIR)")
+        # The scenario and the output folder are checked before the heavy imports, so their
+        # errors come at once.
+        sc = None if resume is not None else _load(scenario, set_)
+        if sc is not None:
+            from multiswipt.orchestration.run_dir import check_root
+
+            check_root(out)
+        from multiswipt.orchestration.run import resume_run, start_run, summary_table
+        from multiswipt.orchestration.training import install_signal_handlers
+
+        out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
             if resume is not None:
                 outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
-                                     console=err_console)
+                                     console=err_console, plots=plots)
             else:
-                sc = _load(scenario, set_)
                 outcome = start_run(sc, out, backend=b, address=address, quiet=quiet,
-                                    console=err_console)
+                                    console=err_console, plots=plots)
         finally:
             restore()
         for m in outcome.messages:
@@ -141,21 +153,25 @@ def scale(
     quiet: bool = QuietOpt,
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
+    plots: bool = PlotsOpt,
 ) -> None:
     """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and plots."""
 
     def body() -> int:
+        b = _backend(backend)
+        sc = _load(scenario, set_)
+        from multiswipt.orchestration.run_dir import check_root
+
+        check_root(out)
         from multiswipt.orchestration.scale import parse_counts, run_scale
         from multiswipt.orchestration.training import install_signal_handlers
 
-        b = _backend(backend)
         counts = parse_counts(uavs)
-        sc = _load(scenario, set_)
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
             outcome = run_scale(sc, counts, seeds, out, backend=b, address=address, quiet=quiet,
-                                console=out_console)
+                                console=out_console, plots=plots)
         finally:
             restore()
         if quiet:
@@ -176,6 +192,9 @@ def evaluate(
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
 
     def body() -> int:
+        from multiswipt.orchestration.run_dir import open_run
+
+        open_run(run_dir)
         from multiswipt.orchestration.inspect_run import evaluate_run
 
         out_console, _ = _consoles(quiet)

@@ -50,12 +50,19 @@ def test_run_folder_layout(reference: Path) -> None:
     assert len(curves) == 1 + 20 * 3  # 20 episodes x (2 clusters + fleet)
 
 
-def test_every_algorithm_both_sharing_modes(tiny_yaml, tmp_path) -> None:
-    # One subprocess runs the CLI for every combination (saves the import time of ten).
-    calls = [["run", str(tiny_yaml), "--out", str(tmp_path), "--quiet", "--set", "train.steps=30",
-              "--set", "train.eval_interval=0", "--set", f"agent.algorithm={a}",
-              "--set", f"agent.sharing={s}", "--set", f"agent.hyperparameters={TINY_HP[a]}"]
+MATRIX_STEPS = ("--set", "train.steps=30", "--set", "train.eval_interval=0")
+
+
+@pytest.fixture(scope="module")
+def matrix(tiny_yaml, tmp_path_factory) -> dict[str, Path]:
+    """Every algorithm under both sharing modes, run by the CLI in one subprocess (which saves the
+    import time of ten); ``{"algo/sharing": run folder}``."""
+    out = tmp_path_factory.mktemp("runs_matrix")
+    calls = [["run", str(tiny_yaml), "--out", str(out), "--quiet", "--no-plots", *MATRIX_STEPS,
+              "--set", f"agent.algorithm={a}", "--set", f"agent.sharing={s}",
+              "--set", f"agent.hyperparameters={TINY_HP[a]}"]
              for a in ALGORITHMS for s in ("shared", "independent")]
+    calls.append(calls[0])  # the same seed again: must give the same files
     driver = ("import json, sys\nfrom multiswipt.cli import main\ncodes = []\n"
               "for argv in json.loads(sys.argv[1]):\n"
               "    try:\n        main(argv)\n    except SystemExit as e:\n        codes.append(e.code)\n"
@@ -64,20 +71,31 @@ def test_every_algorithm_both_sharing_modes(tiny_yaml, tmp_path) -> None:
                           text=True, timeout=170, env=cli_env())
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == [0] * len(calls), proc.stderr
-    runs = sorted(p.name.split("__")[1] + "/" + p.name.split("__")[2] for p in tmp_path.iterdir())
-    assert runs == sorted(f"{a}/{s}" for a in ALGORITHMS for s in ("shared", "independent"))
-    for p in tmp_path.iterdir():
+    runs: dict[str, Path] = {}
+    for p in sorted(out.iterdir()):
+        key = "/".join(p.name.split("__")[1:3])
+        runs["again" if key in runs else key] = p
+    return runs
+
+
+def test_every_algorithm_both_sharing_modes(matrix) -> None:
+    assert sorted(matrix) == sorted([f"{a}/{s}" for a in ALGORITHMS for s in ("shared", "independent")]
+                                    + ["again"])
+    for key, p in matrix.items():
         m = _metrics(p)
-        assert m["status"] == "done", p.name
-        if "independent" in p.name:
-            assert sorted(m["train"]) == ["cluster_0", "cluster_1"]
+        assert m["status"] == "done", key
+        assert m["train"] == ({"fleet": {"status": "done", "episodes": 6, "steps": 30}}
+                              if key.endswith("shared") or key == "again" else
+                              {f"cluster_{k}": {"status": "done", "episodes": 6, "steps": 30}
+                               for k in (0, 1)}), key
+        assert (p / "checkpoints").is_dir() and (p / "clusters.csv").exists()
 
 
-def test_same_seed_same_metrics(reference, tiny_yaml, tmp_path) -> None:
-    again = _run_dir(multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", check=True))
-    assert again != reference
-    assert (again / "metrics.json").read_text() == (reference / "metrics.json").read_text()
-    assert (again / "curves.csv").read_text() == (reference / "curves.csv").read_text()
+def test_same_seed_same_metrics(matrix) -> None:
+    first, again = matrix["sac_sk/shared"], matrix["again"]
+    assert again != first
+    for name in ("metrics.json", "curves.csv", "clusters.csv", "losses.csv"):
+        assert (again / name).read_text() == (first / name).read_text(), name
 
 
 def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path) -> None:
@@ -104,21 +122,18 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
     assert (run / "metrics.json").read_text() == (reference / "metrics.json").read_text()
 
 
-def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
-    args = ("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "agent.sharing=independent",
-            "--set", "train.steps=40")
-    local = _run_dir(multiswipt(*args, check=True))
-    ray = _run_dir(multiswipt(*args, "--backend", "ray", timeout=170, check=True))
+def test_ray_backend_equals_local(matrix, tiny_yaml, tmp_path) -> None:
+    local = matrix["sac_sk/independent"]
+    proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", "--no-plots", *MATRIX_STEPS,
+                      "--set", "agent.sharing=independent",
+                      "--set", f"agent.hyperparameters={TINY_HP['sac_sk']}", "--backend", "ray",
+                      timeout=170, check=True)
+    ray = _run_dir(proc)
     assert (ray / "metrics.json").read_text() == (local / "metrics.json").read_text()
-    # evaluate --cross on an independent run: a real generalisation matrix.
-    ev = multiswipt("evaluate", local, "--cross", "--episodes", "1", "--quiet", check=True)
-    folder = Path(ev.stdout.strip().splitlines()[-1])
-    for name in ("evaluation.json", "clusters.csv", "cross_return.csv", "cross_return.png"):
-        assert (folder / name).exists(), name
-    assert len((folder / "cross_return.csv").read_text().splitlines()) == 3
+    assert (ray / "curves.csv").read_text() == (local / "curves.csv").read_text()
 
 
-def test_scale_and_evaluate_render(reference, tiny_yaml, tmp_path) -> None:
+def test_scale_produces_its_files(tiny_yaml, tmp_path) -> None:
     proc = multiswipt("scale", tiny_yaml, "--uavs", "1,2", "--seeds", "2", "--out", tmp_path, "--quiet",
                       "--set", "train.steps=20", "--set", "train.eval_interval=0", check=True)
     root = _run_dir(proc)
@@ -127,10 +142,19 @@ def test_scale_and_evaluate_render(reference, tiny_yaml, tmp_path) -> None:
     assert "train_wall_s" in lines[0] and "fleet_mean_energy_uj" in lines[0]
     assert (root / "plots" / "scaling_fleet_return.png").exists()
     assert (root / "plots" / "scaling_train_wall_s.png").exists()
-    ev = multiswipt("evaluate", reference, "--cross", "--render", "--episodes", "1", "--quiet", check=True)
+    assert len(list((root / "points").iterdir())) == 4
+
+
+def test_evaluate_cross_and_render(matrix) -> None:
+    run = matrix["sac_sk/independent"]
+    ev = multiswipt("evaluate", run, "--cross", "--render", "--episodes", "1", "--quiet", check=True)
     folder = Path(ev.stdout.strip().splitlines()[-1])
-    assert (folder / "episode.gif").exists() and (folder / "frames" / "frame_000.png").exists()
-    assert (folder / "cross_return.png").exists()
+    assert folder.parent == run / "evaluations"
+    for name in ("evaluation.json", "clusters.csv", "cross_return.csv", "cross_return.png",
+                 "cross_mean_energy_uj.csv", "episode.gif", "frames/frame_000.png"):
+        assert (folder / name).exists(), name
+    assert len((folder / "cross_return.csv").read_text().splitlines()) == 3
+    assert len(list((folder / "frames").iterdir())) == 6  # reset + 5 slots
 
 
 def _one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> None:

@@ -16,11 +16,12 @@ import numpy as np
 
 from multiswipt.network import build_network
 from multiswipt.orchestration.evaluation import evaluate_baselines, evaluate_controller, margins
-from multiswipt.orchestration.run import _cluster_table, make_jobs, open_run, policy_factory
+from multiswipt.orchestration.run import _cluster_table, make_jobs, policy_factory
 from multiswipt.orchestration.run_dir import (
     UserError,
     create_unique_dir,
     latest_dir,
+    open_run,
     write_csv,
     write_json,
 )

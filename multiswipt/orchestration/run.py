@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.config import Scenario, load_scenario, scenario_to_yaml
+from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.evaluation import (
@@ -46,6 +46,7 @@ from multiswipt.orchestration.run_dir import (
     atomic_write_text,
     create_unique_dir,
     latest_dir,
+    open_run,
     read_json,
     run_name,
     write_csv,
@@ -247,8 +248,9 @@ def _progress(quiet: bool, total_steps: int, console):
 
 
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
-            address: str | None = None, quiet: bool = False, console=None) -> RunOutcome:
-    """Train (or continue), evaluate and report in ``run_dir``."""
+            address: str | None = None, quiet: bool = False, console=None,
+            plots: bool = True) -> RunOutcome:
+    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs)."""
     from multiswipt import report
 
     STOP.clear()
@@ -286,7 +288,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
         write_csv(run_dir / "losses.csv", losses)
     if evals:
         write_csv(run_dir / "evals.csv", evals)
-    report.learning_curves(curves, run_dir / "plots" / "learning_curves.png")
+    if plots:
+        report.learning_curves(curves, run_dir / "plots" / "learning_curves.png")
 
     statuses = {}
     messages = []
@@ -346,22 +349,25 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     write_json(run_dir / "timing.json", timing)
     write_csv(run_dir / "clusters.csv", _cluster_table(scenario, policy, baselines, statuses))
 
-    label = scenario.agent.algorithm
-    ids = [c["cluster"] for c in policy["clusters"]]
-    if policy["clusters"]:
-        report.cluster_bars(policy, baselines, label, run_dir / "plots" / "clusters_vs_baselines.png")
-    all_ids = list(range(network.n_uavs))
-    report.fleet_top_view(network, trails, all_ids, run_dir / "plots" / "fleet_top_view.png")
-    sizes = network.partition.sizes()
-    focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
-    focus = min(focus, network.n_uavs - 1)
-    report.trajectory_3d(network, trails, all_ids, focus, scenario.physics.altitude_m,
-                         run_dir / "plots" / "trajectory_3d.png")
+    if plots:
+        _plots(scenario, network, policy, baselines, trails, run_dir / "plots")
     status = metrics["status"]
     write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
     code = 0 if status == "done" else EXIT_FAILED
-    del ids
     return RunOutcome(run_dir, status, code, metrics, messages, timing)
+
+
+def _plots(scenario: Scenario, network: Network, policy, baselines, trails, where: Path) -> None:
+    from multiswipt import report
+
+    if policy["clusters"]:
+        report.cluster_bars(policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png")
+    all_ids = list(range(network.n_uavs))
+    report.fleet_top_view(network, trails, all_ids, where / "fleet_top_view.png")
+    sizes = network.partition.sizes()
+    focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
+    report.trajectory_3d(network, trails, all_ids, min(focus, network.n_uavs - 1),
+                         scenario.physics.altitude_m, where / "trajectory_3d.png")
 
 
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
@@ -370,16 +376,6 @@ def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOut
     run_dir = create_unique_dir(out_root, run_name(scenario))
     atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
     return execute(scenario, run_dir, resume=False, **kwargs)
-
-
-def open_run(run_dir: str | Path) -> tuple[Path, Scenario]:
-    """A run folder and its resolved scenario, with one-line errors."""
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise UserError(f"{run_dir}: no such run folder")
-    if not (run_dir / "scenario.yaml").exists():
-        raise UserError(f"{run_dir}: not a run folder (no scenario.yaml)")
-    return run_dir, load_scenario(run_dir / "scenario.yaml")
 
 
 def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:

@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from multiswipt.config import Scenario
+from multiswipt.config import Scenario, load_scenario
 
 
 class UserError(Exception):
@@ -33,8 +33,8 @@ def run_name(scenario: Scenario, stamp: str | None = None) -> str:
     return f"{safe}__{a.algorithm}__{a.sharing}__n{scenario.fleet.n_uavs}__s{scenario.train.seed}__{stamp}"
 
 
-def create_unique_dir(root: str | os.PathLike[str], name: str) -> Path:
-    """Create ``root/name`` (or ``name-1``, ``name-2`` ...): an existing folder is never reused."""
+def check_root(root: str | os.PathLike[str]) -> Path:
+    """The folder that holds run folders: created if missing, and writable (else a UserError)."""
     root = Path(root)
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -44,6 +44,12 @@ def create_unique_dir(root: str | os.PathLike[str], name: str) -> Path:
         raise UserError(f"{root}: is not a folder")
     if not os.access(root, os.W_OK | os.X_OK):
         raise UserError(f"{root}: the output folder is not writable")
+    return root
+
+
+def create_unique_dir(root: str | os.PathLike[str], name: str) -> Path:
+    """Create ``root/name`` (or ``name-1``, ``name-2`` ...): an existing folder is never reused."""
+    root = check_root(root)
     for k in range(1000):
         path = root / (name if k == 0 else f"{name}-{k}")
         try:
@@ -166,3 +172,13 @@ def latest_dir(final: Path) -> Path | None:
     if old.is_dir():
         return old
     return None
+
+
+def open_run(run_dir: str | os.PathLike[str]) -> tuple[Path, Scenario]:
+    """A run folder and its resolved scenario, with one-line errors."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise UserError(f"{run_dir}: no such run folder")
+    if not (run_dir / "scenario.yaml").exists():
+        raise UserError(f"{run_dir}: not a run folder (no scenario.yaml)")
+    return run_dir, load_scenario(run_dir / "scenario.yaml")

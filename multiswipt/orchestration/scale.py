@@ -61,7 +61,7 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
     """Run one point (a whole ``run`` on the local backend); its row of scaling.csv."""
     from multiswipt.orchestration.run import start_run
 
-    outcome = start_run(scenario, points_dir, backend="local", quiet=True)
+    outcome = start_run(scenario, points_dir, backend="local", quiet=True, plots=False)
     m = outcome.metrics
     row: dict[str, Any] = {"n_uavs": scenario.fleet.n_uavs, "seed": scenario.train.seed,
                            "status": outcome.status, "run": outcome.run_dir.name,
@@ -86,7 +86,7 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
 
 def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
-              console=None) -> ScaleOutcome:
+              console=None, plots: bool = True) -> ScaleOutcome:
     from multiswipt import report
     from multiswipt.orchestration.policies import check_agent
 
@@ -128,7 +128,7 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
         code = 130
     write_csv(root / "scaling.csv", rows)
     ok = [r for r in rows if r.get("status") == "done"]
-    if ok:
+    if ok and plots:
         (root / "plots").mkdir()
         report.scaling_plots(ok, PLOTTED, root / "plots")
     if progress is not None:

@@ -1,0 +1,47 @@
+# large_area: the main job (`make run`). A 300 m x 300 m area with 52 terminals in six uneven
+# groups plus a sparse background, partitioned by k-means into six clusters, one UAV each, all
+# flown by ONE shared SAC-SK policy (SRU + KAN networks, the "cpu" profile) that sees its own
+# cluster through the padded "rich" observation. Sized to train, evaluate and report within
+# 15 minutes on two CPU cores.
+name: large_area
+seed: 7                      # scenario seed: k-means and every cluster's random stream
+
+physics:
+  horizon_slots: 30          # T = 30 slots of 1 s, as in the paper
+
+layout:
+  kind: blobs                # Gaussian groups of uneven size + uniform background
+  area_m: [-150, -150, 150, 150]
+  blob_counts: [14, 10, 8, 6, 5, 4]
+  blob_std_m: 7.0
+  n_background: 5
+  min_spacing_m: 2.0
+  seed: 11                   # positions and initial batteries
+
+fleet:
+  n_uavs: 6                  # one UAV per k-means cluster
+  clustering: kmeans
+  start: centre              # each UAV starts at its cluster's centre
+  region_margin_m: 5.0       # each flight region: the cluster's bounding box grown by 5 m
+
+observation:
+  mode: rich                 # time left, own position, the cluster's terminals (padded, masked)
+
+agent:
+  algorithm: sac_sk
+  sharing: shared            # one learner over every UAV's transitions
+  profile: cpu               # SRU 1x64 -> KAN (64, 64) actor and critics, batch 256
+  hyperparameters:
+    learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
+
+train:
+  steps: 9000                # env steps per UAV (300 episodes; 54000 transitions in all)
+  eval_interval: 3000        # a short deterministic evaluation every 100 episodes
+  eval_episodes: 2
+  checkpoint_interval: 1500  # a resumable checkpoint every 50 episodes
+  seed: 0
+
+eval:
+  episodes: 10               # fixed seeds 10000 .. 10009, the same for the policy and baselines
+  seed: 10000
+  baselines: [random, hover, greedy, tour]

@@ -1,0 +1,71 @@
+"""Unit checks of the orchestrator's pieces that need no training."""
+
+from __future__ import annotations
+
+import pytest
+
+from multiswipt.config import ScenarioError, load_scenario, scenario_from_dict
+from multiswipt.orchestration.run_dir import (
+    UserError,
+    create_unique_dir,
+    latest_dir,
+    read_json,
+    replace_dir,
+    write_json,
+)
+from multiswipt.orchestration.training import episode_seed, episodes_for, interval_episodes
+
+
+def test_run_folders_are_never_reused(tmp_path) -> None:
+    a = create_unique_dir(tmp_path, "x")
+    b = create_unique_dir(tmp_path, "x")
+    assert a.name == "x" and b.name == "x-1"
+
+
+def test_atomic_json_and_corrupt_file(tmp_path) -> None:
+    write_json(tmp_path / "m.json", {"a": float("nan"), "b": [1, 2]})
+    assert read_json(tmp_path / "m.json") == {"a": None, "b": [1, 2]}
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(UserError, match="corrupt"):
+        read_json(tmp_path / "bad.json")
+
+
+def test_replace_dir_keeps_one_complete_version(tmp_path) -> None:
+    final = tmp_path / "ckpt"
+    for k in range(2):
+        tmp = tmp_path / "ckpt.tmp"
+        tmp.mkdir()
+        (tmp / "v").write_text(str(k))
+        replace_dir(tmp, final)
+        assert (latest_dir(final) / "v").read_text() == str(k)
+    assert not (tmp_path / "ckpt.old").exists()
+
+
+def test_episode_bookkeeping() -> None:
+    assert episodes_for(101, 10) == 11 and episodes_for(0, 10) == 0
+    assert interval_episodes(0, 10) == 0 and interval_episodes(5, 10) == 1
+    assert episode_seed(0, 1) != episode_seed(0, 2) and episode_seed(0, 1) == episode_seed(0, 1)
+
+
+def test_sections_validate() -> None:
+    with pytest.raises(ScenarioError, match="agent.algorithm"):
+        scenario_from_dict({"agent": {"algorithm": "dqn"}})
+    with pytest.raises(ScenarioError, match="eval.baselines"):
+        scenario_from_dict({"eval": {"baselines": ["hover", "nope"]}})
+    with pytest.raises(ScenarioError, match="agent.sharing"):
+        scenario_from_dict({"agent": {"sharing": "both"}})
+    sc = scenario_from_dict({"eval": {"seeds": [3, 5]}})
+    assert sc.eval.seed_list == [3, 5]
+
+
+@pytest.mark.parametrize("name", ["paper_uniform", "paper_clustered", "paper_asymmetric", "large_area"])
+def test_shipped_scenarios_load(name) -> None:
+    from pathlib import Path
+
+    sc = load_scenario(Path(__file__).parents[1] / "scenarios" / f"{name}.yaml")
+    if name == "large_area":
+        assert sc.fleet.n_uavs >= 6 and sc.layout.terminal_count >= 36
+        assert sc.agent.algorithm == "sac_sk" and sc.agent.sharing == "shared"
+    else:
+        assert sc.fleet.n_uavs == 1 and sc.layout.kind == "paper"
