@@ -41,7 +41,7 @@ class SAC(OffPolicyLearner):
     def _policy(self, obs, mask, deterministic):
         if deterministic:
             return self.actor.deterministic(obs, mask)
-        return self.actor.sample(obs, mask, self.generator)[0]
+        return self.actor.explore(obs, mask, self.generator)
 
     def _train_step(self, b):
         cfg = self.config

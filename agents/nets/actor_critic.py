@@ -132,6 +132,12 @@ class GaussianActor(nn.Module):
     def deterministic(self, obs: Tensor, mask: Tensor) -> Tensor:
         return torch.tanh(self(obs, mask)[0])
 
+    def explore(self, obs: Tensor, mask: Tensor, generator: torch.Generator | None) -> Tensor:
+        """A sampled action without its log-probability (acting)."""
+        mean, log_std = self(obs, mask)
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        return torch.tanh(mean + log_std.exp() * eps)
+
 
 class DeterministicActor(nn.Module):
     """Deterministic policy (TD3, DDPG): torso -> linear -> tanh."""

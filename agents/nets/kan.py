@@ -26,11 +26,18 @@ from torch.nn import functional as F
 SPLINE_ORDER = 3
 
 
+def _offsets(s: Tensor, n: int, first: float) -> Tensor:
+    """``first, first + 1, ...`` (n values) shaped to broadcast against ``s.unsqueeze(-2)``."""
+    return torch.arange(first, first + n, device=s.device, dtype=s.dtype).unsqueeze(-1)
+
+
 def _bases_dense(s: Tensor, nb: int) -> Tensor:
-    """Dense cubic bases from the knot coordinate ``s``: ``B_j = N3(s - j)`` with the cardinal cubic
-    B-spline written around its centre, ``N3 = (relu(2 - z)^3 - 4 relu(1 - z)^3) / 6``,
-    ``z = |s - j - 2|`` (exactly 0 outside its support, so outside the extended grid too)."""
-    z = s.unsqueeze(-1) - torch.arange(2, nb + 2, device=s.device, dtype=s.dtype)
+    """Dense cubic bases ``(..., nb, in)`` from the knot coordinate ``s (..., in)``:
+    ``B_j = N3(s - j)``, the cardinal cubic B-spline written around its centre,
+    ``N3 = (relu(2 - z)^3 - 4 relu(1 - z)^3) / 6`` with ``z = |s - j - 2|`` (exactly 0 outside
+    its support, so outside the extended grid too). The basis axis sits before the feature axis
+    so that every pass runs over long contiguous rows."""
+    z = s.unsqueeze(-2) - _offsets(s, nb, 2.0)
     z.abs_()
     a = torch.rsub(z, 2.0).clamp_(min=0.0)
     b = z.neg_().add_(1.0).clamp_(min=0.0)
@@ -40,16 +47,19 @@ def _bases_dense(s: Tensor, nb: int) -> Tensor:
 
 
 def _bases_grad(grad: Tensor, s: Tensor, nb: int, inv_h: float) -> Tensor:
-    """``sum_j grad_j * dB_j/dx``: ``dN3/dz = (-3 relu(2 - z)^2 + 12 relu(1 - z)^2) / 6``."""
-    z = s.unsqueeze(-1) - torch.arange(2, nb + 2, device=s.device, dtype=s.dtype)
-    sign = torch.sign(z)
-    z.abs_()
-    a = torch.rsub(z, 2.0).clamp_(min=0.0)
-    b = z.neg_().add_(1.0).clamp_(min=0.0)
-    a.square_()
-    b.square_()
-    d = b.mul_(12.0).sub_(a, alpha=3.0).mul_(sign)
-    return torch.linalg.vecdot(grad, d).mul_(inv_h / 6.0)
+    """``sum_j grad_j * dB_j/dx`` for ``grad (..., nb, in)``.
+
+    ``dB_j/ds = Q_j - Q_{j+1}`` with ``Q_j = N2(s - j)`` the cardinal quadratic B-spline
+    (``N2 = relu(1.5 - y)^2 / 2 - 3 relu(0.5 - y)^2 / 2``, ``y = |s - j - 1.5|``), so the sum is
+    ``sum_j Q_j (grad_j - grad_{j-1})`` with ``grad_{-1} = grad_{nb} = 0``: no sign function."""
+    y = s.unsqueeze(-2) - _offsets(s, nb + 1, 1.5)
+    y.abs_()
+    a = torch.rsub(y, 1.5).clamp_(min=0.0).square_()
+    b = y.neg_().add_(0.5).clamp_(min=0.0).square_()
+    q = a.sub_(b, alpha=3.0)
+    dg = F.pad(grad, (0, 0, 0, 1))
+    dg[..., 1:, :] -= grad
+    return q.mul_(dg).sum(-2).mul_(0.5 * inv_h)
 
 
 _COMPILED: dict[str, object] = {}
@@ -85,12 +95,13 @@ def spline_bases(
     grid_range: tuple[float, float] = (-1.0, 1.0),
     fused: bool = False,
 ) -> Tensor:
-    """The ``grid_size + 3`` cubic B-spline bases of every element of ``x``: ``(*x.shape, G+3)``.
+    """The ``grid_size + 3`` cubic B-spline bases of every element of ``x``: ``(*x.shape, G+3)``
+    (the layer itself uses the layout ``(..., G+3, in)``, see ``_bases_dense``).
 
     ``fused=True`` runs the same closed form through ``torch.compile`` (one loop instead of a
     dozen passes over memory; the first call compiles for tens of seconds)."""
     lo, hi = grid_range
-    return _SplineBases.apply(x, float(lo), (hi - lo) / grid_size, grid_size, fused)
+    return _SplineBases.apply(x, float(lo), (hi - lo) / grid_size, grid_size, fused).transpose(-1, -2)
 
 
 class KANLayer(nn.Module):
@@ -116,7 +127,7 @@ class KANLayer(nn.Module):
         self.fused = fused
         e = ensemble_size or 1
         nb = grid_size + SPLINE_ORDER
-        # stored transposed ((in, out) and (in * nb, out)) so the forward is a plain bmm
+        # stored transposed, (in, out) and (nb * in, out) (basis-major), so the forward is a bmm
         self.base_weight = nn.Parameter(torch.empty(e, in_features, out_features))
         self.spline_weight = nn.Parameter(torch.empty(e, in_features * nb, out_features))
         self.reset_parameters()
@@ -133,7 +144,9 @@ class KANLayer(nn.Module):
         if squeeze:
             x = x.unsqueeze(0)
         e, n, _ = x.shape
-        bases = spline_bases(x, self.grid_size, self.grid_range, self.fused).view(e, n, -1)
+        lo, hi = self.grid_range
+        h = (hi - lo) / self.grid_size
+        bases = _SplineBases.apply(x, lo, h, self.grid_size, self.fused).reshape(e, n, -1)
         y = torch.baddbmm(torch.bmm(F.silu(x), self.base_weight), bases, self.spline_weight)
         return y.squeeze(0) if squeeze else y
 
