@@ -60,7 +60,14 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
 
 
 def check_agent(scenario: Scenario) -> None:
-    """Build the scenario's learner once on a dummy space, so bad overrides fail before any work."""
+    """Build the scenario's learner once on a dummy space, so bad overrides fail before any work;
+    check that TensorBoard is importable when the scenario asks for it."""
+    if scenario.train.tensorboard:
+        try:
+            import torch.utils.tensorboard  # noqa: F401
+        except ImportError:
+            raise UserError("train.tensorboard: TensorBoard is not installed "
+                            "(pip install 'multiswipt[tensorboard]')") from None
     if not scenario.agent.learned:
         return
     from gymnasium import spaces

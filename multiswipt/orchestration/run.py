@@ -397,12 +397,11 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -
         return
     table = Table(title=f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
                         f"{metrics['n_terminals']} terminals, {len(ev['seeds'])} seeds)")
-    for col in ("policy", "return", "mean battery uJ", "final battery uJ", "Jain", "energy J",
-                "offloaded", "dropped"):
+    for col in ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"):
         table.add_column(col, justify="right" if col != "policy" else "left")
     rows = []
     if ev["policy"]["fleet"] is not None:
-        rows.append((f"{metrics['algorithm']} ({metrics['sharing']})", ev["policy"]["fleet"]))
+        rows.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
     rows += list((n, r["fleet"]) for n, r in ev["baselines"].items())
     for name, f in rows:
         table.add_row(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}",
