@@ -49,17 +49,16 @@ def _bases_dense(s: Tensor, nb: int) -> Tensor:
 def _bases_grad(grad: Tensor, s: Tensor, nb: int, inv_h: float) -> Tensor:
     """``sum_j grad_j * dB_j/dx`` for ``grad (..., nb, in)``.
 
-    ``dB_j/ds = Q_j - Q_{j+1}`` with ``Q_j = N2(s - j)`` the cardinal quadratic B-spline
-    (``N2 = relu(1.5 - y)^2 / 2 - 3 relu(0.5 - y)^2 / 2``, ``y = |s - j - 1.5|``), so the sum is
-    ``sum_j Q_j (grad_j - grad_{j-1})`` with ``grad_{-1} = grad_{nb} = 0``: no sign function."""
+    ``dB_j/ds = Q_j - Q_{j+1}`` with ``Q_j = N2(s - j)`` the cardinal quadratic B-spline,
+    ``N2 = relu(1.5 - y)^2 / 2 - 3 relu(0.5 - y)^2 / 2``, ``y = |s - j - 1.5|``: no sign function,
+    no per-basis branches."""
     y = s.unsqueeze(-2) - _offsets(s, nb + 1, 1.5)
     y.abs_()
     a = torch.rsub(y, 1.5).clamp_(min=0.0).square_()
     b = y.neg_().add_(0.5).clamp_(min=0.0).square_()
     q = a.sub_(b, alpha=3.0)
-    dg = F.pad(grad, (0, 0, 0, 1))
-    dg[..., 1:, :] -= grad
-    return q.mul_(dg).sum(-2).mul_(0.5 * inv_h)
+    d = q[..., :-1, :] - q[..., 1:, :]
+    return d.mul_(grad).sum(-2).mul_(0.5 * inv_h)
 
 
 _COMPILED: dict[str, object] = {}
