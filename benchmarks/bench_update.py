@@ -201,7 +201,7 @@ def bench_shared() -> None:
                 act = pm.act(obs)
                 pm.observe(obs, act, rew, obs, false, false)
                 pm.update()
-            for _ in range(64 // n + 1):
+            for _ in range(66):  # past learning_starts for every learner
                 step()
             row.append(timeit(step, repeat=10, warmup=2))
         print(f"| {n} | {row[0]:.2f} | {row[1]:.2f} |")
