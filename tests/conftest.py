@@ -52,10 +52,11 @@ def cli_env() -> dict[str, str]:
     return env
 
 
-def multiswipt(*args: str, timeout: float = 120, check: bool = False) -> subprocess.CompletedProcess:
+def multiswipt(*args: str, timeout: float = 120, check: bool = False,
+               extra_env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """``multiswipt ARGS`` in a subprocess (the CLI as users run it)."""
     proc = subprocess.run([sys.executable, "-m", "multiswipt.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, env=cli_env())
+                          text=True, timeout=timeout, env={**cli_env(), **(extra_env or {})})
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
     return proc

@@ -124,11 +124,13 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
 
 def test_ray_backend_equals_local(matrix, tiny_yaml, tmp_path) -> None:
     local = matrix["sac_sk/independent"]
+    # cluster_1's task fails on its first attempt: Ray retries it once, and the results still match.
     proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", "--no-plots", *MATRIX_STEPS,
                       "--set", "agent.sharing=independent",
                       "--set", f"agent.hyperparameters={TINY_HP['sac_sk']}", "--backend", "ray",
-                      timeout=170, check=True)
+                      timeout=170, check=True, extra_env={"MULTISWIPT_FAIL_JOBS": "cluster_1:once"})
     ray = _run_dir(proc)
+    assert (ray / "checkpoints" / ".cluster_1.failed-once").exists()  # the first attempt did fail
     assert (ray / "metrics.json").read_text() == (local / "metrics.json").read_text()
     assert (ray / "curves.csv").read_text() == (local / "curves.csv").read_text()
 

@@ -18,14 +18,29 @@ from multiswipt.orchestration.run_dir import UserError
 from multiswipt.orchestration.training import STOP, Job, JobResult, run_job
 
 BACKENDS = ("local", "ray")
-#: Comma-separated job names whose Ray task raises (tests of the failure path).
+#: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
+#: first attempt (``cluster_1:once``): tests of the retry and failure paths.
 FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
 
 
-def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: bool) -> JobResult:
-    if fail:
+def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: str) -> JobResult:
+    if fail == "always":
         raise RuntimeError(f"{job.name}: injected failure ({FAIL_ENV})")
+    if fail == "once" and job.ckpt_dir is not None:
+        marker = Path(job.ckpt_dir) / f".{job.name}.failed-once"
+        if not marker.exists():
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.write_text("1")
+            raise RuntimeError(f"{job.name}: injected transient failure ({FAIL_ENV})")
     return run_job(scenario, network, job, resume=resume, carry_checkpoint=True)
+
+
+def _failures() -> dict[str, str]:
+    out = {}
+    for item in filter(None, os.environ.get(FAIL_ENV, "").split(",")):
+        name, _, mode = item.partition(":")
+        out[name] = "once" if mode == "once" else "always"
+    return out
 
 
 def _point_task(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
@@ -76,8 +91,8 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
         return results
     ray = ray_init(address)
     task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
-    failing = set(filter(None, os.environ.get(FAIL_ENV, "").split(",")))
-    refs = [task.remote(scenario, network, job, resume, job.name in failing) for job in jobs]
+    failing = _failures()
+    refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
     results: list[JobResult | None] = [None] * len(jobs)
     pending = dict(zip(refs, range(len(jobs))))
     while pending:
