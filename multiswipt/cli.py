@@ -126,8 +126,9 @@ def run(
                                     console=err_console, plots=plots)
         finally:
             restore()
+        kind = "error" if outcome.status in ("failed", "partial") else "note"
         for m in outcome.messages:
-            print(f"{'error' if outcome.exit_code else 'note'}: {m}", file=sys.stderr)
+            print(f"{kind}: {m}", file=sys.stderr)
         if outcome.status == "interrupted":
             print(f"interrupted: checkpoint and metrics so far in {outcome.run_dir}; "
                   f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
