@@ -330,15 +330,27 @@ def _deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _number(text: str) -> int | float | None:
+    """``text`` as a number, or None. Checked before YAML, whose 1.1 rules read ``1e30`` as a string."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            continue
+    return None
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``train.steps=20000`` -> (["train", "steps"], 20000); the value is read as YAML."""
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
         raise ScenarioError(f"--set {text!r}: expected KEY.PATH=VALUE")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError:
-        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML") from None
+    value = _number(raw.strip())
+    if value is None:
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else None
+        except yaml.YAMLError:
+            raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML") from None
     return [p for p in key.strip().split(".")], value
 
 

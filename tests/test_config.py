@@ -156,6 +156,10 @@ def test_parse_override():
     assert parse_override("physics.beamwidth_rad=0.5") == (["physics", "beamwidth_rad"], 0.5)
     assert parse_override("layout.area_m=[0, 0, 10, 10]") == (["layout", "area_m"], [0, 0, 10, 10])
     assert parse_override("name=") == (["name"], None)
+    # YAML 1.1 alone would read these as strings.
+    assert parse_override("physics.uav_cpu_hz=5e9") == (["physics", "uav_cpu_hz"], 5e9)
+    assert parse_override("physics.capacitance=1e-28") == (["physics", "capacitance"], 1e-28)
+    assert parse_override("fleet.region_margin_m=1_000") == (["fleet", "region_margin_m"], 1000)
 
 
 def test_overrides_apply_and_validate():
