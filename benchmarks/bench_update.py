@@ -3,7 +3,8 @@
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
     python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles
 
-Everything runs on one thread (``--threads``) so the figures compare like with like.
+Everything runs on one thread (``--threads``) so the figures compare like with like; times are
+process CPU time (medians), which other work on a shared machine disturbs less than wall time.
 """
 
 from __future__ import annotations
@@ -36,14 +37,15 @@ def cox_de_boor(x: torch.Tensor, grid_size: int, grid_range, order: int = 3) -> 
 
 
 def timeit(fn, repeat: int = 20, warmup: int = 3) -> float:
-    """Median milliseconds of ``fn()``."""
+    """Median milliseconds of process CPU time of ``fn()`` (less sensitive than wall time to
+    other work on a shared machine; the process runs one thread)."""
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return 1e3 * float(np.median(times))
 
 
@@ -84,47 +86,64 @@ def bench_kan(batch: int = 1024, width: int = 256, grid: int = 5) -> None:
 # -- SAC against stable-baselines3 ----------------------------------------------------------
 
 
-def _our_sac_steps_per_s(steps: int, starts: int) -> float:
-    env = gym.make("Pendulum-v1")
-    learner = make_learner("sac", env.observation_space, env.action_space, overrides={
-        "actor_hidden": (256, 256), "critic_hidden": (256, 256), "batch_size": 256,
-        "learning_starts": starts, "policy_frequency": 1, "gradient_steps": 1,
-        "gamma": 0.99, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha": 1.0}, seed=0)
-    obs, _ = env.reset(seed=0)
-    start = True
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        a = learner.act(obs[None], episode_start=np.array([start]))
-        nxt, r, te, tr, _ = env.step(a[0])
-        learner.observe(obs[None], a, np.array([r]), nxt[None], np.array([te]), np.array([tr]))
-        learner.update()
-        start = te or tr
-        obs = env.reset()[0] if start else nxt
-    return steps / (time.perf_counter() - t0)
+class _OurLoop:
+    """Our SAC on Pendulum-v1 with SB3's defaults where they matter (MLP 256-256, batch 256, one
+    gradient step and one policy step per env step, lr 3e-4, initial temperature 1.0)."""
+
+    def __init__(self, starts: int):
+        self.env = gym.make("Pendulum-v1")
+        self.learner = make_learner(
+            "sac", self.env.observation_space, self.env.action_space, overrides={
+                "actor_hidden": (256, 256), "critic_hidden": (256, 256), "batch_size": 256,
+                "learning_starts": starts, "policy_frequency": 1, "gradient_steps": 1,
+                "gamma": 0.99, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha": 1.0}, seed=0)
+        self.obs, _ = self.env.reset(seed=0)
+        self.start = True
+
+    def learn(self, steps: int) -> None:
+        learner, env, obs = self.learner, self.env, self.obs
+        for _ in range(steps):
+            a = learner.act(obs[None], episode_start=np.array([self.start]))
+            nxt, r, te, tr, _ = env.step(a[0])
+            learner.observe(obs[None], a, np.array([r]), nxt[None], np.array([te]),
+                            np.array([tr]))
+            learner.update()
+            self.start = te or tr
+            obs = env.reset()[0] if self.start else nxt
+        self.obs = obs
 
 
-def _sb3_sac_steps_per_s(steps: int, starts: int) -> float:
+def bench_sb3(chunk: int = 250, rounds: int = 6, starts: int = 500) -> None:
+    """Alternate chunks of env steps between the two implementations (so both see the same
+    machine load) and compare per-chunk rates, by process CPU time and by wall time."""
     from stable_baselines3 import SAC
 
-    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), batch_size=256, learning_starts=starts,
-                train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]},
-                device="cpu", seed=0, verbose=0)
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=steps)
-    return steps / (time.perf_counter() - t0)
-
-
-def bench_sb3(steps: int = 3000, starts: int = 500) -> None:
-    ours = _our_sac_steps_per_s(steps, starts)
-    sb3 = _sb3_sac_steps_per_s(steps, starts)
-    ours2 = _our_sac_steps_per_s(steps, starts)  # again, so drift on a shared machine shows
+    ours = _OurLoop(starts)
+    sb3 = SAC("MlpPolicy", gym.make("Pendulum-v1"), batch_size=256, learning_starts=starts,
+              train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]},
+              device="cpu", seed=0, verbose=0)
+    ours.learn(starts + 100)
+    sb3.learn(total_timesteps=starts + 100)
+    rates: dict[str, list[tuple[float, float]]] = {"ours": [], "sb3": []}
+    for _ in range(rounds):
+        for name, fn in (("ours", lambda: ours.learn(chunk)),
+                         ("sb3", lambda: sb3.learn(chunk, reset_num_timesteps=False))):
+            c0, w0 = time.process_time(), time.perf_counter()
+            fn()
+            rates[name].append((chunk / (time.process_time() - c0),
+                                chunk / (time.perf_counter() - w0)))
+    cpu = {k: float(np.median([r[0] for r in v])) for k, v in rates.items()}
+    wall = {k: float(np.median([r[1] for r in v])) for k, v in rates.items()}
+    pair = [o[0] / s[0] for o, s in zip(rates["ours"], rates["sb3"], strict=True)]
     print(f"\n## SAC on Pendulum-v1, MLP (256, 256), batch 256, 1 gradient step per env step "
-          f"({steps} steps, first {starts} random)")
-    print("| implementation | env steps / s |")
-    print("|---|---|")
-    print(f"| ours (run 1) | {ours:.0f} |\n| stable-baselines3 | {sb3:.0f} |\n"
-          f"| ours (run 2) | {ours2:.0f} |")
-    print(f"ratio ours / sb3: {min(ours, ours2) / sb3:.2f}x (worse of our two runs)")
+          f"({rounds} alternating chunks of {chunk} steps after {starts + 100} warm-up steps)")
+    print("| implementation | env steps / CPU s (median) | env steps / wall s (median) |")
+    print("|---|---|---|")
+    for k in ("ours", "sb3"):
+        print(f"| {'ours' if k == 'ours' else 'stable-baselines3'} | {cpu[k]:.0f} | {wall[k]:.0f} |")
+    print(f"ratio ours / sb3: {cpu['ours'] / cpu['sb3']:.2f}x by CPU time, "
+          f"{wall['ours'] / wall['sb3']:.2f}x by wall time; per chunk pair (CPU): "
+          + ", ".join(f"{p:.2f}" for p in pair))
 
 
 # -- milliseconds per update ------------------------------------------------------------------
