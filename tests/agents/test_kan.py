@@ -74,3 +74,21 @@ def test_small_kan_fits_a_smooth_2d_function():
         opt.step()
     # target variance is about 0.25; a working spline branch gets far below 1 % of it
     assert loss.item() < 1e-3, loss.item()  # base branch alone: about 0.09
+
+
+@pytest.mark.slow
+def test_fused_layer_equals_eager_layer():
+    """The torch.compile path computes the same closed form (compiles two kernels: seconds)."""
+    torch.manual_seed(0)
+    eager = KANLayer(6, 4, grid_size=5)
+    fused = KANLayer(6, 4, grid_size=5, fused=True)
+    fused.load_state_dict(eager.state_dict())
+    x1 = (torch.randn(32, 6) * 2).requires_grad_(True)
+    x2 = x1.detach().clone().requires_grad_(True)
+    y1, y2 = eager(x1), fused(x2)
+    torch.testing.assert_close(y1, y2, atol=1e-6, rtol=1e-6)
+    g = torch.randn_like(y1)
+    (y1 * g).sum().backward()
+    (y2 * g).sum().backward()
+    torch.testing.assert_close(x1.grad, x2.grad, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(eager.spline_weight.grad, fused.spline_weight.grad)
