@@ -15,7 +15,7 @@
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 ALGORITHMS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
@@ -224,5 +224,5 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 __all__ = [
     "ALGORITHMS", "PROFILES", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
-    "PPOConfig", "PRESETS", "preset", "apply_overrides", "config_to_dict", "field",
+    "PPOConfig", "PRESETS", "preset", "apply_overrides", "config_to_dict",
 ]
