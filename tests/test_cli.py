@@ -203,3 +203,19 @@ def test_path_and_checkpoint_errors(reference, tiny_yaml, tmp_path) -> None:
     shutil.rmtree(copy / "checkpoints" / "fleet")
     _one_line_error(multiswipt("evaluate", copy), "missing checkpoint")
     _one_line_error(multiswipt("run", "--resume", reference), "already complete")
+
+
+def test_tensorboard_logs_cleanrl_keys(tiny_yaml, tmp_path) -> None:
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run = _run_dir(multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", "--no-plots",
+                              "--set", "train.tensorboard=true", check=True))
+    events = sorted(run.glob("tensorboard/**/events.out.tfevents.*"))
+    assert events, "no TensorBoard event file in the run folder"
+    acc = EventAccumulator(str(events[0]))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"charts/episodic_return", "losses/qf1_loss", "losses/actor_loss", "losses/alpha"} <= tags
+    # One episodic return per training episode of the fleet (100 steps / 5-slot episodes).
+    assert len(acc.Scalars("charts/episodic_return")) == 20
