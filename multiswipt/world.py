@@ -151,11 +151,9 @@ class World:
         # Offloading energy grows with distance, so its worst case inside the service radius
         # tells which terminals can afford to offload without evaluating every link.
         self.max_offload_j = float(self.link_table.values[LinkTable.OFFLOAD_J, -1])
-        self._rows = np.arange(self.n_uavs)
         self._region_lo = self.regions_m[:, :2].copy()
         self._region_hi = self.regions_m[:, 2:].copy()
-        self._flat_base = self._rows * self.width
-        self._counts = self.mask.sum(axis=1)
+        self._flat_base = np.arange(self.n_uavs) * self.width
         self.use_kernel = slot_kernel.AVAILABLE and not self.exact_links
         prm = dict(max_speed_mps=p.max_speed_mps, slot_s=p.slot_s,
                    battery_floor_j=p.battery_min_j + p.reserve_j, local_compute_j=self.local_compute_j,
