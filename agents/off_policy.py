@@ -94,6 +94,21 @@ class OffPolicyLearner(Learner):
         values = torch.stack([losses[k].detach().float().reshape(()) for k in keys]).tolist()
         return dict(zip(keys, values, strict=True))
 
+    def _critic_step(self, b: dict[str, torch.Tensor], target: torch.Tensor) -> dict[str, torch.Tensor]:
+        """One gradient step of every critic towards ``target`` (B,); returns the critic losses."""
+        cfg = self.config
+        q = self.critic(b["obs"], b["mask"], b["actions"])  # (E, B)
+        per_critic = (q - target).square().mean(1)
+        qf_loss = per_critic.sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        qf_loss.backward()
+        self._clip(list(self.critic.parameters()))
+        self.critic_opt.step()
+        losses = {f"losses/qf{i + 1}_loss": per_critic[i] for i in range(cfg.n_critics)}
+        losses["losses/qf_loss"] = qf_loss / cfg.n_critics
+        losses["losses/qf1_values"] = q[0].mean()
+        return losses
+
     def _clip(self, params: list[torch.Tensor]) -> None:
         if self.config.max_grad_norm > 0:
             torch.nn.utils.clip_grad_norm_(params, self.config.max_grad_norm, foreach=True)

@@ -51,17 +51,7 @@ class TD3(OffPolicyLearner):
                 next_a = (next_a + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1.0, 1.0)
             q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a).min(0).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * q_next
-        q = self.critic(b["obs"], b["mask"], b["actions"])
-        per_critic = (q - target).square().mean(1)
-        qf_loss = per_critic.sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        qf_loss.backward()
-        self._clip(list(self.critic.parameters()))
-        self.critic_opt.step()
-
-        losses = {f"losses/qf{i + 1}_loss": per_critic[i] for i in range(cfg.n_critics)}
-        losses["losses/qf_loss"] = qf_loss / cfg.n_critics
-        losses["losses/qf1_values"] = q[0].mean()
+        losses = self._critic_step(b, target)
 
         # ---- delayed policy update and target updates ------------------------------------
         if self.n_updates % cfg.policy_frequency == 0:
