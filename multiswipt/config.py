@@ -276,11 +276,16 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+def _preset_data(name: str, prefix: str = "") -> dict[str, Any]:
+    """A copy of preset ``name``'s keys; ``prefix`` leads the error (the file it came from)."""
+    if name not in PRESETS:
+        raise ScenarioError(f"{prefix}preset: unknown preset {name!r} (choose from {', '.join(PRESETS)})")
+    return copy.deepcopy(PRESETS[name])
+
+
 def preset(name: str) -> Scenario:
     """A named preset scenario (``paper`` or ``paper_text``)."""
-    if name not in PRESETS:
-        raise ScenarioError(f"preset: unknown preset {name!r} (choose from {', '.join(PRESETS)})")
-    return Scenario.model_validate({"name": name, **copy.deepcopy(PRESETS[name])})
+    return Scenario.model_validate({"name": name, **_preset_data(name)})
 
 
 def _format_error(err: ValidationError, source: str) -> str:
@@ -310,9 +315,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     data = copy.deepcopy(data)
     preset_name = data.pop("preset", None)
     if preset_name is not None:
-        if preset_name not in PRESETS:
-            raise ScenarioError(f"{source}: preset: unknown preset {preset_name!r} (choose from {', '.join(PRESETS)})")
-        base = copy.deepcopy(PRESETS[preset_name])
+        base = _preset_data(preset_name, f"{source}: ")
     merged = _deep_merge(base, data)
     try:
         return Scenario.model_validate(merged)
