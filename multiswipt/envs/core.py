@@ -107,11 +107,11 @@ class FleetCore:
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
 
-        (``episode_metrics``, not ``episode``: gymnasium's and SB3's episode recorders own that key.)
         ``info["breakdown"]`` is a numpy record with one named field per ``INFO_KEYS`` entry
         (rates, harvest, timing, every energy term, every reward term and the reward): the whole
         slot at the cost of one array view per UAV, so a 64-UAV step stays cheap. After the
-        last slot ``info["episode_metrics"]`` holds the cluster's episode figures.
+        last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
+        ``episode``: gymnasium's and SB3's episode recorders own that key).
         """
         w = self.world
         batteries = list(w.battery_j)
