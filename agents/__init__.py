@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import dataclasses
+
 import gymnasium as gym
 
 from agents.base import Learner
@@ -30,14 +32,23 @@ def make_learner(
     overrides: dict[str, Any] | None = None,
     seed: int = 0,
     device: str = "cpu",
+    horizon: int | None = None,
 ) -> Learner:
     """A learner of ``algo`` (one of ``ALGORITHMS``) under ``profile`` ("cpu" or "paper").
 
     ``overrides`` sets any field of the algorithm's config dataclass; an unknown key raises
-    ``ValueError("agent.<key>: unknown hyperparameter for <algo>")``."""
+    ``ValueError("agent.<key>: unknown hyperparameter for <algo>")``. ``horizon`` is the
+    episode length: SAC-SK's default window (``window=None``, the whole episode so far) becomes
+    ``horizon + 1`` observations, so that even the bootstrap window of an episode's last
+    transition still starts at the episode's first observation."""
     cfg = preset(algo, profile, overrides)
     if algo == "sac_sk" and cfg.network != "sru_kan":
         raise ValueError("agent.network: sac_sk uses the 'sru_kan' network (use sac for an MLP)")
+    if getattr(cfg, "window", 1) is None:
+        if horizon is None:
+            raise ValueError("agent.window: the whole-episode window needs the episode length "
+                             "(make_learner(..., horizon=T)) or an explicit window")
+        cfg = dataclasses.replace(cfg, window=int(horizon) + 1)
     learner = _CLASSES[algo](observation_space, action_space, num_envs, cfg, seed, device, profile)
     learner.algo = algo
     return learner

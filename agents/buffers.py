@@ -1,7 +1,8 @@
 """Replay buffer with observation windows rebuilt by index, a rolling act-time window, and the
 PPO rollout buffer.
 
-Windows. The SRU sees the last W observations of the current episode. The replay buffer stores
+Windows. The SRU sees the last W observations of the current episode (a critic's SRU also the
+actions taken at those steps). The replay buffer stores
 each transition once (``obs``, ``action``, ``reward``, ``next_obs``, ``terminated``) in a
 ``(rows, num_envs)`` ring, plus ``episode_start`` (True when ``obs`` is the first observation of an
 episode: the stream's previous transition ended with terminated or truncated, or there was none).
@@ -67,11 +68,14 @@ class ReplayBuffer:
         self.pos = (p + 1) % self.rows
         self.full = self.full or self.pos == 0
 
-    def windows(self, rows: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Observation windows ``(B, W, D)`` and masks ``(B, W)`` of transitions (rows, envs)."""
+    def windows(self, rows: np.ndarray, envs: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Windows of transitions (rows, envs): observations ``(B, W, D)``, masks ``(B, W)`` and
+        the actions taken at those steps ``(B, W, A)`` (zeros where the mask is False)."""
         w = self.window
         if w == 1:
-            return self.obs[rows, envs][:, None], np.ones((len(rows), 1), dtype=bool)
+            return (self.obs[rows, envs][:, None], np.ones((len(rows), 1), dtype=bool),
+                    self.actions[rows, envs][:, None])
         back = np.arange(w - 1, -1, -1)  # offsets of the window steps, oldest first
         idx = (rows[:, None] - back[None, :]) % self.rows
         starts = self.episode_start[idx[:, ::-1][:, : w - 1], envs[:, None]]  # steps t, t-1, ...
@@ -79,20 +83,24 @@ class ReplayBuffer:
         mask = _window_mask(starts, avail, w)
         obs = self.obs[idx, envs[:, None]]
         obs[~mask] = 0.0
-        return obs, mask
+        actions = self.actions[idx, envs[:, None]]
+        actions[~mask] = 0.0
+        return obs, mask, actions
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """A uniform minibatch with windows of obs and next_obs."""
+        """A uniform minibatch with windows of obs and next_obs and the actions taken before
+        the newest step of each (``past_actions``, ``next_past_actions``: ``(B, W - 1, A)``)."""
         n_rows = self.rows if self.full else self.pos
         rows = rng.integers(0, n_rows, size=batch_size)
         envs = rng.integers(0, self.num_envs, size=batch_size)
-        obs, mask = self.windows(rows, envs)
+        obs, mask, acts = self.windows(rows, envs)
         nxt = self.next_obs[rows, envs][:, None]
         next_obs = np.concatenate([obs[:, 1:], nxt], axis=1)
         next_mask = np.concatenate([mask[:, 1:], np.ones((batch_size, 1), dtype=bool)], axis=1)
         return {
-            "obs": obs, "mask": mask, "actions": self.actions[rows, envs],
+            "obs": obs, "mask": mask, "actions": acts[:, -1], "past_actions": acts[:, :-1],
             "rewards": self.rewards[rows, envs], "next_obs": next_obs, "next_mask": next_mask,
+            "next_past_actions": acts[:, 1:],
             "terminated": self.terminated[rows, envs].astype(np.float32),
         }
 

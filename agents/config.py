@@ -4,11 +4,12 @@
 "ppo"} for ``profile`` in {"cpu", "paper"}; ``apply_overrides`` sets any field by name.
 
 * ``paper``: the paper's SAC-SK settings (gamma 0.92, actor lr 3e-4, critic lr 1e-3, batch 1024,
-  tau 5e-3, replay 1e6, policy update every 2 steps, initial temperature 0.2 tuned to -|A|) and its
-  widths (actor SRU 1x128 -> KAN 256, 256; critic SRU 2x128 -> KAN 128, 128). The baselines use the
-  same training settings with MLP(256, 256) networks.
+  tau 5e-3, replay 1e6, policy frequency 2, initial temperature 0.2 tuned to -|A|) and its
+  widths (actor SRU 1x128 -> KAN 256, 256; critic SRU 2x128 -> KAN 128 -> KAN -> Q), the SRU
+  reading the whole episode so far. The baselines use the same training settings with
+  MLP(256, 256) networks.
 * ``cpu`` (the default): the same algorithm settings with batch 256 and narrower SRU/KAN widths
-  (actor SRU 1x64 -> KAN 64, 64; critic SRU 1x64 -> KAN 64, 64), chosen by measurement
+  (actor SRU 1x64 -> KAN 64, 64; critic SRU 1x64 -> KAN 64 -> KAN -> Q), chosen by measurement
   (docs/AGENTS.md: cost per update and learning figures).
 """
 
@@ -50,8 +51,13 @@ class NetArch:
     """range of the KAN grid (extended by 3 knots each side; bases vanish outside)"""
     kan_fused: bool = False
     """evaluate the KAN bases through torch.compile (faster at large batch, compiles on first use)"""
-    window: int = 1
-    """observations the SRU sees (the last W of the episode, left-padded); MLPs use the newest"""
+    critic_head: str = "linear"
+    """last layer of an SRU -> KAN critic: "linear" (a linear layer to Q) or "kan" (the last KAN
+    layer outputs Q directly, the paper's text)"""
+    window: int | None = 1
+    """observations the SRU sees: the last W of the episode, left-padded (1 = no memory); None =
+    the whole episode so far (resolved from the episode length given to ``make_learner``).
+    MLPs read the newest observation only"""
 
 
 @dataclass
@@ -75,7 +81,8 @@ class OffPolicyConfig(NetArch):
     gradient_steps: int = 1
     """gradient steps per call of observe (one vectorised env step)"""
     policy_frequency: int = 2
-    """one policy (and temperature) update every this many critic updates"""
+    """policy updates are delayed to every this many critic updates; SAC then makes this many
+    policy (and temperature) updates at once (CleanRL's schedule), TD3 makes one"""
     target_network_frequency: int = 1
     """target networks are updated every this many critic updates"""
     max_grad_norm: float = 0.0
@@ -164,13 +171,17 @@ _PAPER_TRAINING: dict[str, Any] = dict(
     gamma=0.92, actor_lr=3e-4, critic_lr=1e-3, batch_size=1024, tau=5e-3,
     buffer_size=1_000_000, policy_frequency=2, target_network_frequency=1,
 )
+# SAC-SK: the SRU reads the whole episode so far (window None), and the critic's second KAN
+# layer outputs Q (the text: "modified KAN (2 layers, 128) ... directly outputs").
 _PAPER_SRU_KAN: dict[str, Any] = dict(
     network="sru_kan", actor_sru_hidden=128, actor_sru_layers=1, actor_kan=(256, 256),
-    critic_sru_hidden=128, critic_sru_layers=2, critic_kan=(128, 128),
+    critic_sru_hidden=128, critic_sru_layers=2, critic_kan=(128,), critic_head="kan",
+    window=None,
 )
 _CPU_SRU_KAN: dict[str, Any] = dict(
     network="sru_kan", actor_sru_hidden=64, actor_sru_layers=1, actor_kan=(64, 64),
-    critic_sru_hidden=64, critic_sru_layers=1, critic_kan=(64, 64),
+    critic_sru_hidden=64, critic_sru_layers=1, critic_kan=(64,), critic_head="kan",
+    window=None,
 )
 
 PRESETS: dict[tuple[str, str], dict[str, Any]] = {

@@ -28,6 +28,7 @@ class OffPolicyLearner(Learner):
         self.buffer = ReplayBuffer(cfg.buffer_size, num_envs, self.obs_dim, self.act_dim, cfg.window)
         self.obs_window = ObsWindow(cfg.window)
         self.pending_steps = 0
+        self.n_policy_updates = 0
         # networks are built with the learner's seed without touching the global torch RNG
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
@@ -97,7 +98,7 @@ class OffPolicyLearner(Learner):
     def _critic_step(self, b: dict[str, torch.Tensor], target: torch.Tensor) -> dict[str, torch.Tensor]:
         """One gradient step of every critic towards ``target`` (B,); returns the critic losses."""
         cfg = self.config
-        q = self.critic(b["obs"], b["mask"], b["actions"])  # (E, B)
+        q = self.critic(b["obs"], b["mask"], b["actions"], b["past_actions"])  # (E, B)
         per_critic = (q - target).square().mean(1)
         qf_loss = per_critic.sum()
         self.critic_opt.zero_grad(set_to_none=True)
@@ -119,6 +120,7 @@ class OffPolicyLearner(Learner):
             nets=self._nets_state(),
             obs_window=self.obs_window.state_dict(),
             pending_steps=self.pending_steps,
+            n_policy_updates=self.n_policy_updates,
             last_losses={k: v.detach().clone() for k, v in self._last_losses.items()},
         )
         return d
@@ -128,6 +130,7 @@ class OffPolicyLearner(Learner):
         self._load_nets_state(d["nets"])
         self.obs_window.load_state_dict(d["obs_window"])
         self.pending_steps = int(d["pending_steps"])
+        self.n_policy_updates = int(d["n_policy_updates"])
         self._last_losses = {k: v.clone() for k, v in d["last_losses"].items()}
 
     def buffer_state_dict(self):

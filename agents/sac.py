@@ -50,31 +50,20 @@ class SAC(OffPolicyLearner):
         # ---- critics: soft Bellman targets from the target twins --------------------------
         with torch.no_grad():
             next_a, next_logp = self.actor.sample(b["next_obs"], b["next_mask"], self.generator)
-            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a).min(0).values
+            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
+                                        b["next_past_actions"]).min(0).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
                 q_next - alpha * next_logp
             )
         losses = self._critic_step(b, target)
 
-        # ---- policy and temperature, every policy_frequency critic updates --------------
+        # ---- policy and temperature: policy_frequency steps every policy_frequency critic
+        # steps, on this minibatch (CleanRL's delayed schedule: as many policy as critic steps)
         if self.n_updates % cfg.policy_frequency == 0:
             self.critic.requires_grad_(False)
-            pi, logp = self.actor.sample(b["obs"], b["mask"], self.generator)
-            q_pi = self.critic(b["obs"], b["mask"], pi).min(0).values
-            actor_loss = (alpha * logp - q_pi).mean()
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self._clip(list(self.actor.parameters()))
-            self.actor_opt.step()
+            for _ in range(cfg.policy_frequency):
+                self._policy_step(b)
             self.critic.requires_grad_(True)
-            self._last_losses["losses/actor_loss"] = actor_loss.detach()
-            self._last_losses["losses/entropy"] = -logp.detach().mean()
-            if self.alpha_opt is not None:
-                alpha_loss = (-self.log_alpha.exp() * (logp.detach() + self.target_entropy)).mean()
-                self.alpha_opt.zero_grad(set_to_none=True)
-                alpha_loss.backward()
-                self.alpha_opt.step()
-                self._last_losses["losses/alpha_loss"] = alpha_loss.detach()
 
         # ---- targets ----------------------------------------------------------------------
         if self.n_updates % cfg.target_network_frequency == 0:
@@ -83,6 +72,26 @@ class SAC(OffPolicyLearner):
         losses.update(self._last_losses)
         losses["losses/alpha"] = self.log_alpha.detach().exp()[0]
         return losses
+
+    def _policy_step(self, b) -> None:
+        """One actor step through the frozen critics, then one temperature step on its sample."""
+        alpha = self.log_alpha.detach().exp()
+        pi, logp = self.actor.sample(b["obs"], b["mask"], self.generator)
+        q_pi = self.critic(b["obs"], b["mask"], pi, b["past_actions"], frozen_prefix=True)
+        actor_loss = (alpha * logp - q_pi.min(0).values).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self._clip(list(self.actor.parameters()))
+        self.actor_opt.step()
+        self.n_policy_updates += 1
+        self._last_losses["losses/actor_loss"] = actor_loss.detach()
+        self._last_losses["losses/entropy"] = -logp.detach().mean()
+        if self.alpha_opt is not None:
+            alpha_loss = (-self.log_alpha.exp() * (logp.detach() + self.target_entropy)).mean()
+            self.alpha_opt.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_opt.step()
+            self._last_losses["losses/alpha_loss"] = alpha_loss.detach()
 
     def _nets_state(self):
         return {

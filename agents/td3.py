@@ -49,18 +49,22 @@ class TD3(OffPolicyLearner):
             if cfg.policy_noise > 0:
                 noise = self._noise(next_a.shape, cfg.policy_noise, next_a)
                 next_a = (next_a + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1.0, 1.0)
-            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a).min(0).values
+            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
+                                        b["next_past_actions"]).min(0).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * q_next
         losses = self._critic_step(b, target)
 
         # ---- delayed policy update and target updates ------------------------------------
         if self.n_updates % cfg.policy_frequency == 0:
             self.critic.requires_grad_(False)
-            actor_loss = -self.critic(b["obs"], b["mask"], self.actor(b["obs"], b["mask"]))[0].mean()
+            pi = self.actor(b["obs"], b["mask"])
+            actor_loss = -self.critic(b["obs"], b["mask"], pi, b["past_actions"],
+                                      frozen_prefix=True)[0].mean()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self._clip(list(self.actor.parameters()))
             self.actor_opt.step()
+            self.n_policy_updates += 1
             self.critic.requires_grad_(True)
             self._last_losses["losses/actor_loss"] = actor_loss.detach()
             soft_update(self.actor_target, self.actor, cfg.tau)

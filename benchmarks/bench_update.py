@@ -152,14 +152,17 @@ OBS = gym.spaces.Box(-1.0, 1.0, (8,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
 
 
+HORIZON = 30  # the paper's T: SAC-SK's default window is the whole episode (T + 1 steps)
+
+
 def _filled(algo: str, profile: str, overrides: dict, num_envs: int = 1, fill: int = 2048):
     learner = make_learner(algo, OBS, ACT, num_envs=num_envs, profile=profile,
-                           overrides={"learning_starts": 0, **overrides})
+                           overrides={"learning_starts": 0, **overrides}, horizon=HORIZON)
     rng = np.random.default_rng(0)
     for i in range(fill // num_envs):
         o = rng.uniform(-1, 1, (num_envs, 8)).astype(np.float32)
         learner.observe(o, rng.uniform(-1, 1, (num_envs, 2)), rng.normal(size=num_envs), o,
-                        np.zeros(num_envs, bool), np.full(num_envs, i % 50 == 49))
+                        np.zeros(num_envs, bool), np.full(num_envs, i % HORIZON == HORIZON - 1))
     learner.pending_steps = 0
     return learner
 
@@ -194,11 +197,14 @@ def bench_profiles() -> None:
 
 
 def bench_window() -> None:
-    print("\n## SAC-SK cpu profile: window W (batch 256, ms per update)")
-    print("| W | ms per update |")
-    print("|---|---|")
-    for w in (1, 2, 4, 8):
-        print(f"| {w} | {ms_per_update(_filled('sac_sk', 'cpu', {'window': w})):.2f} |")
+    print(f"\n## SAC-SK cpu profile: window W (batch 256, episodes of T = {HORIZON}, ms per update)")
+    print("| W | ms per update | vs W = 1 |")
+    print("|---|---|---|")
+    base = None
+    for w, label in ((1, "1 (no memory)"), (8, "8"), (None, f"T + 1 = {HORIZON + 1} (default)")):
+        ms = ms_per_update(_filled("sac_sk", "cpu", {"window": w}))
+        base = base or ms
+        print(f"| {label} | {ms:.2f} | {ms / base:.2f}x |")
 
 
 def bench_shared() -> None:
@@ -211,7 +217,8 @@ def bench_shared() -> None:
         row = []
         for sharing in ("shared", "independent"):
             pm = PolicyMap(ids, sharing, lambda k: make_learner(
-                "sac_sk", OBS, ACT, num_envs=k, overrides={"learning_starts": 64}))
+                "sac_sk", OBS, ACT, num_envs=k, overrides={"learning_starts": 64},
+                horizon=HORIZON))
             obs = {a: rng.uniform(-1, 1, 8).astype(np.float32) for a in ids}
             rew = {a: 0.0 for a in ids}
             false = {a: False for a in ids}

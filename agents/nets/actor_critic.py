@@ -8,7 +8,8 @@ observation; the SRU torso runs over the whole window (padding handled as the re
 
 Critics carry an ensemble axis E (twin critics = E 2): one batched matrix product per layer
 evaluates all of them, and ``forward`` returns ``(E, B)``. A critic's SRU reads
-``[obs_t, action]`` at every step of the window (the action is that of the newest step).
+``[obs_k, a_k]`` at every step k of the window: at past steps the action actually taken then
+(``past_actions (B, W - 1, A)``), at the newest step the action being evaluated.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ class MLPTorso(nn.Module):
         self.mlp = MLP(in_features, hidden, None, "relu", ensemble_size)
         self.out_features = self.mlp.out_features
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None) -> Tensor:
+    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
+                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
         x = obs[:, -1]
         if action is not None:
             x = torch.cat([x, action], dim=-1)
@@ -71,15 +73,27 @@ class SRUKANTorso(nn.Module):
         self.kan = nn.Sequential(*layers)
         self.out_features = width
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None) -> Tensor:
-        x = obs.transpose(0, 1)  # (W, B, D)
+    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
+                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+        """``frozen_prefix``: the steps before the newest are run without a graph and only the
+        newest step is differentiated (exact when nothing before the newest step needs a
+        gradient, as in the policy loss through a frozen critic)."""
         if action is not None:
-            x = torch.cat([x, action.unsqueeze(0).expand(x.shape[0], *action.shape)], dim=-1)
+            if past_actions is None or past_actions.shape[1] != obs.shape[1] - 1:
+                raise ValueError("a critic's SRU needs past_actions (B, W - 1, A)")
+            acts = torch.cat([past_actions, action.unsqueeze(1)], dim=1)
+            obs = torch.cat([obs, acts], dim=-1)
+        x = obs.transpose(0, 1)  # (W, B, D)
         if self.ensemble_size is not None:
             x = x.unsqueeze(0).expand(self.ensemble_size, *x.shape)
         pad = None if bool(mask.all()) else ~mask.transpose(0, 1)
-        h, _ = self.sru(x, None, pad)
-        return self.kan(h[..., -1, :, :])
+        c0 = None
+        if frozen_prefix and x.shape[-3] > 1:
+            with torch.no_grad():
+                _, c0 = self.sru(x[..., :-1, :, :], None, None if pad is None else pad[:-1])
+            x, pad = x[..., -1:, :, :], None
+        h, _ = self.sru(x, c0, pad, last_only=True)
+        return self.kan(h)
 
 
 def build_torso(
@@ -152,13 +166,26 @@ class DeterministicActor(nn.Module):
 
 
 class EnsembleCritic(nn.Module):
-    """E Q-functions in one module: ``forward(obs, mask, action) -> (E, B)``."""
+    """E Q-functions in one module: ``forward(obs, mask, action, past_actions) -> (E, B)``.
+
+    The head is a linear layer, or with ``critic_head="kan"`` (SRU -> KAN critics) a KAN layer
+    that outputs Q directly."""
 
     def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, n_critics: int = 2):
         super().__init__()
         self.n_critics = n_critics
         self.torso = build_torso(arch, obs_dim + act_dim, "critic", n_critics)
-        self.head = EnsembleLinear(self.torso.out_features, 1, n_critics)
+        width = self.torso.out_features
+        if arch.critic_head == "kan":
+            if arch.network != "sru_kan":
+                raise ValueError("agent.critic_head: 'kan' needs network 'sru_kan'")
+            self.head: nn.Module = KANLayer(width, 1, arch.kan_grid_size, arch.kan_grid_range,
+                                            n_critics, fused=arch.kan_fused)
+        elif arch.critic_head == "linear":
+            self.head = EnsembleLinear(width, 1, n_critics)
+        else:
+            raise ValueError(f"agent.critic_head: expected 'linear' or 'kan', got {arch.critic_head!r}")
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor) -> Tensor:
-        return self.head(self.torso(obs, mask, action)).squeeze(-1)
+    def forward(self, obs: Tensor, mask: Tensor, action: Tensor,
+                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+        return self.head(self.torso(obs, mask, action, past_actions, frozen_prefix)).squeeze(-1)

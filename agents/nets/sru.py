@@ -17,6 +17,12 @@ Every layer optionally carries a leading *ensemble* axis E (``ensemble_size``): 
 copies evaluated in one batched matrix product (used to fuse twin critics). Padding follows the
 reference's ``mask_pad``: at a padded step the cell state is carried over and the output is 0, so
 with left padding and ``c0 = 0`` the last output equals the SRU run over the valid suffix only.
+
+Cost. The parallel form does every matrix product of all L steps at once; only the element-wise
+cell recurrence ``c_t = f_t c_{t-1} + (1 - f_t) U0_t`` is sequential. That recurrence is one
+autograd function (``CellRecurrence``) with a hand-written backward loop, so a window of L steps
+adds about 3 small tensor operations per step forward and 4 backward, and no autograd graph per
+step; the reset gate and the output ``h`` are then computed for all steps at once.
 """
 
 from __future__ import annotations
@@ -25,6 +31,55 @@ import math
 
 import torch
 from torch import Tensor, nn
+from torch.autograd.function import once_differentiable
+
+
+class CellRecurrence(torch.autograd.Function):
+    """``c_t = m_t (f_t c_{t-1} + (1 - f_t) u0_t) + k_t c_{t-1}``, ``f_t = sigmoid(u1_t + v_f c_{t-1})``.
+
+    ``k_t`` is 1 at padded steps (state carried over) and ``m_t = 1 - k_t``. Inputs ``u0, u1``
+    ``(E, L, B, H)``, ``vf`` ``(E, 1, H)``, ``c0`` ``(E, B, H)``, ``keep`` ``(L, B, 1)`` or None.
+    Returns the states ``c_1 .. c_L`` ``(E, L, B, H)``.
+    """
+
+    @staticmethod
+    def forward(ctx, u0: Tensor, u1: Tensor, vf: Tensor, c0: Tensor, keep: Tensor | None) -> Tensor:
+        e, length, b, h = u0.shape
+        cs = u0.new_empty((e, length + 1, b, h))
+        fs = torch.empty_like(u0)
+        cs[:, 0] = c0
+        for t in range(length):
+            c = cs[:, t]
+            f = torch.sigmoid(torch.addcmul(u1[:, t], vf, c), out=fs[:, t])
+            if keep is None:
+                torch.lerp(u0[:, t], c, f, out=cs[:, t + 1])
+            else:
+                torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[t], out=cs[:, t + 1])
+        ctx.save_for_backward(u0, cs, fs, vf, keep)
+        return cs[:, 1:]
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad_cs: Tensor):
+        u0, cs, fs, vf, keep = ctx.saved_tensors
+        length = u0.shape[1]
+        prev = cs[:, :-1]
+        d = (prev - u0) * fs * (1.0 - fs)  # d c~_t / d u1_t (c~: the update before the mask)
+        g_ct = torch.empty_like(u0)         # gradient at c~_t
+        gc = torch.zeros_like(cs[:, 0])
+        for t in range(length - 1, -1, -1):
+            g_total = gc + grad_cs[:, t]
+            if keep is None:
+                g_ct[:, t] = g_total
+                gc = g_total * fs[:, t]
+            else:
+                torch.mul(g_total, 1.0 - keep[t], out=g_ct[:, t])
+                gc = torch.addcmul(g_total * keep[t], g_ct[:, t], fs[:, t])
+            gc = torch.addcmul(gc, g_ct[:, t] * d[:, t], vf)
+        g_u1 = g_ct * d
+        g_u0 = g_ct * (1.0 - fs)
+        g_vf = (g_u1 * prev).sum(dim=(1, 2)).unsqueeze(1)
+        return g_u0, g_u1, g_vf, gc, None
 
 
 class SRULayer(nn.Module):
@@ -53,7 +108,8 @@ class SRULayer(nn.Module):
             self.bias.zero_()
 
     def forward(
-        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None
+        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None,
+        last_only: bool = False,
     ) -> tuple[Tensor, Tensor]:
         """Run the layer over a sequence.
 
@@ -61,8 +117,11 @@ class SRULayer(nn.Module):
             x: ``(E, L, B, in)`` (``(L, B, in)`` when ``ensemble_size`` is None).
             c0: initial cell state ``(E, B, H)`` / ``(B, H)``; zeros when None.
             mask_pad: ``(L, B)`` bool, True where the step is padding.
+            last_only: return the output of the last step only, ``(E, B, H)`` (that step must
+                not be padding); the other steps' outputs are then never computed.
         Returns:
-            ``h`` with the shape of ``x`` but ``H`` features, and the last cell state ``c``.
+            ``h`` with the shape of ``x`` but ``H`` features (or its last step), and the last
+            cell state ``c``.
         """
         squeeze = self.ensemble_size is None
         if squeeze:
@@ -70,29 +129,27 @@ class SRULayer(nn.Module):
             c0 = None if c0 is None else c0.unsqueeze(0)
         e, length, batch, _ = x.shape
         hsz, k = self.hidden_size, self.k
-        u = torch.bmm(x.reshape(e, length * batch, self.input_size), self.weight)
-        u = u.view(e, length, batch, hsz, k)
+        flat = x.reshape(e, length * batch, self.input_size)
+        w = self.weight.view(e, self.input_size, hsz, k)
+        # one product per component: each lands contiguous, nothing of size (L, B, H k) is permuted
+        u = [torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in range(k)]
         vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
         bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
-        u0 = u[..., 0]
-        u1 = u[..., 1] + bf
-        u2 = u[..., 2] + br
-        xp = x if k == 3 else u[..., 3]
-        c = x.new_zeros(e, batch, hsz) if c0 is None else c0
-        keep = None if mask_pad is None else mask_pad.to(x.dtype).view(length, 1, batch, 1)
-        hs = []
-        for t in range(length):
-            f = torch.sigmoid(u1[:, t] + vf * c)
-            r = torch.sigmoid(u2[:, t] + vr * c)
-            c_new = u0[:, t] + (c - u0[:, t]) * f
+        xp = x if k == 3 else u[3]
+        c0 = x.new_zeros(e, batch, hsz) if c0 is None else c0
+        keep = None if mask_pad is None else mask_pad.to(x.dtype).view(length, batch, 1)
+        cs = CellRecurrence.apply(u[0], u[1] + bf, vf, c0, keep)
+        c = cs[:, -1]
+        if last_only:
+            prev = c0 if length == 1 else cs[:, -2]
+            r = torch.sigmoid(torch.addcmul(u[2][:, -1] + br[:, 0], vr, prev))
+            h = torch.lerp(xp[:, -1], c, r)
+        else:
+            prev = torch.cat([c0.unsqueeze(1), cs[:, :-1]], dim=1)
+            r = torch.sigmoid(torch.addcmul(u[2] + br, vr.unsqueeze(1), prev))
+            h = torch.lerp(xp, cs, r)
             if keep is not None:
-                c_new = c_new + (c - c_new) * keep[t]
-            c = c_new
-            h = xp[:, t] + (c - xp[:, t]) * r
-            if keep is not None:
-                h = h * (1.0 - keep[t])
-            hs.append(h)
-        h = torch.stack(hs, dim=1)
+                h = h * (1.0 - keep)
         if squeeze:
             return h.squeeze(0), c.squeeze(0)
         return h, c
@@ -117,12 +174,15 @@ class SRU(nn.Module):
         )
 
     def forward(
-        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None
+        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None,
+        last_only: bool = False,
     ) -> tuple[Tensor, Tensor]:
         """``x``: ``([E,] L, B, in)``; ``c0``: ``(num_layers, [E,] B, H)``. Returns ``h`` of the
-        last layer and the stacked last cell states ``(num_layers, [E,] B, H)``."""
+        last layer (its last step only with ``last_only``) and the stacked last cell states
+        ``(num_layers, [E,] B, H)``."""
         cs = []
+        top = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
-            x, c = layer(x, None if c0 is None else c0[i], mask_pad)
+            x, c = layer(x, None if c0 is None else c0[i], mask_pad, last_only and i == top)
             cs.append(c)
         return x, torch.stack(cs)

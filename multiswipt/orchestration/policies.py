@@ -47,7 +47,7 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
         k = next(counter)
         return make_learner(a.algorithm, space, action_space, num_envs=num_envs, profile=a.profile,
                             overrides=learner_overrides(scenario, num_envs), seed=seed + 7919 * k,
-                            device="cpu")
+                            device="cpu", horizon=scenario.physics.horizon_slots)
 
     try:
         return PolicyMap(agent_ids, sharing=a.sharing if len(agent_ids) > 1 else "shared", make=make,

@@ -37,7 +37,7 @@ def test_solves_the_bandit(algo):
     torch.set_num_threads(1)
     overrides, steps = CASES[algo]
     learner = make_learner(algo, Bandit.observation_space, Bandit.action_space, num_envs=8,
-                           overrides=overrides, seed=0)
+                           overrides=overrides, seed=0, horizon=1)
     before = mean_error(learner)
     losses = run(learner, Bandit(8, seed=0), steps)
     assert losses, "update() never did any work"

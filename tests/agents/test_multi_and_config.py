@@ -86,7 +86,7 @@ def test_independent_has_one_learner_per_agent(tmp_path):
 @pytest.mark.parametrize("algo", ALGORITHMS)
 def test_every_algorithm_acts_in_bounds_on_a_batch(algo):
     learner = make_learner(algo, OBS, ACT, num_envs=5, overrides={"learning_starts": 0}
-                           if algo != "ppo" else None)
+                           if algo != "ppo" else None, horizon=30)
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
     for det in (False, True):
         a = learner.act(obs, deterministic=det, episode_start=np.ones(5, bool))
@@ -115,5 +115,14 @@ def test_presets():
     ddpg = preset("ddpg")
     assert (ddpg.n_critics, ddpg.policy_noise, ddpg.policy_frequency) == (1, 0.0, 1)
     assert preset("sac", overrides={"actor_hidden": [32, 32]}).actor_hidden == (32, 32)
-    learner = make_learner("sac_sk", OBS, ACT, profile="paper")
+    learner = make_learner("sac_sk", OBS, ACT, profile="paper", horizon=30)
     assert learner.config.batch_size == 1024
+    assert learner.config.window == 31  # the whole episode, its final bootstrap window included
+    assert (paper.critic_kan, paper.critic_head, paper.window) == ((128,), "kan", None)
+    assert preset("sac").window == 1 and preset("sac").critic_head == "linear"
+
+
+def test_whole_episode_window_needs_the_episode_length():
+    with pytest.raises(ValueError, match="agent.window: the whole-episode window needs"):
+        make_learner("sac_sk", OBS, ACT)
+    assert make_learner("sac_sk", OBS, ACT, overrides={"window": 1}).config.window == 1

@@ -70,3 +70,55 @@ def test_ensemble_axis_equals_separate_modules():
                 a.weight_c.copy_(b.weight_c[e : e + 1])
                 a.bias.copy_(b.bias[e : e + 1])
         torch.testing.assert_close(single(x[e])[0], h[e])
+
+
+def _cells_by_autograd(u0, u1, vf, c0, keep):
+    """The cell recurrence written step by step, differentiated by autograd (the oracle)."""
+    c, out = c0, []
+    for t in range(u0.shape[1]):
+        f = torch.sigmoid(u1[:, t] + vf * c)
+        new = f * c + (1 - f) * u0[:, t]
+        if keep is not None:
+            new = (1 - keep[t]) * new + keep[t] * c
+        c = new
+        out.append(c)
+    return torch.stack(out, dim=1)
+
+
+@pytest.mark.parametrize("masked", [False, True], ids=["full", "left-padded"])
+def test_cell_recurrence_backward_equals_autograd(masked):
+    from agents.nets.sru import CellRecurrence
+
+    torch.manual_seed(3)
+    length, e, b, h = 7, 2, 5, 4
+    args = [torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
+            torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
+            torch.randn(e, 1, h, dtype=torch.float64, requires_grad=True),
+            torch.randn(e, b, h, dtype=torch.float64, requires_grad=True)]
+    keep = None
+    if masked:
+        keep = torch.zeros(length, b, 1, dtype=torch.float64)
+        keep[:3, 1:] = 1.0
+    ours = CellRecurrence.apply(*args, keep)
+    oracle = _cells_by_autograd(*args, keep)
+    torch.testing.assert_close(ours, oracle, atol=1e-12, rtol=0)
+    g = torch.randn_like(ours)
+    grads = torch.autograd.grad((ours * g).sum(), args)
+    expect = torch.autograd.grad((oracle * g).sum(), args)
+    for got, want in zip(grads, expect, strict=True):
+        torch.testing.assert_close(got, want, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("layers", [1, 2])
+def test_last_only_equals_the_last_step(layers):
+    ours, _ = _pair(5, 8, layers=layers)
+    x = torch.randn(6, 3, 5, dtype=torch.float64, requires_grad=True)
+    mask = torch.zeros(6, 3, dtype=torch.bool)
+    mask[:2, 1] = True
+    full, c_full = ours(x, mask_pad=mask)
+    last, c_last = ours(x, mask_pad=mask, last_only=True)
+    torch.testing.assert_close(last, full[-1])
+    torch.testing.assert_close(c_last, c_full)
+    g_full = torch.autograd.grad(full[-1].sum(), x)[0]
+    g_last = torch.autograd.grad(last.sum(), x)[0]
+    torch.testing.assert_close(g_last, g_full)

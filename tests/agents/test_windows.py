@@ -38,7 +38,7 @@ def _check(buf: ReplayBuffer, history, window: int, oldest_step: int):
         if step < oldest_step:
             continue
         assert buf.next_obs[row, e, 0] == nxt
-        obs, mask = buf.windows(np.array([row]), np.array([e]))
+        obs, mask, _ = buf.windows(np.array([row]), np.array([e]))
         # expected: the last `window` obs of the episode, but nothing overwritten
         avail = step - oldest_step + 1
         expect = episode[-min(window, len(episode), avail):]
@@ -72,6 +72,27 @@ def test_sampled_next_windows_are_shifted_windows():
     assert len(history) == 80
 
 
+def test_action_windows_hold_the_actions_taken_at_the_window_steps():
+    """A critic's SRU reads, at each past step, the action taken then; the newest is evaluated."""
+    buf = ReplayBuffer(capacity=400, num_envs=2, obs_dim=1, act_dim=1, window=4)
+    rng = np.random.default_rng(1)
+    t = np.zeros(2, int)
+    for step in range(50):
+        obs = np.array([[step * 10 + e] for e in range(2)], np.float32)
+        done = t + 1 >= np.array([3, 5])
+        buf.add(obs, -obs, np.zeros(2), obs + 0.5, np.zeros(2, bool), done)  # action = -obs
+        t = np.where(done, 0, t + 1)
+    batch = buf.sample(128, rng)
+    assert batch["past_actions"].shape == (128, 3, 1)
+    np.testing.assert_array_equal(batch["actions"][:, 0], -batch["obs"][:, -1, 0])
+    np.testing.assert_array_equal(batch["past_actions"][..., 0], -batch["obs"][:, :-1, 0])
+    # the next window's past actions end with the action taken at the newest step
+    np.testing.assert_array_equal(batch["next_past_actions"][:, -1], batch["actions"])
+    np.testing.assert_array_equal(batch["next_past_actions"][:, :-1], batch["past_actions"][:, 1:])
+    assert (batch["past_actions"][~batch["mask"][:, :-1]] == 0).all()
+    assert (~batch["mask"]).any()  # some windows cross an episode start
+
+
 def test_act_time_window_equals_replay_window():
     """The window the actor sees while acting is the one rebuilt for that transition."""
     buf = ReplayBuffer(capacity=400, num_envs=2, obs_dim=1, act_dim=1, window=3)
@@ -89,7 +110,7 @@ def test_act_time_window_equals_replay_window():
         t = np.where(done, 0, t + 1)
     for step, (o, m) in enumerate(seen):
         for e in range(2):
-            ro, rm = buf.windows(np.array([step]), np.array([e]))
+            ro, rm, _ = buf.windows(np.array([step]), np.array([e]))
             np.testing.assert_array_equal(rm[0], m[e])
             np.testing.assert_array_equal(ro[0], o[e])
 
@@ -99,6 +120,6 @@ def test_window_of_one_is_the_observation():
     for i in range(4):
         buf.add(np.full((1, 2), i), np.zeros((1, 1)), np.zeros(1), np.full((1, 2), i + 1),
                 np.zeros(1, bool), np.ones(1, bool))
-    obs, mask = buf.windows(np.arange(4), np.zeros(4, int))
+    obs, mask, _ = buf.windows(np.arange(4), np.zeros(4, int))
     assert obs.shape == (4, 1, 2) and mask.all()
     np.testing.assert_array_equal(obs[:, 0, 0], np.arange(4))
