@@ -7,9 +7,8 @@ to learners (shared or independent). See docs/AGENTS.md.
 
 from __future__ import annotations
 
-from typing import Any
-
 import dataclasses
+from typing import Any
 
 import gymnasium as gym
 
