@@ -76,3 +76,47 @@ def run(learner, env, steps: int) -> list[dict[str, float]]:
         if out:
             losses.append(out)
     return losses
+
+
+class Cue:
+    """Memory task: a cue of +1 or -1 is visible at the first step only; the episode's one reward
+    comes at its last step, ``1 - |a - cue|``. Observation ``[cue or 0, step / length]``.
+
+    Best return 1 (act the cue). A policy that sees only the current observation cannot know the
+    cue at the last step: its best expected return is 0, whatever it does (chance)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def __init__(self, num_envs: int, seed: int = 0, length: int = 4):
+        self.n = num_envs
+        self.length = length
+        self.rng = np.random.default_rng(seed)
+        self.cue = self.rng.choice([-1.0, 1.0], num_envs)
+        self.t = np.zeros(num_envs, int)
+
+    @property
+    def obs(self) -> np.ndarray:
+        shown = np.where(self.t == 0, self.cue, 0.0)
+        return np.stack([shown, self.t / self.length], axis=1).astype(np.float32)
+
+    def step(self, action):
+        obs = self.obs
+        last = self.t == self.length - 1
+        reward = np.where(last, 1.0 - np.abs(np.asarray(action)[:, 0] - self.cue), 0.0)
+        self.t += 1
+        next_obs = self.obs
+        self.t[last] = 0
+        self.cue[last] = self.rng.choice([-1.0, 1.0], int(last.sum()))
+        return obs, reward.astype(np.float32), next_obs, last.copy(), np.zeros(self.n, bool)
+
+
+def episode_return(learner, env, episodes: int = 1) -> float:
+    """Mean return of deterministic episodes over every stream of ``env`` (from a fresh start)."""
+    total = np.zeros(env.n)
+    for _ in range(episodes):
+        for k in range(env.length):
+            action = learner.act(env.obs, deterministic=True, episode_start=np.full(env.n, k == 0))
+            _, reward, _, _, _ = env.step(action)
+            total += reward
+    return float(total.mean() / episodes)
