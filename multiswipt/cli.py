@@ -133,7 +133,9 @@ def run(
             print(f"interrupted: checkpoint and metrics so far in {outcome.run_dir}; "
                   f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
         else:
-            summary_table(outcome.metrics, out_console)
+            summary_table(outcome.metrics, out_console, title="held-out evaluation")
+            summary_table(outcome.metrics, out_console, title="training episode (train.reset_seed)",
+                          key="eval_training_seed")
             t = outcome.timing
             out_console.print(f"run folder: {outcome.run_dir}  (train {t.get('train_wall_s', 0):.1f} s, "
                               f"eval {t.get('eval_s', 0):.1f} s)")

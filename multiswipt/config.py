@@ -209,6 +209,9 @@ class TrainConfig(_Section):
     eval_episodes: int = Field(2, ge=1, description="episodes of each evaluation during training")
     checkpoint_interval: int = Field(0, ge=0, description="env steps between checkpoints (0: only at the end)")
     seed: int = Field(0, ge=0, description="seed of the learners and of the training episodes")
+    reset_seed: int | None = Field(None, ge=0, description="reset every training episode with this "
+                                   "one seed (the paper's Algorithm 1: the same episode each time); "
+                                   "None: a fresh episode seed each time")
     torch_threads: int = Field(1, ge=1, description="torch threads per training process")
     tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 

@@ -16,14 +16,22 @@ from multiswipt.world import SlotOutcome
 #: Energy parts of E_total, as SlotOutcome field names.
 ENERGY_PARTS = ("move_j", "uav_transmit_j", "uav_compute_j", "terminal_compute_j", "terminal_transmit_j")
 
-#: Per-cluster figures an episode reports, in a stable order.
+#: Per-cluster figures an episode reports, in a stable order. ``mean_*`` / ``jain*`` are time
+#: means over the episode's slots, ``final_*`` the value after the last slot. ``jain_above_min``
+#: is Jain's index over energy above E_min (0 when every battery is at the floor);
+#: ``alive_share`` the share of terminals that can still pay for an offload at the end;
+#: ``energy_total_no_tx_j`` is E_total without the UAV's transmit energy.
 FIGURES = (
     "return", *(f"reward_{t}" for t in TERMS),
     "mean_energy_uj", "final_energy_uj", "jain", "final_jain",
-    "energy_total_j", *(f"energy_{p}" for p in ENERGY_PARTS),
+    "jain_above_min", "final_jain_above_min", "alive_share",
+    "energy_total_j", "energy_total_no_tx_j", *(f"energy_{p}" for p in ENERGY_PARTS),
     "tasks_offloaded", "tasks_local", "tasks_dropped",
     "served_slots", "out_of_bound_slots", "timing_violations", "slots",
 )
+#: Fleet figures that are not sums over clusters (recomputed over all terminals at once).
+_POOLED = ("mean_energy_uj", "final_energy_uj", "jain", "final_jain", "jain_above_min",
+           "final_jain_above_min", "alive_share", "slots")
 _SUMMED = {
     "energy_total_j": "total_j", **{f"energy_{p}": p for p in ENERGY_PARTS},
     "tasks_offloaded": "tasks_offloaded", "tasks_local": "tasks_local", "tasks_dropped": "tasks_dropped",
@@ -34,8 +42,12 @@ _SUMMED = {
 class EpisodeMetrics:
     """Accumulates one episode for N clusters, slot by slot, with no loop over clusters."""
 
-    def __init__(self, n_clusters: int) -> None:
+    def __init__(self, n_clusters: int, battery_min_j: float = 0.0, alive_j: float = 0.0) -> None:
+        """``battery_min_j``: E_min; ``alive_j``: the battery a terminal needs to pay for an
+        offload at the best link (E_min + reserve + offload energy at distance 0)."""
         self.n = n_clusters
+        self.battery_min_j = battery_min_j
+        self.alive_j = alive_j
         self._tables: list[np.ndarray] = []
         self._rewards: list[np.ndarray] = []
         self._batteries: list[np.ndarray] = []
@@ -67,30 +79,36 @@ class EpisodeMetrics:
         out["return"] = rewards[len(TERMS)]
         for name, field in _SUMMED.items():
             out[name] = tables[ROW[field]]
-        means = ph.mean_energy(batteries, mask) * 1e6  # (T, N)
-        jains = ph.jain_index(batteries, mask)
-        out["mean_energy_uj"] = means.mean(axis=0)
-        out["jain"] = jains.mean(axis=0)
-        out["final_energy_uj"] = means[-1]
-        out["final_jain"] = jains[-1]
+        out["energy_total_no_tx_j"] = out["energy_total_j"] - out["energy_uav_transmit_j"]
+        self._battery_figures(out, batteries, np.broadcast_to(mask, batteries.shape))
         out["slots"] = np.full(self.n, float(self.slots))
         return out
+
+    def _battery_figures(self, out: dict, batteries: np.ndarray, mask: np.ndarray) -> None:
+        """Energy and fairness figures from batteries ``(T, ..., M)`` over the terminals ``mask``
+        marks along the last axis; results have the shape of the middle axes."""
+        means = ph.mean_energy(batteries, mask) * 1e6
+        jains = ph.jain_index(batteries, mask)
+        above = ph.jain_above_floor(batteries, self.battery_min_j, mask)
+        out["mean_energy_uj"] = means.mean(axis=0)
+        out["final_energy_uj"] = means[-1]
+        out["jain"] = jains.mean(axis=0)
+        out["final_jain"] = jains[-1]
+        out["jain_above_min"] = above.mean(axis=0)
+        out["final_jain_above_min"] = above[-1]
+        out["alive_share"] = ph.mean_energy(batteries[-1] > self.alive_j, mask[-1])
 
     def fleet(self) -> dict[str, float]:
         """Fleet-wide figures: sums over clusters; energy and fairness over all terminals at once."""
         per = self.clusters()
-        out = {k: float(v.sum()) for k, v in per.items() if k not in
-               ("mean_energy_uj", "final_energy_uj", "jain", "final_jain", "slots")}
+        out = {k: float(v.sum()) for k, v in per.items() if k not in _POOLED}
         out["slots"] = float(self.slots)
         out["return_per_uav"] = out["return"] / max(self.n, 1)
         if not self._batteries:
-            out.update(mean_energy_uj=0.0, final_energy_uj=0.0, jain=0.0, final_jain=0.0)
+            out.update({k: 0.0 for k in _POOLED if k != "slots"})
             return out
         real = np.stack(self._batteries)[:, self._mask]  # (T, I) all terminals of the fleet
-        means = real.mean(axis=1) * 1e6
-        jains = ph.jain_index(real)
-        out["mean_energy_uj"] = float(means.mean())
-        out["jain"] = float(jains.mean())
-        out["final_energy_uj"] = float(means[-1])
-        out["final_jain"] = float(jains[-1])
+        pooled: dict[str, np.ndarray] = {}
+        self._battery_figures(pooled, real, np.ones(real.shape, dtype=bool))
+        out.update({k: float(v) for k, v in pooled.items()})
         return out

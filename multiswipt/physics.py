@@ -270,6 +270,15 @@ def jain_index(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1)
     return jain_from_sums(*_masked_sums(values, mask, axis))
 
 
+def jain_above_floor(values: ArrayLike, floor: float, mask: ArrayLike | None = None,
+                     axis: int = -1) -> np.ndarray:
+    """Jain's index (eq. (18)) of the energy above ``floor`` (E_min): 0 when every battery is at
+    the floor, so a drained network does not score as fair (eq. (18)'s 0/0 = 1 does)."""
+    above = np.maximum(np.asarray(values, dtype=float) - floor, 0.0)
+    total, squares, n = _masked_sums(above, mask, axis)
+    return np.where(squares > 0.0, total * total / np.maximum(n * squares, 1e-300), 0.0)
+
+
 def mean_energy(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
     """Mean of ``values`` along ``axis`` over the entries ``mask`` marks (0 for an empty mask)."""
     total, _, n = _masked_sums(values, mask, axis)

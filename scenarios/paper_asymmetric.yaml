@@ -38,6 +38,7 @@ train:
   eval_episodes: 2
   checkpoint_interval: 15000
   seed: 0
+  reset_seed: 0              # the paper's reset (Algorithm 1): every training episode is episode 0
 
 eval:
   episodes: 10

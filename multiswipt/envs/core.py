@@ -14,7 +14,7 @@ from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
 from multiswipt.reward import TERMS, reward_terms
 from multiswipt.slot_kernel import UAV_FIELDS
-from multiswipt.world import SlotOutcome
+from multiswipt.world import LinkTable, SlotOutcome
 
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
@@ -48,12 +48,19 @@ class FleetCore:
         self.mode = scenario.observation.mode
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.metrics = EpisodeMetrics(self.n_uavs)
+        p = scenario.physics
+        best_offload_j = float(self.world.link_figures(np.zeros(1))[LinkTable.OFFLOAD_J, 0])
+        #: a terminal below this battery cannot pay for an offload even at the best link
+        self.alive_j = p.battery_min_j + p.reserve_j + best_offload_j
+        self.metrics = self._new_metrics()
         self._index_ext = np.concatenate([self.world.index, np.full((self.n_uavs, 1), -1)], axis=1).ravel()
         self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
         self.last_outcome: SlotOutcome | None = None
         self.rng: np.random.Generator | None = None
         self.trails: list[np.ndarray] = []
+
+    def _new_metrics(self) -> EpisodeMetrics:
+        return EpisodeMetrics(self.n_uavs, self.scenario.physics.battery_min_j, self.alive_j)
 
     # -- spaces and observations ----------------------------------------------------------------
     def _make_observation_space(self) -> spaces.Box:
@@ -88,7 +95,7 @@ class FleetCore:
     def reset(self, key: int) -> np.ndarray:
         """Start an episode from an episode key; returns the observations."""
         self.world.reset(key)
-        self.metrics = EpisodeMetrics(self.n_uavs)
+        self.metrics = self._new_metrics()
         self.last_outcome = None
         return self.observations()
 

@@ -76,6 +76,40 @@ def check_agent(scenario: Scenario) -> None:
     make_policy_map(scenario, ["uav_0"], box, box, seed=0)
 
 
+def check_budget(scenario: Scenario, n_uavs: int) -> None:
+    """Refuse a training budget under which a learner would take no gradient step.
+
+    An off-policy learner starts after ``learning_starts`` transitions (all the UAVs it serves
+    together); PPO after one rollout of ``n_steps`` steps per UAV. Budgets round up to whole
+    episodes, as training does."""
+    a = scenario.agent
+    if not a.learned:
+        return
+    from agents import preset
+
+    from multiswipt.orchestration.training import episodes_for
+
+    horizon = scenario.physics.horizon_slots
+    steps = episodes_for(scenario.train.steps, horizon) * horizon
+    streams = n_uavs if a.sharing == "shared" else 1
+    cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
+    if a.algorithm == "ppo":
+        if steps < cfg.n_steps:
+            raise UserError(f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
+                            f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
+                            f"would be taken; set train.steps to at least {cfg.n_steps} or lower "
+                            "n_steps")
+        return
+    transitions = steps * streams
+    if transitions < cfg.learning_starts:
+        need = -(-cfg.learning_starts // streams)
+        who = f"{streams} UAVs sharing one learner" if streams > 1 else "one UAV per learner"
+        raise UserError(f"train.steps: {steps} env steps x {who} = {transitions} transitions, "
+                        f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
+                        f"so no gradient step would be taken; set train.steps to at least {need} "
+                        "or lower learning_starts")
+
+
 def learner_seed(scenario: Scenario, job_index: int) -> int:
     """Seed of a training job's learner: the train seed, and the cluster for independent jobs."""
     return int(np.random.SeedSequence([scenario.train.seed, 17, job_index]).generate_state(1)[0])

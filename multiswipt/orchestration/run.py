@@ -38,6 +38,7 @@ from multiswipt.orchestration.evaluation import (
 from multiswipt.orchestration.policies import (
     PolicyController,
     check_agent,
+    check_budget,
     learner_seed,
     load_policy_map,
 )
@@ -335,12 +336,24 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
             rows += r["clusters"]
         policy = {"clusters": rows, "fleet": None}
     baselines = evaluate_baselines(scenario, network, seeds)
+    on_training_seed = None
+    if scenario.train.reset_seed is not None:
+        # The paper's reset trains on one episode: report on it too, labelled apart from the
+        # held-out evaluation seeds.
+        train_seeds = [scenario.train.reset_seed]
+        own = (evaluate_controller(scenario, network,
+                                   policy_factory(scenario, network, run_dir, jobs), train_seeds)
+               if not failed else {"clusters": [], "fleet": None})
+        on_training_seed = {"seeds": train_seeds, "policy": own,
+                            "baselines": evaluate_baselines(scenario, network, train_seeds)}
     eval_s = time.perf_counter() - t_eval
     timing["eval_s"] = eval_s
 
     metrics = dict(base)
     metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")
     metrics["eval"] = {"seeds": seeds, "policy": policy, "baselines": baselines}
+    if on_training_seed is not None:
+        metrics["eval_training_seed"] = on_training_seed
     if policy["fleet"] is not None:
         metrics["margins"] = margins(policy["fleet"], baselines)
     if messages:
@@ -373,6 +386,7 @@ def _plots(scenario: Scenario, network: Network, policy, baselines, trails, wher
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
     """A new run folder for ``scenario`` (never an existing one), then ``execute``."""
     check_agent(scenario)
+    check_budget(scenario, scenario.fleet.n_uavs)
     run_dir = create_unique_dir(out_root, run_name(scenario))
     atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
     return execute(scenario, run_dir, resume=False, **kwargs)
@@ -388,15 +402,18 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     return execute(scenario, run_dir, resume=True, **kwargs)
 
 
-def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -> None:
-    """The short summary printed at the end of a run: fleet figures and margins."""
+def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
+                  key: str = "eval") -> None:
+    """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
+    for the held-out evaluation, the margins."""
     from rich.table import Table
 
-    ev = metrics.get("eval")
+    ev = metrics.get(key)
     if not ev:
         return
     table = Table(title=f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
-                        f"{metrics['n_terminals']} terminals, {len(ev['seeds'])} seeds)")
+                        f"{metrics['n_terminals']} terminals, seeds "
+                        f"{_seed_range(ev['seeds'])})")
     for col in ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"):
         table.add_column(col, justify="right" if col != "policy" else "left")
     rows = []
@@ -408,6 +425,8 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -
                       f"{f['final_energy_uj']:.1f}", f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}",
                       f"{f['tasks_offloaded']:.0f}", f"{f['tasks_dropped']:.0f}")
     console.print(table)
+    if key != "eval":
+        return
     for name, m in (metrics.get("margins") or {}).items():
         if name not in ("hover", "random"):
             continue
@@ -416,3 +435,10 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -
         ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
         verdict = "beats" if r > 0 and e > 0 else "does not beat"
         console.print(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
+
+
+def _seed_range(seeds: list[int]) -> str:
+    """``10000-10009`` for consecutive seeds, else the list."""
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))

@@ -88,7 +88,7 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
     from multiswipt import report
-    from multiswipt.orchestration.policies import check_agent
+    from multiswipt.orchestration.policies import check_agent, check_budget
 
     n_terminals = scenario.layout.terminal_count
     too_many = [n for n in counts if n > n_terminals]
@@ -96,6 +96,8 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
         raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
     points = [point_scenario(scenario, n, s) for n in counts for s in range(seeds)]
     check_agent(scenario)
+    for n in counts:
+        check_budget(scenario, n)
     a = scenario.agent
     name = (f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
             f"{time.strftime('%Y%m%d-%H%M%S')}")

@@ -1,8 +1,10 @@
 """The training loop: one job = one policy map trained over one FleetEnv (the whole fleet, or one
 cluster simulated alone), in whole episodes of T slots.
 
-* Episode ``e`` of a job is reset with ``episode_seed(train.seed, e)``; cluster streams are keyed
-  by the cluster id, so cluster k sees the same episodes alone and inside the fleet.
+* Episode ``e`` of a job is reset with ``episode_seed(train.seed, e)``, or with
+  ``train.reset_seed`` every time when it is set (the paper's reset: the same episode each time);
+  cluster streams are keyed by the cluster id, so cluster k sees the same episodes alone and
+  inside the fleet.
 * Checkpoints are taken at episode boundaries: the policy map with its replay buffers, the
   episode counter and the curves so far. Nothing else is needed to continue exactly.
 * ``STOP`` is a flag set by SIGINT/SIGTERM and checked every step; the job finishes the episode
@@ -259,7 +261,9 @@ class Trainer:
 
     def _episode(self) -> tuple[bool, str]:
         env, pm = self.env, self.pm
-        obs, _ = env.reset(seed=episode_seed(self.scenario.train.seed, self.result.episodes))
+        tr = self.scenario.train
+        seed = tr.reset_seed if tr.reset_seed is not None else episode_seed(tr.seed, self.result.episodes)
+        obs, _ = env.reset(seed=seed)
         start = True
         sums: dict[str, float] = {}
         counts: dict[str, int] = {}
