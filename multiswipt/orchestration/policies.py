@@ -86,7 +86,6 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
     if not a.learned:
         return
     from agents import preset
-
     from multiswipt.orchestration.training import episodes_for
 
     horizon = scenario.physics.horizon_slots

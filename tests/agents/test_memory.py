@@ -4,7 +4,6 @@ The memory task (``toy_envs.Cue``): a cue is visible at the first step only and 
 reward is ``1 - |a - cue|``; best return 1, and 0 for any policy without memory (chance).
 """
 
-import numpy as np
 import pytest
 import torch
 from toy_envs import Cue, episode_return, run
