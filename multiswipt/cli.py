@@ -190,6 +190,7 @@ def evaluate(
     episodes: int | None = typer.Option(None, "--episodes", min=1, help="episodes per evaluation"),
     cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
     render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
+    paper: bool = typer.Option(False, "--paper", help="our figures beside the paper's Fig. 8 row"),
     quiet: bool = QuietOpt,
 ) -> None:
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
@@ -202,7 +203,7 @@ def evaluate(
 
         out_console, _ = _consoles(quiet)
         outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,
-                               console=out_console)
+                               console=out_console, paper=paper)
         if quiet:
             print(outcome)
         return 0

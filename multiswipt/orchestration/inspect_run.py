@@ -96,8 +96,11 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
 
 
 def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool = False,
-                 render: bool = False, console=None) -> Path:
-    """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder."""
+                 render: bool = False, console=None, paper: bool = False) -> Path:
+    """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder.
+
+    ``paper``: also write ``paper.csv`` (and print it): our figures beside the paper's Fig. 8
+    row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode."""
     from multiswipt import report
 
     run_dir, scenario = open_run(run_dir)
@@ -124,9 +127,24 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
     if render:
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
+    paper_rows_ = None
+    if paper:
+        from multiswipt.orchestration.paper_table import paper_rows
+
+        columns = {f"ours, held-out seeds {seeds[0]}..{seeds[-1]}": policy["fleet"]}
+        if scenario.train.reset_seed is not None:
+            own = evaluate_controller(scenario, network, factory, [scenario.train.reset_seed])
+            columns[f"ours, training episode (seed {scenario.train.reset_seed})"] = own["fleet"]
+        paper_rows_ = paper_rows(scenario.agent.algorithm, network.n_uavs, columns)
+        write_csv(out / "paper.csv", paper_rows_)
+        result["paper"] = paper_rows_
     write_json(out / "evaluation.json", result)
     if console is not None:
         _print(console, scenario, policy, baselines, result.get("cross"), labels, out)
+        if paper_rows_ is not None:
+            from multiswipt.orchestration.paper_table import print_paper_table
+
+            print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
 
 
