@@ -10,19 +10,28 @@ within 100k steps.
 
 Prints a markdown table of the final return per algorithm and seed (and appends one JSON line
 per run to ``--out`` when given).
+
+``--algos memory`` runs the memory task of ``tests/agents/toy_envs.py`` (a cue visible at the
+first step only, the reward at the last step ``1 - |a - cue|``): SAC-SK with its default
+whole-episode window must reach 0.9 (best 1), and with ``window: 1`` it cannot beat chance (0).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
 
 from agents import make_learner
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "agents"))
+from toy_envs import Cue, episode_return, run  # noqa: E402  (the memory task of the tests)
 
 STEPS = {"sac_sk": 20_000, "sac": 20_000, "td3": 20_000, "ddpg": 20_000, "ppo": 100_000}
 THRESHOLD = {"sac_sk": -250.0, "sac": -250.0, "td3": -250.0, "ddpg": -250.0, "ppo": -400.0}
@@ -31,7 +40,9 @@ _OFF = {"gamma": 0.99, "actor_lr": 1e-3, "critic_lr": 1e-3, "batch_size": 256,
         "learning_starts": 1000, "buffer_size": 200_000, "tau": 5e-3}
 PENDULUM: dict[str, dict] = {
     "sac": {**_OFF, "policy_frequency": 1, "alpha": 1.0, "alpha_lr": 1e-3},
-    "sac_sk": {**_OFF, "policy_frequency": 1, "alpha": 1.0, "alpha_lr": 1e-3},
+    # Pendulum is fully observed and its episodes are 200 steps: a window of 8 (the default
+    # whole-episode window would be 201 steps); the memory task checks the default window.
+    "sac_sk": {**_OFF, "policy_frequency": 1, "alpha": 1.0, "alpha_lr": 1e-3, "window": 8},
     "td3": {**_OFF, "gamma": 0.98, "policy_frequency": 2},
     "ddpg": {**_OFF, "gamma": 0.98},
     "ppo": {"gamma": 0.9, "gae_lambda": 0.95, "learning_rate": 1e-3, "n_steps": 1024,
@@ -89,6 +100,28 @@ def train(algo: str, seed: int, steps: int, eval_every: int, episodes: int,
             "wall_s": wall, "curve": curve}
 
 
+MEMORY_SK = {"actor_sru_hidden": 16, "actor_kan": (16,), "critic_sru_hidden": 16,
+             "critic_kan": (16,), "batch_size": 64, "learning_starts": 256, "actor_lr": 3e-3,
+             "critic_lr": 3e-3, "alpha_lr": 3e-3, "policy_frequency": 1, "gamma": 0.9}
+
+
+def memory_task(seed: int, steps: int = 450) -> list[dict]:
+    """SAC-SK on the cue task, default history against ``window: 1`` (16 streams)."""
+    rows = []
+    for label, window in (("sac_sk (default window)", None), ("sac_sk (window 1)", 1)):
+        extra = {} if window is None else {"window": window}
+        learner = make_learner("sac_sk", Cue.observation_space, Cue.action_space, num_envs=16,
+                               overrides={**MEMORY_SK, **extra}, seed=seed, horizon=4)
+        t0 = time.perf_counter()
+        run(learner, Cue(16, seed=seed), steps)
+        final = episode_return(learner, Cue(256, seed=100))
+        bar, passed = (0.9, final >= 0.9) if window is None else (0.15, abs(final) < 0.15)
+        rows.append({"algo": label, "seed": seed, "steps": steps * 16, "final_return": final,
+                     "threshold": bar, "passed": passed, "wall_s": time.perf_counter() - t0,
+                     "window": learner.config.window})
+    return rows
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--algos", default="sac_sk,sac,td3,ddpg,ppo")
@@ -107,6 +140,10 @@ def main() -> None:
         extra[k] = json.loads(v)
     rows = []
     for algo in args.algos.split(","):
+        if algo == "memory":
+            for seed in [int(s) for s in args.seeds.split(",")]:
+                rows += memory_task(seed)
+            continue
         for seed in [int(s) for s in args.seeds.split(",")]:
             res = train(algo, seed, args.steps or STEPS[algo], args.eval_every, args.episodes,
                         extra)
@@ -120,6 +157,12 @@ def main() -> None:
     print("\n| algorithm | seed | env steps | final return (10 ep.) | bar | result | wall s |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
+        if "window" in r:  # memory task: the bar is >= 0.9 with memory, |return| < 0.15 without
+            bar = ">= 0.9" if r["threshold"] == 0.9 else "abs < 0.15"
+            print(f"| {r['algo']} (W = {r['window']}) | {r['seed']} | {r['steps']} | "
+                  f"{r['final_return']:.3f} | {bar} | {'pass' if r['passed'] else 'FAIL'} | "
+                  f"{r['wall_s']:.0f} |")
+            continue
         print(f"| {r['algo']} | {r['seed']} | {r['steps']} | {r['final_return']:.1f} | "
               f"{r['threshold']:.0f} | {'pass' if r['passed'] else 'FAIL'} | {r['wall_s']:.0f} |")
 
