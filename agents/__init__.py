@@ -32,6 +32,8 @@ def make_learner(
     seed: int = 0,
     device: str = "cpu",
     horizon: int | None = None,
+    members: int = 1,
+    seeds: list[int] | None = None,
 ) -> Learner:
     """A learner of ``algo`` (one of ``ALGORITHMS``) under ``profile`` ("cpu" or "paper").
 
@@ -39,7 +41,11 @@ def make_learner(
     ``ValueError("agent.<key>: unknown hyperparameter for <algo>")``. ``horizon`` is the
     episode length: SAC-SK's default window (``window=None``, the whole episode so far) becomes
     ``horizon + 1`` observations, so that even the bootstrap window of an episode's last
-    transition still starts at the episode's first observation."""
+    transition still starts at the episode's first observation.
+
+    ``members`` > 1 builds K learners of this algorithm and config updated in one batched pass
+    (off-policy algorithms), member m seeded ``seeds[m]`` and equal to a lone learner with that
+    seed; arrays then hold ``members * num_envs`` rows, member-major."""
     cfg = preset(algo, profile, overrides)
     if algo == "sac_sk" and cfg.network != "sru_kan":
         raise ValueError("agent.network: sac_sk uses the 'sru_kan' network (use sac for an MLP)")
@@ -48,7 +54,8 @@ def make_learner(
             raise ValueError("agent.window: the whole-episode window needs the episode length "
                              "(make_learner(..., horizon=T)) or an explicit window")
         cfg = dataclasses.replace(cfg, window=int(horizon) + 1)
-    learner = _CLASSES[algo](observation_space, action_space, num_envs, cfg, seed, device, profile)
+    learner = _CLASSES[algo](observation_space, action_space, num_envs, cfg, seed, device, profile,
+                             members, seeds)
     learner.algo = algo
     return learner
 

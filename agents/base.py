@@ -65,6 +65,7 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
             gym.spaces.Box(meta["act_low"], meta["act_high"], dtype=np.float32),
             num_envs=meta["num_envs"], overrides=meta["config"], seed=meta["seed"],
             profile=meta.get("profile", "cpu"), device=map_location or meta.get("device", "cpu"),
+            members=meta.get("members", 1), seeds=meta.get("seeds"),
         )
     target.load_state_dict(ckpt["state"])
     bpath = buffer_path(path)
@@ -75,10 +76,14 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
 
 
 class Learner(abc.ABC):
-    """One learning agent over ``B`` parallel streams (``num_envs``)."""
+    """``members`` learning agents of one algorithm and config (1 = one learner), each over
+    ``num_envs`` parallel streams with its own parameters, optimizer state, replay buffer and
+    random streams. Arrays passed to ``act``/``observe`` hold ``members * num_envs`` rows,
+    member-major (member m owns rows ``m * num_envs .. (m + 1) * num_envs - 1``)."""
 
     algo: str = ""
     has_buffer: bool = False
+    supports_members: bool = False
 
     def __init__(
         self,
@@ -89,22 +94,37 @@ class Learner(abc.ABC):
         seed: int,
         device: str,
         profile: str = "cpu",
+        members: int = 1,
+        seeds: list[int] | None = None,
     ):
+        if members > 1 and not self.supports_members:
+            raise ValueError(f"{self.algo or type(self).__name__}: no batched members "
+                             "(build one learner per member)")
+        self.members = int(members)
+        self.seeds = [int(seed)] if seeds is None and members == 1 else [int(x) for x in seeds or []]
+        if len(self.seeds) != self.members:
+            raise ValueError(f"learner: {self.members} members need {self.members} seeds")
         self.observation_space = observation_space
         self.action_space = action_space
         self.num_envs = num_envs
+        self.streams = self.members * num_envs
         self.config = config
-        self.seed = seed
+        self.seed = self.seeds[0]
         self.profile = profile
         self.device = torch.device(device)
         self.obs_dim = int(np.prod(observation_space.shape))
         self.act_dim = int(np.prod(action_space.shape))
         self.act_low = np.asarray(action_space.low, dtype=np.float32).reshape(-1)
         self.act_high = np.asarray(action_space.high, dtype=np.float32).reshape(-1)
-        self.rng = np.random.default_rng(seed)
-        self.generator = torch.Generator(device=self.device)
-        self.generator.manual_seed(seed)
-        self.num_timesteps = 0
+        # one numpy and one torch stream per member, seeded as a lone learner would be
+        self.rngs = [np.random.default_rng(s) for s in self.seeds]
+        self.generators = []
+        for s in self.seeds:
+            g = torch.Generator(device=self.device)
+            g.manual_seed(s)
+            self.generators.append(g)
+        self.rng, self.generator = self.rngs[0], self.generators[0]
+        self.num_timesteps = 0  # per member
         self.n_updates = 0
 
     # -- action scaling: networks act in [-1, 1]^A -------------------------------------------
@@ -135,15 +155,19 @@ class Learner(abc.ABC):
         return {
             "num_timesteps": self.num_timesteps,
             "n_updates": self.n_updates,
-            "np_rng": self.rng.bit_generator.state,
-            "torch_rng": self.generator.get_state(),
+            "np_rng": [r.bit_generator.state for r in self.rngs],
+            "torch_rng": [g.get_state() for g in self.generators],
         }
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.num_timesteps = int(d["num_timesteps"])
         self.n_updates = int(d["n_updates"])
-        self.rng.bit_generator.state = d["np_rng"]
-        self.generator.set_state(d["torch_rng"])
+        if len(d["np_rng"]) != self.members:
+            raise ValueError(f"checkpoint of {len(d['np_rng'])} members for {self.members}")
+        for r, st in zip(self.rngs, d["np_rng"], strict=True):
+            r.bit_generator.state = st
+        for g, st in zip(self.generators, d["torch_rng"], strict=True):
+            g.set_state(st)
 
     def buffer_state_dict(self) -> dict[str, np.ndarray]:
         raise NotImplementedError(f"{self.algo} has no replay buffer")
@@ -155,6 +179,7 @@ class Learner(abc.ABC):
         """Write a checkpoint (and the replay buffer beside it when ``include_buffer``)."""
         meta = {
             "algo": self.algo, "num_envs": self.num_envs, "seed": self.seed,
+            "members": self.members, "seeds": list(self.seeds),
             "profile": self.profile, "device": str(self.device),
             "config": config_to_dict(self.config),
             "obs_low": np.asarray(self.observation_space.low, np.float32),
@@ -172,6 +197,19 @@ class Learner(abc.ABC):
 def optimizer(params, lr: float) -> torch.optim.Adam:
     """Adam over few tensors, fused kernel."""
     return torch.optim.Adam(list(params), lr=lr, fused=True)
+
+
+def clip_member_grads(params: list[torch.Tensor], members: int, max_norm: float) -> None:
+    """Clip each member's gradient norm (over all of ``params``, whose leading axis holds the
+    members' slices in order) to ``max_norm``, as ``clip_grad_norm_`` would per lone learner."""
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return
+    sq = torch.stack([g.reshape(members, -1).square().sum(1) for g in grads]).sum(0)
+    scale = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(scale.view(members, *([1] * (g.dim() - 1))).repeat_interleave(
+            g.shape[0] // members, dim=0))
 
 
 def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:

@@ -93,6 +93,10 @@ class ReplayBuffer:
         n_rows = self.rows if self.full else self.pos
         rows = rng.integers(0, n_rows, size=batch_size)
         envs = rng.integers(0, self.num_envs, size=batch_size)
+        return self._gather(rows, envs)
+
+    def _gather(self, rows: np.ndarray, envs: np.ndarray) -> dict[str, np.ndarray]:
+        batch_size = len(rows)
         obs, mask, acts = self.windows(rows, envs)
         nxt = self.next_obs[rows, envs][:, None]
         next_obs = np.concatenate([obs[:, 1:], nxt], axis=1)
@@ -103,6 +107,19 @@ class ReplayBuffer:
             "next_past_actions": acts[:, 1:],
             "terminated": self.terminated[rows, envs].astype(np.float32),
         }
+
+    def sample_members(self, batch_size: int, rngs: list[np.random.Generator], streams: int
+                       ) -> dict[str, np.ndarray]:
+        """One minibatch per member, member m drawing from its own ``streams`` streams with
+        ``rngs[m]`` exactly as ``sample`` would on a lone buffer; arrays ``(M, batch, ...)``."""
+        n_rows = self.rows if self.full else self.pos
+        rows, envs = [], []
+        for m, rng in enumerate(rngs):
+            rows.append(rng.integers(0, n_rows, size=batch_size))
+            envs.append(m * streams + rng.integers(0, streams, size=batch_size))
+        batch = self._gather(np.concatenate(rows), np.concatenate(envs))
+        members = len(rngs)
+        return {k: v.reshape(members, batch_size, *v.shape[1:]) for k, v in batch.items()}
 
     _ARRAYS = ("obs", "next_obs", "actions", "rewards", "terminated", "episode_start")
 

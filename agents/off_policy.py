@@ -1,6 +1,14 @@
 """What the replay-based learners share: acting with exploration and windows, storing
-transitions, scheduling gradient steps, and checkpoint state. SAC and TD3 add their networks,
-``_policy`` and ``_train_step``."""
+transitions, scheduling gradient steps, the critic regression step, and checkpoint state. SAC and
+TD3 add their networks, ``_policy`` and ``_train_step``.
+
+Members. A learner holds M members (``members``; 1 = a lone learner): M parameter sets on the
+leading axis of every network parameter, M replay buffers in one ring (member m owns its streams),
+M numpy and torch random streams. One update samples every member's minibatch with its own
+generator, runs one forward and backward pass over all of them and sums their losses, so each
+member's gradient is its own; Adam is element-wise, so its state stays each member's own. A
+member's numbers are those of a lone learner built with its seed (tested).
+"""
 
 from __future__ import annotations
 
@@ -8,35 +16,44 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
-from agents.base import Learner
+from agents.base import Learner, clip_member_grads
 from agents.buffers import ObsWindow, ReplayBuffer, to_tensors
 from agents.config import OffPolicyConfig
 
 
 class OffPolicyLearner(Learner):
     """Replay-based learner: ``update`` runs ``gradient_steps`` per observed env step once
-    ``learning_starts`` transitions are in the buffer."""
+    ``learning_starts`` transitions (per member) are in the buffer."""
 
     has_buffer = True
+    supports_members = True
     config: OffPolicyConfig
 
     def __init__(self, observation_space, action_space, num_envs, config, seed, device,
-                 profile="cpu"):
-        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile)
+                 profile="cpu", members=1, seeds=None):
+        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile,
+                         members, seeds)
         cfg = config
-        self.buffer = ReplayBuffer(cfg.buffer_size, num_envs, self.obs_dim, self.act_dim, cfg.window)
+        # capacity per member: the ring's rows are those of a lone learner's buffer
+        self.buffer = ReplayBuffer(cfg.buffer_size * self.members, self.streams, self.obs_dim,
+                                   self.act_dim, cfg.window)
         self.obs_window = ObsWindow(cfg.window)
         self.pending_steps = 0
         self.n_policy_updates = 0
-        # networks are built with the learner's seed without touching the global torch RNG
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            self._build()
+        nets = self._stacked_networks()
+        for name, module in nets.items():
+            setattr(self, name, module.to(self.device))
+        self._build_optimizers()
         self._last_losses: dict[str, torch.Tensor] = {}
 
     # -- to be provided by the algorithm ---------------------------------------------------
-    def _build(self) -> None:
+    def _networks(self, members: int) -> dict[str, nn.Module]:
+        """The algorithm's networks (targets included) for ``members`` members."""
+        raise NotImplementedError
+
+    def _build_optimizers(self) -> None:
         raise NotImplementedError
 
     def _policy(self, obs: torch.Tensor, mask: torch.Tensor, deterministic: bool) -> torch.Tensor:
@@ -51,23 +68,50 @@ class OffPolicyLearner(Learner):
     def _load_nets_state(self, d: dict[str, Any]) -> None:
         raise NotImplementedError
 
+    # -- construction ------------------------------------------------------------------------
+    def _stacked_networks(self) -> dict[str, nn.Module]:
+        """Member m's slice initialised exactly as a lone learner seeded ``seeds[m]`` (networks
+        are built without touching the global torch RNG)."""
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seeds[0])
+            nets = self._networks(self.members)
+        if self.members == 1:
+            return nets
+        for m, s in enumerate(self.seeds):
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(s)
+                lone = self._networks(1)
+            with torch.no_grad():
+                for name, module in nets.items():
+                    for p, q in zip(module.parameters(), lone[name].parameters(), strict=True):
+                        p.view(self.members, *q.shape)[m].copy_(q)
+        return nets
+
     # -- Learner ---------------------------------------------------------------------------
+    def _member_view(self, x: np.ndarray) -> np.ndarray:
+        """``(M * n, ...)`` rows -> ``(M, n, ...)`` (any n: acting may use other batch sizes)."""
+        if x.shape[0] % self.members:
+            raise ValueError(f"{x.shape[0]} rows do not split into {self.members} members")
+        return x.reshape(self.members, -1, *x.shape[1:])
+
     def act(self, obs, deterministic=False, episode_start=None):
         obs = np.asarray(obs, dtype=np.float32).reshape(-1, self.obs_dim)
         win, mask = self.obs_window.push(obs, episode_start)
         if not deterministic and self.num_timesteps < self.config.learning_starts:
-            a = self.rng.uniform(-1.0, 1.0, size=(obs.shape[0], self.act_dim)).astype(np.float32)
+            per = obs.shape[0] // self.members
+            a = np.concatenate([r.uniform(-1.0, 1.0, size=(per, self.act_dim)) for r in self.rngs])
+            a = a.astype(np.float32)
         else:
             with torch.no_grad():
                 a = self._policy(
-                    torch.from_numpy(win).to(self.device),
-                    torch.from_numpy(mask).to(self.device),
+                    torch.from_numpy(self._member_view(win)).to(self.device),
+                    torch.from_numpy(self._member_view(mask)).to(self.device),
                     deterministic,
-                ).cpu().numpy()
+                ).reshape(obs.shape[0], self.act_dim).cpu().numpy()
         return self.to_env_action(a)
 
     def observe(self, obs, action, reward, next_obs, terminated, truncated):
-        n = self.num_envs
+        n = self.streams
         terminated = np.asarray(terminated, dtype=bool).reshape(n)
         truncated = np.asarray(truncated, dtype=bool).reshape(n)
         self.buffer.add(
@@ -77,42 +121,48 @@ class OffPolicyLearner(Learner):
             np.asarray(next_obs, np.float32).reshape(n, self.obs_dim),
             terminated, truncated,
         )
-        self.num_timesteps += n
+        self.num_timesteps += self.num_envs
         self.obs_window.mark_done(terminated | truncated)
         if self.num_timesteps >= self.config.learning_starts:
             self.pending_steps += self.config.gradient_steps
 
     def update(self) -> dict[str, float]:
+        """The losses of the last gradient step; with several members, keys are prefixed with
+        the member index (``"2/losses/qf1_loss"``)."""
         if self.pending_steps <= 0:
             return {}
         losses: dict[str, torch.Tensor] = {}
         while self.pending_steps > 0:
-            batch = to_tensors(self.buffer.sample(self.config.batch_size, self.rng), self.device)
-            losses = self._train_step(batch)
+            sample = self.buffer.sample_members(self.config.batch_size, self.rngs, self.num_envs)
+            losses = self._train_step(to_tensors(sample, self.device))
             self.pending_steps -= 1
             self.n_updates += 1
         keys = list(losses)
-        values = torch.stack([losses[k].detach().float().reshape(()) for k in keys]).tolist()
-        return dict(zip(keys, values, strict=True))
+        values = torch.stack([losses[k].detach().float().reshape(self.members)
+                              for k in keys]).tolist()
+        if self.members == 1:
+            return {k: v[0] for k, v in zip(keys, values, strict=True)}
+        return {f"{m}/{k}": v[m] for k, v in zip(keys, values, strict=True)
+                for m in range(self.members)}
 
     def _critic_step(self, b: dict[str, torch.Tensor], target: torch.Tensor) -> dict[str, torch.Tensor]:
-        """One gradient step of every critic towards ``target`` (B,); returns the critic losses."""
+        """One gradient step of every critic towards ``target`` (M, B); the critic losses (M,)."""
         cfg = self.config
-        q = self.critic(b["obs"], b["mask"], b["actions"], b["past_actions"])  # (E, B)
-        per_critic = (q - target).square().mean(1)
+        q = self.critic(b["obs"], b["mask"], b["actions"], b["past_actions"])  # (M, E, B)
+        per_critic = (q - target.unsqueeze(1)).square().mean(-1)             # (M, E)
         qf_loss = per_critic.sum()
         self.critic_opt.zero_grad(set_to_none=True)
         qf_loss.backward()
         self._clip(list(self.critic.parameters()))
         self.critic_opt.step()
-        losses = {f"losses/qf{i + 1}_loss": per_critic[i] for i in range(cfg.n_critics)}
-        losses["losses/qf_loss"] = qf_loss / cfg.n_critics
-        losses["losses/qf1_values"] = q[0].mean()
+        losses = {f"losses/qf{i + 1}_loss": per_critic[:, i] for i in range(cfg.n_critics)}
+        losses["losses/qf_loss"] = per_critic.sum(1) / cfg.n_critics
+        losses["losses/qf1_values"] = q[:, 0].mean(-1)
         return losses
 
     def _clip(self, params: list[torch.Tensor]) -> None:
         if self.config.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(params, self.config.max_grad_norm, foreach=True)
+            clip_member_grads(params, self.members, self.config.max_grad_norm)
 
     def state_dict(self) -> dict[str, Any]:
         d = super().state_dict()

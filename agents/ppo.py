@@ -57,8 +57,9 @@ class PPO(Learner):
     config: PPOConfig
 
     def __init__(self, observation_space, action_space, num_envs, config, seed, device,
-                 profile="cpu"):
-        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile)
+                 profile="cpu", members=1, seeds=None):
+        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile,
+                         members, seeds)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.policy = PPOPolicy(self.obs_dim, self.act_dim, config).to(self.device)

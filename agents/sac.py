@@ -23,35 +23,38 @@ class SAC(OffPolicyLearner):
 
     config: SACConfig
 
-    def _build(self) -> None:
+    def _networks(self, members):
+        cfg = self.config
+        actor = GaussianActor(cfg, self.obs_dim, self.act_dim, members)
+        critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
+        return {"actor": actor, "critic": critic,
+                "critic_target": copy.deepcopy(critic).requires_grad_(False)}
+
+    def _build_optimizers(self) -> None:
         cfg, dev = self.config, self.device
-        self.actor = GaussianActor(cfg, self.obs_dim, self.act_dim).to(dev)
-        self.critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics).to(dev)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
         self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
         self.target_entropy = (
             -float(self.act_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         )
-        self.log_alpha = torch.tensor(
-            [float(cfg.alpha)], device=dev, dtype=torch.float32
-        ).log().requires_grad_(cfg.autotune)
+        self.log_alpha = torch.full((self.members,), float(cfg.alpha), device=dev,
+                                    dtype=torch.float32).log().requires_grad_(cfg.autotune)
         self.alpha_opt = optimizer([self.log_alpha], cfg.alpha_lr) if cfg.autotune else None
 
     def _policy(self, obs, mask, deterministic):
         if deterministic:
             return self.actor.deterministic(obs, mask)
-        return self.actor.explore(obs, mask, self.generator)
+        return self.actor.explore(obs, mask, self.generators)
 
     def _train_step(self, b):
         cfg = self.config
-        alpha = self.log_alpha.detach().exp()
+        alpha = self.log_alpha.detach().exp().unsqueeze(1)  # (M, 1)
 
         # ---- critics: soft Bellman targets from the target twins --------------------------
         with torch.no_grad():
-            next_a, next_logp = self.actor.sample(b["next_obs"], b["next_mask"], self.generator)
+            next_a, next_logp = self.actor.sample(b["next_obs"], b["next_mask"], self.generators)
             q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
-                                        b["next_past_actions"]).min(0).values
+                                        b["next_past_actions"]).min(1).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
                 q_next - alpha * next_logp
             )
@@ -70,26 +73,28 @@ class SAC(OffPolicyLearner):
             soft_update(self.critic_target, self.critic, cfg.tau)
 
         losses.update(self._last_losses)
-        losses["losses/alpha"] = self.log_alpha.detach().exp()[0]
+        losses["losses/alpha"] = self.log_alpha.detach().exp()
         return losses
 
     def _policy_step(self, b) -> None:
-        """One actor step through the frozen critics, then one temperature step on its sample."""
-        alpha = self.log_alpha.detach().exp()
-        pi, logp = self.actor.sample(b["obs"], b["mask"], self.generator)
+        """One actor step through the frozen critics, then one temperature step on its sample
+        (every member's losses summed: each member's gradient is its own)."""
+        alpha = self.log_alpha.detach().exp().unsqueeze(1)
+        pi, logp = self.actor.sample(b["obs"], b["mask"], self.generators)
         q_pi = self.critic(b["obs"], b["mask"], pi, b["past_actions"], frozen_prefix=True)
-        actor_loss = (alpha * logp - q_pi.min(0).values).mean()
+        actor_loss = (alpha * logp - q_pi.min(1).values).mean(-1)  # (M,)
         self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        actor_loss.sum().backward()
         self._clip(list(self.actor.parameters()))
         self.actor_opt.step()
         self.n_policy_updates += 1
         self._last_losses["losses/actor_loss"] = actor_loss.detach()
-        self._last_losses["losses/entropy"] = -logp.detach().mean()
+        self._last_losses["losses/entropy"] = -logp.detach().mean(-1)
         if self.alpha_opt is not None:
-            alpha_loss = (-self.log_alpha.exp() * (logp.detach() + self.target_entropy)).mean()
+            alpha_loss = (-self.log_alpha.exp().unsqueeze(1)
+                          * (logp.detach() + self.target_entropy)).mean(-1)
             self.alpha_opt.zero_grad(set_to_none=True)
-            alpha_loss.backward()
+            alpha_loss.sum().backward()
             self.alpha_opt.step()
             self._last_losses["losses/alpha_loss"] = alpha_loss.detach()
 

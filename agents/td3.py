@@ -12,7 +12,7 @@ import torch
 
 from agents.base import optimizer, soft_update
 from agents.config import TD3Config
-from agents.nets.actor_critic import DeterministicActor, EnsembleCritic
+from agents.nets.actor_critic import DeterministicActor, EnsembleCritic, member_noise
 from agents.off_policy import OffPolicyLearner
 
 
@@ -21,24 +21,24 @@ class TD3(OffPolicyLearner):
 
     config: TD3Config
 
-    def _build(self) -> None:
-        cfg, dev = self.config, self.device
-        self.actor = DeterministicActor(cfg, self.obs_dim, self.act_dim).to(dev)
-        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
-        self.critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics).to(dev)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+    def _networks(self, members):
+        cfg = self.config
+        actor = DeterministicActor(cfg, self.obs_dim, self.act_dim, members)
+        critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
+        return {"actor": actor, "actor_target": copy.deepcopy(actor).requires_grad_(False),
+                "critic": critic, "critic_target": copy.deepcopy(critic).requires_grad_(False)}
+
+    def _build_optimizers(self) -> None:
+        cfg = self.config
         self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
         self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
-
-    def _noise(self, shape, std: float, like: torch.Tensor) -> torch.Tensor:
-        return std * torch.randn(shape, generator=self.generator, dtype=like.dtype,
-                                 device=like.device)
 
     def _policy(self, obs, mask, deterministic):
         a = self.actor(obs, mask)
         if deterministic or self.config.exploration_noise <= 0:
             return a
-        return (a + self._noise(a.shape, self.config.exploration_noise, a)).clamp(-1.0, 1.0)
+        noise = self.config.exploration_noise * member_noise(a, self.generators)
+        return (a + noise).clamp(-1.0, 1.0)
 
     def _train_step(self, b):
         cfg = self.config
@@ -47,10 +47,10 @@ class TD3(OffPolicyLearner):
         with torch.no_grad():
             next_a = self.actor_target(b["next_obs"], b["next_mask"])
             if cfg.policy_noise > 0:
-                noise = self._noise(next_a.shape, cfg.policy_noise, next_a)
+                noise = cfg.policy_noise * member_noise(next_a, self.generators)
                 next_a = (next_a + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1.0, 1.0)
             q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
-                                        b["next_past_actions"]).min(0).values
+                                        b["next_past_actions"]).min(1).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * q_next
         losses = self._critic_step(b, target)
 
@@ -58,10 +58,10 @@ class TD3(OffPolicyLearner):
         if self.n_updates % cfg.policy_frequency == 0:
             self.critic.requires_grad_(False)
             pi = self.actor(b["obs"], b["mask"])
-            actor_loss = -self.critic(b["obs"], b["mask"], pi, b["past_actions"],
-                                      frozen_prefix=True)[0].mean()
+            q_pi = self.critic(b["obs"], b["mask"], pi, b["past_actions"], frozen_prefix=True)
+            actor_loss = -q_pi[:, 0].mean(-1)  # (M,)
             self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
+            actor_loss.sum().backward()
             self._clip(list(self.actor.parameters()))
             self.actor_opt.step()
             self.n_policy_updates += 1

@@ -1,13 +1,16 @@
 """Actors and critics built from a torso (MLP or SRU -> KAN) and small heads.
 
-Every torso reads a window of observations ``obs (B, W, D)`` with its validity mask
-``mask (B, W)`` (True = a real observation, False = padding before the episode start; windows are
-left-padded, so the newest observation is ``obs[:, -1]``). The MLP torso reads only the newest
+Every network holds M *members* (independent parameter sets, one per learner of a batched
+learner; M = 1 for one learner) on a leading axis of every parameter, so M learners' forward and
+backward passes are one batched matrix product per layer. Every torso reads a window of
+observations ``obs (M, B, W, D)`` with its validity mask ``mask (M, B, W)`` (True = a real
+observation, False = padding before the episode start; windows are left-padded, so the newest
+observation is ``obs[:, :, -1]``). The MLP torso reads only the newest
 observation; the SRU torso runs over the whole window (padding handled as the reference's
 ``mask_pad``: state carried over, output 0) and keeps the output of the last step.
 
-Critics carry an ensemble axis E (twin critics = E 2): one batched matrix product per layer
-evaluates all of them, and ``forward`` returns ``(E, B)``. A critic's SRU reads
+Critics also carry their twin axis E: member m's critic e is ensemble entry ``m * E + e``, one
+batched matrix product per layer evaluates all of them, and ``forward`` returns ``(M, E, B)``. A critic's SRU reads
 ``[obs_k, a_k]`` at every step k of the window: at past steps the action actually taken then
 (``past_actions (B, W - 1, A)``), at the newest step the action being evaluated.
 """
@@ -28,27 +31,32 @@ from agents.nets.sru import SRU
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
+def _members_input(x: Tensor, repeat: int) -> Tensor:
+    """``(M, ...)`` -> ``(M * repeat, ...)``: each member's input once per ensemble copy."""
+    if repeat == 1:
+        return x
+    return x.unsqueeze(1).expand(x.shape[0], repeat, *x.shape[1:]).reshape(-1, *x.shape[1:])
+
+
 class MLPTorso(nn.Module):
     """Newest observation (and the action, for critics) -> MLP features."""
 
-    def __init__(self, in_features: int, hidden: tuple[int, ...], ensemble_size: int | None):
+    def __init__(self, in_features: int, hidden: tuple[int, ...], members: int, repeat: int):
         super().__init__()
-        self.ensemble_size = ensemble_size
-        self.mlp = MLP(in_features, hidden, None, "relu", ensemble_size)
+        self.repeat = repeat
+        self.mlp = MLP(in_features, hidden, None, "relu", members * repeat)
         self.out_features = self.mlp.out_features
 
     def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
-        x = obs[:, -1]
+        x = obs[:, :, -1]
         if action is not None:
             x = torch.cat([x, action], dim=-1)
-        if self.ensemble_size is not None:
-            x = x.unsqueeze(0).expand(self.ensemble_size, *x.shape)
-        return self.mlp(x)
+        return self.mlp(_members_input(x, self.repeat))
 
 
 class SRUKANTorso(nn.Module):
-    """Observation window (and the action) -> SRU layers -> last step -> KAN layers."""
+    """Observation window (and the actions) -> SRU layers -> last step -> KAN layers."""
 
     def __init__(
         self,
@@ -57,16 +65,18 @@ class SRUKANTorso(nn.Module):
         sru_layers: int,
         kan_widths: tuple[int, ...],
         arch: NetArch,
-        ensemble_size: int | None,
+        members: int,
+        repeat: int,
     ):
         super().__init__()
-        self.ensemble_size = ensemble_size
-        self.sru = SRU(in_features, sru_hidden, sru_layers, ensemble_size)
+        self.repeat = repeat
+        ensemble = members * repeat
+        self.sru = SRU(in_features, sru_hidden, sru_layers, ensemble)
         layers = []
         width = sru_hidden
         for w in kan_widths:
             layers.append(
-                KANLayer(width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble_size,
+                KANLayer(width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble,
                          fused=arch.kan_fused)
             )
             width = w
@@ -79,36 +89,36 @@ class SRUKANTorso(nn.Module):
         newest step is differentiated (exact when nothing before the newest step needs a
         gradient, as in the policy loss through a frozen critic)."""
         if action is not None:
-            if past_actions is None or past_actions.shape[1] != obs.shape[1] - 1:
-                raise ValueError("a critic's SRU needs past_actions (B, W - 1, A)")
-            acts = torch.cat([past_actions, action.unsqueeze(1)], dim=1)
+            if past_actions is None or past_actions.shape[2] != obs.shape[2] - 1:
+                raise ValueError("a critic's SRU needs past_actions (M, B, W - 1, A)")
+            acts = torch.cat([past_actions, action.unsqueeze(2)], dim=2)
             obs = torch.cat([obs, acts], dim=-1)
-        x = obs.transpose(0, 1)  # (W, B, D)
-        if self.ensemble_size is not None:
-            x = x.unsqueeze(0).expand(self.ensemble_size, *x.shape)
-        pad = None if bool(mask.all()) else ~mask.transpose(0, 1)
+        x = _members_input(obs, self.repeat).transpose(1, 2)  # (M R, W, B, D)
+        pad = None
+        if not bool(mask.all()):
+            pad = _members_input(~mask, self.repeat).transpose(1, 2)  # (M R, W, B)
         c0 = None
-        if frozen_prefix and x.shape[-3] > 1:
+        if frozen_prefix and x.shape[1] > 1:
             with torch.no_grad():
-                _, c0 = self.sru(x[..., :-1, :, :], None, None if pad is None else pad[:-1])
-            x, pad = x[..., -1:, :, :], None
+                _, c0 = self.sru(x[:, :-1], None, None if pad is None else pad[:, :-1])
+            x, pad = x[:, -1:], None
         h, _ = self.sru(x, c0, pad, last_only=True)
         return self.kan(h)
 
 
-def build_torso(
-    arch: NetArch, in_features: int, role: str, ensemble_size: int | None = None
-) -> nn.Module:
-    """The torso ``arch`` describes for ``role`` in {"actor", "critic"}."""
+def build_torso(arch: NetArch, in_features: int, role: str, members: int = 1,
+                repeat: int = 1) -> nn.Module:
+    """The torso ``arch`` describes for ``role`` in {"actor", "critic"}, with ``members``
+    parameter sets each ``repeat`` times (an ensemble axis of ``members * repeat``)."""
     if arch.network == "mlp":
         hidden = arch.actor_hidden if role == "actor" else arch.critic_hidden
-        return MLPTorso(in_features, tuple(hidden), ensemble_size)
+        return MLPTorso(in_features, tuple(hidden), members, repeat)
     if arch.network == "sru_kan":
         if role == "actor":
             sizes = (arch.actor_sru_hidden, arch.actor_sru_layers, tuple(arch.actor_kan))
         else:
             sizes = (arch.critic_sru_hidden, arch.critic_sru_layers, tuple(arch.critic_kan))
-        return SRUKANTorso(in_features, *sizes, arch, ensemble_size)
+        return SRUKANTorso(in_features, *sizes, arch, members, repeat)
     raise ValueError(f"unknown network {arch.network!r} (expected 'mlp' or 'sru_kan')")
 
 
@@ -118,13 +128,16 @@ def _log1m_tanh_sq(x: Tensor) -> Tensor:
 
 
 class GaussianActor(nn.Module):
-    """Squashed Gaussian policy (SAC): torso -> mean head and log-std head -> tanh."""
+    """Squashed Gaussian policy (SAC): torso -> mean head and log-std head -> tanh.
 
-    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int):
+    ``members`` independent policies in one module (a leading axis M on every parameter):
+    inputs ``(M, B, W, D)``, outputs ``(M, B, A)``; noise comes from each member's generator."""
+
+    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, members: int = 1):
         super().__init__()
-        self.torso = build_torso(arch, obs_dim, "actor")
-        self.mean = nn.Linear(self.torso.out_features, act_dim)
-        self.log_std = nn.Linear(self.torso.out_features, act_dim)
+        self.torso = build_torso(arch, obs_dim, "actor", members)
+        self.mean = EnsembleLinear(self.torso.out_features, act_dim, members)
+        self.log_std = EnsembleLinear(self.torso.out_features, act_dim, members)
 
     def forward(self, obs: Tensor, mask: Tensor) -> tuple[Tensor, Tensor]:
         z = self.torso(obs, mask)
@@ -133,12 +146,12 @@ class GaussianActor(nn.Module):
         return self.mean(z), log_std
 
     def sample(
-        self, obs: Tensor, mask: Tensor, generator: torch.Generator | None
+        self, obs: Tensor, mask: Tensor, generators: list[torch.Generator]
     ) -> tuple[Tensor, Tensor]:
-        """A reparameterised action in [-1, 1] and its log-probability ``(B,)``."""
+        """A reparameterised action in [-1, 1] and its log-probability ``(M, B)``."""
         mean, log_std = self(obs, mask)
         std = log_std.exp()
-        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        eps = member_noise(mean, generators)
         x = mean + std * eps
         logp = (-0.5 * eps.square() - log_std - 0.5 * math.log(2 * math.pi)) - _log1m_tanh_sq(x)
         return torch.tanh(x), logp.sum(-1)
@@ -146,46 +159,57 @@ class GaussianActor(nn.Module):
     def deterministic(self, obs: Tensor, mask: Tensor) -> Tensor:
         return torch.tanh(self(obs, mask)[0])
 
-    def explore(self, obs: Tensor, mask: Tensor, generator: torch.Generator | None) -> Tensor:
+    def explore(self, obs: Tensor, mask: Tensor, generators: list[torch.Generator]) -> Tensor:
         """A sampled action without its log-probability (acting)."""
         mean, log_std = self(obs, mask)
-        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-        return torch.tanh(mean + log_std.exp() * eps)
+        return torch.tanh(mean + log_std.exp() * member_noise(mean, generators))
+
+
+def member_noise(like: Tensor, generators: list[torch.Generator]) -> Tensor:
+    """Standard normal noise shaped ``like`` ``(M, ...)``, member m's from ``generators[m]`` (so
+    M members draw exactly what M separate learners would)."""
+    return torch.stack([torch.randn(like.shape[1:], generator=g, dtype=like.dtype,
+                                    device=like.device) for g in generators])
 
 
 class DeterministicActor(nn.Module):
-    """Deterministic policy (TD3, DDPG): torso -> linear -> tanh."""
+    """Deterministic policy (TD3, DDPG): torso -> linear -> tanh; ``(M, B, W, D) -> (M, B, A)``."""
 
-    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int):
+    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, members: int = 1):
         super().__init__()
-        self.torso = build_torso(arch, obs_dim, "actor")
-        self.head = nn.Linear(self.torso.out_features, act_dim)
+        self.torso = build_torso(arch, obs_dim, "actor", members)
+        self.head = EnsembleLinear(self.torso.out_features, act_dim, members)
 
     def forward(self, obs: Tensor, mask: Tensor) -> Tensor:
         return torch.tanh(self.head(self.torso(obs, mask)))
 
 
 class EnsembleCritic(nn.Module):
-    """E Q-functions in one module: ``forward(obs, mask, action, past_actions) -> (E, B)``.
+    """E Q-functions for each of M members in one module:
+    ``forward(obs, mask, action, past_actions) -> (M, E, B)``.
 
     The head is a linear layer, or with ``critic_head="kan"`` (SRU -> KAN critics) a KAN layer
     that outputs Q directly."""
 
-    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, n_critics: int = 2):
+    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, n_critics: int = 2,
+                 members: int = 1):
         super().__init__()
         self.n_critics = n_critics
-        self.torso = build_torso(arch, obs_dim + act_dim, "critic", n_critics)
+        self.members = members
+        self.torso = build_torso(arch, obs_dim + act_dim, "critic", members, n_critics)
         width = self.torso.out_features
+        ensemble = members * n_critics
         if arch.critic_head == "kan":
             if arch.network != "sru_kan":
                 raise ValueError("agent.critic_head: 'kan' needs network 'sru_kan'")
             self.head: nn.Module = KANLayer(width, 1, arch.kan_grid_size, arch.kan_grid_range,
-                                            n_critics, fused=arch.kan_fused)
+                                            ensemble, fused=arch.kan_fused)
         elif arch.critic_head == "linear":
-            self.head = EnsembleLinear(width, 1, n_critics)
+            self.head = EnsembleLinear(width, 1, ensemble)
         else:
             raise ValueError(f"agent.critic_head: expected 'linear' or 'kan', got {arch.critic_head!r}")
 
     def forward(self, obs: Tensor, mask: Tensor, action: Tensor,
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
-        return self.head(self.torso(obs, mask, action, past_actions, frozen_prefix)).squeeze(-1)
+        q = self.head(self.torso(obs, mask, action, past_actions, frozen_prefix)).squeeze(-1)
+        return q.view(self.members, self.n_critics, -1)

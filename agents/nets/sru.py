@@ -54,7 +54,7 @@ class CellRecurrence(torch.autograd.Function):
             if keep is None:
                 torch.lerp(u0[:, t], c, f, out=cs[:, t + 1])
             else:
-                torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[t], out=cs[:, t + 1])
+                torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[:, t], out=cs[:, t + 1])
         ctx.save_for_backward(u0, cs, fs, vf, keep)
         return cs[:, 1:]
 
@@ -73,8 +73,8 @@ class CellRecurrence(torch.autograd.Function):
                 g_ct[:, t] = g_total
                 gc = g_total * fs[:, t]
             else:
-                torch.mul(g_total, 1.0 - keep[t], out=g_ct[:, t])
-                gc = torch.addcmul(g_total * keep[t], g_ct[:, t], fs[:, t])
+                torch.mul(g_total, 1.0 - keep[:, t], out=g_ct[:, t])
+                gc = torch.addcmul(g_total * keep[:, t], g_ct[:, t], fs[:, t])
             gc = torch.addcmul(gc, g_ct[:, t] * d[:, t], vf)
         g_u1 = g_ct * d
         g_u0 = g_ct * (1.0 - fs)
@@ -116,7 +116,8 @@ class SRULayer(nn.Module):
         Args:
             x: ``(E, L, B, in)`` (``(L, B, in)`` when ``ensemble_size`` is None).
             c0: initial cell state ``(E, B, H)`` / ``(B, H)``; zeros when None.
-            mask_pad: ``(L, B)`` bool, True where the step is padding.
+            mask_pad: ``(L, B)`` bool, True where the step is padding (``(E, L, B)``: one mask per
+                ensemble member).
             last_only: return the output of the last step only, ``(E, B, H)`` (that step must
                 not be padding); the other steps' outputs are then never computed.
         Returns:
@@ -137,7 +138,9 @@ class SRULayer(nn.Module):
         bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
         xp = x if k == 3 else u[3]
         c0 = x.new_zeros(e, batch, hsz) if c0 is None else c0
-        keep = None if mask_pad is None else mask_pad.to(x.dtype).view(length, batch, 1)
+        keep = None
+        if mask_pad is not None:
+            keep = mask_pad.to(x.dtype).reshape(-1, length, batch, 1)  # (E or 1, L, B, 1)
         cs = CellRecurrence.apply(u[0], u[1] + bf, vf, c0, keep)
         c = cs[:, -1]
         if last_only:

@@ -79,7 +79,7 @@ def _cells_by_autograd(u0, u1, vf, c0, keep):
         f = torch.sigmoid(u1[:, t] + vf * c)
         new = f * c + (1 - f) * u0[:, t]
         if keep is not None:
-            new = (1 - keep[t]) * new + keep[t] * c
+            new = (1 - keep[:, t]) * new + keep[:, t] * c
         c = new
         out.append(c)
     return torch.stack(out, dim=1)
@@ -97,8 +97,9 @@ def test_cell_recurrence_backward_equals_autograd(masked):
             torch.randn(e, b, h, dtype=torch.float64, requires_grad=True)]
     keep = None
     if masked:
-        keep = torch.zeros(length, b, 1, dtype=torch.float64)
-        keep[:3, 1:] = 1.0
+        keep = torch.zeros(e, length, b, 1, dtype=torch.float64)
+        keep[0, :3, 1:] = 1.0  # one mask per ensemble member
+        keep[1, :2, :2] = 1.0
     ours = CellRecurrence.apply(*args, keep)
     oracle = _cells_by_autograd(*args, keep)
     torch.testing.assert_close(ours, oracle, atol=1e-12, rtol=0)
