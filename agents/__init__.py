@@ -60,5 +60,10 @@ def make_learner(
     return learner
 
 
+def supports_members(algo: str) -> bool:
+    """Whether ``algo`` can hold several learners in one batched update (``members`` > 1)."""
+    return _CLASSES[algo].supports_members
+
+
 __all__ = ["ALGORITHMS", "PROFILES", "Learner", "PolicyMap", "make_learner", "preset",
-           "with_agent_id"]
+           "supports_members", "with_agent_id"]

@@ -4,7 +4,10 @@ PettingZoo ``ParallelEnv`` produces.
 * ``shared``: one learner for every agent, built with ``num_envs = len(agent_ids)``; observations
   are stacked in agent order for one batched forward pass, and every agent's transitions go into
   its one buffer (each agent is one stream, so windows never mix agents).
-* ``independent``: one learner per agent, ``num_envs = 1`` each.
+* ``independent``: one learner per agent, ``num_envs = 1`` each; with ``make_members`` (a
+  factory of a batched learner, one member per agent) all of them in one learner, whose members
+  are updated in one batched pass (``agents/off_policy.py``), keyed ``"independent"``. Either
+  way each agent's policy, buffer and random streams are its own.
 
 ``id_in_obs`` appends a one-hot agent index to every observation; ``make`` must then build its
 learners over ``with_agent_id(obs_space, len(agent_ids))`` (checked on the first call).
@@ -24,6 +27,7 @@ import numpy as np
 from agents.base import Learner
 
 SHARED = "shared"
+BATCHED = "independent"  # key of the one batched learner of an independent map
 
 
 def with_agent_id(observation_space: gym.spaces.Box, n_agents: int) -> gym.spaces.Box:
@@ -44,6 +48,7 @@ class PolicyMap:
         sharing: str,
         make: Callable[[int], Learner],
         id_in_obs: bool = False,
+        make_members: Callable[[list[str]], Learner] | None = None,
     ):
         if sharing not in (SHARED, "independent"):
             raise ValueError(f"agent.sharing: expected 'shared' or 'independent', got {sharing!r}")
@@ -51,8 +56,15 @@ class PolicyMap:
         self.sharing = sharing
         self.id_in_obs = id_in_obs
         n = len(self.agent_ids)
+        self.batched = sharing != SHARED and make_members is not None
         if sharing == SHARED:
             self._learners = {SHARED: make(n)}
+        elif self.batched:
+            learner = make_members(self.agent_ids)
+            if learner.members != n or learner.num_envs != 1:
+                raise ValueError(f"make_members: {learner.members} members of {learner.num_envs} "
+                                 f"streams for {n} agents (expected {n} of 1)")
+            self._learners = {BATCHED: learner}
         else:
             self._learners = {a: make(1) for a in self.agent_ids}
         self._eye = np.eye(n, dtype=np.float32)
@@ -64,7 +76,15 @@ class PolicyMap:
         return dict(self._learners)
 
     def learner_for(self, agent: str) -> Learner:
-        return self._learners[SHARED if self.sharing == SHARED else agent]
+        """The learner acting for ``agent`` (a batched learner: the one holding its member)."""
+        if self.sharing == SHARED:
+            return self._learners[SHARED]
+        return self._learners[BATCHED] if self.batched else self._learners[agent]
+
+    @property
+    def stacked(self) -> bool:
+        """Whether one learner takes every agent's rows in one call (shared or batched)."""
+        return self.sharing == SHARED or self.batched
 
     # -- array plumbing ------------------------------------------------------------------
     def _obs(self, agent: str, obs: Any) -> np.ndarray:
@@ -95,12 +115,21 @@ class PolicyMap:
         deterministic: bool = False,
         episode_start: bool | dict[str, bool] = False,
     ) -> dict[str, np.ndarray]:
-        """Actions ``{agent: (act_dim,)}``; shared: one batched call for every agent."""
-        if self.sharing == SHARED:
-            batch = np.stack([self._obs(a, obs[a]) for a in self.agent_ids])
-            starts = np.array([self._flag(episode_start, a) for a in self.agent_ids])
-            actions = self._learners[SHARED].act(batch, deterministic, starts)
-            return {a: actions[i] for i, a in enumerate(self.agent_ids)}
+        """Actions ``{agent: (act_dim,)}`` for the agents in ``obs``; shared or batched: one call
+        for every agent (a batched map acts for absent agents on zeros and drops their rows)."""
+        if self.stacked:
+            learner = self.learner_for(self.agent_ids[0])
+            present = [a for a in self.agent_ids if a in obs]
+            if self.sharing == SHARED or len(present) == len(self.agent_ids):
+                batch = np.stack([self._obs(a, obs[a]) for a in self.agent_ids])
+            else:
+                batch = np.zeros((len(self.agent_ids), learner.obs_dim), np.float32)
+                for a in present:
+                    batch[self._index[a]] = self._obs(a, obs[a])
+            starts = np.array([self._flag(episode_start, a) or a not in obs
+                               for a in self.agent_ids])
+            actions = learner.act(batch, deterministic, starts)
+            return {a: actions[self._index[a]] for a in present}
         out = {}
         for a in self.agent_ids:
             if a in obs:
@@ -110,8 +139,8 @@ class PolicyMap:
 
     def observe(self, obs, actions, rewards, next_obs, terminations, truncations) -> None:
         """Transitions as dicts keyed by agent (PettingZoo parallel API)."""
-        if self.sharing == SHARED:
-            self._learners[SHARED].observe(
+        if self.stacked:
+            self.learner_for(self.agent_ids[0]).observe(
                 np.stack([self._obs(a, obs[a]) for a in self.agent_ids]),
                 self._stack(actions, "actions"),
                 self._stack(rewards, "rewards").astype(np.float32),
@@ -133,6 +162,16 @@ class PolicyMap:
         """Shared: the learner's losses; independent: ``"<agent>/<key>"`` for each agent."""
         if self.sharing == SHARED:
             return self._learners[SHARED].update()
+        if self.batched:
+            learner = self._learners[BATCHED]
+            losses = learner.update()
+            if learner.members == 1:
+                return {f"{self.agent_ids[0]}/{k}": v for k, v in losses.items()}
+            out = {}
+            for key, value in losses.items():
+                m, _, rest = key.partition("/")
+                out[f"{self.agent_ids[int(m)]}/{rest}"] = value
+            return out
         out: dict[str, float] = {}
         for a, learner in self._learners.items():
             out.update({f"{a}/{k}": v for k, v in learner.update().items()})
@@ -140,7 +179,7 @@ class PolicyMap:
 
     @property
     def num_timesteps(self) -> int:
-        return sum(lr.num_timesteps for lr in self._learners.values())
+        return sum(lr.num_timesteps * lr.members for lr in self._learners.values())
 
     def state_dict(self) -> dict[str, Any]:
         return {

@@ -213,6 +213,9 @@ class TrainConfig(_Section):
                                    "one seed (the paper's Algorithm 1: the same episode each time); "
                                    "None: a fresh episode seed each time")
     torch_threads: int = Field(1, ge=1, description="torch threads per training process")
+    jobs: int = Field(1, ge=1, description="independent training: the clusters are split into this "
+                      "many training jobs (consecutive ids), each one batched learner over its "
+                      "clusters; the Ray backend runs the jobs in parallel. Shared training is one job")
     tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 
 

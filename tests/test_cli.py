@@ -86,8 +86,8 @@ def test_every_algorithm_both_sharing_modes(matrix) -> None:
         assert m["status"] == "done", key
         assert m["train"] == ({"fleet": {"status": "done", "episodes": 6, "steps": 30}}
                               if key.endswith("shared") or key == "again" else
-                              {f"cluster_{k}": {"status": "done", "episodes": 6, "steps": 30}
-                               for k in (0, 1)}), key
+                              {"clusters_0-1": {"status": "done", "episodes": 6, "steps": 30}}
+                              ), key
         assert (p / "checkpoints").is_dir() and (p / "clusters.csv").exists()
 
 
@@ -122,13 +122,17 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
     assert (run / "metrics.json").read_text() == (reference / "metrics.json").read_text()
 
 
-def test_ray_backend_equals_local(matrix, tiny_yaml, tmp_path) -> None:
-    local = matrix["sac_sk/independent"]
-    # cluster_1's task fails on its first attempt: Ray retries it once, and the results still match.
-    proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", "--no-plots", *MATRIX_STEPS,
-                      "--set", "agent.sharing=independent",
-                      "--set", f"agent.hyperparameters={TINY_HP['sac_sk']}", "--backend", "ray",
-                      timeout=170, check=True, extra_env={"MULTISWIPT_FAIL_JOBS": "cluster_1:once"})
+def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
+    # Both backends run the same jobs (train.jobs=2: one batched learner per cluster here); Ray
+    # runs them in parallel. cluster_1's task fails on its first attempt: Ray retries it once,
+    # and the results still match the local run's.
+    args = ("run", tiny_yaml, "--quiet", "--no-plots", *MATRIX_STEPS, "--set", "train.jobs=2",
+            "--set", "agent.sharing=independent", "--set",
+            f"agent.hyperparameters={TINY_HP['sac_sk']}")
+    local = _run_dir(multiswipt(*args, "--out", tmp_path / "local", check=True))
+    assert set(_metrics(local)["train"]) == {"cluster_0", "cluster_1"}
+    proc = multiswipt(*args, "--out", tmp_path / "ray", "--backend", "ray", timeout=170,
+                      check=True, extra_env={"MULTISWIPT_FAIL_JOBS": "cluster_1:once"})
     ray = _run_dir(proc)
     assert (ray / "checkpoints" / ".cluster_1.failed-once").exists()  # the first attempt did fail
     assert (ray / "metrics.json").read_text() == (local / "metrics.json").read_text()

@@ -29,29 +29,41 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     return hp
 
 
+def agent_seed(scenario: Scenario, agent: str) -> int:
+    """The seed of an independent learner: that of its cluster (``uav_<k>``), whatever job or
+    batch it trains in, so any grouping of clusters into jobs trains the same policies."""
+    return learner_seed(scenario, int(agent.rsplit("_", 1)[1]) + 1)
+
+
 def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_space, seed: int):
-    """A ``PolicyMap`` over ``agent_ids``: shared (one learner) or independent (one per agent).
+    """A ``PolicyMap`` over ``agent_ids``: shared (one learner, seeded ``seed``) or independent
+    (a policy per agent, seeded by its cluster: one batched learner where the algorithm allows).
 
     Hyperparameter errors of the agents package become one-line ``UserError``s.
     """
-    from agents import PolicyMap, make_learner, with_agent_id
+    from agents import PolicyMap, make_learner, supports_members, with_agent_id
 
     a = scenario.agent
-    id_in_obs = a.id_in_obs and a.sharing == "shared"
+    sharing = a.sharing if len(agent_ids) > 1 else "shared"
+    id_in_obs = a.id_in_obs and sharing == "shared"
     space = with_agent_id(obs_space, len(agent_ids)) if id_in_obs else obs_space
-
-    counter = iter(range(10**6))
+    common = dict(profile=a.profile, device="cpu", horizon=scenario.physics.horizon_slots)
+    lone = iter(agent_ids)
 
     def make(num_envs: int):
-        # Independent learners over several agents get distinct seeds in agent order.
-        k = next(counter)
-        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, profile=a.profile,
-                            overrides=learner_overrides(scenario, num_envs), seed=seed + 7919 * k,
-                            device="cpu", horizon=scenario.physics.horizon_slots)
+        s = seed if sharing == "shared" else agent_seed(scenario, next(lone))
+        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, seed=s,
+                            overrides=learner_overrides(scenario, num_envs), **common)
+
+    def make_members(agents: list[str]):
+        return make_learner(a.algorithm, space, action_space, num_envs=1, members=len(agents),
+                            seeds=[agent_seed(scenario, x) for x in agents],
+                            overrides=learner_overrides(scenario, 1), **common)
 
     try:
-        return PolicyMap(agent_ids, sharing=a.sharing if len(agent_ids) > 1 else "shared", make=make,
-                         id_in_obs=id_in_obs)
+        batched = sharing == "independent" and supports_members(a.algorithm)
+        return PolicyMap(agent_ids, sharing=sharing, make=make, id_in_obs=id_in_obs,
+                         make_members=make_members if batched else None)
     except ValueError as err:
         msg = str(err)
         raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None

@@ -72,14 +72,18 @@ class RunOutcome:
 
 
 def make_jobs(scenario: Scenario, run_dir: Path, network: Network) -> list[Job]:
-    """Shared: one job over the fleet; independent: one job per cluster, each in its own env."""
+    """Shared: one job over the fleet. Independent: ``train.jobs`` jobs over consecutive groups of
+    clusters, each one batched learner (a member per cluster, seeded by its cluster) in an env of
+    its clusters; cluster streams are keyed by cluster id, so the grouping changes no episode."""
     if not scenario.agent.learned:
         return []
     ckpt = str(run_dir / "checkpoints")
     if scenario.agent.sharing == "shared":
         return [Job("fleet", None, learner_seed(scenario, 0), ckpt)]
-    return [Job(f"cluster_{k}", [k], learner_seed(scenario, k + 1), ckpt)
-            for k in range(network.n_uavs)]
+    n = network.n_uavs
+    groups = [g.tolist() for g in np.array_split(np.arange(n), min(scenario.train.jobs, n))]
+    return [Job(f"clusters_{g[0]}-{g[-1]}" if len(g) > 1 else f"cluster_{g[0]}", g,
+                learner_seed(scenario, g[0] + 1), ckpt) for g in groups]
 
 
 def write_partition(network: Network, path: Path) -> None:
@@ -113,6 +117,8 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
                              env.action_space(env.possible_agents[0]))
         return pm
 
+    loaded: dict[str, Any] = {}
+
     def make(core):
         ids = core.cluster_ids.tolist()
         agents = [f"uav_{c}" for c in ids]
@@ -123,11 +129,17 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
             # A shared policy over a subset of clusters: rows act through the fleet's map.
             learner = next(iter(pm.learners.values()))
             return _SubsetShared(pm, learner, ids, network.n_uavs)
-        parts = []
-        by_cluster = {j.clusters[0]: j for j in jobs}
+        # Independent: each row acts through the policy of its cluster, in the job holding it.
+        by_cluster = {c: j for j in jobs for c in j.clusters}
+        rows_of: dict[str, list[int]] = {}
         for n, c in enumerate(ids):
-            pm = load(by_cluster[c], [])
-            parts.append(([n], PolicyController(pm, [f"uav_{c}"])))
+            rows_of.setdefault(by_cluster[c].name, []).append(n)
+        parts = []
+        for job in jobs:
+            if job.name in rows_of:
+                pm = loaded.setdefault(job.name, load(job, []))
+                rows = rows_of[job.name]
+                parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
         return RowsController(parts, len(ids))
 
     return make

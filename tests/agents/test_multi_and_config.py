@@ -126,3 +126,32 @@ def test_whole_episode_window_needs_the_episode_length():
     with pytest.raises(ValueError, match="agent.window: the whole-episode window needs"):
         make_learner("sac_sk", OBS, ACT)
     assert make_learner("sac_sk", OBS, ACT, overrides={"window": 1}).config.window == 1
+
+
+def test_independent_batched_is_one_learner_with_a_member_per_agent(tmp_path):
+    seeds = {"uav_0": 3, "uav_1": 9, "uav_2": 4}
+
+    def members(agents):
+        return make_learner("sac", OBS, ACT, num_envs=1, overrides=SMALL, members=len(agents),
+                            seeds=[seeds[a] for a in agents])
+
+    pm = PolicyMap(AGENTS, "independent", lambda n: None, make_members=members)
+    assert list(pm.learners) == ["independent"] and pm.learner_for("uav_1").members == 3
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        obs, rew, nxt, term, trunc = _step_dicts(rng)
+        actions = pm.act(obs, episode_start={"uav_0": True})
+        pm.observe(obs, actions, rew, nxt, term, trunc)
+        out = pm.update()
+    assert {k.split("/")[0] for k in out} == set(AGENTS)
+    assert pm.num_timesteps == 24
+    # an agent alone gets the action its member gives with every agent present
+    obs = _step_dicts(rng)[0]
+    full = pm.act(obs, deterministic=True)
+    alone = pm.act({"uav_2": obs["uav_2"]}, deterministic=True)
+    assert list(alone) == ["uav_2"]
+    np.testing.assert_array_equal(alone["uav_2"], full["uav_2"])
+    pm.save(tmp_path / "pm", include_buffer=True)
+    again = PolicyMap(AGENTS, "independent", lambda n: None, make_members=members)
+    again.load(tmp_path / "pm")
+    np.testing.assert_array_equal(again.act(obs, deterministic=True)["uav_0"], full["uav_0"])
