@@ -183,8 +183,62 @@ class OffPolicyLearner(Learner):
         self.n_policy_updates = int(d["n_policy_updates"])
         self._last_losses = {k: v.clone() for k, v in d["last_losses"].items()}
 
+    # -- members ---------------------------------------------------------------------------
+    def member_streams(self, members: list[int]) -> np.ndarray:
+        """The stream (row) indices of ``members``, in order."""
+        return np.concatenate([np.arange(m * self.num_envs, (m + 1) * self.num_envs)
+                               for m in members])
+
+    def select(self, members: list[int], include_buffer: bool = True) -> OffPolicyLearner:
+        """A learner holding only ``members`` (in that order), with their exact state:
+        parameters, targets, optimizer moments, temperatures, random streams, windows, counters
+        and (``include_buffer``) replay buffers. It continues as those members would here."""
+        from agents import make_learner
+
+        out = make_learner(self.algo, self.observation_space, self.action_space,
+                           num_envs=self.num_envs, profile=self.profile, seed=self.seeds[members[0]],
+                           overrides=_config_dict(self.config),
+                           device=str(self.device), members=len(members),
+                           seeds=[self.seeds[m] for m in members])
+        d = self.state_dict()
+        streams = self.member_streams(members)
+        d["nets"] = _slice_members(d["nets"], self.members, members)
+        d["last_losses"] = _slice_members(d["last_losses"], self.members, members)
+        d["np_rng"] = [d["np_rng"][m] for m in members]
+        d["torch_rng"] = [d["torch_rng"][m] for m in members]
+        d["obs_window"] = {k: None if v is None else np.asarray(v)[streams]
+                           for k, v in d["obs_window"].items()}
+        out.load_state_dict(d)
+        if include_buffer:
+            b = self.buffer.state_dict()
+            out.buffer_load_state_dict({k: (v[:, streams] if k in ReplayBuffer._ARRAYS
+                                            else v[streams] if k == "last_done" else v)
+                                        for k, v in b.items()})
+        return out
+
     def buffer_state_dict(self):
         return self.buffer.state_dict()
 
     def buffer_load_state_dict(self, d):
         self.buffer.load_state_dict(d)
+
+
+def _config_dict(cfg: Any) -> dict[str, Any]:
+    from agents.config import config_to_dict
+
+    return config_to_dict(cfg)
+
+
+def _slice_members(obj: Any, members: int, keep: list[int]) -> Any:
+    """Every tensor of ``obj`` (nested dicts and lists) whose leading axis stacks ``members``
+    slices, cut down to the ``keep`` slices; anything else is kept as it is."""
+    if isinstance(obj, dict):
+        return {k: _slice_members(v, members, keep) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_slice_members(v, members, keep) for v in obj]
+    if isinstance(obj, torch.Tensor) and obj.dim() >= 1 and obj.shape[0] % members == 0:
+        per = obj.shape[0] // members
+        idx = torch.tensor(keep, device=obj.device)
+        return obj.reshape(members, per, *obj.shape[1:])[idx].reshape(len(keep) * per,
+                                                                      *obj.shape[1:]).clone()
+    return obj

@@ -1,7 +1,7 @@
 """Speed of the agents: KAN layer, SAC against stable-baselines3, milliseconds per update.
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
-    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles
+    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles,members
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
 process CPU time (medians), which other work on a shared machine disturbs less than wall time.
@@ -233,8 +233,38 @@ def bench_shared() -> None:
         print(f"| {n} | {row[0]:.2f} | {row[1]:.2f} |")
 
 
+def _filled_members(algo: str, members: int, fill: int = 1024):
+    """A batched learner of ``members`` members (cpu profile, batch 256), each buffer filled."""
+    learner = make_learner(algo, OBS, ACT, num_envs=1, members=members,
+                           seeds=list(range(members)), overrides={"learning_starts": 0},
+                           horizon=HORIZON)
+    rng = np.random.default_rng(0)
+    for i in range(fill):
+        o = rng.uniform(-1, 1, (members, 8)).astype(np.float32)
+        learner.observe(o, rng.uniform(-1, 1, (members, 2)), rng.normal(size=members), o,
+                        np.zeros(members, bool), np.full(members, i % HORIZON == HORIZON - 1))
+    learner.pending_steps = 0
+    return learner
+
+
+def bench_members(ks: tuple[int, ...] = (1, 4, 16, 64)) -> None:
+    """ms per update of K learners in one batched update against K lone learners' updates
+    (K times one lone learner's update, measured on one lone learner), side by side."""
+    print("\n## K learners: one batched update against K lone updates (cpu profile, batch 256, "
+          "obs 8, act 2; SAC-SK with its whole-episode window, T = 30)")
+    print("| learner | K | batched ms per update | K lone updates ms | batched / one lone | "
+          "speed-up |")
+    print("|---|---|---|---|---|---|")
+    for algo, label in (("sac", "SAC"), ("sac_sk", "SAC-SK")):
+        one = ms_per_update(_filled_members(algo, 1), n=10)
+        for k in ks:
+            batched = one if k == 1 else ms_per_update(_filled_members(algo, k), n=5)
+            print(f"| {label} | {k} | {batched:.1f} | {k * one:.1f} | {batched / one:.2f}x | "
+                  f"{k * one / batched:.1f}x |", flush=True)
+
+
 SECTIONS = {"kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
-            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared}
+            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared, "members": bench_members}
 
 
 def main() -> None:

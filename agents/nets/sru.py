@@ -38,12 +38,15 @@ class CellRecurrence(torch.autograd.Function):
     """``c_t = m_t (f_t c_{t-1} + (1 - f_t) u0_t) + k_t c_{t-1}``, ``f_t = sigmoid(u1_t + v_f c_{t-1})``.
 
     ``k_t`` is 1 at padded steps (state carried over) and ``m_t = 1 - k_t``. Inputs ``u0, u1``
-    ``(E, L, B, H)``, ``vf`` ``(E, 1, H)``, ``c0`` ``(E, B, H)``, ``keep`` ``(L, B, 1)`` or None.
-    Returns the states ``c_1 .. c_L`` ``(E, L, B, H)``.
+    ``(E, L, B, H)``, ``vf`` ``(E, 1, H)``, ``c0`` ``(E, B, H)``, ``keep`` ``(E or 1, L, B, 1)``
+    or None. Returns the last ``tail`` states of ``c_0 .. c_L`` ``(E, tail, B, H)`` (``tail = L``:
+    ``c_1 .. c_L``), so a caller that needs only the last states never holds the others'
+    gradients.
     """
 
     @staticmethod
-    def forward(ctx, u0: Tensor, u1: Tensor, vf: Tensor, c0: Tensor, keep: Tensor | None) -> Tensor:
+    def forward(ctx, u0: Tensor, u1: Tensor, vf: Tensor, c0: Tensor, keep: Tensor | None,
+                tail: int) -> Tensor:
         e, length, b, h = u0.shape
         cs = u0.new_empty((e, length + 1, b, h))
         fs = torch.empty_like(u0)
@@ -56,19 +59,22 @@ class CellRecurrence(torch.autograd.Function):
             else:
                 torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[:, t], out=cs[:, t + 1])
         ctx.save_for_backward(u0, cs, fs, vf, keep)
-        return cs[:, 1:]
+        ctx.start = length + 1 - tail
+        return cs[:, ctx.start:]
 
     @staticmethod
     @once_differentiable
-    def backward(ctx, grad_cs: Tensor):
+    def backward(ctx, grad_out: Tensor):
         u0, cs, fs, vf, keep = ctx.saved_tensors
+        start = ctx.start
         length = u0.shape[1]
         prev = cs[:, :-1]
         d = (prev - u0) * fs * (1.0 - fs)  # d c~_t / d u1_t (c~: the update before the mask)
         g_ct = torch.empty_like(u0)         # gradient at c~_t
         gc = torch.zeros_like(cs[:, 0])
         for t in range(length - 1, -1, -1):
-            g_total = gc + grad_cs[:, t]
+            j = t + 1 - start  # position of c_{t+1} among the outputs
+            g_total = gc + grad_out[:, j] if j >= 0 else gc
             if keep is None:
                 g_ct[:, t] = g_total
                 gc = g_total * fs[:, t]
@@ -76,10 +82,12 @@ class CellRecurrence(torch.autograd.Function):
                 torch.mul(g_total, 1.0 - keep[:, t], out=g_ct[:, t])
                 gc = torch.addcmul(g_total * keep[:, t], g_ct[:, t], fs[:, t])
             gc = torch.addcmul(gc, g_ct[:, t] * d[:, t], vf)
+        if start == 0:
+            gc = gc + grad_out[:, 0]
         g_u1 = g_ct * d
         g_u0 = g_ct * (1.0 - fs)
         g_vf = (g_u1 * prev).sum(dim=(1, 2)).unsqueeze(1)
-        return g_u0, g_u1, g_vf, gc, None
+        return g_u0, g_u1, g_vf, gc, None, None
 
 
 class SRULayer(nn.Module):
@@ -133,21 +141,25 @@ class SRULayer(nn.Module):
         flat = x.reshape(e, length * batch, self.input_size)
         w = self.weight.view(e, self.input_size, hsz, k)
         # one product per component: each lands contiguous, nothing of size (L, B, H k) is permuted
-        u = [torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in range(k)]
+        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
         vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
         bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
-        xp = x if k == 3 else u[3]
         c0 = x.new_zeros(e, batch, hsz) if c0 is None else c0
         keep = None
         if mask_pad is not None:
             keep = mask_pad.to(x.dtype).reshape(-1, length, batch, 1)  # (E or 1, L, B, 1)
-        cs = CellRecurrence.apply(u[0], u[1] + bf, vf, c0, keep)
-        c = cs[:, -1]
         if last_only:
-            prev = c0 if length == 1 else cs[:, -2]
-            r = torch.sigmoid(torch.addcmul(u[2][:, -1] + br[:, 0], vr, prev))
-            h = torch.lerp(xp[:, -1], c, r)
+            # only c_{L-1}, c_L and the last step's reset gate and skip input are needed
+            prev, c = CellRecurrence.apply(u0, u1 + bf, vf, c0, keep, 2).unbind(1)
+            last = x[:, -1]
+            r = torch.sigmoid(torch.addcmul(torch.bmm(last, w[..., 2]) + br[:, 0], vr, prev))
+            h = torch.lerp(last if k == 3 else torch.bmm(last, w[..., 3]), c, r)
         else:
+            u = [u0, u1, *(torch.bmm(flat, w[..., j]).view(e, length, batch, hsz)
+                           for j in range(2, k))]
+            xp = x if k == 3 else u[3]
+            cs = CellRecurrence.apply(u0, u1 + bf, vf, c0, keep, length)
+            c = cs[:, -1]
             prev = torch.cat([c0.unsqueeze(1), cs[:, :-1]], dim=1)
             r = torch.sigmoid(torch.addcmul(u[2] + br, vr.unsqueeze(1), prev))
             h = torch.lerp(xp, cs, r)

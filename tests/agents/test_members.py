@@ -107,3 +107,23 @@ def test_members_need_one_seed_each_and_ppo_stays_lone():
         _make("sac", members=3, seeds=[1, 2])
     with pytest.raises(ValueError, match="no batched members"):
         make_learner("ppo", Chain.observation_space, Chain.action_space, members=2, seeds=[0, 1])
+
+
+def test_selected_members_continue_as_they_would_in_the_batch():
+    torch.set_num_threads(1)
+    batched = _make("sac_sk", members=K, seeds=SEEDS)
+    envs = [Chain(STREAMS, seed=s) for s in SEEDS]
+    _drive(_batched_step(batched), envs, 60)
+    part = batched.select([2, 0])
+    assert part.members == 2 and part.seeds == [SEEDS[2], SEEDS[0]]
+    obs = np.concatenate([Chain(STREAMS, seed=9).obs for _ in range(K)])
+    full = batched.act(obs, deterministic=True)
+    got = part.act(obs[part.member_streams([0, 1])], deterministic=True)
+    np.testing.assert_allclose(got, full[batched.member_streams([2, 0])], rtol=1e-5, atol=1e-6)
+    assert len(part.buffer) == len(batched.buffer) * 2 // K
+    # one more update each: the selected members' losses are those of their batch slices
+    batched.pending_steps = part.pending_steps = 1
+    b, p = batched.update(), part.update()
+    for key in ("losses/qf1_loss", "losses/actor_loss"):
+        assert p[f"0/{key}"] == pytest.approx(b[f"2/{key}"], rel=1e-4)
+        assert p[f"1/{key}"] == pytest.approx(b[f"0/{key}"], rel=1e-4)

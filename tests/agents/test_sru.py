@@ -100,7 +100,7 @@ def test_cell_recurrence_backward_equals_autograd(masked):
         keep = torch.zeros(e, length, b, 1, dtype=torch.float64)
         keep[0, :3, 1:] = 1.0  # one mask per ensemble member
         keep[1, :2, :2] = 1.0
-    ours = CellRecurrence.apply(*args, keep)
+    ours = CellRecurrence.apply(*args, keep, length)
     oracle = _cells_by_autograd(*args, keep)
     torch.testing.assert_close(ours, oracle, atol=1e-12, rtol=0)
     g = torch.randn_like(ours)
@@ -108,6 +108,23 @@ def test_cell_recurrence_backward_equals_autograd(masked):
     expect = torch.autograd.grad((oracle * g).sum(), args)
     for got, want in zip(grads, expect, strict=True):
         torch.testing.assert_close(got, want, atol=1e-12, rtol=0)
+    # the last two states only (c_{L-1}, c_L), and with L = 1 (c_0, c_1)
+    tail = CellRecurrence.apply(*args, keep, 2)
+    oracle = _cells_by_autograd(*args, keep)
+    torch.testing.assert_close(tail, oracle[:, -2:], atol=1e-12, rtol=0)
+    g2 = torch.randn_like(tail)
+    got = torch.autograd.grad((tail * g2).sum(), args)
+    want = torch.autograd.grad((oracle[:, -2:] * g2).sum(), args)
+    for a, b in zip(got, want, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-12, rtol=0)
+    one = [args[0][:, :1], args[1][:, :1], args[2], args[3]]
+    short = CellRecurrence.apply(*one, None if keep is None else keep[:, :1], 2)
+    torch.testing.assert_close(short[:, 0], args[3])
+    g = torch.autograd.grad(short.sum(), one)
+    w = torch.autograd.grad(torch.cat([args[3].unsqueeze(1), _cells_by_autograd(
+        *one, None if keep is None else keep[:, :1])], 1).sum(), one)
+    for a, b in zip(g, w, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-12, rtol=0)
 
 
 @pytest.mark.parametrize("layers", [1, 2])
