@@ -135,7 +135,7 @@ def run(
         else:
             summary_table(outcome.metrics, out_console)
             t = outcome.timing
-            out_console.print(f"run folder: {outcome.run_dir}  (train {t.get('train_wall_s', 0):.1f} s, "
+            out_console.print(f"run folder: {outcome.run_dir}  (train {t.get('train_elapsed_s', 0):.1f} s, "
                               f"eval {t.get('eval_s', 0):.1f} s)")
         if quiet:
             print(outcome.run_dir)

@@ -65,3 +65,13 @@ def multiswipt(*args: str, timeout: float = 120, check: bool = False,
 def popen(*args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "multiswipt.cli", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env())
+
+
+def cli(*args: str):
+    """``multiswipt ARGS`` in this process (typer's runner: no interpreter start, no re-import);
+    the result has ``exit_code``, ``stdout`` and ``stderr``."""
+    from typer.testing import CliRunner
+
+    from multiswipt.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args], env={"COLUMNS": "120"})

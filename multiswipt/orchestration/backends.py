@@ -15,7 +15,7 @@ from typing import Any
 from multiswipt.config import Scenario
 from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError
-from multiswipt.orchestration.training import STOP, Job, JobResult, run_job
+from multiswipt.orchestration.training import STOP, Job, JobResult, RowsCallback, run_job
 
 BACKENDS = ("local", "ray")
 #: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
@@ -75,13 +75,14 @@ def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
 def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str = "local",
              address: str | None = None, resume: bool = False,
              progress: Callable[[str, int, int, float], None] | None = None,
-             tb_dir: str | None = None) -> list[JobResult]:
-    """Run every job; results in job order."""
+             tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+    """Run every job; results in job order. ``on_rows`` gets each episode's rows as it ends
+    (local) or each job's rows when its task returns (Ray)."""
     if backend == "local" or len(jobs) <= 1:
         results = []
         for job in jobs:
             results.append(run_job(scenario, network, job, resume=resume, progress=progress,
-                                   tb_dir=tb_dir))
+                                   tb_dir=tb_dir, on_rows=on_rows))
             if STOP:
                 # Jobs not yet started are left as they are; a resume starts them.
                 results.extend(JobResult(j.name, j.clusters, status="interrupted",
@@ -114,6 +115,8 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
                                 message=f"{jobs[i].name}: Ray task failed twice ({first})")
             _materialise(res, jobs[i])
             results[i] = res
+            if on_rows is not None:
+                on_rows(res.name, res.curves, res.losses)
             if progress is not None and res.curves:
                 progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
     return [r for r in results if r is not None]

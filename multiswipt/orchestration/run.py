@@ -3,14 +3,16 @@
 Run folder::
 
     scenario.yaml      the resolved scenario (every default filled in)
+    run.log            what the terminal shows (progress, messages, summary), warnings, tracebacks
     run.json           status (running / interrupted / failed / partial / done), jobs, backend
     partition.csv      terminal -> cluster, positions, initial battery
     metrics.json       evaluation of the policy and the baselines, margins (no wall times)
     timing.json        wall seconds of training and evaluation (kept apart so metrics.json is
                        reproducible)
     clusters.csv       one row per cluster: policy figures and each baseline's
-    curves.csv         per training episode and cluster: return and every reward term
-    losses.csv         per training episode and job: mean of each loss
+    curves.csv         per training episode and cluster: return and every reward term (appended
+                       as episodes finish; sorted, with the fleet rows, at the end)
+    losses.csv         per training episode and job: mean of each loss (appended likewise)
     evals.csv          periodic evaluations during training (train.eval_interval)
     checkpoints/<job>/ policy map (learners, replay buffers), trainer state
     plots/             learning_curves, clusters_vs_baselines, fleet_top_view, trajectory_3d
@@ -52,6 +54,7 @@ from multiswipt.orchestration.run_dir import (
     write_csv,
     write_json,
 )
+from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to
 from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
 
 EXIT_INTERRUPTED = 130
@@ -213,44 +216,33 @@ def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
     return curves, losses, evals
 
 
-def _progress(quiet: bool, total_steps: int, console):
-    """A rich progress bar (steps/s, recent return, time left) and its callback; None when quiet."""
-    if quiet or total_steps <= 0:
-        return None, None
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    prog = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("{task.fields[rate]} steps/s"), TextColumn("return {task.fields[ret]}"),
-                    TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
-                    console=console, transient=False)
-    task = prog.add_task("train", total=total_steps, rate="-", ret="-")
-    done: dict[str, int] = {}
-    t0 = time.perf_counter()
-    start = {"steps": None}
-
-    def cb(job: str, steps: int, total: int, ret: float) -> None:
-        done[job] = steps
-        n = sum(done.values())
-        if start["steps"] is None:
-            start["steps"] = n
-        dt = max(time.perf_counter() - t0, 1e-9)
-        rate = f"{(n - start['steps']) / dt:.0f}"
-        prog.update(task, completed=n, description=f"train {job}", rate=rate, ret=f"{ret:.0f}")
-
-    return prog, cb
-
-
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
             plots: bool = True) -> RunOutcome:
-    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs)."""
+    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
+    everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``."""
+    from multiswipt import __version__
+
+    log = RunLog(run_dir / "run.log")
+    try:
+        with logging_to(log):
+            log.line(f"multiswipt {__version__}: {'resume' if resume else 'run'} {scenario.name} "
+                     f"({scenario.agent.algorithm}, {scenario.agent.sharing}, {backend} backend) "
+                     f"in {run_dir}")
+            outcome = _execute(scenario, run_dir, resume=resume, backend=backend, address=address,
+                               quiet=quiet, console=console, plots=plots, log=log)
+            for m in outcome.messages:
+                log.line(m)
+            if outcome.metrics.get("eval"):
+                log.block(lambda c: summary_table(outcome.metrics, c))
+            log.line(f"status: {outcome.status}; run folder: {run_dir}")
+            return outcome
+    finally:
+        log.close()
+
+
+def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
+             quiet: bool, console, plots: bool, log: RunLog) -> RunOutcome:
     from multiswipt import report
 
     STOP.clear()
@@ -268,19 +260,24 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     horizon = scenario.physics.horizon_slots
     from multiswipt.orchestration.training import episodes_for
 
-    total = episodes_for(scenario.train.steps, horizon) * horizon * max(len(jobs), 1)
-    prog, cb = _progress(quiet, total if jobs else 0, console)
+    total = episodes_for(scenario.train.steps, horizon) * horizon * len(jobs)
     tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
-    t_train = time.perf_counter()
-    if prog is not None:
-        prog.start()
+    live_curves = LiveCsv(run_dir / "curves.csv", ["episode", "step", "cluster", *CURVE_FIGURES])
+    live_losses = LiveCsv(run_dir / "losses.csv")
+    whole_fleet = {j.name for j in jobs if j.clusters is None}
+
+    def on_rows(job: str, curve_rows: list[dict[str, Any]], loss_rows: list[dict[str, Any]]) -> None:
+        # A job over the whole fleet has every cluster of an episode: its fleet row too.
+        extra = _fleet_curves(curve_rows, network) if job in whole_fleet else []
+        live_curves.append(curve_rows + extra)
+        live_losses.append(loss_rows)
+
+    progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
     try:
         results = backends.run_jobs(scenario, network, jobs, backend=backend, address=address,
-                                    resume=resume, progress=cb, tb_dir=tb_dir)
+                                    resume=resume, progress=progress, tb_dir=tb_dir, on_rows=on_rows)
     finally:
-        if prog is not None:
-            prog.stop()
-    train_s = time.perf_counter() - t_train
+        train_s = progress.stop()
     curves, losses, evals = _merge_results(results)
     write_csv(run_dir / "curves.csv", curves + _fleet_curves(curves, network),
               ["episode", "step", "cluster", *CURVE_FIGURES])

@@ -133,6 +133,21 @@ def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
     atomic_write_text(path, buf.getvalue())
 
 
+def append_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
+               columns: list[str]) -> None:
+    """Append rows to a CSV file written by ``write_csv`` with the same columns (not atomic: a
+    reader may see a last line being written, never a changed one)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    for r in rows:
+        writer.writerow({k: _fmt(r.get(k, "")) for k in columns})
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(buf.getvalue())
+    except OSError as err:
+        raise UserError(f"{path}: cannot write ({err.strerror or err})") from None
+
+
 def _fmt(value: Any) -> Any:
     value = _clean(value)
     if value is None:

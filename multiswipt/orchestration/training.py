@@ -35,6 +35,10 @@ CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "me
                  "out_of_bound_slots", "tasks_dropped")
 
 
+#: ``on_rows(job, curve_rows, loss_rows)``: called with each finished episode's new rows.
+RowsCallback = Callable[[str, list[dict[str, Any]], list[dict[str, Any]]], None]
+
+
 class StopFlag:
     """Set by a signal handler; checked by the training loop every step."""
 
@@ -153,7 +157,8 @@ class Trainer:
 
     def __init__(self, scenario: Scenario, network: Network, job: Job,
                  progress: Callable[[str, int, int, float], None] | None = None,
-                 stop: StopFlag | None = None, tb_dir: str | None = None) -> None:
+                 stop: StopFlag | None = None, tb_dir: str | None = None,
+                 on_rows: RowsCallback | None = None) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
         from multiswipt.orchestration.policies import make_policy_map
 
@@ -163,6 +168,7 @@ class Trainer:
         self.network = network
         self.job = job
         self.progress = progress
+        self.on_rows = on_rows
         self.stop = STOP if stop is None else stop
         clusters = None if job.clusters is None else np.asarray(job.clusters, dtype=np.int64)
         self.env = FleetEnv(scenario, network=network, clusters=clusters)
@@ -228,10 +234,13 @@ class Trainer:
         r = self.result
         t0 = time.perf_counter() - r.wall_s
         total = self.n_episodes * self.horizon
+        if self.on_rows is not None and r.curves:
+            self.on_rows(self.job.name, r.curves, r.losses)  # the rows of a resumed checkpoint
         if r.episodes >= self.n_episodes:
             r.status = "done"
             return r
         while r.episodes < self.n_episodes:
+            n_curves, n_losses = len(r.curves), len(r.losses)
             ok, why = self._episode()
             r.wall_s = time.perf_counter() - t0
             if not ok:
@@ -243,6 +252,8 @@ class Trainer:
             r.steps += self.horizon
             if self.eval_every and r.episodes % self.eval_every == 0:
                 self._evaluate()
+            if self.on_rows is not None:
+                self.on_rows(self.job.name, r.curves[n_curves:], r.losses[n_losses:])
             if self.progress is not None:
                 self.progress(self.job.name, r.steps, total, r.curves[-1]["return"])
             last = r.episodes >= self.n_episodes
@@ -325,9 +336,10 @@ def _tensorboard(tb_dir: str, name: str):
 def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False,
             progress: Callable[[str, int, int, float], None] | None = None,
             stop: StopFlag | None = None, tb_dir: str | None = None,
-            carry_checkpoint: bool = False) -> JobResult:
+            carry_checkpoint: bool = False, on_rows: RowsCallback | None = None) -> JobResult:
     """Build the trainer of ``job``, resume it when asked and a checkpoint exists, run it."""
-    trainer = Trainer(scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir)
+    trainer = Trainer(scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir,
+                      on_rows=on_rows)
     if resume:
         trainer.try_resume()
     result = trainer.run()

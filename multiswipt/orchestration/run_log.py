@@ -1,0 +1,196 @@
+"""What a run tells while it works: ``run.log`` in the run folder, training progress (a rich bar on
+a terminal, a plain line at a steady interval elsewhere), and the CSV files appended as episodes
+finish (``curves.csv``, ``losses.csv``), so ``tail -f`` and pandas can follow a run.
+
+The progress bar, the plain lines and the summary's training time all read one clock (the
+``TrainProgress`` start), so they agree.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import time
+import traceback
+import warnings
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any, TextIO
+
+from multiswipt.orchestration.run_dir import append_csv, write_csv
+
+#: Seconds between two plain progress lines (off a terminal, and in run.log).
+PROGRESS_INTERVAL_S = float(os.environ.get("MULTISWIPT_PROGRESS_S", "30"))
+
+
+class RunLog:
+    """``run.log``: timestamped lines, appended (a resumed run continues the same file)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._fh: TextIO = open(path, "a", encoding="utf-8", buffering=1)
+
+    def line(self, text: str) -> None:
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        for part in str(text).rstrip("\n").splitlines() or [""]:
+            self._fh.write(f"{stamp}  {part}\n")
+
+    def block(self, render: Callable[[Any], None], width: int = 120) -> None:
+        """Write what ``render(console)`` prints (a rich table ...) as plain text."""
+        from rich.console import Console
+
+        buf = io.StringIO()
+        render(Console(file=buf, width=width, color_system=None, force_terminal=False))
+        self.line(buf.getvalue())
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+@contextlib.contextmanager
+def logging_to(log: RunLog) -> Iterator[RunLog]:
+    """Copy warnings into ``log`` while the block runs; a traceback that ends it goes there too."""
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        log.line(f"warning: {warnings.formatwarning(message, category, filename, lineno, line)}")
+        shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+    try:
+        yield log
+    except BaseException as err:
+        if isinstance(err, KeyboardInterrupt):
+            log.line("interrupted (a second signal)")
+        else:
+            log.line(traceback.format_exc())
+        raise
+    finally:
+        warnings.showwarning = shown
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(max(seconds, 0.0)))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class TrainProgress:
+    """Steps done over every job, shown as a rich bar (terminal), a plain line every
+    ``PROGRESS_INTERVAL_S`` seconds (elsewhere), and always a line in the run log."""
+
+    def __init__(self, total_steps: int, n_jobs: int, horizon: int, console=None, quiet: bool = False,
+                 log: RunLog | None = None, interval_s: float | None = None) -> None:
+        self.total = total_steps
+        self.horizon = horizon
+        self.n_jobs = n_jobs
+        self.console = None if quiet else console
+        self.log = log
+        self.interval_s = PROGRESS_INTERVAL_S if interval_s is None else interval_s
+        self.done: dict[str, int] = {}
+        self.base: dict[str, int] = {}  # each job's steps before this process started
+        self.finished: set[str] = set()
+        self.last_line = -float("inf")
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if self.console is not None and self.console.is_terminal and total_steps > 0:
+            self._start_bar()
+
+    def _start_bar(self) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        # Narrow enough for 80 columns: rich cuts what does not fit.
+        self.bar = Progress(TextColumn("train"), BarColumn(bar_width=10), MofNCompleteColumn(),
+                            TextColumn("{task.fields[jobs]}"), TextColumn("{task.fields[rate]} steps/s"),
+                            TextColumn("ret {task.fields[ret]}"), TimeElapsedColumn(), TextColumn("eta"),
+                            TimeRemainingColumn(), console=self.console, transient=False,
+                            get_time=time.perf_counter)
+        self._task = self.bar.add_task("train", total=self.total, jobs=self._jobs(), rate="-", ret="-")
+        self.bar.start()
+
+    def elapsed_s(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def _jobs(self) -> str:
+        return f"jobs {len(self.finished)}/{self.n_jobs}"
+
+    def steps(self) -> int:
+        return sum(self.done.values())
+
+    def rate(self) -> float:
+        n = self.steps() - sum(self.base.values())
+        return n / max(self.elapsed_s(), 1e-9)
+
+    def line(self) -> str:
+        n, rate = self.steps(), self.rate()
+        pct = 100.0 * n / self.total if self.total else 100.0
+        eta = _clock((self.total - n) / rate) if rate > 0 else "-"
+        return (f"train: {n}/{self.total} steps ({pct:.0f} %), {self._jobs()} done, {rate:.0f} steps/s, "
+                f"elapsed {_clock(self.elapsed_s())}, ETA {eta}")
+
+    def __call__(self, job: str, steps: int, job_total: int, ret: float) -> None:
+        """The training callback: ``job`` has done ``steps`` of its ``job_total``."""
+        if job not in self.base:
+            # A resumed job's first report includes the steps of its checkpoint, which this
+            # process did not make (a Ray job reports once, when it ends).
+            self.base[job] = max(steps - self.horizon, 0) if steps < job_total else 0
+        self.done[job] = steps
+        if steps >= job_total:
+            self.finished.add(job)
+        ret_text = f"{job} return {ret:.0f}"
+        if self.bar is not None:
+            self.bar.update(self._task, completed=self.steps(), jobs=self._jobs(),
+                            rate=f"{self.rate():.0f}", ret=f"{ret:.0f}")
+        now = time.perf_counter()
+        if now - self.last_line >= self.interval_s:
+            self.last_line = now
+            self._emit(f"{self.line()}, {ret_text}")
+
+    def _emit(self, text: str) -> None:
+        if self.log is not None:
+            self.log.line(text)
+        if self.bar is None and self.console is not None:
+            self.console.print(text, markup=False, highlight=False, soft_wrap=True)
+
+    def stop(self) -> float:
+        """End the bar, write a last line; the elapsed seconds (the training time of the summary)."""
+        elapsed = self.elapsed_s()
+        if self.bar is not None:
+            self.bar.stop()
+        if self.total > 0:
+            if self.log is not None:
+                self.log.line(self.line())
+            if self.bar is None and self.console is not None:
+                self.console.print(self.line(), markup=False, highlight=False, soft_wrap=True)
+        return elapsed
+
+
+class LiveCsv:
+    """A CSV file that grows row by row; new columns (a loss first seen later) rewrite it whole."""
+
+    def __init__(self, path: Path, columns: list[str] | None = None) -> None:
+        self.path = path
+        self.columns = list(columns or [])
+        self.rows: list[Mapping[str, Any]] = []
+        if self.columns:
+            write_csv(path, [], self.columns)
+        else:
+            path.unlink(missing_ok=True)
+
+    def append(self, rows: list[Mapping[str, Any]]) -> None:
+        if not rows:
+            return
+        self.rows.extend(rows)
+        new = [k for r in rows for k in r if k not in self.columns]
+        if new or not self.path.exists():
+            self.columns += list(dict.fromkeys(new))
+            write_csv(self.path, self.rows, self.columns)
+        else:
+            append_csv(self.path, rows, self.columns)

@@ -1,0 +1,70 @@
+"""What a run tells while it works: run.log, the plain progress line, CSV files that grow."""
+
+from __future__ import annotations
+
+import csv
+import warnings
+from pathlib import Path
+
+import pytest
+
+from multiswipt.orchestration import run_log
+from tests.conftest import cli
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_run_log_progress_and_growing_csv(tiny_yaml, tmp_path, monkeypatch) -> None:
+    monkeypatch.setattr(run_log, "PROGRESS_INTERVAL_S", 0.0)  # a line after every episode
+    seen: list[tuple[int, int, int]] = []
+    report = run_log.TrainProgress.__call__
+
+    def spy(self, job, steps, job_total, ret):
+        # What a reader of the run folder sees while training goes on.
+        run = next(tmp_path.glob("tiny__*"))
+        curves = _rows(run / "curves.csv")
+        losses = _rows(run / "losses.csv") if (run / "losses.csv").exists() else []
+        seen.append((steps, len(curves), len(losses)))
+        report(self, job, steps, job_total, ret)
+
+    monkeypatch.setattr(run_log.TrainProgress, "__call__", spy)
+    res = cli("run", tiny_yaml, "--out", tmp_path, "--no-plots", "--set", "train.steps=50")
+    assert res.exit_code == 0, res.stderr
+    # Each episode's rows (2 clusters + the fleet) are on disk when its progress is reported.
+    assert [s for s, _, _ in seen] == list(range(5, 55, 5))
+    assert [n for _, n, _ in seen] == [3 * k for k in range(1, 11)]
+    assert seen[-1][2] > 0 and [n for *_, n in seen] == sorted(n for *_, n in seen)
+    # Off a terminal: plain lines with the rate and the time left, on stderr and in run.log.
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("train: ")]
+    assert len(lines) >= 10 and "steps/s" in lines[0] and "ETA" in lines[0]
+    assert "50/50 steps (100 %)" in lines[-1]
+    run = next(tmp_path.glob("tiny__*"))
+    log = (run / "run.log").read_text()
+    assert "train: 50/50 steps" in log and "status: done" in log
+    assert "sac_sk/shared" in log and "vs hover" in log  # the summary table, as on the terminal
+
+
+def test_run_log_keeps_warnings_and_tracebacks(tmp_path) -> None:
+    log = run_log.RunLog(tmp_path / "run.log")
+    with pytest.raises(ZeroDivisionError), run_log.logging_to(log):
+        warnings.warn("a learner warned", RuntimeWarning, stacklevel=1)
+        1 / 0  # noqa: B018
+    log.close()
+    text = (tmp_path / "run.log").read_text()
+    assert "RuntimeWarning: a learner warned" in text
+    assert "Traceback" in text and "ZeroDivisionError" in text
+
+
+def test_live_csv_grows_and_widens(tmp_path) -> None:
+    live = run_log.LiveCsv(tmp_path / "losses.csv")
+    assert not (tmp_path / "losses.csv").exists()
+    live.append([{"episode": 1, "actor_loss": 0.5}])
+    live.append([{"episode": 2, "actor_loss": 0.25}])
+    live.append([{"episode": 3, "actor_loss": 0.125, "alpha": 0.1}])  # a loss seen only later
+    assert _rows(tmp_path / "losses.csv") == [
+        {"episode": "1", "actor_loss": "0.5", "alpha": ""},
+        {"episode": "2", "actor_loss": "0.25", "alpha": ""},
+        {"episode": "3", "actor_loss": "0.125", "alpha": "0.1"}]
