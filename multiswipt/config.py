@@ -8,6 +8,7 @@ A scenario YAML mirrors these classes, so an error can name its key path
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import os
 from pathlib import Path
@@ -288,6 +289,24 @@ def preset(name: str) -> Scenario:
     return Scenario.model_validate({"name": name, **_preset_data(name)})
 
 
+def did_you_mean(word: str, choices: list[str]) -> str:
+    """`` (did you mean X?)`` for the nearest of ``choices`` (difflib), or ``""``."""
+    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return f" (did you mean {near[0]}?)" if near else ""
+
+
+def _keys_of(path: list[str]) -> list[str]:
+    """The valid keys of the section at ``path`` (``[]``: the top level, ``preset`` included)."""
+    model: type[BaseModel] = Scenario
+    for part in path:
+        field = model.model_fields.get(part)
+        ann = None if field is None else field.annotation
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return []
+        model = ann
+    return [*model.model_fields, *(["preset"] if not path else [])]
+
+
 def _format_error(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
     loc = [str(p) for p in first["loc"]]
@@ -298,7 +317,7 @@ def _format_error(err: ValidationError, source: str) -> str:
         field, _, msg = msg[1:].partition(": ")
         loc.append(field)
     if first["type"] == "extra_forbidden":
-        msg = "unknown key"
+        msg = "unknown key" + did_you_mean(loc[-1], _keys_of(loc[:-1])) if loc else "unknown key"
     elif first["type"] == "missing":
         msg = "required key is missing"
     key = ".".join(loc) if loc else "(top level)"

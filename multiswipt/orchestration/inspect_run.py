@@ -28,10 +28,15 @@ from multiswipt.orchestration.run_dir import (
 
 
 def _check_checkpoints(run_dir: Path, jobs) -> None:
+    folder = run_dir / "checkpoints"
+    held = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
     for j in jobs:
-        where = latest_dir(run_dir / "checkpoints" / j.name)
+        where = latest_dir(folder / j.name)
+        if where is None and held and not set(held) & {x.name for x in jobs}:
+            raise UserError(f"{folder}: checkpoints do not match the run's scenario.yaml (they hold "
+                            f"{', '.join(held)}; the scenario needs {', '.join(x.name for x in jobs)})")
         if where is None:
-            raise UserError(f"{run_dir / 'checkpoints' / j.name}: missing checkpoint")
+            raise UserError(f"{folder / j.name}: missing checkpoint")
 
 
 def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
@@ -131,24 +136,17 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
 
 
 def _print(console, scenario, policy, baselines, cross, labels, out: Path) -> None:
-    from rich.table import Table
+    from multiswipt.orchestration.tables import fitted_table
 
-    t = Table(title=f"{scenario.name}: {scenario.agent.algorithm} per cluster")
-    for col in ("cluster", "terminals", "return", "mean uJ", *[f"{b} return" for b in baselines]):
-        t.add_column(col, justify="right")
-    for c in policy["clusters"]:
-        k = c["cluster"]
-        t.add_row(str(k), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
-                  *[f"{next(x for x in b['clusters'] if x['cluster'] == k)['return']:.1f}"
-                    for b in baselines.values()])
-    console.print(t)
+    rows = [(str(c["cluster"]), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
+             *[f"{next(x for x in b['clusters'] if x['cluster'] == c['cluster'])['return']:.1f}"
+               for b in baselines.values()]) for c in policy["clusters"]]
+    console.print(fitted_table(console, f"{scenario.name}: {scenario.agent.algorithm} per cluster",
+                               ("cluster", "terminals", "return", "mean uJ",
+                                *[f"{b} return" for b in baselines]), rows, keep=3))
     if cross is not None:
-        ct = Table(title="cross evaluation: return (row: policy of cluster, column: cluster)")
-        ct.add_column("policy")
-        for lab in labels:
-            ct.add_column(lab, justify="right")
-        for j, row in enumerate(cross["return"]):
-            ct.add_row(labels[j], *[f"{v:.0f}" for v in row])
-        console.print(ct)
+        rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]
+        console.print(fitted_table(console, "cross evaluation: return (row: policy of cluster, "
+                                   "column: cluster)", ("policy", *labels), rows))
     console.print(f"evaluation folder: {out}")
 

@@ -3,6 +3,8 @@ heuristic bound to an env's core. The only module of the orchestrator that touch
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -54,9 +56,35 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
                          id_in_obs=id_in_obs)
     except ValueError as err:
         msg = str(err)
+        if msg.endswith(f"unknown hyperparameter for {a.algorithm}"):
+            msg += _nearest_hyperparameter(msg.partition(":")[0].removeprefix("agent."), scenario)
         raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
     except TypeError as err:
         raise UserError(f"agent.hyperparameters: {err}") from None
+
+
+def _nearest_hyperparameter(key: str, scenario: Scenario) -> str:
+    import dataclasses
+
+    from agents import preset
+    from multiswipt.config import did_you_mean
+
+    cfg = preset(scenario.agent.algorithm, scenario.agent.profile)
+    return did_you_mean(key, [f.name for f in dataclasses.fields(cfg)])
+
+
+def _load_error(directory: Path, err: Exception) -> UserError:
+    """A checkpoint that loads but does not fit this scenario's networks is mismatched, not
+    corrupt: say so, with the first differing shape torch names."""
+    text = str(err)
+    shapes = re.search(r"size mismatch for ([\w.]+): copying a param with shape torch.Size\((\[.*?\])\) "
+                       r"from checkpoint, the shape in current model is torch.Size\((\[.*?\])\)", text)
+    if shapes or "Missing key" in text or "Unexpected key" in text or "does not fit" in text:
+        what = (f"{shapes[1]} is {shapes[2]} in the checkpoint, {shapes[3]} for this scenario"
+                if shapes else text.strip().splitlines()[0])
+        return UserError(f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
+                         "it was trained on another scenario or learner")
+    return UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})")
 
 
 def check_agent(scenario: Scenario) -> None:
@@ -107,7 +135,16 @@ def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], o
     if not (directory / "policy_map.json").exists():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
     try:
+        meta = json.loads((directory / "policy_map.json").read_text(encoding="utf-8"))
+        saved = (meta["sharing"], list(meta["agent_ids"]))
+    except Exception:  # noqa: BLE001 - damaged JSON: reported as corrupt below by pm.load
+        saved = None
+    if saved is not None and saved != (pm.sharing, pm.agent_ids):
+        raise UserError(f"{directory}: checkpoint does not match the run's scenario.yaml (it holds "
+                        f"{saved[0]} policies for {', '.join(saved[1])}; the scenario asks for "
+                        f"{pm.sharing} policies for {', '.join(pm.agent_ids)})")
+    try:
         pm.load(directory)
     except Exception as err:  # torch/pickle/zip/json raise many types on a damaged file
-        raise UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})") from None
+        raise _load_error(directory, err) from None
     return pm

@@ -387,24 +387,22 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -> None:
     """The short summary printed at the end of a run: fleet figures and margins."""
-    from rich.table import Table
+    from multiswipt.orchestration.tables import fitted_table
 
     ev = metrics.get("eval")
     if not ev:
         return
-    table = Table(title=f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
-                        f"{metrics['n_terminals']} terminals, {len(ev['seeds'])} seeds)")
-    for col in ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"):
-        table.add_column(col, justify="right" if col != "policy" else "left")
-    rows = []
+    named = []
     if ev["policy"]["fleet"] is not None:
-        rows.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
-    rows += list((n, r["fleet"]) for n, r in ev["baselines"].items())
-    for name, f in rows:
-        table.add_row(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}",
-                      f"{f['final_energy_uj']:.1f}", f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}",
-                      f"{f['tasks_offloaded']:.0f}", f"{f['tasks_dropped']:.0f}")
-    console.print(table)
+        named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
+    named += list((n, r["fleet"]) for n, r in ev["baselines"].items())
+    rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
+             f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
+             f"{f['tasks_dropped']:.0f}") for name, f in named]
+    console.print(fitted_table(
+        console, f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
+                 f"{metrics['n_terminals']} terminals, {len(ev['seeds'])} seeds)",
+        ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
     for name, m in (metrics.get("margins") or {}).items():
         if name not in ("hover", "random"):
             continue

@@ -192,6 +192,11 @@ def latest_dir(final: Path) -> Path | None:
 def open_run(run_dir: str | os.PathLike[str]) -> tuple[Path, Scenario]:
     """A run folder and its resolved scenario, with one-line errors."""
     run_dir = Path(run_dir)
+    if run_dir.is_file() and run_dir.suffix in (".yaml", ".yml"):
+        raise UserError(f"{run_dir}: is a scenario file, not a run folder; train it with "
+                        f"'multiswipt run {run_dir}', then give the run folder that prints")
+    if run_dir.is_file():
+        raise UserError(f"{run_dir}: is a file, not a run folder (runs/<run>/)")
     if not run_dir.is_dir():
         raise UserError(f"{run_dir}: no such run folder")
     if not (run_dir / "scenario.yaml").exists():

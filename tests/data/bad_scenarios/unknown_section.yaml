@@ -1,3 +1,3 @@
-# expect: physic: unknown key
+# expect: physic: unknown key (did you mean physics?)
 physic:
   altitude_m: 5.0
