@@ -10,6 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from collections.abc import Mapping
 
 import gymnasium as gym
 import numpy as np
@@ -34,24 +35,18 @@ SMALL_FLEET = {
 
 # ------------------------------------------------------------------------------ helpers
 def info_value(info: dict, key: str):
-    """A per-slot figure from an info dict: a top-level key, or a field of its breakdown record."""
+    """A per-slot figure from an info dict: a top-level key, or a key of its breakdown."""
     if key in info:
         return info[key]
-    breakdown = info.get("breakdown")
-    if breakdown is not None and breakdown.dtype.names and key in breakdown.dtype.names:
-        return breakdown[key]
-    raise KeyError(key)
+    return info["breakdown"][key]
 
 
 def assert_same(a, b, path: str = "") -> None:
-    """Exact equality of nested env outputs (dicts, arrays, numpy records, numbers)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and set(a) == set(b), f"{path}: keys {set(a) ^ set(b)}"
+    """Exact equality of nested env outputs (dicts and other mappings, arrays, numbers)."""
+    if isinstance(a, Mapping):
+        assert isinstance(b, Mapping) and set(a) == set(b), f"{path}: keys {set(a) ^ set(b)}"
         for k in a:
             assert_same(a[k], b[k], f"{path}.{k}")
-    elif isinstance(a, np.void):
-        assert a.dtype == b.dtype, path
-        np.testing.assert_array_equal(np.array(a.tolist()), np.array(b.tolist()), err_msg=path)
     elif isinstance(a, (list, tuple)):
         assert isinstance(b, (list, tuple)) and len(a) == len(b), path
         for i, (x, y) in enumerate(zip(a, b)):

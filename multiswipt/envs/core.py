@@ -6,6 +6,8 @@ so with one UAV they produce the same numbers step for step.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
+
 import numpy as np
 from gymnasium import spaces
 
@@ -19,10 +21,32 @@ from multiswipt.world import SlotOutcome
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
 _INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
-#: The slot breakdown of ``info["breakdown"]``: one float field per INFO_KEYS entry.
-BREAKDOWN_DTYPE = np.dtype([(k, np.float64) for k in INFO_KEYS])
+_INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
+
+
+class Breakdown(Mapping):
+    """``info["breakdown"]``: one UAV's figures of a slot (``INFO_KEYS``) as a read-only mapping
+    of floats; ``dict(b)`` copies it. It is a view of the step's info table, so a 64-UAV step
+    builds no dictionaries."""
+
+    __slots__ = ("_row",)
+
+    def __init__(self, row: np.ndarray) -> None:
+        self._row = row
+
+    def __getitem__(self, key: str) -> float:
+        return float(self._row[_INFO_INDEX[key]])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(INFO_KEYS)
+
+    def __len__(self) -> int:
+        return len(INFO_KEYS)
+
+    def __repr__(self) -> str:
+        return f"Breakdown({dict(self)!r})"
 
 
 class FleetCore:
@@ -107,10 +131,9 @@ class FleetCore:
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
 
-        ``info["breakdown"]`` is a numpy record with one named field per ``INFO_KEYS`` entry
-        (rates, harvest, timing, every energy term, every reward term and the reward): the whole
-        slot at the cost of one array view per UAV, so a 64-UAV step stays cheap. After the
-        last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
+        After a step, ``info["breakdown"]`` is a ``Breakdown``, a mapping of floats with one key
+        per ``INFO_KEYS`` entry (rates, harvest, timing, every energy term, every reward term and
+        the reward); the infos of ``reset`` have none (no slot has run). After the last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
         ``episode``: gymnasium's and SB3's episode recorders own that key).
         """
         w = self.world
@@ -121,7 +144,7 @@ class FleetCore:
         out = self.last_outcome
         # Padded index -1 (nobody served) lands on the -1 appended to each row.
         served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
-        records = list(np.ascontiguousarray(table).view(BREAKDOWN_DTYPE).reshape(self.n_uavs))
+        records = [Breakdown(row) for row in table]
         slot = w.slot
         infos = [{"cluster": c, "slot": slot, "served_terminal": g, "battery_j": b, "breakdown": r}
                  for c, g, b, r in zip(self._cluster_list, served_global.tolist(), batteries, records)]
