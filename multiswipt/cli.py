@@ -90,7 +90,9 @@ def run(
     quiet: bool = QuietOpt,
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
-    resume: Path | None = typer.Option(None, "--resume", help="continue the run in RUN_DIR"),
+    resume: Path | None = typer.Option(
+        None, "--resume", help="continue the run in RUN_DIR (stopped by a signal: in place; with "
+        "--set train.steps=N: to a larger budget, into a new run folder beside it)"),
     plots: bool = PlotsOpt,
 ) -> None:
     """Partition, train, evaluate and report into a new run folder."""
@@ -100,8 +102,8 @@ def run(
 
         b = _backend(backend)
         if resume is not None:
-            if scenario is not None or set_:
-                _fail("--resume: give only the run folder (its scenario.yaml is used as it is)")
+            if scenario is not None:
+                _fail("--resume: give the run folder only, no SCENARIO (its scenario.yaml is used)")
             open_run(resume)
         elif scenario is None:
             _fail("run: missing SCENARIO (or --resume RUN_DIR)")
@@ -112,13 +114,16 @@ def run(
             from multiswipt.orchestration.run_dir import check_root
 
             check_root(out)
-        from multiswipt.orchestration.run import resume_run, start_run, summary_table
+        from multiswipt.orchestration.run import continue_run, resume_run, start_run, summary_table
         from multiswipt.orchestration.training import install_signal_handlers
 
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
-            if resume is not None:
+            if resume is not None and set_:
+                outcome = continue_run(resume, set_, backend=b, address=address, quiet=quiet,
+                                       console=err_console, plots=plots)
+            elif resume is not None:
                 outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
                                      console=err_console, plots=plots)
             else:

@@ -218,7 +218,7 @@ def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
 
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True) -> RunOutcome:
+            plots: bool = True, parent: Path | None = None) -> RunOutcome:
     """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
     everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``."""
     from multiswipt import __version__
@@ -226,11 +226,12 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     log = RunLog(run_dir / "run.log")
     try:
         with logging_to(log):
-            log.line(f"multiswipt {__version__}: {'resume' if resume else 'run'} {scenario.name} "
-                     f"({scenario.agent.algorithm}, {scenario.agent.sharing}, {backend} backend) "
-                     f"in {run_dir}")
+            how = (f"continue {parent} to {scenario.train.steps} steps" if parent is not None
+                   else "resume" if resume else "run")
+            log.line(f"multiswipt {__version__}: {how}: {scenario.name} ({scenario.agent.algorithm}, "
+                     f"{scenario.agent.sharing}, {backend} backend) in {run_dir}")
             outcome = _execute(scenario, run_dir, resume=resume, backend=backend, address=address,
-                               quiet=quiet, console=console, plots=plots, log=log)
+                               quiet=quiet, console=console, plots=plots, log=log, parent=parent)
             for m in outcome.messages:
                 log.line(m)
             if outcome.metrics.get("eval"):
@@ -242,7 +243,7 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 
 
 def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
-             quiet: bool, console, plots: bool, log: RunLog) -> RunOutcome:
+             quiet: bool, console, plots: bool, log: RunLog, parent: Path | None) -> RunOutcome:
     from multiswipt import report
 
     STOP.clear()
@@ -251,6 +252,8 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
                 "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
                 "status": "running", "jobs": [j.name for j in jobs]}
+    if parent is not None:
+        run_info["parent"] = str(parent)  # the run this one continues
     write_json(run_dir / "run.json", run_info)
     if not (run_dir / "partition.csv").exists():
         write_partition(network, run_dir / "partition.csv")
@@ -382,7 +385,41 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     if info.get("status") == "done":
         raise UserError(f"{run_dir}: the run is already complete")
     check_agent(scenario)
-    return execute(scenario, run_dir, resume=True, **kwargs)
+    parent = info.get("parent")
+    return execute(scenario, run_dir, resume=True, parent=None if parent is None else Path(parent),
+                   **kwargs)
+
+
+def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> RunOutcome:
+    """Continue a run to a larger ``train.steps`` in a new run folder beside it (the parent is
+    only read): its checkpoints are copied, then training resumes from them, so the result equals
+    a run trained to the new budget from the start. ``run.json`` names the parent."""
+    import shutil
+
+    from multiswipt.config import load_scenario, parse_override
+    from multiswipt.orchestration.training import episodes_for
+
+    parent, old = open_run(parent)
+    keys = {".".join(parse_override(o)[0]) for o in overrides}
+    if keys != {"train.steps"}:
+        other = sorted(keys - {"train.steps"}) or ["(none)"]
+        raise UserError(f"--resume --set: only train.steps can change when continuing a run "
+                        f"(got {', '.join(other)})")
+    scenario = load_scenario(parent / "scenario.yaml", overrides)
+    horizon = scenario.physics.horizon_slots
+    if episodes_for(scenario.train.steps, horizon) <= episodes_for(old.train.steps, horizon):
+        raise UserError(f"--set train.steps={scenario.train.steps}: the run in {parent} already has "
+                        f"{old.train.steps} steps; give a larger budget to continue it")
+    if not (parent / "checkpoints").is_dir():
+        raise UserError(f"{parent}: no checkpoints to continue from")
+    check_agent(scenario)
+    run_dir = create_unique_dir(parent.parent, run_name(scenario))
+    atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
+    for name in ("partition.csv", "run.log"):
+        if (parent / name).exists():
+            shutil.copy2(parent / name, run_dir / name)
+    shutil.copytree(parent / "checkpoints", run_dir / "checkpoints")
+    return execute(scenario, run_dir, resume=True, parent=parent, **kwargs)
 
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -> None:
