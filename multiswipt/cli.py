@@ -16,13 +16,36 @@ from typing import Any
 
 import typer
 
+from multiswipt import __version__
+from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.")
 
-SetOpt = typer.Option(None, "--set", help="override a scenario key: KEY.PATH=VALUE (repeatable)")
+BACKENDS = ("local", "ray")
+
+
+def _choices(field: str) -> str:
+    from typing import get_args
+
+    return " | ".join(get_args(AgentConfig.model_fields[field].annotation))
+
+
+#: What the --set keys most often set accept (from the schema), below each command's options
+#: (``\\[`` keeps rich's help markup from eating the list's bracket).
+KEYS_EPILOG = (
+    f"Keys often set with --set KEY=VALUE: agent.algorithm = {' | '.join(LEARNERS)} (learners) or "
+    f"{' | '.join(HEURISTICS)} (heuristics); agent.sharing = {_choices('sharing')}; "
+    f"agent.profile = {_choices('profile')}; eval.baselines = a list of the heuristics, e.g. "
+    f"\\[{','.join(HEURISTICS)}]; train.steps = env steps per UAV, rounded up to whole episodes. "
+    "Every key with its default: multiswipt inspect SCENARIO --resolved (or docs/SCENARIOS.md).")
+
+SetOpt = typer.Option(None, "--set", help="override a scenario key: KEY.PATH=VALUE (repeatable; "
+                                          "keys below)")
 OutOpt = typer.Option(Path("runs"), "--out", help="folder that holds the run folders")
 QuietOpt = typer.Option(False, "--quiet", "-q", help="no progress bars or tables (for scripts)")
-BackendOpt = typer.Option("local", "--backend", help="local (in-process) or ray")
+BackendOpt = typer.Option("local", "--backend", help=f"where training runs: {' | '.join(BACKENDS)} "
+                                                     "(local: in this process; ray: Ray tasks)")
 AddressOpt = typer.Option(None, "--address", help="join a running Ray cluster (host:port)")
 PlotsOpt = typer.Option(True, "--plots/--no-plots", help="write the PNG plots")
 
@@ -67,7 +90,16 @@ def _guard(fn: Callable[[], int]) -> None:
     raise typer.Exit(code or 0)
 
 
-BACKENDS = ("local", "ray")
+def _version(value: bool) -> None:
+    if value:
+        print(f"multiswipt {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit")) -> None:
+    """Multi-UAV SWIPT-MEC: partition, train, evaluate, scale."""
 
 
 def _backend(backend: str) -> str:
@@ -82,7 +114,7 @@ def _load(scenario: Path, overrides: list[str] | None):
     return load_scenario(scenario, overrides or [])
 
 
-@app.command()
+@app.command(epilog=KEYS_EPILOG)
 def run(
     scenario: Path | None = typer.Argument(None, help="scenario YAML file"),
     set_: list[str] | None = SetOpt,
@@ -149,11 +181,12 @@ def run(
     _guard(body)
 
 
-@app.command()
+@app.command(epilog=KEYS_EPILOG)
 def scale(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     uavs: str = typer.Option("1,2,4,8,16", "--uavs", help="comma-separated UAV counts"),
-    seeds: int = typer.Option(1, "--seeds", min=1, help="training seeds per UAV count"),
+    seeds: str = typer.Option("1", "--seeds", help="training seeds per UAV count: a count (3: "
+                              "train.seed, +1, +2) or a comma-separated list of seeds (0,5,9)"),
     set_: list[str] | None = SetOpt,
     out: Path = OutOpt,
     quiet: bool = QuietOpt,
@@ -169,14 +202,15 @@ def scale(
         from multiswipt.orchestration.run_dir import check_root
 
         check_root(out)
-        from multiswipt.orchestration.scale import parse_counts, run_scale
+        from multiswipt.orchestration.scale import parse_counts, parse_seeds, run_scale
         from multiswipt.orchestration.training import install_signal_handlers
 
         counts = parse_counts(uavs)
+        seed_list = parse_seeds(seeds, sc.train.seed)
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
-            outcome = run_scale(sc, counts, seeds, out, backend=b, address=address, quiet=quiet,
+            outcome = run_scale(sc, counts, seed_list, out, backend=b, address=address, quiet=quiet,
                                 console=out_console, plots=plots)
         finally:
             restore()
@@ -187,7 +221,8 @@ def scale(
     _guard(body)
 
 
-@app.command()
+@app.command(epilog=f"Beside the policy, the run's eval.baselines are evaluated on the same seeds "
+                    f"(any of {' | '.join(HEURISTICS)}).")
 def evaluate(
     run_dir: Path = typer.Argument(..., help="a run folder"),
     episodes: int | None = typer.Option(None, "--episodes", min=1, help="episodes per evaluation"),
@@ -213,14 +248,23 @@ def evaluate(
     _guard(body)
 
 
-@app.command()
+@app.command(epilog=KEYS_EPILOG)
 def inspect(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     set_: list[str] | None = SetOpt,
+    resolved: bool = typer.Option(False, "--resolved", help="print the whole scenario with every "
+                                  "default filled in, as YAML that run accepts back unchanged"),
 ) -> None:
-    """Link budget, derived figures and partition summary of a scenario."""
+    """Link budget, derived figures and partition summary of a scenario (or, with --resolved, the
+    scenario itself)."""
 
     def body() -> int:
+        if resolved:
+            from multiswipt.config import scenario_to_yaml
+
+            print(f"# {scenario} resolved, every default filled in (multiswipt {__version__})")
+            print(scenario_to_yaml(_load(scenario, set_)), end="")
+            return 0
         from rich.console import Console
 
         from multiswipt.inspect import print_inspect

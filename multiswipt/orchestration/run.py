@@ -54,7 +54,7 @@ from multiswipt.orchestration.run_dir import (
     write_csv,
     write_json,
 )
-from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to
+from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
 from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
 
 EXIT_INTERRUPTED = 130
@@ -263,7 +263,11 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     horizon = scenario.physics.horizon_slots
     from multiswipt.orchestration.training import episodes_for
 
-    total = episodes_for(scenario.train.steps, horizon) * horizon * len(jobs)
+    n_episodes = episodes_for(scenario.train.steps, horizon)
+    if jobs and n_episodes * horizon != scenario.train.steps:
+        tell(f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole episodes "
+             f"of {horizon} slots = {n_episodes * horizon} steps per UAV", log, console, quiet)
+    total = n_episodes * horizon * len(jobs)
     tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
     live_curves = LiveCsv(run_dir / "curves.csv", ["episode", "step", "cluster", *CURVE_FIGURES])
     live_losses = LiveCsv(run_dir / "losses.csv")

@@ -70,6 +70,14 @@ def logging_to(log: RunLog) -> Iterator[RunLog]:
         warnings.showwarning = shown
 
 
+def tell(text: str, log: RunLog | None, console=None, quiet: bool = False) -> None:
+    """A line for the user: in the run log, and on ``console`` unless quiet."""
+    if log is not None:
+        log.line(text)
+    if console is not None and not quiet:
+        console.print(text, markup=False, highlight=False, soft_wrap=True)
+
+
 def _clock(seconds: float) -> str:
     s = int(round(max(seconds, 0.0)))
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"

@@ -49,10 +49,26 @@ def parse_counts(text: str) -> list[int]:
     return sorted(set(counts))
 
 
-def point_scenario(scenario: Scenario, n_uavs: int, seed_offset: int) -> Scenario:
+def parse_seeds(text: str, first: int) -> list[int]:
+    """``--seeds``: a count (``"3"``: ``first``, ``first + 1``, ``first + 2``) or a
+    comma-separated list of training seeds (``"0,5,9"``)."""
+    try:
+        values = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise UserError(f"--seeds: {text!r} is neither a count nor a comma-separated list of seeds") from None
+    if "," not in text:
+        if len(values) != 1 or values[0] < 1:
+            raise UserError(f"--seeds: {text!r} needs a count >= 1 (or a list such as 0,5,9)")
+        return [first + k for k in range(values[0])]
+    if not values or min(values) < 0 or len(set(values)) != len(values):
+        raise UserError(f"--seeds: {text!r} needs distinct seeds >= 0")
+    return values
+
+
+def point_scenario(scenario: Scenario, n_uavs: int, seed: int) -> Scenario:
     data = scenario.model_dump(mode="json")
     data["fleet"]["n_uavs"] = n_uavs
-    data["train"]["seed"] = scenario.train.seed + seed_offset
+    data["train"]["seed"] = seed
     data["name"] = scenario.name
     return scenario_from_dict(data, source=f"scale point n={n_uavs}")
 
@@ -84,7 +100,7 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
     return row
 
 
-def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str | Path,
+def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
     from multiswipt import report
@@ -94,7 +110,7 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
     too_many = [n for n in counts if n > n_terminals]
     if too_many:
         raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
-    points = [point_scenario(scenario, n, s) for n in counts for s in range(seeds)]
+    points = [point_scenario(scenario, n, s) for n in counts for s in seeds]
     check_agent(scenario)
     a = scenario.agent
     name = (f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
@@ -106,7 +122,7 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
     calls = [((p, str(points_dir)), {}) for p in points]
     progress = None
     if not quiet and console is not None:
-        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x {seeds} seed(s))")
+        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
     results = backends.run_points(scale_point, calls, backend, address)
     rows = []
