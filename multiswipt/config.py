@@ -222,7 +222,7 @@ class EvalConfig(_Section):
     seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
     baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"],
                                  description="heuristics evaluated on the same seeds")
-    cluster_3d: int | None = Field(None, ge=0, description="cluster of the 3-D trajectory figure "
+    cluster_3d: int | None = Field(None, ge=0, description="cluster of the trajectory figure "
                                                            "(default: the largest)")
 
     @model_validator(mode="after")

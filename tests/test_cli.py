@@ -36,7 +36,7 @@ def test_run_folder_layout(reference: Path) -> None:
     for name in ("scenario.yaml", "metrics.json", "clusters.csv", "curves.csv", "timing.json",
                  "partition.csv", "checkpoints/fleet/policy_map.json",
                  "plots/learning_curves.png", "plots/clusters_vs_baselines.png",
-                 "plots/fleet_top_view.png", "plots/trajectory_3d.png"):
+                 "plots/fleet_top_view.png", "plots/cluster_trajectory.png", "run.log"):
         assert (reference / name).exists(), name
     m = _metrics(reference)
     assert m["status"] == "done"

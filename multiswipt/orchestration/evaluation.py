@@ -43,7 +43,7 @@ def run_episodes(core, controller, seeds: list[int], keep_trails: bool = False,
     horizon = core.scenario.physics.horizon_slots
     clusters: list[dict[str, np.ndarray]] = []
     fleets: list[dict[str, float]] = []
-    trails = None
+    trails = batteries = None
     for j, s in enumerate(seeds):
         obs = core.reset_seeded(int(s))
         if hasattr(controller, "reseed"):
@@ -53,17 +53,21 @@ def run_episodes(core, controller, seeds: list[int], keep_trails: bool = False,
         start = np.ones(core.n_uavs, dtype=bool)
         if frames is not None and j == 0:
             frames(core)
+        kept = [core.world.battery_j.copy()] if keep_trails and j == 0 else None
         for _ in range(horizon):
             act = controller.act(obs, deterministic=True, episode_start=start)
             start = None
             obs, _, _, _ = core.step(act)
             if frames is not None and j == 0:
                 frames(core)
+            if kept is not None:
+                kept.append(core.world.battery_j.copy())
         clusters.append(core.metrics.clusters())
         fleets.append(core.metrics.fleet())
-        if keep_trails and j == 0:
+        if kept is not None:
             trails = np.array(core.trails)  # (T+1, N, 2)
-    return {"clusters": clusters, "fleet": fleets, "trails": trails}
+            batteries = np.array(kept)  # (T+1, N, M)
+    return {"clusters": clusters, "fleet": fleets, "trails": trails, "batteries": batteries}
 
 
 def summarise(scenario: Scenario, network: Network, cluster_ids: list[int], raw: dict[str, Any]
@@ -76,6 +80,8 @@ def summarise(scenario: Scenario, network: Network, cluster_ids: list[int], raw:
         row: dict[str, Any] = {"cluster": int(c), "n_terminals": int(sizes[c])}
         for k in keys:
             row[k] = float(np.mean([ep[k][n] for ep in raw["clusters"]]))
+        for k in ("return", "mean_energy_uj"):  # the spread over seeds, for error bars
+            row[f"episode_{k}"] = [float(ep[k][n]) for ep in raw["clusters"]]
         rows.append(row)
     fleet = {k: float(np.mean([ep[k] for ep in raw["fleet"]])) for k in raw["fleet"][0]}
     fleet["episode_returns"] = [float(ep["return"]) for ep in raw["fleet"]]
@@ -96,7 +102,7 @@ def evaluate_controller(scenario: Scenario, network: Network, make_controller: C
     raw = run_episodes(core, ctrl, seeds, keep_trails=keep_trails, frames=frames)
     out = summarise(scenario, network, core.cluster_ids.tolist(), raw)
     if keep_trails:
-        out["trails"] = raw["trails"]
+        out["trails"], out["batteries"] = raw["trails"], raw["batteries"]
     return out
 
 

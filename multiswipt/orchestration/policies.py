@@ -63,14 +63,21 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
         raise UserError(f"agent.hyperparameters: {err}") from None
 
 
-def _nearest_hyperparameter(key: str, scenario: Scenario) -> str:
+def hyperparameter_names(scenario: Scenario) -> list[str]:
+    """The hyperparameters the scenario's learner has ([] for a heuristic)."""
     import dataclasses
 
     from agents import preset
+
+    if not scenario.agent.learned:
+        return []
+    return [f.name for f in dataclasses.fields(preset(scenario.agent.algorithm, scenario.agent.profile))]
+
+
+def _nearest_hyperparameter(key: str, scenario: Scenario) -> str:
     from multiswipt.config import did_you_mean
 
-    cfg = preset(scenario.agent.algorithm, scenario.agent.profile)
-    return did_you_mean(key, [f.name for f in dataclasses.fields(cfg)])
+    return did_you_mean(key, hyperparameter_names(scenario))
 
 
 def _load_error(directory: Path, err: Exception) -> UserError:

@@ -15,7 +15,7 @@ Run folder::
     losses.csv         per training episode and job: mean of each loss (appended likewise)
     evals.csv          periodic evaluations during training (train.eval_interval)
     checkpoints/<job>/ policy map (learners, replay buffers), trainer state
-    plots/             learning_curves, clusters_vs_baselines, fleet_top_view, trajectory_3d
+    plots/             learning_curves, clusters_vs_baselines, fleet_top_view, cluster_trajectory
 """
 
 from __future__ import annotations
@@ -293,7 +293,8 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     if evals:
         write_csv(run_dir / "evals.csv", evals)
     if plots:
-        report.learning_curves(curves, run_dir / "plots" / "learning_curves.png")
+        report.learning_curves(curves + _fleet_curves(curves, network),
+                               run_dir / "plots" / "learning_curves.png", evals)
 
     statuses = {}
     messages = []
@@ -323,11 +324,11 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     seeds = scenario.eval.seed_list
     ok_jobs = [j for j, r in zip(jobs, results) if r.status == "done"]
     failed = [r for r in results if r.status != "done"]
-    trails = None
+    trails = batteries = None
     if not failed:
         res = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
                                   seeds, keep_trails=True)
-        trails = res.pop("trails")
+        trails, batteries = res.pop("trails"), res.pop("batteries")
         policy = res
     else:
         # Some clusters have no policy: evaluate the others, each on its own cluster.
@@ -354,14 +355,15 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     write_csv(run_dir / "clusters.csv", _cluster_table(scenario, policy, baselines, statuses))
 
     if plots:
-        _plots(scenario, network, policy, baselines, trails, run_dir / "plots")
+        _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")
     status = metrics["status"]
     write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
     code = 0 if status == "done" else EXIT_FAILED
     return RunOutcome(run_dir, status, code, metrics, messages, timing)
 
 
-def _plots(scenario: Scenario, network: Network, policy, baselines, trails, where: Path) -> None:
+def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
+           where: Path) -> None:
     from multiswipt import report
 
     if policy["clusters"]:
@@ -370,8 +372,9 @@ def _plots(scenario: Scenario, network: Network, policy, baselines, trails, wher
     report.fleet_top_view(network, trails, all_ids, where / "fleet_top_view.png")
     sizes = network.partition.sizes()
     focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
-    report.trajectory_3d(network, trails, all_ids, min(focus, network.n_uavs - 1),
-                         scenario.physics.altitude_m, where / "trajectory_3d.png")
+    p = scenario.physics
+    report.cluster_trajectory(network, trails, batteries, all_ids, min(focus, network.n_uavs - 1),
+                              p.battery_min_j, p.slot_s, where / "cluster_trajectory.png")
 
 
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:

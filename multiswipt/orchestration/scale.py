@@ -3,7 +3,9 @@
 Writes ``<root>/<scenario>__scale__<algo>__<sharing>__s<seed>__<time>/`` with ``scaling.csv``
 (UAV count, seed, fleet and per-cluster figures, train wall seconds), one run folder per point
 under ``points/``, and plots of each figure against the UAV count with 95 % t-intervals computed
-from the seeds actually run. On the Ray backend every point is one Ray task.
+from the seeds actually run, clipped to each figure's range. On the local backend a short warm-up
+run comes first, so the first point's time has no start-up in it; on the Ray backend every point
+is one Ray task (and pays its process's start-up).
 """
 
 from __future__ import annotations
@@ -25,10 +27,15 @@ from multiswipt.orchestration.run_dir import (
 )
 from multiswipt.orchestration.training import STOP
 
-#: Figures plotted against the UAV count (column, label).
-PLOTTED = [("fleet_return", "fleet return"), ("fleet_mean_energy_uj", "fleet mean battery (uJ)"),
-           ("fleet_jain", "fleet Jain fairness"), ("fleet_energy_total_j", "fleet energy (J)"),
-           ("cluster_return_mean", "mean return per cluster"), ("train_wall_s", "training time (s)")]
+_ANY = (-np.inf, np.inf)
+_POSITIVE = (0.0, np.inf)
+#: Figures plotted against the UAV count (column, label, the range its interval is clipped to).
+PLOTTED = [("fleet_return", "fleet return (reward units)", _ANY),
+           ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
+           ("fleet_jain", "fleet Jain fairness", (0.0, 1.0)),
+           ("fleet_energy_total_j", "fleet energy (J)", _POSITIVE),
+           ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
+           ("train_wall_s", "training time (s)", _POSITIVE)]
 
 
 @dataclass
@@ -100,6 +107,31 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
     return row
 
 
+def warm_up(scenario: Scenario) -> None:
+    """A short throw-away run in this process before the timed points, so that the first point's
+    training time holds none of the one-off start-up (compiled slot loaded, torch's first
+    forward and backward passes) the later points do not pay."""
+    import tempfile
+
+    from multiswipt.orchestration.policies import hyperparameter_names
+    from multiswipt.orchestration.run import start_run
+
+    horizon = scenario.physics.horizon_slots
+    data = scenario.model_dump(mode="json")
+    names = set(hyperparameter_names(scenario))
+    hp = dict(data["agent"]["hyperparameters"])
+    if "learning_starts" in names:
+        hp["learning_starts"] = horizon  # updates in the second episode
+    if "n_steps" in names:
+        hp.update(n_steps=horizon, batch_size=horizon)
+    data["agent"]["hyperparameters"] = hp
+    data["train"].update(steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False)
+    data["eval"].update(episodes=1, seeds=None, baselines=[])
+    with tempfile.TemporaryDirectory(prefix="multiswipt-warm-up-") as tmp:
+        start_run(scenario_from_dict(data, source="scale warm-up"), tmp, backend="local", quiet=True,
+                  plots=False)
+
+
 def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
@@ -124,6 +156,8 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     if not quiet and console is not None:
         console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
+    if backend == "local":
+        warm_up(points[0])
     results = backends.run_points(scale_point, calls, backend, address)
     rows = []
     code = 0
