@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import warnings
 from pathlib import Path
 
@@ -45,6 +46,20 @@ def test_run_log_progress_and_growing_csv(tiny_yaml, tmp_path, monkeypatch) -> N
     log = (run / "run.log").read_text()
     assert "train: 50/50 steps" in log and "status: done" in log
     assert "sac_sk/shared" in log and "vs hover" in log  # the summary table, as on the terminal
+    # One clock: the summary's training time is the progress clock's, as timing.json records it.
+    timing = json.loads((run / "timing.json").read_text())
+    assert f"(train {timing['train_elapsed_s']:.1f} s" in res.stdout
+
+
+def test_progress_counts_every_job_the_way_ray_reports() -> None:
+    # Ray reports each job once, when it ends: the count is over all jobs and says so.
+    prog = run_log.TrainProgress(total_steps=90, n_jobs=3, horizon=5, interval_s=1e9)
+    prog("cluster_0", 30, 30, -1.0)
+    assert prog.line().startswith("train: 30/90 steps (33 %), jobs 1/3 done")
+    prog("cluster_2", 30, 30, -2.0)
+    prog("cluster_1", 30, 30, -3.0)
+    assert prog.line().startswith("train: 90/90 steps (100 %), jobs 3/3 done")
+    assert prog.stop() == pytest.approx(prog.elapsed_s(), abs=0.5)
 
 
 def test_run_log_keeps_warnings_and_tracebacks(tmp_path) -> None:
