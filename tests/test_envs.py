@@ -299,29 +299,41 @@ def test_infos_carry_cluster_terms_energies_and_batteries():
 
 
 # ------------------------------------------------------------------------------ third-party wrappers
-@pytest.mark.slow
-def test_supersuit_stable_baselines3_ppo_shared_policy():
+def _sb3_ppo_as_the_readme_says():
+    """The README's recipe: seed the libraries and the env, VecMonitor, then VecNormalize."""
     supersuit = pytest.importorskip("supersuit")
     sb3 = pytest.importorskip("stable_baselines3")
-    import torch
-    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    torch.manual_seed(0)
+    set_random_seed(0)
     env = fleet_v0.parallel_env()
+    env.reset(seed=0)
     vec = supersuit.pettingzoo_env_to_vec_env_v1(env)
     vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
-    # VecMonitor adds SB3's episode statistics (the test below runs without it).
-    vec = VecMonitor(vec)
-    assert vec.num_envs == 4  # one vector entry per UAV: a single shared policy over all of them
-    # PPO(seed=...) would call vec.seed(), which SuperSuit's ConcatVecEnv does not implement.
+    vec = VecNormalize(VecMonitor(vec), norm_obs=False, norm_reward=True)
     model = sb3.PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, device="cpu", verbose=0)
     model.learn(total_timesteps=256)
+    return model, vec
+
+
+@pytest.mark.slow
+def test_supersuit_stable_baselines3_ppo_shared_policy():
+    model, vec = _sb3_ppo_as_the_readme_says()
+    assert vec.num_envs == 4  # one vector entry per UAV: a single shared policy over all of them
     assert model.num_timesteps >= 256
-    assert len(model.ep_info_buffer) > 0
+    assert len(model.ep_info_buffer) > 0  # VecMonitor: SB3's episode statistics (ep_rew_mean)
+    raw = vec.get_original_reward()
+    assert np.abs(vec.normalize_reward(raw)).max() < 0.01 * np.abs(raw).max()  # rewards scaled down
     obs = vec.reset()
     actions, _ = model.predict(obs, deterministic=True)
     assert actions.shape == (4, 2)
+    # Seeded through the env (PPO(seed=...) needs a vec.seed() SuperSuit lacks): the same again.
+    again, vec2 = _sb3_ppo_as_the_readme_says()
+    assert model.ep_info_buffer[0]["r"] == again.ep_info_buffer[0]["r"]
+    np.testing.assert_array_equal(actions, again.predict(vec2.reset(), deterministic=True)[0])
     vec.close()
+    vec2.close()
 
 
 @pytest.mark.slow
