@@ -390,7 +390,8 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     run_dir, scenario = open_run(run_dir)
     info = read_json(run_dir / "run.json")
     if info.get("status") == "done":
-        raise UserError(f"{run_dir}: the run is already complete")
+        raise UserError(f"{run_dir}: the run is already complete; to train it further, add "
+                        f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)")
     check_agent(scenario)
     parent = info.get("parent")
     return execute(scenario, run_dir, resume=True, parent=None if parent is None else Path(parent),
