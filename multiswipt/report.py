@@ -258,7 +258,8 @@ def cluster_trajectory(network, trails: np.ndarray | None, batteries_j: np.ndarr
     _save(fig, path)
 
 
-def heatmap(matrix: np.ndarray, labels: list[str], title: str, path: Path) -> None:
+def heatmap(matrix: np.ndarray, labels: list[str], title: str, path: Path,
+            value_label: str = "") -> None:
     """A labelled heatmap (rows: policy of cluster j; columns: evaluated on cluster k)."""
     fig = _figure((1.0 + 0.6 * len(labels), 0.8 + 0.55 * len(labels)))
     ax = fig.add_subplot(1, 1, 1)
@@ -270,8 +271,10 @@ def heatmap(matrix: np.ndarray, labels: list[str], title: str, path: Path) -> No
     if len(labels) <= 12:
         for i in range(matrix.shape[0]):
             for j in range(matrix.shape[1]):
-                ax.text(j, i, f"{matrix[i, j]:.0f}", ha="center", va="center", fontsize=6, color="w")
-    fig.colorbar(im, ax=ax, shrink=0.8)
+                light = im.norm(matrix[i, j]) > 0.6  # viridis is light at its top: dark text there
+                ax.text(j, i, f"{matrix[i, j]:.0f}", ha="center", va="center", fontsize=6,
+                        color="k" if light else "w")
+    fig.colorbar(im, ax=ax, shrink=0.8, label=value_label)
     ax.set_title(title, fontsize=9)
     _save(fig, path)
 

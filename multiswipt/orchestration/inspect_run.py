@@ -26,6 +26,9 @@ from multiswipt.orchestration.run_dir import (
     write_json,
 )
 
+#: The colour-bar label of each cross-evaluation heatmap.
+CROSS_UNITS = {"return": "return per episode (reward units)", "mean_energy_uj": "mean battery (uJ)"}
+
 
 def _check_checkpoints(run_dir: Path, jobs) -> None:
     folder = run_dir / "checkpoints"
@@ -125,7 +128,8 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
             rows = [{"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
                     for j in range(len(labels))]
             write_csv(out / f"cross_{key}.csv", rows)
-            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png")
+            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png",
+                           CROSS_UNITS[key])
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
     if render:
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
