@@ -3,7 +3,7 @@ folder's results, and load a trained fleet to act on fleet-env observations.
 
 ```python
 import multiswipt
-res = multiswipt.run("scenarios/paper_uniform.yaml", {"train.steps": 300})
+res = multiswipt.run("scenarios/paper_uniform.yaml", {"train.steps": 20000})
 res.fleet["return"], res.run_dir
 fleet = multiswipt.load(res.run_dir)
 env = fleet.env()

@@ -10,7 +10,7 @@ import pytest
 
 import multiswipt
 
-STEPS = {"train.steps": 10, "train.eval_interval": 0}
+STEPS = {"train.steps": 20, "train.eval_interval": 0}  # learning_starts: 20 transitions
 
 
 def test_import_multiswipt_stays_light() -> None:
@@ -32,8 +32,8 @@ def test_run_returns_the_run_folders_results(trained) -> None:
     assert trained.status == "done" and trained.run_dir.is_dir()
     again = multiswipt.results(trained.run_dir)
     assert again.fleet == trained.fleet and set(again.baselines) == {"random", "hover"}
-    assert len(trained.table("curves")) == 2 * 3  # 2 episodes x (2 clusters + fleet)
-    assert trained.metrics["train"][next(iter(trained.metrics["train"]))]["steps"] == 10
+    assert len(trained.table("curves")) == 4 * 3  # 4 episodes x (2 clusters + fleet)
+    assert trained.metrics["train"][next(iter(trained.metrics["train"]))]["steps"] == 20
 
 
 def test_loaded_fleet_replays_the_evaluation(trained) -> None:

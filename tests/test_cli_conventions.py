@@ -56,7 +56,7 @@ def test_parse_seeds() -> None:
 
 def test_scale_takes_a_list_of_seeds_and_budgets_say_they_round_up(tiny_yaml, tmp_path) -> None:
     res = cli("scale", tiny_yaml, "--uavs", "1", "--seeds", "3,5", "--out", tmp_path, "--quiet",
-              "--no-plots", "--set", "train.steps=5", "--set", "train.eval_interval=0")
+              "--no-plots", "--set", "train.steps=20", "--set", "train.eval_interval=0")
     assert res.exit_code == 0, res.stderr
     root = Path(res.stdout.strip().splitlines()[-1])
     with open(root / "scaling.csv", newline="") as fh:

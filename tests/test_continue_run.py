@@ -33,11 +33,11 @@ def test_continued_run_equals_one_trained_to_the_budget(tiny_yaml, tmp_path) -> 
 
 
 def test_continue_refuses_other_keys_and_smaller_budgets(tiny_yaml, tmp_path) -> None:
-    parent = _run(tiny_yaml, "--out", tmp_path, "--set", "train.steps=10", "--set",
+    parent = _run(tiny_yaml, "--out", tmp_path, "--set", "train.steps=20", "--set",
                   "train.eval_interval=0")
     for extra, needle in (((), "already complete; to train it further, add --set train.steps=N"),
                           (("--set", "train.seed=3"), "only train.steps can change"),
-                          (("--set", "train.steps=10"), "give a larger budget")):
+                          (("--set", "train.steps=20"), "give a larger budget")):
         res = cli("run", "--resume", parent, *extra)
         assert res.exit_code == 2 and needle in res.stderr, res.stderr
     assert len(list(tmp_path.iterdir())) == 1, "a refused continuation left a run folder"

@@ -49,7 +49,7 @@ def test_evaluate_a_scenario_file_says_what_to_do(tiny_yaml) -> None:
 @pytest.fixture(scope="module")
 def small_run(tiny_yaml, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs_messages")
-    res = cli("run", tiny_yaml, "--out", out, "--quiet", "--no-plots", "--set", "train.steps=10",
+    res = cli("run", tiny_yaml, "--out", out, "--quiet", "--no-plots", "--set", "train.steps=20",
               "--set", "train.eval_interval=0")
     assert res.exit_code == 0, res.stderr
     return Path(res.stdout.strip().splitlines()[-1])
