@@ -3,17 +3,19 @@
 Run folder::
 
     scenario.yaml      the resolved scenario (every default filled in)
+    run.log            what the terminal shows (progress, messages, summary), warnings, tracebacks
     run.json           status (running / interrupted / failed / partial / done), jobs, backend
     partition.csv      terminal -> cluster, positions, initial battery
     metrics.json       evaluation of the policy and the baselines, margins (no wall times)
     timing.json        wall seconds of training and evaluation (kept apart so metrics.json is
                        reproducible)
     clusters.csv       one row per cluster: policy figures and each baseline's
-    curves.csv         per training episode and cluster: return and every reward term
-    losses.csv         per training episode and job: mean of each loss
+    curves.csv         per training episode and cluster: return and every reward term (appended
+                       as episodes finish; sorted, with the fleet rows, at the end)
+    losses.csv         per training episode and job: mean of each loss (appended likewise)
     evals.csv          periodic evaluations during training (train.eval_interval)
     checkpoints/<job>/ policy map (learners, replay buffers), trainer state
-    plots/             learning_curves, clusters_vs_baselines, fleet_top_view, trajectory_3d
+    plots/             learning_curves, clusters_vs_baselines, fleet_top_view, cluster_trajectory
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from multiswipt.orchestration.run_dir import (
     write_csv,
     write_json,
 )
+from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
 from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
 
 EXIT_INTERRUPTED = 130
@@ -226,44 +229,36 @@ def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
     return curves, losses, evals
 
 
-def _progress(quiet: bool, total_steps: int, console):
-    """A rich progress bar (steps/s, recent return, time left) and its callback; None when quiet."""
-    if quiet or total_steps <= 0:
-        return None, None
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    prog = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TextColumn("{task.fields[rate]} steps/s"), TextColumn("return {task.fields[ret]}"),
-                    TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
-                    console=console, transient=False)
-    task = prog.add_task("train", total=total_steps, rate="-", ret="-")
-    done: dict[str, int] = {}
-    t0 = time.perf_counter()
-    start = {"steps": None}
-
-    def cb(job: str, steps: int, total: int, ret: float) -> None:
-        done[job] = steps
-        n = sum(done.values())
-        if start["steps"] is None:
-            start["steps"] = n
-        dt = max(time.perf_counter() - t0, 1e-9)
-        rate = f"{(n - start['steps']) / dt:.0f}"
-        prog.update(task, completed=n, description=f"train {job}", rate=rate, ret=f"{ret:.0f}")
-
-    return prog, cb
-
-
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True) -> RunOutcome:
-    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs)."""
+            plots: bool = True, parent: Path | None = None) -> RunOutcome:
+    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
+    everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``."""
+    from multiswipt import __version__
+
+    log = RunLog(run_dir / "run.log")
+    try:
+        with logging_to(log):
+            how = (f"continue {parent} to {scenario.train.steps} steps" if parent is not None
+                   else "resume" if resume else "run")
+            log.line(f"multiswipt {__version__}: {how}: {scenario.name} ({scenario.agent.algorithm}, "
+                     f"{scenario.agent.sharing}, {backend} backend) in {run_dir}")
+            outcome = _execute(scenario, run_dir, resume=resume, backend=backend, address=address,
+                               quiet=quiet, console=console, plots=plots, log=log, parent=parent)
+            for m in outcome.messages:
+                log.line(m)
+            if outcome.metrics.get("eval"):
+                log.block(lambda c: summary_table(outcome.metrics, c, title="held-out evaluation"))
+                log.block(lambda c: summary_table(outcome.metrics, c, key="eval_training_seed",
+                                                  title="training episode (train.reset_seed)"))
+            log.line(f"status: {outcome.status}; run folder: {run_dir}")
+            return outcome
+    finally:
+        log.close()
+
+
+def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
+             quiet: bool, console, plots: bool, log: RunLog, parent: Path | None) -> RunOutcome:
     from multiswipt import report
 
     STOP.clear()
@@ -272,6 +267,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
                 "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
                 "status": "running", "jobs": [j.name for j in jobs]}
+    if parent is not None:
+        run_info["parent"] = str(parent)  # the run this one continues
     write_json(run_dir / "run.json", run_info)
     if not (run_dir / "partition.csv").exists():
         write_partition(network, run_dir / "partition.csv")
@@ -281,19 +278,28 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     horizon = scenario.physics.horizon_slots
     from multiswipt.orchestration.training import episodes_for
 
-    total = episodes_for(scenario.train.steps, horizon) * horizon * max(len(jobs), 1)
-    prog, cb = _progress(quiet, total if jobs else 0, console)
+    n_episodes = episodes_for(scenario.train.steps, horizon)
+    if jobs and n_episodes * horizon != scenario.train.steps:
+        tell(f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole episodes "
+             f"of {horizon} slots = {n_episodes * horizon} steps per UAV", log, console, quiet)
+    total = n_episodes * horizon * len(jobs)
     tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
-    t_train = time.perf_counter()
-    if prog is not None:
-        prog.start()
+    live_curves = LiveCsv(run_dir / "curves.csv", ["episode", "step", "cluster", *CURVE_FIGURES])
+    live_losses = LiveCsv(run_dir / "losses.csv")
+    whole_fleet = {j.name for j in jobs if j.clusters is None}
+
+    def on_rows(job: str, curve_rows: list[dict[str, Any]], loss_rows: list[dict[str, Any]]) -> None:
+        # A job over the whole fleet has every cluster of an episode: its fleet row too.
+        extra = _fleet_curves(curve_rows, network) if job in whole_fleet else []
+        live_curves.append(curve_rows + extra)
+        live_losses.append(loss_rows)
+
+    progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
     try:
         results = backends.run_jobs(scenario, network, jobs, backend=backend, address=address,
-                                    resume=resume, progress=cb, tb_dir=tb_dir)
+                                    resume=resume, progress=progress, tb_dir=tb_dir, on_rows=on_rows)
     finally:
-        if prog is not None:
-            prog.stop()
-    train_s = time.perf_counter() - t_train
+        train_s = progress.stop()
     curves, losses, evals = _merge_results(results)
     write_csv(run_dir / "curves.csv", curves + _fleet_curves(curves, network),
               ["episode", "step", "cluster", *CURVE_FIGURES])
@@ -302,7 +308,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     if evals:
         write_csv(run_dir / "evals.csv", evals)
     if plots:
-        report.learning_curves(curves, run_dir / "plots" / "learning_curves.png")
+        report.learning_curves(curves + _fleet_curves(curves, network),
+                               run_dir / "plots" / "learning_curves.png", evals)
 
     statuses = {}
     messages = []
@@ -332,11 +339,11 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     seeds = scenario.eval.seed_list
     ok_jobs = [j for j, r in zip(jobs, results) if r.status == "done"]
     failed = [r for r in results if r.status != "done"]
-    trails = None
+    trails = batteries = None
     if not failed:
         res = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
                                   seeds, keep_trails=True)
-        trails = res.pop("trails")
+        trails, batteries = res.pop("trails"), res.pop("batteries")
         policy = res
     else:
         # Some clusters have no policy: evaluate the others, each on its own cluster.
@@ -375,14 +382,15 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     write_csv(run_dir / "clusters.csv", _cluster_table(scenario, policy, baselines, statuses))
 
     if plots:
-        _plots(scenario, network, policy, baselines, trails, run_dir / "plots")
+        _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")
     status = metrics["status"]
     write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
     code = 0 if status == "done" else EXIT_FAILED
     return RunOutcome(run_dir, status, code, metrics, messages, timing)
 
 
-def _plots(scenario: Scenario, network: Network, policy, baselines, trails, where: Path) -> None:
+def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
+           where: Path) -> None:
     from multiswipt import report
 
     if policy["clusters"]:
@@ -391,8 +399,9 @@ def _plots(scenario: Scenario, network: Network, policy, baselines, trails, wher
     report.fleet_top_view(network, trails, all_ids, where / "fleet_top_view.png")
     sizes = network.partition.sizes()
     focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
-    report.trajectory_3d(network, trails, all_ids, min(focus, network.n_uavs - 1),
-                         scenario.physics.altitude_m, where / "trajectory_3d.png")
+    p = scenario.physics
+    report.cluster_trajectory(network, trails, batteries, all_ids, min(focus, network.n_uavs - 1),
+                              p.battery_min_j, p.slot_s, where / "cluster_trajectory.png")
 
 
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
@@ -409,34 +418,66 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     run_dir, scenario = open_run(run_dir)
     info = read_json(run_dir / "run.json")
     if info.get("status") == "done":
-        raise UserError(f"{run_dir}: the run is already complete")
+        raise UserError(f"{run_dir}: the run is already complete; to train it further, add "
+                        f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)")
     check_agent(scenario)
-    return execute(scenario, run_dir, resume=True, **kwargs)
+    parent = info.get("parent")
+    return execute(scenario, run_dir, resume=True, parent=None if parent is None else Path(parent),
+                   **kwargs)
+
+
+def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> RunOutcome:
+    """Continue a run to a larger ``train.steps`` in a new run folder beside it (the parent is
+    only read): its checkpoints are copied, then training resumes from them, so the result equals
+    a run trained to the new budget from the start. ``run.json`` names the parent."""
+    import shutil
+
+    from multiswipt.config import load_scenario, parse_override
+    from multiswipt.orchestration.training import episodes_for
+
+    parent, old = open_run(parent)
+    keys = {".".join(parse_override(o)[0]) for o in overrides}
+    if keys != {"train.steps"}:
+        other = sorted(keys - {"train.steps"}) or ["(none)"]
+        raise UserError(f"--resume --set: only train.steps can change when continuing a run "
+                        f"(got {', '.join(other)})")
+    scenario = load_scenario(parent / "scenario.yaml", overrides)
+    horizon = scenario.physics.horizon_slots
+    if episodes_for(scenario.train.steps, horizon) <= episodes_for(old.train.steps, horizon):
+        raise UserError(f"--set train.steps={scenario.train.steps}: the run in {parent} already has "
+                        f"{old.train.steps} steps; give a larger budget to continue it")
+    if not (parent / "checkpoints").is_dir():
+        raise UserError(f"{parent}: no checkpoints to continue from")
+    check_agent(scenario)
+    run_dir = create_unique_dir(parent.parent, run_name(scenario))
+    atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
+    for name in ("partition.csv", "run.log"):
+        if (parent / name).exists():
+            shutil.copy2(parent / name, run_dir / name)
+    shutil.copytree(parent / "checkpoints", run_dir / "checkpoints")
+    return execute(scenario, run_dir, resume=True, parent=parent, **kwargs)
 
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
                   key: str = "eval") -> None:
     """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
     for the held-out evaluation, the margins."""
-    from rich.table import Table
+    from multiswipt.orchestration.tables import fitted_table
 
     ev = metrics.get(key)
     if not ev:
         return
-    table = Table(title=f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
-                        f"{metrics['n_terminals']} terminals, seeds "
-                        f"{_seed_range(ev['seeds'])})")
-    for col in ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"):
-        table.add_column(col, justify="right" if col != "policy" else "left")
-    rows = []
+    named = []
     if ev["policy"]["fleet"] is not None:
-        rows.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
-    rows += list((n, r["fleet"]) for n, r in ev["baselines"].items())
-    for name, f in rows:
-        table.add_row(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}",
-                      f"{f['final_energy_uj']:.1f}", f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}",
-                      f"{f['tasks_offloaded']:.0f}", f"{f['tasks_dropped']:.0f}")
-    console.print(table)
+        named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
+    named += list((n, r["fleet"]) for n, r in ev["baselines"].items())
+    rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
+             f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
+             f"{f['tasks_dropped']:.0f}") for name, f in named]
+    console.print(fitted_table(
+        console, f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
+                 f"{metrics['n_terminals']} terminals, seeds {_seed_range(ev['seeds'])})",
+        ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
     if key != "eval":
         return
     for name, m in (metrics.get("margins") or {}).items():

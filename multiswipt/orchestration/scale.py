@@ -3,7 +3,9 @@
 Writes ``<root>/<scenario>__scale__<algo>__<sharing>__s<seed>__<time>/`` with ``scaling.csv``
 (UAV count, seed, fleet and per-cluster figures, train wall seconds), one run folder per point
 under ``points/``, and plots of each figure against the UAV count with 95 % t-intervals computed
-from the seeds actually run. On the Ray backend every point is one Ray task.
+from the seeds actually run, clipped to each figure's range. On the local backend a short warm-up
+run comes first, so the first point's time has no start-up in it; on the Ray backend every point
+is one Ray task (and pays its process's start-up).
 """
 
 from __future__ import annotations
@@ -25,10 +27,15 @@ from multiswipt.orchestration.run_dir import (
 )
 from multiswipt.orchestration.training import STOP
 
-#: Figures plotted against the UAV count (column, label).
-PLOTTED = [("fleet_return", "fleet return"), ("fleet_mean_energy_uj", "fleet mean battery (uJ)"),
-           ("fleet_jain", "fleet Jain fairness"), ("fleet_energy_total_j", "fleet energy (J)"),
-           ("cluster_return_mean", "mean return per cluster"), ("train_wall_s", "training time (s)")]
+_ANY = (-np.inf, np.inf)
+_POSITIVE = (0.0, np.inf)
+#: Figures plotted against the UAV count (column, label, the range its interval is clipped to).
+PLOTTED = [("fleet_return", "fleet return (reward units)", _ANY),
+           ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
+           ("fleet_jain", "fleet Jain fairness", (0.0, 1.0)),
+           ("fleet_energy_total_j", "fleet energy (J)", _POSITIVE),
+           ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
+           ("train_wall_s", "training time (s)", _POSITIVE)]
 
 
 @dataclass
@@ -49,10 +56,26 @@ def parse_counts(text: str) -> list[int]:
     return sorted(set(counts))
 
 
-def point_scenario(scenario: Scenario, n_uavs: int, seed_offset: int) -> Scenario:
+def parse_seeds(text: str, first: int) -> list[int]:
+    """``--seeds``: a count (``"3"``: ``first``, ``first + 1``, ``first + 2``) or a
+    comma-separated list of training seeds (``"0,5,9"``)."""
+    try:
+        values = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise UserError(f"--seeds: {text!r} is neither a count nor a comma-separated list of seeds") from None
+    if "," not in text:
+        if len(values) != 1 or values[0] < 1:
+            raise UserError(f"--seeds: {text!r} needs a count >= 1 (or a list such as 0,5,9)")
+        return [first + k for k in range(values[0])]
+    if not values or min(values) < 0 or len(set(values)) != len(values):
+        raise UserError(f"--seeds: {text!r} needs distinct seeds >= 0")
+    return values
+
+
+def point_scenario(scenario: Scenario, n_uavs: int, seed: int) -> Scenario:
     data = scenario.model_dump(mode="json")
     data["fleet"]["n_uavs"] = n_uavs
-    data["train"]["seed"] = scenario.train.seed + seed_offset
+    data["train"]["seed"] = seed
     data["name"] = scenario.name
     return scenario_from_dict(data, source=f"scale point n={n_uavs}")
 
@@ -84,7 +107,32 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
     return row
 
 
-def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str | Path,
+def warm_up(scenario: Scenario) -> None:
+    """A short throw-away run in this process before the timed points, so that the first point's
+    training time holds none of the one-off start-up (compiled slot loaded, torch's first
+    forward and backward passes) the later points do not pay."""
+    import tempfile
+
+    from multiswipt.orchestration.policies import hyperparameter_names
+    from multiswipt.orchestration.run import start_run
+
+    horizon = scenario.physics.horizon_slots
+    data = scenario.model_dump(mode="json")
+    names = set(hyperparameter_names(scenario))
+    hp = dict(data["agent"]["hyperparameters"])
+    if "learning_starts" in names:
+        hp["learning_starts"] = horizon  # updates in the second episode
+    if "n_steps" in names:
+        hp.update(n_steps=horizon, batch_size=horizon)
+    data["agent"]["hyperparameters"] = hp
+    data["train"].update(steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False)
+    data["eval"].update(episodes=1, seeds=None, baselines=[])
+    with tempfile.TemporaryDirectory(prefix="multiswipt-warm-up-") as tmp:
+        start_run(scenario_from_dict(data, source="scale warm-up"), tmp, backend="local", quiet=True,
+                  plots=False)
+
+
+def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
     from multiswipt import report
@@ -94,7 +142,7 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
     too_many = [n for n in counts if n > n_terminals]
     if too_many:
         raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
-    points = [point_scenario(scenario, n, s) for n in counts for s in range(seeds)]
+    points = [point_scenario(scenario, n, s) for n in counts for s in seeds]
     check_agent(scenario)
     for n in counts:
         check_budget(scenario, n)
@@ -108,8 +156,10 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
     calls = [((p, str(points_dir)), {}) for p in points]
     progress = None
     if not quiet and console is not None:
-        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x {seeds} seed(s))")
+        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
+    if backend == "local":
+        warm_up(points[0])
     results = backends.run_points(scale_point, calls, backend, address)
     rows = []
     code = 0
