@@ -81,6 +81,25 @@ class PolicyMap:
             return self._learners[SHARED]
         return self._learners[BATCHED] if self.batched else self._learners[agent]
 
+    def set_learner(self, learner: Learner) -> None:
+        """Replace the one learner of a shared or batched map (same shape of members)."""
+        if not self.stacked:
+            raise ValueError("set_learner: the map holds one learner per agent")
+        key = SHARED if self.sharing == SHARED else BATCHED
+        old = self._learners[key]
+        if (learner.members, learner.num_envs) != (old.members, old.num_envs):
+            raise ValueError(f"set_learner: {learner.members} x {learner.num_envs} for "
+                             f"{old.members} x {old.num_envs}")
+        self._learners[key] = learner
+
+    def stack_obs(self, obs: dict[str, Any]) -> np.ndarray:
+        """The rows a shared or batched learner reads for ``obs`` (every agent, in order)."""
+        return np.stack([self._obs(a, obs[a]) for a in self.agent_ids])
+
+    def stack(self, d: dict[str, Any], what: str) -> np.ndarray:
+        """``{agent: value}`` as rows in agent order (every agent needed)."""
+        return self._stack(d, what)
+
     @property
     def stacked(self) -> bool:
         """Whether one learner takes every agent's rows in one call (shared or batched)."""

@@ -3,9 +3,11 @@
 Writes ``<root>/<scenario>__scale__<algo>__<sharing>__s<seed>__<time>/`` with ``scaling.csv``
 (UAV count, seed, fleet and per-cluster figures, train wall seconds), one run folder per point
 under ``points/``, and plots of each figure against the UAV count with 95 % t-intervals computed
-from the seeds actually run, clipped to each figure's range. On the local backend a short warm-up
-run comes first, so the first point's time has no start-up in it; on the Ray backend every point
-is one Ray task (and pays its process's start-up).
+from the seeds actually run, clipped to each figure's range. The seeds of one UAV count train
+together, as one batched learner over one env per seed (``seed_batch``), so their
+``train_wall_s`` is the batch's; each seed is still its own run folder. On the local backend a
+short warm-up run comes first, so the first count's time has no start-up in it; on the Ray backend
+every UAV count is one Ray task (and pays its process's start-up).
 """
 
 from __future__ import annotations
@@ -80,11 +82,18 @@ def point_scenario(scenario: Scenario, n_uavs: int, seed: int) -> Scenario:
     return scenario_from_dict(data, source=f"scale point n={n_uavs}")
 
 
-def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
-    """Run one point (a whole ``run`` on the local backend); its row of scaling.csv."""
-    from multiswipt.orchestration.run import start_run
+def scale_seeds(scenarios: list[Scenario], points_dir: str) -> list[dict[str, Any]]:
+    """The points of one UAV count, one per training seed, trained together as one batched
+    learner over one env per seed where the algorithm allows (``seed_batch``), each evaluated
+    as its own run; their rows of scaling.csv."""
+    from multiswipt.orchestration.seed_batch import run_seed_batch
 
-    outcome = start_run(scenario, points_dir, backend="local", quiet=True, plots=False)
+    outcomes = run_seed_batch(scenarios, points_dir, quiet=True, plots=False)
+    return [point_row(sc, o) for sc, o in zip(scenarios, outcomes, strict=True)]
+
+
+def point_row(scenario: Scenario, outcome: Any) -> dict[str, Any]:
+    """A point's row of scaling.csv from its run outcome."""
     m = outcome.metrics
     row: dict[str, Any] = {"n_uavs": scenario.fleet.n_uavs, "seed": scenario.train.seed,
                            "status": outcome.status, "run": outcome.run_dir.name,
@@ -153,14 +162,18 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
     points_dir = root / "points"
     points_dir.mkdir()
-    calls = [((p, str(points_dir)), {}) for p in points]
+    by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
+    calls = [((group, str(points_dir)), {}) for group in by_count]
     progress = None
     if not quiet and console is not None:
         console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
     if backend == "local":
         warm_up(points[0])
-    results = backends.run_points(scale_point, calls, backend, address)
+    per_count = backends.run_points(scale_seeds, calls, backend, address)
+    results: list[Any] = []
+    for group, res in zip(by_count, per_count):
+        results += res if isinstance(res, list) else [res] * len(group)
     rows = []
     code = 0
     for p, r in zip(points, results):

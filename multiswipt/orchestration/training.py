@@ -147,7 +147,14 @@ def _set_global_rng_state(state: dict[str, Any]) -> None:
     torch.set_rng_state(state["torch"])
 
 
-def _finite(losses: dict[str, float]) -> tuple[bool, str]:
+def accumulate(sums: dict[str, float], counts: dict[str, int], losses: dict[str, float]) -> None:
+    """Add an update's losses to an episode's running sums."""
+    for k, v in losses.items():
+        sums[k] = sums.get(k, 0.0) + v
+        counts[k] = counts.get(k, 0) + 1
+
+
+def finite(losses: dict[str, float]) -> tuple[bool, str]:
     for k, v in losses.items():
         if not math.isfinite(v):
             return False, f"{k} = {v}"
@@ -235,46 +242,70 @@ class Trainer:
     def run(self) -> JobResult:
         r = self.result
         t0 = time.perf_counter() - r.wall_s
-        total = self.n_episodes * self.horizon
         if self.on_rows is not None and r.curves:
             self.on_rows(self.job.name, r.curves, r.losses)  # the rows of a resumed checkpoint
-        if r.episodes >= self.n_episodes:
-            r.status = "done"
-            return r
         while r.episodes < self.n_episodes:
-            n_curves, n_losses = len(r.curves), len(r.losses)
+            n_rows = (len(r.curves), len(r.losses))
             ok, why = self._episode()
             r.wall_s = time.perf_counter() - t0
             if not ok:
-                r.status = "failed"
-                r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
-                             "stopped, the last good checkpoint is kept")
+                self.fail(why)
                 return r
-            r.episodes += 1
-            r.steps += self.horizon
-            if self.eval_every and r.episodes % self.eval_every == 0:
-                self._evaluate()
-            if self.on_rows is not None:
-                self.on_rows(self.job.name, r.curves[n_curves:], r.losses[n_losses:])
-            if self.progress is not None:
-                self.progress(self.job.name, r.steps, total, r.curves[-1]["return"])
-            last = r.episodes >= self.n_episodes
-            if last or self.stop or (self.ckpt_every and r.episodes % self.ckpt_every == 0):
-                self.save_checkpoint()
-            if self.stop and not last:
-                r.status = "interrupted"
-                r.message = f"{self.job.name}: stopped by signal after episode {r.episodes}"
+            if self.after_episode(n_rows):
                 return r
-        r.status = "done"
+        return self.finish()
+
+    def fail(self, why: str) -> None:
+        r = self.result
+        r.status = "failed"
+        r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
+                     "stopped, the last good checkpoint is kept")
+
+    def finish(self) -> JobResult:
+        self.result.status = "done"
         if self.tb is not None:
             self.tb.close()
-        return r
+        return self.result
+
+    def policy_due(self) -> bool:
+        """Whether the episode under way ends with an evaluation or a checkpoint (so the
+        policy map must hold the current policy then)."""
+        e = self.result.episodes + 1
+        return bool(e >= self.n_episodes or self.stop
+                    or (self.eval_every and e % self.eval_every == 0)
+                    or (self.ckpt_every and e % self.ckpt_every == 0))
+
+    def after_episode(self, n_rows: tuple[int, int]) -> bool:
+        """The bookkeeping of a finished episode (counters, evaluation, rows, progress,
+        checkpoint); True when a stop signal ends the job here, as ``interrupted``."""
+        r = self.result
+        r.episodes += 1
+        r.steps += self.horizon
+        if self.eval_every and r.episodes % self.eval_every == 0:
+            self._evaluate()
+        if self.on_rows is not None:
+            self.on_rows(self.job.name, r.curves[n_rows[0]:], r.losses[n_rows[1]:])
+        if self.progress is not None:
+            self.progress(self.job.name, r.steps, self.n_episodes * self.horizon,
+                          r.curves[-1]["return"])
+        last = r.episodes >= self.n_episodes
+        if last or self.stop or (self.ckpt_every and r.episodes % self.ckpt_every == 0):
+            self.save_checkpoint()
+        if self.stop and not last:
+            r.status = "interrupted"
+            r.message = f"{self.job.name}: stopped by signal after episode {r.episodes}"
+            return True
+        return False
+
+    def reset_episode(self) -> dict:
+        """Reset the env for the next training episode (the paper's fixed seed, or a fresh one)."""
+        tr = self.scenario.train
+        seed = tr.reset_seed if tr.reset_seed is not None else episode_seed(tr.seed, self.result.episodes)
+        return self.env.reset(seed=seed)[0]
 
     def _episode(self) -> tuple[bool, str]:
         env, pm = self.env, self.pm
-        tr = self.scenario.train
-        seed = tr.reset_seed if tr.reset_seed is not None else episode_seed(tr.seed, self.result.episodes)
-        obs, _ = env.reset(seed=seed)
+        obs = self.reset_episode()
         start = True
         sums: dict[str, float] = {}
         counts: dict[str, int] = {}
@@ -285,13 +316,17 @@ class Trainer:
             pm.observe(obs, actions, rewards, next_obs, terms, truncs)
             losses = pm.update()
             if losses:
-                ok, why = _finite(losses)
+                ok, why = finite(losses)
                 if not ok:
                     return False, why
-                for k, v in losses.items():
-                    sums[k] = sums.get(k, 0.0) + v
-                    counts[k] = counts.get(k, 0) + 1
+                accumulate(sums, counts, losses)
             obs = next_obs
+        self.record_episode(sums, counts)
+        return True, ""
+
+    def record_episode(self, sums: dict[str, float], counts: dict[str, int]) -> None:
+        """Curves (per cluster) and mean losses of the episode just played, and TensorBoard."""
+        env = self.env
         ep = self.result.episodes
         per = env.core.metrics.clusters()
         for n, c in enumerate(env.core.cluster_ids.tolist()):
@@ -309,7 +344,6 @@ class Trainer:
             self.tb.add_scalar("charts/mean_energy_uj", fleet["mean_energy_uj"], step)
             for k in sums:
                 self.tb.add_scalar(k, sums[k] / counts[k], step)
-        return True, ""
 
     def _evaluate(self) -> None:
         from multiswipt.orchestration.evaluation import evaluate_controller

@@ -1,0 +1,183 @@
+"""Training seeds of one configuration together: one batched learner over K worlds.
+
+K scenarios that differ only in ``train.seed`` (the seeds of a ``scale`` point or of a study
+configuration) train as one batched learner (``agents``: a member per seed, or per seed and
+cluster for independent policies) over K fleet envs stepped together, one act and one update for
+all of them per slot. Each seed keeps its own learner seed, training episodes and evaluation, so
+its numbers are those of its lone run up to float rounding (``docs/AGENTS.md``: batched members
+match lone learners to 1e-5). Each seed ends as an ordinary run folder: the batch writes the
+seed's checkpoints (its members, selected with their exact state) and then evaluates it as a
+resumed run with nothing left to train, so ``evaluate``, plots and reports treat it like any run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.config import Scenario, scenario_to_yaml
+from multiswipt.network import Network, build_network
+from multiswipt.orchestration.policies import check_agent, check_budget
+from multiswipt.orchestration.run_dir import (
+    atomic_write_text,
+    create_unique_dir,
+    run_name,
+    write_json,
+)
+from multiswipt.orchestration.training import STOP, Job, Trainer, accumulate, finite
+
+
+def batchable(scenarios: list[Scenario]) -> bool:
+    """Whether these scenarios can train as one batch: more than one, the same configuration
+    but for ``train.seed``, an algorithm with batched members and one training job each."""
+    from agents import supports_members
+
+    if len(scenarios) < 2:
+        return False
+    first = scenarios[0]
+
+    def key(sc: Scenario) -> dict[str, Any]:
+        d = sc.model_dump(mode="json")
+        d["train"].pop("seed")
+        return d
+
+    return (first.agent.learned and supports_members(first.agent.algorithm)
+            and (first.agent.sharing == "shared" or first.train.jobs == 1)
+            and all(key(sc) == key(first) for sc in scenarios[1:]))
+
+
+class SeedBatch:
+    """K trainers (one job each) whose learners train as members of one batched learner."""
+
+    def __init__(self, scenarios: list[Scenario], network: Network, jobs: list[Job],
+                 progress: Callable[[str, int, int, float], None] | None = None) -> None:
+        from agents import make_learner
+        from agents.config import config_to_dict
+
+        self.trainers = [Trainer(sc, network, job, progress=progress)
+                         for sc, job in zip(scenarios, jobs, strict=True)]
+        lone = [t.pm.learner_for(t.agents[0]) for t in self.trainers]
+        first = lone[0]
+        self.per_seed = first.members  # members of each seed: 1 (shared) or one per cluster
+        self.learner = make_learner(
+            first.algo, first.observation_space, first.action_space, num_envs=first.num_envs,
+            profile=first.profile, overrides=config_to_dict(first.config),
+            members=len(lone) * self.per_seed, seeds=[s for lr in lone for s in lr.seeds])
+        self.horizon = self.trainers[0].horizon
+
+    def _members(self, k: int) -> list[int]:
+        return list(range(k * self.per_seed, (k + 1) * self.per_seed))
+
+    def _episode(self) -> tuple[bool, str]:
+        trainers, learner = self.trainers, self.learner
+        obs = [t.reset_episode() for t in trainers]
+        sums: list[dict[str, float]] = [{} for _ in trainers]
+        counts: list[dict[str, int]] = [{} for _ in trainers]
+        start = True
+        for _ in range(self.horizon):
+            rows = np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, obs)])
+            actions = learner.act(rows, deterministic=False,
+                                  episode_start=np.full(len(rows), start))
+            start = False
+            steps = []
+            for k, t in enumerate(trainers):
+                part = actions[k * len(t.agents):(k + 1) * len(t.agents)]
+                steps.append(t.env.step(dict(zip(t.agents, part, strict=True))))
+            nxt = [s[0] for s in steps]
+            learner.observe(
+                rows, actions,
+                np.concatenate([t.pm.stack(s[1], "rewards") for t, s in zip(trainers, steps)]),
+                np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, nxt)]),
+                np.concatenate([t.pm.stack(s[2], "terminations") for t, s in zip(trainers, steps)]),
+                np.concatenate([t.pm.stack(s[3], "truncations") for t, s in zip(trainers, steps)]),
+            )
+            losses = learner.update()
+            if losses:
+                ok, why = finite(losses)
+                if not ok:
+                    return False, why
+                for k, t in enumerate(trainers):
+                    accumulate(sums[k], counts[k], self._seed_losses(losses, k, t.agents))
+            obs = nxt
+        for t, s, c in zip(trainers, sums, counts, strict=True):
+            t.record_episode(s, c)
+        return True, ""
+
+    def _seed_losses(self, losses: dict[str, float], k: int, agents: list[str]) -> dict[str, float]:
+        """Seed k's losses with the keys its lone policy map would report."""
+        out = {}
+        for i, m in enumerate(self._members(k)):
+            prefix = f"{m}/"
+            for key, value in losses.items():
+                if key.startswith(prefix):
+                    rest = key[len(prefix):]
+                    out[rest if self.per_seed == 1 else f"{agents[i]}/{rest}"] = value
+        return out
+
+    def run(self) -> list[Any]:
+        """Train every seed to its budget (or to a stop); each trainer's result."""
+        t0 = time.perf_counter()
+        trainers = self.trainers
+        while trainers[0].result.episodes < trainers[0].n_episodes:
+            marks = [(len(t.result.curves), len(t.result.losses)) for t in trainers]
+            ok, why = self._episode()
+            wall = time.perf_counter() - t0
+            for t in trainers:
+                t.result.wall_s = wall  # the batch's wall time: every seed trained in it
+            if not ok:
+                for t in trainers:
+                    t.fail(why)
+                return [t.result for t in trainers]
+            stopped = False
+            for k, (t, mark) in enumerate(zip(trainers, marks, strict=True)):
+                if t.policy_due():
+                    t.pm.set_learner(self.learner.select(self._members(k)))
+                stopped |= t.after_episode(mark)
+            if stopped:
+                return [t.result for t in trainers]
+        return [t.finish() for t in trainers]
+
+
+def run_seed_batch(scenarios: list[Scenario], out_root: str | Path, *, quiet: bool = True,
+                   console=None, plots: bool = True,
+                   progress: Callable[[str, int, int, float], None] | None = None) -> list[Any]:
+    """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
+    one after another, and evaluate each as its own run folder; the run outcomes, in order."""
+    from multiswipt.orchestration.run import make_jobs, resume_run, start_run
+
+    if not batchable(scenarios):
+        return [start_run(sc, out_root, quiet=quiet, console=console, plots=plots)
+                for sc in scenarios]
+    network = build_network(scenarios[0])
+    run_dirs, jobs = [], []
+    for sc in scenarios:
+        check_agent(sc)
+        check_budget(sc, sc.fleet.n_uavs)
+        run_dir = create_unique_dir(out_root, run_name(sc))
+        atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
+        write_json(run_dir / "run.json", {"scenario": sc.name, "algorithm": sc.agent.algorithm,
+                                          "sharing": sc.agent.sharing, "status": "running",
+                                          "seed_batch": len(scenarios)})
+        run_dirs.append(run_dir)
+        (job,) = make_jobs(sc, run_dir, network)
+        jobs.append(job)
+    results = SeedBatch(scenarios, network, jobs, progress=progress).run()
+    if STOP or any(r.status != "done" for r in results):
+        # the seeds keep their checkpoints; ``run --resume`` continues each one alone
+        return [resume_run(d, quiet=quiet, console=console, plots=plots) if r.status == "done"
+                else _unfinished(d, r) for d, r in zip(run_dirs, results, strict=True)]
+    return [resume_run(d, quiet=quiet, console=console, plots=plots) for d in run_dirs]
+
+
+def _unfinished(run_dir: Path, result: Any) -> Any:
+    from multiswipt.orchestration.run import EXIT_FAILED, EXIT_INTERRUPTED, RunOutcome
+
+    status = result.status
+    write_json(run_dir / "run.json", {"status": status, "messages": [result.message],
+                                      "seed_batch": True})
+    code = EXIT_INTERRUPTED if status == "interrupted" else EXIT_FAILED
+    return RunOutcome(run_dir, status, code, {"status": status}, [result.message], {})
