@@ -1,7 +1,7 @@
 """Speed of the agents: KAN layer, SAC against stable-baselines3, milliseconds per update.
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
-    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles,members
+    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles,members,fleet,seeds
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
 process CPU time (medians), which other work on a shared machine disturbs less than wall time.
@@ -233,10 +233,11 @@ def bench_shared() -> None:
         print(f"| {n} | {row[0]:.2f} | {row[1]:.2f} |")
 
 
-def _filled_members(algo: str, members: int, fill: int = 1024):
+def _filled_members(algo: str, members: int, fill: int = 1024, window: int | None = None):
     """A batched learner of ``members`` members (cpu profile, batch 256), each buffer filled."""
+    extra = {} if window is None else {"window": window}
     learner = make_learner(algo, OBS, ACT, num_envs=1, members=members,
-                           seeds=list(range(members)), overrides={"learning_starts": 0},
+                           seeds=list(range(members)), overrides={"learning_starts": 0, **extra},
                            horizon=HORIZON)
     rng = np.random.default_rng(0)
     for i in range(fill):
@@ -255,16 +256,85 @@ def bench_members(ks: tuple[int, ...] = (1, 4, 16, 64)) -> None:
     print("| learner | K | batched ms per update | K lone updates ms | batched / one lone | "
           "speed-up |")
     print("|---|---|---|---|---|---|")
-    for algo, label in (("sac", "SAC"), ("sac_sk", "SAC-SK")):
-        one = ms_per_update(_filled_members(algo, 1), n=10)
+    for algo, label, window in (("sac", "SAC", None), ("sac_sk", "SAC-SK, window 1", 1),
+                                ("sac_sk", "SAC-SK (default window)", None)):
+        one = ms_per_update(_filled_members(algo, 1, window=window), n=10)
         for k in ks:
-            batched = one if k == 1 else ms_per_update(_filled_members(algo, k), n=5)
+            batched = one if k == 1 else ms_per_update(_filled_members(algo, k, window=window),
+                                                       n=5)
             print(f"| {label} | {k} | {batched:.1f} | {k * one:.1f} | {batched / one:.2f}x | "
                   f"{k * one / batched:.1f}x |", flush=True)
 
 
+def _wall(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def bench_fleet(steps: int = 600) -> None:
+    """Training wall time on ``large_area`` (six clusters): six independent SAC-SK learners (one
+    batched learner) against one shared learner, the same env steps, local backend."""
+    import tempfile
+
+    from multiswipt.config import load_scenario
+    from multiswipt.network import build_network
+    from multiswipt.orchestration.training import Job, run_job
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    print(f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
+          "per UAV, learning from step 60, wall seconds of training)")
+    print("| sharing | wall s | vs shared |")
+    print("|---|---|---|")
+    times = {}
+    for sharing in ("shared", "independent", "shared", "independent"):
+        sc = load_scenario(root / "scenarios" / "large_area.yaml", [
+            f"train.steps={steps}", "train.eval_interval=0", "train.checkpoint_interval=0",
+            f"agent.sharing={sharing}",
+            "agent.hyperparameters={learning_starts: 360}" if sharing == "shared"
+            else "agent.hyperparameters={learning_starts: 60}"])
+        net = build_network(sc)
+        with tempfile.TemporaryDirectory() as tmp:
+            job = Job("fleet", None if sharing == "shared" else list(range(net.n_uavs)), 0, tmp)
+            times.setdefault(sharing, []).append(_wall(lambda sc=sc, net=net, job=job: run_job(
+                sc, net, job)))
+    shared = min(times["shared"])
+    for k, v in times.items():
+        print(f"| {k} | {min(v):.1f} | {min(v) / shared:.2f}x |")
+
+
+def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
+    """Wall time of ``n_seeds`` training seeds of SAC-SK on ``paper_uniform`` trained as one
+    batch (``seed_batch``) against one seed alone, training and evaluation included."""
+    import tempfile
+
+    from multiswipt.config import load_scenario
+    from multiswipt.orchestration.run import start_run
+    from multiswipt.orchestration.scale import point_scenario
+    from multiswipt.orchestration.seed_batch import run_seed_batch
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    sc = load_scenario(root / "scenarios" / "paper_uniform.yaml", [
+        "agent.profile=cpu", f"train.steps={steps}", "train.eval_interval=0",
+        "train.checkpoint_interval=0", "agent.hyperparameters={learning_starts: 300}"])
+    seeds = [point_scenario(sc, 1, s) for s in range(n_seeds)]
+    print(f"\n## {n_seeds} seeds of SAC-SK (cpu) on paper_uniform, {steps} steps each: one batch "
+          "against one seed (wall seconds, training and evaluation)")
+    with tempfile.TemporaryDirectory() as tmp:
+        one = min(_wall(lambda: start_run(seeds[0], tmp, quiet=True, plots=False))
+                  for _ in range(2))
+        batch = _wall(lambda: run_seed_batch(seeds, tmp, quiet=True, plots=False))
+        lone = _wall(lambda: [start_run(s, tmp, quiet=True, plots=False) for s in seeds])
+    print("| what | wall s | vs one seed |")
+    print("|---|---|---|")
+    print(f"| one seed | {one:.1f} | 1.00x |")
+    print(f"| {n_seeds} seeds, one batch | {batch:.1f} | {batch / one:.2f}x |")
+    print(f"| {n_seeds} seeds, one after another | {lone:.1f} | {lone / one:.2f}x |")
+
+
 SECTIONS = {"kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
-            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared, "members": bench_members}
+            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared, "members": bench_members,
+            "fleet": bench_fleet, "seeds": bench_seeds}
 
 
 def main() -> None:
