@@ -5,12 +5,17 @@ config, seed) and its ``state_dict`` (networks, targets, optimizers, temperature
 counters, act-time windows, rollout state). The replay buffer, when included, goes to a file of
 its own beside it (``path + ".buffer.npz"``). Both are written to a temporary file first and moved
 into place with ``os.replace``, so a crash never leaves a half-written checkpoint.
+
+Loading never executes code: the checkpoint holds tensors and plain data only (numpy arrays are
+stored as tensors and given back as arrays) and is read with ``torch.load(weights_only=True)``;
+the buffer is read with ``np.load(allow_pickle=False)``. Anything else is a ``CheckpointError``.
 """
 
 from __future__ import annotations
 
 import abc
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +24,71 @@ import numpy as np
 import torch
 
 from agents.config import config_to_dict
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be used; the message is one line naming the file."""
+
+
+#: Marks a numpy array (or numpy scalar) stored as a tensor, so loading gives back numpy.
+_NDARRAY, _NPSCALAR = "__ndarray__", "__npscalar__"
+
+
+def to_plain(obj: Any) -> Any:
+    """``obj`` with numpy arrays and scalars replaced by marked tensors (``weights_only``-safe)."""
+    if isinstance(obj, np.ndarray):
+        if obj.dtype == object:
+            raise TypeError("checkpoint: object arrays cannot be stored")
+        return {_NDARRAY: torch.from_numpy(np.ascontiguousarray(obj).copy())}
+    if isinstance(obj, np.generic):
+        return {_NPSCALAR: torch.from_numpy(np.asarray(obj).reshape(1).copy())}
+    if isinstance(obj, dict):
+        return {k: to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(to_plain(v) for v in obj)
+    return obj
+
+
+def from_plain(obj: Any) -> Any:
+    """The inverse of ``to_plain``."""
+    if isinstance(obj, dict):
+        if len(obj) == 1 and _NDARRAY in obj:
+            return obj[_NDARRAY].numpy().copy()
+        if len(obj) == 1 and _NPSCALAR in obj:
+            return obj[_NPSCALAR].numpy()[0]
+        return {k: from_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(from_plain(v) for v in obj)
+    return obj
+
+
+def load_plain(path: str | os.PathLike, map_location: str | None = None) -> Any:
+    """A ``torch.save`` file of tensors and plain data; anything that would run code is refused."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch warns about foreign pickle protocols
+            return from_plain(torch.load(path, map_location=map_location, weights_only=True))
+    except FileNotFoundError:
+        raise CheckpointError(f"{path}: missing") from None
+    except Exception as err:  # the unpickler, zip and storage readers raise many types
+        # The weights-only unpickler names the global it would have had to import.
+        what = ("refused: it holds objects other than tensors and plain data (loading them could "
+                "run code)" if "Unsupported global" in str(err) else
+                "corrupt checkpoint (not a file of tensors and plain data)")
+        raise CheckpointError(f"{path}: {what}") from None
+
+
+def load_arrays(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The arrays of an ``.npz`` file; pickled objects inside are refused."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("not an npz archive")
+            return {k: data[k] for k in data.files}
+    except Exception as err:  # zip, npy-header and pickle refusals raise many types
+        what = ("refused: it holds pickled objects (loading them could run code)" if "pickle" in str(err)
+                else "corrupt array file (not an npz archive of plain arrays)")
+        raise CheckpointError(f"{path}: {what}") from None
 
 
 def buffer_path(path: str | os.PathLike) -> Path:
@@ -54,7 +124,9 @@ class _HybridMethod:
 
 def _load(target: Any, path: str | os.PathLike, map_location: str | None = None) -> Learner:
     """Restore a checkpoint (and its replay buffer when its file exists)."""
-    ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    ckpt = load_plain(path, map_location=map_location)
+    if not isinstance(ckpt, dict) or not {"meta", "state"} <= set(ckpt):
+        raise CheckpointError(f"{path}: not a learner checkpoint (no meta and state)")
     if isinstance(target, type):
         from agents import make_learner
 
@@ -69,8 +141,7 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
     target.load_state_dict(ckpt["state"])
     bpath = buffer_path(path)
     if bpath.exists() and target.has_buffer:
-        with np.load(bpath) as data:
-            target.buffer_load_state_dict(dict(data))
+        target.buffer_load_state_dict(load_arrays(bpath))
     return target
 
 
@@ -162,7 +233,7 @@ class Learner(abc.ABC):
             "act_low": self.act_low, "act_high": self.act_high,
         }
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        atomic_torch_save({"meta": meta, "state": self.state_dict()}, path)
+        atomic_torch_save(to_plain({"meta": meta, "state": self.state_dict()}), path)
         if include_buffer and self.has_buffer:
             atomic_savez(self.buffer_state_dict(), buffer_path(path))
 

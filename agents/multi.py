@@ -21,7 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.base import Learner
+from agents.base import CheckpointError, Learner
 
 SHARED = "shared"
 
@@ -168,7 +168,13 @@ class PolicyMap:
     def load(self, directory: str | os.PathLike) -> PolicyMap:
         """Restore every learner (and buffers saved beside them) from ``directory``."""
         directory = Path(directory)
-        meta = json.loads((directory / "policy_map.json").read_text())
+        path = directory / "policy_map.json"
+        try:
+            meta = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            raise CheckpointError(f"{path}: corrupt checkpoint (not valid JSON)") from None
+        if not isinstance(meta, dict) or not {"sharing", "agent_ids"} <= set(meta):
+            raise CheckpointError(f"{path}: corrupt checkpoint (no sharing and agent_ids)")
         if meta["sharing"] != self.sharing or meta["agent_ids"] != self.agent_ids:
             raise ValueError(f"{directory}: sharing or agents differ from this policy map")
         for k, lr in self._learners.items():

@@ -104,10 +104,22 @@ def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], o
                     action_space):
     """A policy map restored from a checkpoint folder, with one-line errors."""
     pm = make_policy_map(scenario, agent_ids, obs_space, action_space, seed=0)
-    if not (directory / "policy_map.json").exists():
+    return restore_policy_map(pm, directory)
+
+
+def restore_policy_map(pm, directory: Path):
+    """Load the checkpoint folder ``directory`` into ``pm``, with one-line errors.
+
+    Checkpoint files are read as data only (``agents.base.load_plain``); a file that holds
+    anything else is refused with its name."""
+    from agents.base import CheckpointError
+
+    if not (directory / "policy_map.json").is_file():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
     try:
         pm.load(directory)
-    except Exception as err:  # torch/pickle/zip/json raise many types on a damaged file
+    except CheckpointError as err:
+        raise UserError(str(err)) from None
+    except Exception as err:  # json/state-dict mismatches raise many types on a damaged file
         raise UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})") from None
     return pm

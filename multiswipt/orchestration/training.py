@@ -13,7 +13,6 @@ cluster simulated alone), in whole episodes of T slots.
 from __future__ import annotations
 
 import math
-import pickle
 import random
 import signal
 import time
@@ -28,6 +27,7 @@ from multiswipt.config import Scenario
 from multiswipt.metrics import FIGURES
 from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError, latest_dir, replace_dir, write_json
+from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
 CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "mean_energy_uj",
@@ -196,7 +196,7 @@ class Trainer:
             r = self.result
             state = {"episodes": r.episodes, "steps": r.steps, "wall_s": r.wall_s, "curves": r.curves,
                      "losses": r.losses, "evals": r.evals, "rng": _global_rng_state()}
-            (tmp / "trainer.pkl").write_bytes(pickle.dumps(state))
+            write_trainer_state(tmp, state)
             write_json(tmp / "trainer.json", {"job": self.job.name, "clusters": self.job.clusters,
                                               "episodes": r.episodes, "steps": r.steps,
                                               "of_episodes": self.n_episodes})
@@ -210,17 +210,17 @@ class Trainer:
         where = None if final is None else latest_dir(final)
         if where is None:
             return False
-        if not (where / "trainer.pkl").exists():
-            raise UserError(f"{where}: corrupt checkpoint (no trainer.pkl)")
+        state = read_trainer_state(where)
+        from multiswipt.orchestration.policies import restore_policy_map
+
+        restore_policy_map(self.pm, where)
         try:
-            state = pickle.loads((where / "trainer.pkl").read_bytes())
-            self.pm.load(where)
-        except Exception as err:
-            raise UserError(f"{where}: corrupt checkpoint ({err.__class__.__name__})") from None
+            _set_global_rng_state(state["rng"])
+        except (TypeError, ValueError, RuntimeError):
+            raise UserError(f"{where}: corrupt trainer state (rng)") from None
         r = self.result
         r.episodes, r.steps, r.wall_s = state["episodes"], state["steps"], state["wall_s"]
         r.curves, r.losses, r.evals = state["curves"], state["losses"], state["evals"]
-        _set_global_rng_state(state["rng"])
         return True
 
     # -- the loop --------------------------------------------------------------------------
