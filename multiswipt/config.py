@@ -25,6 +25,24 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=False, allow_inf_nan=False)
 
 
+#: Most terminals (and UAVs) a scenario may place: layouts and k-means are sized for thousands.
+MAX_TERMINALS = 100_000
+#: Largest seed: numpy's legacy generator and scikit-learn take seeds below 2**32.
+MAX_SEED = 2**32 - 1
+#: Largest coordinate magnitude (m): distances stay far from overflow in every formula.
+MAX_COORD_M = 1e7
+#: Most cells of the Poisson-disk background grid (area / spacing^2 * 2).
+MAX_GRID_CELLS = 4_000_000
+
+
+def _shown(value: Any) -> str:
+    """A value from the file as a message may show it (never a long or odd string)."""
+    from multiswipt.yaml_safe import shown_key
+
+    text = shown_key(value)
+    return repr(value) if text == str(value) else "(the given value)"
+
+
 def _field_error(field: str, message: str) -> ValueError:
     # The '@field:' prefix lets the formatter append the field to the section's key path.
     return ValueError(f"@{field}: {message}")
@@ -33,48 +51,48 @@ def _field_error(field: str, message: str) -> ValueError:
 class PhysicsConfig(_Section):
     """The system model's parameters (MODEL_NOTES; paper Table II)."""
 
-    altitude_m: float = Field(5.0, gt=0, description="UAV altitude H (table: 5 m; text: 10 m)")
-    slot_s: float = Field(1.0, gt=0, description="slot length tau")
-    horizon_slots: int = Field(30, ge=1, description="slots per episode T")
-    max_speed_mps: float = Field(30.0, gt=0, description="v_max")
-    carrier_hz: float = Field(2.4e9, gt=0, description="carrier frequency f_c")
-    los_a: float = Field(4.88, gt=0, description="LoS probability parameter a1")
-    los_b: float = Field(0.43, gt=0, description="LoS probability parameter b1")
-    eta_los_db: float = Field(0.1, ge=0, description="additional LoS loss")
-    eta_nlos_db: float = Field(21.0, ge=0, description="additional NLoS loss")
+    altitude_m: float = Field(5.0, gt=0, le=1e4, description="UAV altitude H (table: 5 m; text: 10 m)")
+    slot_s: float = Field(1.0, ge=1e-6, le=3600, description="slot length tau")
+    horizon_slots: int = Field(30, ge=1, le=1_000_000, description="slots per episode T")
+    max_speed_mps: float = Field(30.0, gt=0, le=1000, description="v_max")
+    carrier_hz: float = Field(2.4e9, ge=1e3, le=1e12, description="carrier frequency f_c")
+    los_a: float = Field(4.88, gt=0, le=1e3, description="LoS probability parameter a1")
+    los_b: float = Field(0.43, gt=0, le=1e3, description="LoS probability parameter b1")
+    eta_los_db: float = Field(0.1, ge=0, le=300, description="additional LoS loss")
+    eta_nlos_db: float = Field(21.0, ge=0, le=300, description="additional NLoS loss")
     beamwidth_rad: float = Field(math.pi / 6, description="half-power beamwidth beta, in (0, pi/2)")
-    antenna_gain_constant: float = Field(2.28, gt=0, description="G = constant / beta^2 inside the beam")
+    antenna_gain_constant: float = Field(2.28, gt=0, le=1e6, description="G = constant / beta^2 inside the beam")
     noise_density_dbm_per_hz: float = Field(-174.0, description="thermal noise density")
-    bandwidth_hz: float = Field(1e6, gt=0, description="bandwidth B")
-    uav_transmit_power_w: float = Field(40.0, gt=0, description="P_tran")
-    terminal_transmit_power_w: float = Field(0.1, gt=0, description="P_i")
+    bandwidth_hz: float = Field(1e6, ge=1, le=1e12, description="bandwidth B")
+    uav_transmit_power_w: float = Field(40.0, gt=0, le=1e6, description="P_tran")
+    terminal_transmit_power_w: float = Field(0.1, gt=0, le=1e6, description="P_i")
     power_split: float = Field(0.8, gt=0, le=1, description="PS ratio eta (fraction to EH)")
-    min_rate_bps: float = Field(22e6, ge=0, description="R_min on both links")
-    harvest_max_w: float = Field(0.024, gt=0, description="P_max of the logistic harvester")
-    harvest_a: float = Field(150.0, gt=0, description="logistic steepness a2 (1/W)")
-    harvest_b_w: float = Field(0.014, ge=0, description="logistic midpoint b2")
+    min_rate_bps: float = Field(22e6, ge=0, le=1e15, description="R_min on both links")
+    harvest_max_w: float = Field(0.024, gt=0, le=1e6, description="P_max of the logistic harvester")
+    harvest_a: float = Field(150.0, gt=0, le=1e6, description="logistic steepness a2 (1/W)")
+    harvest_b_w: float = Field(0.014, ge=0, le=1e6, description="logistic midpoint b2")
     task_probability: float = Field(0.5, ge=0, le=1, description="Bernoulli task arrival per slot")
-    task_bits: float = Field(1e3, gt=0, description="task size D")
-    cycles_per_bit: float = Field(100.0, gt=0, description="computation density C")
-    uplink_overhead_bits: float = Field(100.0, ge=0, description="delta_up")
-    downlink_bits: float = Field(1e3, ge=0, description="downlink data D_r")
-    downlink_overhead_bits: float = Field(100.0, ge=0, description="delta_down")
-    uav_cpu_hz: float = Field(5e9, gt=0, description="f_u")
-    terminal_cpu_hz: float = Field(1e9, gt=0, description="f_i")
-    capacitance: float = Field(1e-28, gt=0, description="effective capacitance k")
-    cpu_exponent: float = Field(3.0, gt=0, description="nu")
-    reserve_j: float = Field(10e-6, ge=0, description="energy reserve delta_e")
-    daily_drain_w: float = Field(50e-6, ge=0, description="daily consumption dE1 (per second)")
-    battery_max_j: float = Field(800e-6, gt=0, description="E_max (the table swaps E_max and E_min)")
-    battery_min_j: float = Field(5e-6, ge=0, description="E_min")
-    blade_power_w: float = Field(79.86, ge=0, description="P0, blade profile power in hover")
-    induced_power_w: float = Field(88.63, ge=0, description="P_ind, induced power in hover")
-    tip_speed_mps: float = Field(120.0, gt=0, description="U_tip")
-    hover_induced_velocity_mps: float = Field(4.03, gt=0, description="v0")
-    fuselage_drag_ratio: float = Field(0.6, ge=0, description="d0")
-    air_density_kg_m3: float = Field(1.225, gt=0, description="rho")
-    rotor_solidity: float = Field(0.05, gt=0, description="s")
-    rotor_disc_area_m2: float = Field(0.503, gt=0, description="A")
+    task_bits: float = Field(1e3, ge=1, le=1e12, description="task size D")
+    cycles_per_bit: float = Field(100.0, gt=0, le=1e9, description="computation density C")
+    uplink_overhead_bits: float = Field(100.0, ge=0, le=1e12, description="delta_up")
+    downlink_bits: float = Field(1e3, ge=0, le=1e12, description="downlink data D_r")
+    downlink_overhead_bits: float = Field(100.0, ge=0, le=1e12, description="delta_down")
+    uav_cpu_hz: float = Field(5e9, ge=1, le=1e15, description="f_u")
+    terminal_cpu_hz: float = Field(1e9, ge=1, le=1e15, description="f_i")
+    capacitance: float = Field(1e-28, gt=0, le=1.0, description="effective capacitance k")
+    cpu_exponent: float = Field(3.0, gt=0, le=10, description="nu")
+    reserve_j: float = Field(10e-6, ge=0, le=1e6, description="energy reserve delta_e")
+    daily_drain_w: float = Field(50e-6, ge=0, le=1e6, description="daily consumption dE1 (per second)")
+    battery_max_j: float = Field(800e-6, gt=0, le=1e6, description="E_max (the table swaps E_max and E_min)")
+    battery_min_j: float = Field(5e-6, ge=0, le=1e6, description="E_min")
+    blade_power_w: float = Field(79.86, ge=0, le=1e6, description="P0, blade profile power in hover")
+    induced_power_w: float = Field(88.63, ge=0, le=1e6, description="P_ind, induced power in hover")
+    tip_speed_mps: float = Field(120.0, ge=1, le=1e4, description="U_tip")
+    hover_induced_velocity_mps: float = Field(4.03, ge=0.01, le=1e3, description="v0")
+    fuselage_drag_ratio: float = Field(0.6, ge=0, le=100, description="d0")
+    air_density_kg_m3: float = Field(1.225, gt=0, le=100, description="rho")
+    rotor_solidity: float = Field(0.05, gt=0, le=10, description="s")
+    rotor_disc_area_m2: float = Field(0.503, gt=0, le=1e4, description="A")
 
     @model_validator(mode="after")
     def _check(self) -> PhysicsConfig:
@@ -86,6 +104,9 @@ class PhysicsConfig(_Section):
         if self.cycles_per_bit * self.task_bits > self.slot_s * self.terminal_cpu_hz:
             raise _field_error("cycles_per_bit", f"C*D = {self.cycles_per_bit * self.task_bits:g} cycles "
                                                  f"exceeds tau*f_i = {self.slot_s * self.terminal_cpu_hz:g}")
+        if self.harvest_a * self.harvest_b_w > 700.0:  # exp(a2 b2) of eq. (7) must stay finite
+            raise _field_error("harvest_a", f"a2*b2 = {self.harvest_a * self.harvest_b_w:g} exceeds 700 "
+                                            "(exp(a2*b2) overflows)")
         return self
 
     @property
@@ -97,12 +118,12 @@ class PhysicsConfig(_Section):
 class RewardConfig(_Section):
     """Reward weights (paper eq. (22)-(24))."""
 
-    energy_weight: float = Field(0.3, ge=0, description="rho1, on E_total in J")
-    fairness_weight: float = Field(1.0, ge=0, description="rho2, on F_energy in uJ")
+    energy_weight: float = Field(0.3, ge=0, le=1e6, description="rho1, on E_total in J")
+    fairness_weight: float = Field(1.0, ge=0, le=1e6, description="rho2, on F_energy in uJ")
     bias_weight: float = Field(0.5, ge=0, le=1, description="rho3 in [0, 1] (not given; default 0.5)")
-    bias_base: float = Field(50.0, ge=0, description="R_b, baseline of the terminal bias reward")
-    charging_bonus: float = Field(300.0, ge=0, description="C, bonus for serving the lowest-energy terminal")
-    out_of_bound_penalty: float = Field(800.0, ge=0, description="R_bar")
+    bias_base: float = Field(50.0, ge=0, le=1e9, description="R_b, baseline of the terminal bias reward")
+    charging_bonus: float = Field(300.0, ge=0, le=1e9, description="C, bonus for serving the lowest-energy terminal")
+    out_of_bound_penalty: float = Field(800.0, ge=0, le=1e9, description="R_bar")
 
 
 Area = tuple[float, float, float, float]
@@ -115,14 +136,14 @@ class LayoutConfig(_Section):
     preset: Literal["uniform", "clustered", "asymmetric"] = Field(
         "uniform", description="paper layout name (kind: paper)")
     area_m: Area = Field((-20.0, -20.0, 20.0, 20.0), description="(x_min, y_min, x_max, y_max)")
-    n_terminals: int = Field(5, ge=1, description="terminal count (kind: poisson)")
-    min_spacing_m: float = Field(5.0, ge=0, description="Poisson-disk / blob minimum spacing")
+    n_terminals: int = Field(5, ge=1, le=MAX_TERMINALS, description="terminal count (kind: poisson)")
+    min_spacing_m: float = Field(5.0, ge=0, le=1e6, description="Poisson-disk / blob minimum spacing")
     blob_counts: list[int] = Field(default_factory=lambda: [12, 8, 6, 4],
                                    description="terminals per Gaussian group (kind: blobs)")
-    blob_std_m: float = Field(8.0, gt=0, description="spread of each group (kind: blobs)")
-    n_background: int = Field(4, ge=0, description="uniform background terminals (kind: blobs)")
+    blob_std_m: float = Field(8.0, gt=0, le=1e7, description="spread of each group (kind: blobs)")
+    n_background: int = Field(4, ge=0, le=MAX_TERMINALS, description="uniform background terminals (kind: blobs)")
     coords_m: list[tuple[float, float]] | None = Field(None, description="explicit positions (kind: explicit)")
-    seed: int = Field(0, ge=0, description="seed of positions and initial batteries")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of positions and initial batteries")
     battery_init_low_fraction: float = Field(0.25, ge=0, le=1)
     battery_init_high_fraction: float = Field(0.75, ge=0, le=1)
     battery_resample: bool = Field(False, description="draw new initial batteries every episode")
@@ -132,6 +153,23 @@ class LayoutConfig(_Section):
         x0, y0, x1, y1 = self.area_m
         if not (x1 > x0 and y1 > y0):
             raise _field_error("area_m", f"{list(self.area_m)} is not (x_min, y_min, x_max, y_max) with max > min")
+        if max(abs(v) for v in self.area_m) > MAX_COORD_M:
+            raise _field_error("area_m", f"coordinates must lie within +-{MAX_COORD_M:g} m")
+        if self.coords_m is not None and len(self.coords_m) > MAX_TERMINALS:
+            raise _field_error("coords_m", f"{len(self.coords_m)} positions, more than {MAX_TERMINALS}")
+        if self.coords_m and max(abs(v) for xy in self.coords_m for v in xy) > MAX_COORD_M:
+            raise _field_error("coords_m", f"coordinates must lie within +-{MAX_COORD_M:g} m")
+        if len(self.blob_counts) > MAX_TERMINALS or any(c > MAX_TERMINALS for c in self.blob_counts):
+            raise _field_error("blob_counts", f"at most {MAX_TERMINALS} groups of at most {MAX_TERMINALS}")
+        if self.kind in ("poisson", "blobs") and self.terminal_count > MAX_TERMINALS:
+            raise _field_error("n_terminals" if self.kind == "poisson" else "blob_counts",
+                               f"{self.terminal_count} terminals, more than {MAX_TERMINALS}")
+        if self.kind == "poisson":
+            cells = 2.0 * (x1 - x0) * (y1 - y0) / max(self.min_spacing_m, 1e-300) ** 2
+            if self.min_spacing_m <= 0 or cells > MAX_GRID_CELLS:
+                raise _field_error("min_spacing_m", f"{self.min_spacing_m:g} m over this area needs a "
+                                                    f"sampling grid of {cells:.3g} cells (at most "
+                                                    f"{MAX_GRID_CELLS:g}); make it larger")
         if self.battery_init_low_fraction > self.battery_init_high_fraction:
             raise _field_error("battery_init_low_fraction", "must not exceed battery_init_high_fraction")
         if self.kind == "explicit" and not self.coords_m:
@@ -155,19 +193,19 @@ class LayoutConfig(_Section):
 class FleetConfig(_Section):
     """How many UAVs and how the terminals are split among them."""
 
-    n_uavs: int = Field(1, ge=1, description="number of UAVs = clusters")
+    n_uavs: int = Field(1, ge=1, le=MAX_TERMINALS, description="number of UAVs = clusters")
     clustering: Literal["kmeans", "balanced"] = "kmeans"
     start: Literal["centre", "depot"] = Field("centre", description="UAV start: cluster centre or one depot")
     depot_m: tuple[float, float] = (0.0, 0.0)
-    region_margin_m: float = Field(5.0, ge=0, description="growth of each cluster's bounding box")
-    kmeans_inits: int = Field(10, ge=1)
+    region_margin_m: float = Field(5.0, ge=0, le=1e7, description="growth of each cluster's bounding box")
+    kmeans_inits: int = Field(10, ge=1, le=1000)
 
 
 class ObservationConfig(_Section):
     """What each UAV observes."""
 
     mode: Literal["paper", "rich"] = "paper"
-    max_terminals: int | None = Field(None, ge=1, description="padding size of the rich observation "
+    max_terminals: int | None = Field(None, ge=1, le=MAX_TERMINALS, description="padding size of the rich observation "
                                                               "(default: the largest cluster)")
 
 
@@ -191,7 +229,7 @@ class AgentConfig(_Section):
     @model_validator(mode="after")
     def _check(self) -> AgentConfig:
         if self.algorithm not in LEARNERS + HEURISTICS:
-            raise _field_error("algorithm", f"unknown algorithm {self.algorithm!r} (choose from "
+            raise _field_error("algorithm", f"unknown algorithm {_shown(self.algorithm)} (choose from "
                                             f"{', '.join(LEARNERS + HEURISTICS)})")
         return self
 
@@ -204,33 +242,34 @@ class AgentConfig(_Section):
 class TrainConfig(_Section):
     """Training budget and bookkeeping (counted in env steps = slots per UAV; rounded up to episodes)."""
 
-    steps: int = Field(20_000, ge=0, description="env steps per UAV")
-    eval_interval: int = Field(0, ge=0, description="env steps between evaluations (0: only at the end)")
-    eval_episodes: int = Field(2, ge=1, description="episodes of each evaluation during training")
-    checkpoint_interval: int = Field(0, ge=0, description="env steps between checkpoints (0: only at the end)")
-    seed: int = Field(0, ge=0, description="seed of the learners and of the training episodes")
-    torch_threads: int = Field(1, ge=1, description="torch threads per training process")
+    steps: int = Field(20_000, ge=0, le=10**12, description="env steps per UAV")
+    eval_interval: int = Field(0, ge=0, le=10**12, description="env steps between evaluations (0: only at the end)")
+    eval_episodes: int = Field(2, ge=1, le=100_000, description="episodes of each evaluation during training")
+    checkpoint_interval: int = Field(0, ge=0, le=10**12, description="env steps between checkpoints (0: only at the end)")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the learners and of the training episodes")
+    torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per training process")
     tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 
 
 class EvalConfig(_Section):
     """Evaluation of the deterministic policy on fixed seeds, beside the baselines."""
 
-    episodes: int = Field(5, ge=1, description="evaluation episodes (seeds seed, seed+1, ...)")
-    seed: int = Field(10_000, ge=0, description="first of the fixed evaluation seeds")
+    episodes: int = Field(5, ge=1, le=100_000, description="evaluation episodes (seeds seed, seed+1, ...)")
+    seed: int = Field(10_000, ge=0, le=MAX_SEED, description="first of the fixed evaluation seeds")
     seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
     baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"],
                                  description="heuristics evaluated on the same seeds")
-    cluster_3d: int | None = Field(None, ge=0, description="cluster of the 3-D trajectory figure "
+    cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the 3-D trajectory figure "
                                                            "(default: the largest)")
 
     @model_validator(mode="after")
     def _check(self) -> EvalConfig:
         for name in self.baselines:
             if name not in HEURISTICS:
-                raise _field_error("baselines", f"unknown baseline {name!r} (choose from {', '.join(HEURISTICS)})")
-        if self.seeds is not None and (not self.seeds or min(self.seeds) < 0):
-            raise _field_error("seeds", "needs at least one seed, each >= 0")
+                raise _field_error("baselines", f"unknown baseline {_shown(name)} (choose from {', '.join(HEURISTICS)})")
+        if self.seeds is not None and (not self.seeds or min(self.seeds) < 0 or max(self.seeds) > MAX_SEED
+                                       or len(self.seeds) > 100_000):
+            raise _field_error("seeds", f"needs 1 to 100000 seeds, each in 0..{MAX_SEED}")
         return self
 
     @property
@@ -245,7 +284,7 @@ class Scenario(_Section):
     """A whole scenario file."""
 
     name: str = "scenario"
-    seed: int = Field(0, ge=0, description="scenario seed: cluster streams are derived from it")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="scenario seed: cluster streams are derived from it")
     physics: PhysicsConfig = Field(default_factory=PhysicsConfig)
     reward: RewardConfig = Field(default_factory=RewardConfig)
     layout: LayoutConfig = Field(default_factory=LayoutConfig)
@@ -278,8 +317,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 def _preset_data(name: str, prefix: str = "") -> dict[str, Any]:
     """A copy of preset ``name``'s keys; ``prefix`` leads the error (the file it came from)."""
+    if not isinstance(name, str):
+        raise ScenarioError(f"{prefix}preset: must be a preset name, got {type(name).__name__}")
     if name not in PRESETS:
-        raise ScenarioError(f"{prefix}preset: unknown preset {name!r} (choose from {', '.join(PRESETS)})")
+        raise ScenarioError(f"{prefix}preset: unknown preset {_shown(name)} (choose from {', '.join(PRESETS)})")
     return copy.deepcopy(PRESETS[name])
 
 
@@ -348,13 +389,21 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
         raise ScenarioError(f"--set {text!r}: expected KEY.PATH=VALUE")
+    from multiswipt.yaml_safe import MAX_DEPTH, YamlInputError, load_text, shown_key
+
+    parts = key.strip().split(".")
+    if len(parts) > MAX_DEPTH or not all(p.strip() for p in parts):
+        raise ScenarioError(f"--set {shown_key(key.strip())}: KEY.PATH needs 1 to {MAX_DEPTH} "
+                            "non-empty names joined by dots")
     value = _number(raw.strip())
     if value is None:
         try:
-            value = yaml.safe_load(raw) if raw.strip() else None
-        except yaml.YAMLError:
-            raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML") from None
-    return [p for p in key.strip().split(".")], value
+            value = load_text(raw) if raw.strip() else None
+        except YamlInputError as err:
+            why = (f"value {raw[:40]!r} is not valid YAML" if str(err).startswith("not valid YAML")
+                   else f"the value is refused ({err})")
+            raise ScenarioError(f"--set {shown_key(key.strip())}: {why}") from None
+    return [p.strip() for p in parts], value
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
@@ -376,21 +425,14 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
 
 def read_scenario_file(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The raw mapping of a scenario YAML file, with one-line errors for unreadable files."""
+    from multiswipt.yaml_safe import YamlInputError, load_text, read_regular_text
+
     p = Path(path)
-    if not p.exists():
-        raise ScenarioError(f"{p}: no such scenario file")
-    if p.is_dir():
-        raise ScenarioError(f"{p}: is a directory, not a scenario file")
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(f"{p}: cannot read ({err.__class__.__name__})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{p}: not valid YAML{where}") from None
+        data = load_text(read_regular_text(p))
+    except YamlInputError as err:
+        msg = str(err)
+        raise ScenarioError(f"{p}: {'no such scenario file' if msg == 'no such file' else msg}") from None
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from multiswipt.clustering import Partition, partition_terminals
-from multiswipt.config import Scenario
+from multiswipt.config import Scenario, ScenarioError
 from multiswipt.layout import (
     Layout,
     explicit_layout,
@@ -33,8 +33,22 @@ class Network:
         return self.partition.n_clusters
 
 
+#: The layout functions' argument names that differ from the scenario's keys.
+_LAYOUT_KEYS = {"n_points": "n_terminals"}
+
+
 def build_layout(scenario: Scenario) -> Layout:
-    """The terminal layout a scenario describes, reproducible from ``layout.seed``."""
+    """The terminal layout a scenario describes, reproducible from ``layout.seed``; a layout that
+    cannot be placed is a ``ScenarioError`` naming the ``layout`` key."""
+    try:
+        return _layout(scenario)
+    except ValueError as err:
+        arg, sep, msg = str(err).partition(": ")
+        key = _LAYOUT_KEYS.get(arg, arg) if sep and arg.isidentifier() else ""
+        raise ScenarioError(f"layout.{key}: {msg}" if key else f"layout: {err}") from None
+
+
+def _layout(scenario: Scenario) -> Layout:
     cfg = scenario.layout
     rng = np.random.default_rng(cfg.seed)
     if cfg.kind == "paper":
@@ -57,10 +71,19 @@ def build_network(scenario: Scenario) -> Network:
                                     scenario.layout.battery_init_low_fraction,
                                     scenario.layout.battery_init_high_fraction)
     fleet = scenario.fleet
-    partition = partition_terminals(
-        layout.positions_m, fleet.n_uavs, layout.area_m, method=fleet.clustering,
-        margin_m=fleet.region_margin_m, min_half_width_m=scenario.physics.beam_radius_m,
-        start=fleet.start, depot_m=fleet.depot_m, seed=scenario.seed, n_init=fleet.kmeans_inits)
+    try:
+        partition = partition_terminals(
+            layout.positions_m, fleet.n_uavs, layout.area_m, method=fleet.clustering,
+            margin_m=fleet.region_margin_m, min_half_width_m=scenario.physics.beam_radius_m,
+            start=fleet.start, depot_m=fleet.depot_m, seed=scenario.seed, n_init=fleet.kmeans_inits)
+    except ValueError as err:
+        raise ScenarioError(f"fleet.n_uavs: cannot split {layout.n_terminals} terminals into "
+                            f"{fleet.n_uavs} clusters ({err})") from None
+    largest = int(partition.sizes().max())
+    pad = scenario.observation.max_terminals
+    if pad is not None and pad < largest:
+        raise ScenarioError(f"observation.max_terminals: {pad} is smaller than the largest cluster "
+                            f"({largest} terminals)")
     return Network(layout, partition, batteries)
 
 
