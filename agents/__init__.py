@@ -11,7 +11,8 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents.base import Learner
+from agents.base import CheckpointError, Learner
+from agents.checks import checked
 from agents.config import ALGORITHMS, PROFILES, preset
 from agents.multi import PolicyMap, with_agent_id
 from agents.ppo import PPO
@@ -34,8 +35,9 @@ def make_learner(
     """A learner of ``algo`` (one of ``ALGORITHMS``) under ``profile`` ("cpu" or "paper").
 
     ``overrides`` sets any field of the algorithm's config dataclass; an unknown key raises
-    ``ValueError("agent.<key>: unknown hyperparameter for <algo>")``."""
-    cfg = preset(algo, profile, overrides)
+    ``ValueError("agent.<key>: unknown hyperparameter for <algo>")``, a value of the wrong type
+    or out of bounds ``ValueError("agent.hyperparameters.<key>: ...")`` (``agents.checks``)."""
+    cfg = checked(preset(algo, profile, overrides))
     if algo == "sac_sk" and cfg.network != "sru_kan":
         raise ValueError("agent.network: sac_sk uses the 'sru_kan' network (use sac for an MLP)")
     learner = _CLASSES[algo](observation_space, action_space, num_envs, cfg, seed, device, profile)
@@ -43,5 +45,5 @@ def make_learner(
     return learner
 
 
-__all__ = ["ALGORITHMS", "PROFILES", "Learner", "PolicyMap", "make_learner", "preset",
+__all__ = ["ALGORITHMS", "PROFILES", "CheckpointError", "Learner", "PolicyMap", "make_learner", "preset",
            "with_agent_id"]

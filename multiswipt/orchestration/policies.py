@@ -59,15 +59,44 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
         raise UserError(f"agent.hyperparameters: {err}") from None
 
 
+def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
+    """The checked hyperparameters of each learner a run builds, with its ``num_envs``: one over
+    every UAV (shared) or one per UAV (independent). Bad values are one-line ``UserError``s."""
+    from agents import preset
+    from agents.checks import checked
+
+    a = scenario.agent
+    n = scenario.fleet.n_uavs
+    shared = a.sharing == "shared" or n == 1
+    num_envs = n if shared else 1
+    try:
+        cfg = checked(preset(a.algorithm, a.profile, learner_overrides(scenario, num_envs)))
+    except ValueError as err:
+        msg = str(err)
+        raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
+    except TypeError as err:
+        raise UserError(f"agent.hyperparameters: {err}") from None
+    horizon = scenario.physics.horizon_slots
+    if cfg.window > horizon:
+        raise UserError(f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
+                        f"(physics.horizon_slots = {horizon})")
+    return [(cfg, num_envs)] * (1 if shared else n)
+
+
 def check_agent(scenario: Scenario) -> None:
-    """Build the scenario's learner once on a dummy space, so bad overrides fail before any work;
-    check that TensorBoard is importable when the scenario asks for it."""
+    """Check the scenario's hyperparameters and its memory estimate, then build its learner once
+    on a dummy space, so that bad settings fail before any work; check that TensorBoard is
+    importable when the scenario asks for it."""
+    from multiswipt.orchestration.memory import check_memory
+
     if scenario.train.tensorboard:
         try:
             import torch.utils.tensorboard  # noqa: F401
         except ImportError:
             raise UserError("train.tensorboard: TensorBoard is not installed "
                             "(pip install 'multiswipt[tensorboard]')") from None
+    configs = learner_configs(scenario) if scenario.agent.learned else []
+    check_memory(scenario, configs)
     if not scenario.agent.learned:
         return
     from gymnasium import spaces
@@ -107,15 +136,21 @@ def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], o
     return restore_policy_map(pm, directory)
 
 
-def restore_policy_map(pm, directory: Path):
+def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     """Load the checkpoint folder ``directory`` into ``pm``, with one-line errors.
 
     Checkpoint files are read as data only (``agents.base.load_plain``); a file that holds
-    anything else is refused with its name."""
-    from agents.base import CheckpointError
+    anything else is refused with its name. ``need_buffers`` (a resume): a replay buffer that is
+    missing is refused, since training on without it would silently differ from the run."""
+    from agents.base import CheckpointError, buffer_path
 
     if not (directory / "policy_map.json").is_file():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
+    for name, learner in pm.learners.items():
+        bpath = buffer_path(directory / f"{name}.pt")
+        if need_buffers and learner.has_buffer and not bpath.is_file():
+            raise UserError(f"{bpath}: the replay buffer is missing, so a resumed run would not be "
+                            "exact; delete the job's checkpoint folder to train it from the start")
     try:
         pm.load(directory)
     except CheckpointError as err:

@@ -1,0 +1,132 @@
+"""What a run will hold in memory, estimated from its scenario before anything is allocated, and
+the refusal of a run that cannot fit (``UserError`` naming the key of the largest part).
+
+The estimate is an upper bound of the big arrays, not a measurement: the world's per-episode
+arrays (arrivals drawn at reset, one record per slot), the replay buffers or PPO rollouts, the
+networks with their optimizer state and one minibatch of activations, the evaluation trails and
+the training curves kept for the report. The largest cluster is taken as
+``observation.max_terminals`` when set, else as ``I - N + 1`` terminals (the most k-means can
+give one cluster), so a multi-UAV estimate errs on the large side.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from multiswipt.config import Scenario
+from multiswipt.orchestration.run_dir import UserError
+
+#: Overrides the memory this machine has available (bytes): tests, or a deliberate limit.
+MEMORY_ENV = "MULTISWIPT_MEMORY_BYTES"
+#: Bytes of one training-curve row kept in memory (a dict of about 20 floats).
+CURVE_ROW_BYTES = 2048
+
+
+def available_bytes() -> int:
+    """Memory available to this process: MemAvailable, capped by a cgroup limit."""
+    forced = os.environ.get(MEMORY_ENV)
+    if forced:
+        return int(float(forced))
+    sizes = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                sizes.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit.isdigit():
+            sizes.append(int(limit))
+    except OSError:
+        pass
+    if not sizes:
+        try:
+            sizes.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            return 2**62
+    return min(sizes)
+
+
+def _layers_params(in_dim: int, widths: tuple[int, ...], out_dim: int, per_edge: int = 1) -> int:
+    dims = [in_dim, *widths, out_dim]
+    return sum(a * b for a, b in zip(dims[:-1], dims[1:])) * per_edge
+
+
+def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, act_dim: int = 2) -> dict[str, float]:
+    """Replay or rollout storage, and networks with optimizer state and one batch of activations."""
+    if algo == "ppo":
+        store = cfg.n_steps * num_envs * (obs_dim + act_dim + 4) * 4.0
+        params = 2 * _layers_params(obs_dim, tuple(cfg.hidden), act_dim)
+        acts = cfg.batch_size * max(cfg.hidden or (1,)) * 4.0 * 8
+        return {"rollout": store, "networks": params * 16.0 + acts}
+    store = cfg.buffer_size * (2 * obs_dim + act_dim + 1) * 4.0 + cfg.buffer_size * 2.0
+    batch = cfg.batch_size * cfg.window * (2 * obs_dim + act_dim) * 4.0 * 4
+    if cfg.network == "sru_kan":
+        edge = cfg.kan_grid_size + 4
+        actor = (cfg.actor_sru_layers * 4 * (obs_dim + cfg.actor_sru_hidden) * cfg.actor_sru_hidden
+                 + _layers_params(cfg.actor_sru_hidden, tuple(cfg.actor_kan), 2 * act_dim, edge))
+        critic = (cfg.critic_sru_layers * 4 * (obs_dim + act_dim + cfg.critic_sru_hidden)
+                  * cfg.critic_sru_hidden
+                  + _layers_params(cfg.critic_sru_hidden, tuple(cfg.critic_kan), 1, edge))
+        widest = max((*cfg.actor_kan, *cfg.critic_kan, cfg.actor_sru_hidden, cfg.critic_sru_hidden))
+        acts = cfg.batch_size * cfg.window * widest * edge * 4.0 * 8
+    else:
+        actor = _layers_params(obs_dim, tuple(cfg.actor_hidden), 2 * act_dim)
+        critic = _layers_params(obs_dim + act_dim, tuple(cfg.critic_hidden), 1)
+        widest = max((*cfg.actor_hidden, *cfg.critic_hidden, 1))
+        acts = cfg.batch_size * widest * 4.0 * 8
+    n_critics = getattr(cfg, "n_critics", 1)
+    # parameters, gradients and two Adam moments; target copies of the actor and critics
+    params = (actor + n_critics * critic) * 16.0 + (actor + n_critics * critic) * 4.0
+    return {"replay buffer": store + batch, "networks": params + acts}
+
+
+def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = None) -> dict[str, float]:
+    """Bytes of each big part of a run; ``configs`` are the learners' (config, num_envs)."""
+    n = scenario.fleet.n_uavs
+    horizon = scenario.physics.horizon_slots
+    width = scenario.observation.max_terminals or max(scenario.layout.terminal_count - n + 1, 1)
+    parts: dict[str, float] = {
+        # arrivals drawn at reset and per-slot records (battery, flags) of one episode
+        "world": n * width * (horizon * 19.0 + 200.0),
+        "evaluation": len(scenario.eval.seed_list) * horizon * n * 3 * 8.0 * (1 + len(scenario.eval.baselines)),
+    }
+    if scenario.agent.learned:
+        episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
+        parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
+        obs_dim = 2 if scenario.observation.mode == "paper" else 3 + 5 * width
+        if scenario.agent.id_in_obs and scenario.agent.sharing == "shared":
+            obs_dim += n
+        for cfg, num_envs in configs or []:
+            for key, b in _learner_bytes(cfg, scenario.agent.algorithm, num_envs, obs_dim).items():
+                parts[key] = parts.get(key, 0.0) + b
+    return parts
+
+
+#: The key a user changes to shrink each part.
+_PART_KEYS = {"world": "physics.horizon_slots", "evaluation": "eval.episodes",
+              "training curves": "train.steps", "replay buffer": "agent.hyperparameters.buffer_size",
+              "rollout": "agent.hyperparameters.n_steps", "networks": "agent.hyperparameters"}
+
+
+def gib(n_bytes: float) -> str:
+    """Bytes as GiB (or MiB below one GiB), for messages."""
+    return f"{n_bytes / 2**30:.1f} GiB" if n_bytes >= 2**30 else f"{n_bytes / 2**20:.0f} MiB"
+
+
+def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = None) -> dict[str, float]:
+    """Refuse a run whose estimate exceeds the memory available; returns the estimate."""
+    parts = estimate_bytes(scenario, configs)
+    total = sum(parts.values())
+    avail = available_bytes()
+    if total > avail:
+        part = max(parts, key=parts.get)
+        key = _PART_KEYS[part]
+        if part == "replay buffer" and "buffer_size" not in scenario.agent.hyperparameters:
+            key = "train.steps"  # the buffer is sized to the run unless buffer_size is set
+        raise UserError(f"{key}: the run needs about {gib(total)} of memory ({part}: {gib(parts[part])}), "
+                        f"more than the {gib(avail)} available")
+    return parts
