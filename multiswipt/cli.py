@@ -1,9 +1,15 @@
 """The ``multiswipt`` command line: run, scale, evaluate, inspect.
 
-Every user error (a bad scenario or override, a missing run folder or checkpoint, an unwritable
-output path) prints one line ``error: <message>`` to stderr and exits with status 2. A run stopped
-by Ctrl-C or SIGTERM writes its checkpoint and metrics so far and exits with 130; a run that
-failed (a non-finite loss, a cluster whose task failed twice) exits with 1.
+Every command ends in one line on stderr (``error: <message>``, or a note) and one of these exit
+statuses, never a traceback:
+
+* 0: done.
+* 1: a run that failed (a non-finite loss, a cluster whose task failed twice), or an internal
+  error: the line names the exception, and its traceback goes to the run folder's ``run.log``
+  when there is a run folder (``MULTISWIPT_DEBUG=1`` shows it instead).
+* 2: bad input (a scenario or override, a missing or corrupt run folder or checkpoint, an
+  unwritable or full output path, a size that does not fit in memory, a command-line mistake).
+* 130: stopped by Ctrl-C or SIGTERM; a run writes its checkpoint and metrics so far.
 """
 
 from __future__ import annotations
@@ -39,40 +45,56 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+
+
+def _os_error_line(err: OSError) -> str:
+    where = err.filename if err.filename is not None else "output"
+    return f"{where}: {(err.strerror or str(err)).lower()}"
+
+
 def _guard(fn: Callable[[], int]) -> None:
-    """Run a command body; user errors become one line on stderr and exit 2."""
+    """Run a command body; every way it can end becomes one line and a documented exit status."""
     from multiswipt.config import ScenarioError
-    from multiswipt.orchestration.run_dir import UserError
+    from multiswipt.orchestration.run_dir import UserError, active_run, log_traceback, mark_ended
 
     debug = bool(os.environ.get("MULTISWIPT_DEBUG"))
     try:
         code = fn()
     except typer.Exit:
         raise
-    except (ScenarioError, UserError) as err:
-        if debug:
-            raise
-        _fail(str(err))
-    except ValueError as err:
-        if debug:
-            raise
-        _fail(str(err))
-    except PermissionError as err:
-        if debug:
-            raise
-        _fail(f"{err.filename}: permission denied")
     except KeyboardInterrupt:
+        mark_ended(active_run(), "interrupted", "interrupted before a checkpoint was written")
         print("error: interrupted", file=sys.stderr)
-        raise typer.Exit(130) from None
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except Exception as err:  # noqa: BLE001 - the one place where every error becomes a line
+        if debug:
+            raise
+        if isinstance(err, (ScenarioError, UserError)):
+            line, code = str(err), EXIT_BAD_INPUT
+        elif isinstance(err, OSError):  # a full disk, a read-only or vanished folder
+            line, code = _os_error_line(err), EXIT_BAD_INPUT
+        elif isinstance(err, MemoryError):
+            line, code = "out of memory (make the scenario's sizes smaller)", EXIT_BAD_INPUT
+        else:
+            where = log_traceback(active_run())
+            tail = f"; traceback in {where}" if where else "; MULTISWIPT_DEBUG=1 shows the traceback"
+            line, code = f"internal error ({err.__class__.__name__}: {err}){tail}", EXIT_INTERNAL
+        mark_ended(active_run(), "failed", " ".join(line.split()))
+        _fail(line, code)
     raise typer.Exit(code or 0)
 
 
 BACKENDS = ("local", "ray")
 
 
-def _backend(backend: str) -> str:
+def _backend(backend: str, address: str | None = None) -> str:
     if backend not in BACKENDS:
         _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    if backend == "ray" and address:
+        from multiswipt.orchestration.backends import check_address
+
+        check_address(address)  # Ray itself would retry an unreachable head for over a minute
     return backend
 
 
@@ -98,7 +120,7 @@ def run(
     def body() -> int:
         from multiswipt.orchestration.run_dir import open_run
 
-        b = _backend(backend)
+        b = _backend(backend, address)
         if resume is not None:
             if scenario is not None or set_:
                 _fail("--resume: give only the run folder (its scenario.yaml is used as it is)")
@@ -130,7 +152,11 @@ def run(
         for m in outcome.messages:
             print(f"{kind}: {m}", file=sys.stderr)
         if outcome.status == "interrupted":
-            print(f"interrupted: checkpoint and metrics so far in {outcome.run_dir}; "
+            kept = outcome.metrics.get("checkpoints", [])
+            jobs = outcome.metrics.get("train", {})
+            what = (f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
+                    if kept else "no checkpoint yet (a resume trains from the start), the metrics so far")
+            print(f"interrupted: {what} in {outcome.run_dir}; "
                   f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
         else:
             summary_table(outcome.metrics, out_console)
@@ -159,7 +185,7 @@ def scale(
     """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and plots."""
 
     def body() -> int:
-        b = _backend(backend)
+        b = _backend(backend, address)
         sc = _load(scenario, set_)
         from multiswipt.orchestration.run_dir import check_root
 
@@ -228,8 +254,30 @@ def inspect(
 
 
 def main(argv: list[str] | None = None) -> Any:
-    """Console-script entry point."""
-    return app(args=argv, prog_name="multiswipt")
+    """Console-script entry point: command-line mistakes are one line and exit 2, like the rest.
+
+    Python warnings (numpy overflow, scikit-learn convergence) are not printed: a figure they
+    concern is checked where it is made, and the promise of one line holds."""
+    import warnings
+
+    warnings.filterwarnings("ignore")
+    try:
+        code = app(args=argv, prog_name="multiswipt", standalone_mode=False)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except Exception as err:  # the vendored click's usage errors have format_message/exit_code
+        if type(err).__name__ == "Abort":  # end of input at a prompt
+            code = EXIT_INTERRUPTED
+        elif not hasattr(err, "format_message") or not hasattr(err, "exit_code"):
+            raise
+        elif type(err).__name__ == "NoArgsIsHelpError":
+            err.show()  # the help text: asked for by giving no arguments
+            code = err.exit_code
+        else:
+            print(f"error: {' '.join(err.format_message().split())}", file=sys.stderr)
+            code = err.exit_code
+    raise SystemExit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,8 @@ def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
         raise UserError("--backend ray: Ray is not installed (pip install 'multiswipt[ray]')") from None
     if ray.is_initialized():
         return ray
+    if address:
+        check_address(address)
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                               "configure_logging": False}
     try:
@@ -70,6 +72,30 @@ def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
         where = address or "a local instance"
         raise UserError(f"--address: cannot start or join Ray at {where} ({str(err).splitlines()[0]})") from None
     return ray
+
+
+#: Seconds to wait for a TCP answer from a Ray head before giving up (Ray itself retries ~a minute).
+CONNECT_TIMEOUT_S = 3.0
+
+
+def check_address(address: str) -> None:
+    """A ``host:port`` (or ``ray://host:port``) that answers a TCP connection within seconds;
+    ``auto`` and other forms are left to Ray."""
+    import socket
+
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        if address in ("auto", "local"):
+            return
+        raise UserError(f"--address: {address!r} is not host:port")
+    try:
+        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
+                                      timeout=CONNECT_TIMEOUT_S):
+            pass
+    except (OSError, ValueError, OverflowError) as err:
+        why = "timed out" if isinstance(err, TimeoutError) else (getattr(err, "strerror", None) or str(err))
+        raise UserError(f"--address: no Ray head answers at {hostport} ({str(why).lower()})") from None
 
 
 def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str = "local",
@@ -95,6 +121,16 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
     refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
     results: list[JobResult | None] = [None] * len(jobs)
     pending = dict(zip(refs, range(len(jobs))))
+    STOP.deferring = True  # the loop below answers a signal itself
+    try:
+        _gather(ray, jobs, pending, results, progress)
+    finally:
+        STOP.deferring = False
+    return [r for r in results if r is not None]
+
+
+def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[JobResult | None],
+            progress: Callable[[str, int, int, float], None] | None) -> None:
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
         if STOP and not done:
@@ -116,7 +152,6 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
             results[i] = res
             if progress is not None and res.curves:
                 progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
-    return [r for r in results if r is not None]
 
 
 def _materialise(res: JobResult, job: Job) -> None:

@@ -42,13 +42,16 @@ from multiswipt.orchestration.policies import (
     load_policy_map,
 )
 from multiswipt.orchestration.run_dir import (
+    RunLock,
     UserError,
     atomic_write_text,
+    clean_temporaries,
     create_unique_dir,
     latest_dir,
     open_run,
     read_json,
     run_name,
+    set_active_run,
     write_csv,
     write_json,
 )
@@ -249,12 +252,13 @@ def _progress(quiet: bool, total_steps: int, console):
 
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True) -> RunOutcome:
-    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs)."""
+            plots: bool = True, network: Network | None = None) -> RunOutcome:
+    """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
+    ``network``: the scenario's, when the caller has built it already."""
     from multiswipt import report
 
     STOP.clear()
-    network = build_network(scenario)
+    network = build_network(scenario) if network is None else network
     jobs = make_jobs(scenario, run_dir, network)
     run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
                 "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
@@ -309,6 +313,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     if any(r.status == "interrupted" for r in results) or STOP:
         base["status"] = "interrupted"
         base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
+        base["checkpoints"] = [j.name for j in jobs
+                               if latest_dir(run_dir / "checkpoints" / j.name) is not None]
         write_json(run_dir / "metrics.json", base)
         write_json(run_dir / "timing.json", timing)
         write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages})
@@ -340,6 +346,12 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 
     metrics = dict(base)
     metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")
+    bad = _non_finite({"policy": policy["fleet"] or {},
+                       **{name: res["fleet"] for name, res in baselines.items()}})
+    if bad:
+        # A figure that overflowed is never reported as a result.
+        metrics["status"] = "failed"
+        messages.append(f"evaluation: {bad} is not finite (the scenario's values overflow a figure)")
     metrics["eval"] = {"seeds": seeds, "policy": policy, "baselines": baselines}
     if policy["fleet"] is not None:
         metrics["margins"] = margins(policy["fleet"], baselines)
@@ -357,6 +369,15 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     return RunOutcome(run_dir, status, code, metrics, messages, timing)
 
 
+def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
+    """The first ``who.figure`` whose value is a non-finite number, or ''."""
+    for who, fig in figures.items():
+        for key, value in fig.items():
+            if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+                return f"{who}.{key} = {float(value)}"
+    return ""
+
+
 def _plots(scenario: Scenario, network: Network, policy, baselines, trails, where: Path) -> None:
     from multiswipt import report
 
@@ -370,22 +391,47 @@ def _plots(scenario: Scenario, network: Network, policy, baselines, trails, wher
                          scenario.physics.altitude_m, where / "trajectory_3d.png")
 
 
+def _locked_execute(scenario: Scenario, run_dir: Path, lock: RunLock, resume: bool,
+                    **kwargs: Any) -> RunOutcome:
+    """``execute`` while holding the folder's lock; the folder is the CLI's to mark on failure."""
+    set_active_run(run_dir)
+    try:
+        outcome = execute(scenario, run_dir, resume=resume, **kwargs)
+    finally:
+        lock.release()
+    set_active_run(None)
+    return outcome
+
+
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
     """A new run folder for ``scenario`` (never an existing one), then ``execute``."""
     check_agent(scenario)
+    network = build_network(scenario)  # a layout or partition that cannot be made leaves no folder
     run_dir = create_unique_dir(out_root, run_name(scenario))
+    lock = RunLock(run_dir)
     atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
-    return execute(scenario, run_dir, resume=False, **kwargs)
+    return _locked_execute(scenario, run_dir, lock, resume=False, network=network, **kwargs)
 
 
 def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
-    """Continue an interrupted run in its own folder, from its checkpoints."""
+    """Continue an interrupted run in its own folder, from its checkpoints.
+
+    The folder is locked first (a second resume of it is refused), then what an interrupted
+    write left behind is removed."""
     run_dir, scenario = open_run(run_dir)
-    info = read_json(run_dir / "run.json")
-    if info.get("status") == "done":
-        raise UserError(f"{run_dir}: the run is already complete")
-    check_agent(scenario)
-    return execute(scenario, run_dir, resume=True, **kwargs)
+    lock = RunLock(run_dir)
+    try:
+        info = read_json(run_dir / "run.json")
+        if not isinstance(info, dict) or not isinstance(info.get("status"), str):
+            raise UserError(f"{run_dir / 'run.json'}: corrupt (not a run record)")
+        if info["status"] == "done":
+            raise UserError(f"{run_dir}: the run is already complete")
+        check_agent(scenario)
+        clean_temporaries(run_dir)
+    except BaseException:
+        lock.release()
+        raise
+    return _locked_execute(scenario, run_dir, lock, resume=True, **kwargs)
 
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation") -> None:

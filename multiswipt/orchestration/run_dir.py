@@ -29,7 +29,7 @@ def run_name(scenario: Scenario, stamp: str | None = None) -> str:
     """``<scenario>__<algo>__<sharing>__n<uavs>__s<seed>__<time>``."""
     stamp = stamp or time.strftime("%Y%m%d-%H%M%S")
     a = scenario.agent
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in scenario.name) or "scenario"
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in scenario.name[:80]) or "scenario"
     return f"{safe}__{a.algorithm}__{a.sharing}__n{scenario.fleet.n_uavs}__s{scenario.train.seed}__{stamp}"
 
 
@@ -182,3 +182,100 @@ def open_run(run_dir: str | os.PathLike[str]) -> tuple[Path, Scenario]:
     if not (run_dir / "scenario.yaml").exists():
         raise UserError(f"{run_dir}: not a run folder (no scenario.yaml)")
     return run_dir, load_scenario(run_dir / "scenario.yaml")
+
+
+# -- the run folder a command is working in: its log, its end state, its lock ----------------
+
+_ACTIVE: list[Path] = []
+LOG_FILE = "run.log"
+LOCK_FILE = "run.lock"
+
+
+def set_active_run(run_dir: Path | None) -> None:
+    """Name the run folder this process works in (None: none), for the CLI's last word."""
+    _ACTIVE[:] = [] if run_dir is None else [Path(run_dir)]
+
+
+def active_run() -> Path | None:
+    """The run folder set by ``set_active_run``, if any."""
+    return _ACTIVE[0] if _ACTIVE else None
+
+
+def log_traceback(run_dir: Path | None) -> Path | None:
+    """Append the exception being handled, with its traceback, to ``run_dir/run.log``."""
+    import traceback
+
+    if run_dir is None:
+        return None
+    path = Path(run_dir) / LOG_FILE
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} internal error\n{traceback.format_exc()}\n")
+    except OSError:
+        return None
+    return path
+
+
+def mark_ended(run_dir: Path | None, status: str, reason: str) -> None:
+    """Record in ``run.json`` that the run ended as ``status`` and why (a best effort: the folder
+    may be the very thing that failed). A run that recorded its own end is left as it is."""
+    if run_dir is None:
+        return
+    path = Path(run_dir) / "run.json"
+    try:
+        info = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    except (OSError, UnicodeDecodeError, ValueError):
+        info = {}
+    if not isinstance(info, dict):
+        info = {}
+    if info.get("status") not in (None, "running"):
+        return
+    info.update(status=status, reason=reason)
+    try:
+        write_json(path, info)
+    except UserError:
+        pass
+
+
+class RunLock:
+    """An exclusive lock on a run folder (``run.lock``, ``flock``), so that two processes never
+    train into one folder; the kernel drops it when the process ends, however it ends."""
+
+    def __init__(self, run_dir: Path) -> None:
+        import fcntl
+
+        self.path = Path(run_dir) / LOCK_FILE
+        try:
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise UserError(f"{self.path}: cannot lock the run folder ({err.strerror or err})") from None
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self.fd)
+            raise UserError(f"{run_dir}: another multiswipt process is using this run folder") from None
+        os.write(self.fd, f"{os.getpid()}\n".encode())
+
+    def release(self) -> None:
+        if self.fd >= 0:
+            os.close(self.fd)
+            self.fd = -1
+
+
+def clean_temporaries(run_dir: Path) -> list[Path]:
+    """Remove what an interrupted write left behind (``.NAME.tmpPID`` files, ``*.tmp`` folders and
+    files of checkpoints); call it only while holding the folder's lock. Returns what went."""
+    gone = []
+    for p in sorted(Path(run_dir).rglob("*"), reverse=True):
+        name = p.name
+        if not (".tmp" in name and (name.startswith(".") or name.endswith((".tmp", ".tmp.npz")))):
+            continue
+        try:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+        except OSError:
+            continue
+        gone.append(p)
+    return gone

@@ -36,10 +36,15 @@ CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "me
 
 
 class StopFlag:
-    """Set by a signal handler; checked by the training loop every step."""
+    """Set by a signal handler; checked by the training loop every step.
+
+    Only a training loop defers a signal (``deferring``: it finishes the episode and
+    checkpoints); anywhere else (set-up, k-means, evaluation) a signal stops the process at once,
+    since there is nothing to save."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.deferring = False
 
     def __bool__(self) -> bool:
         return self.signum is not None
@@ -56,7 +61,7 @@ def install_signal_handlers() -> Callable[[], None]:
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def handler(signum, frame):
-        if STOP:
+        if STOP or not STOP.deferring:
             raise KeyboardInterrupt
         STOP.signum = signum
 
@@ -213,7 +218,7 @@ class Trainer:
         state = read_trainer_state(where)
         from multiswipt.orchestration.policies import restore_policy_map
 
-        restore_policy_map(self.pm, where)
+        restore_policy_map(self.pm, where, need_buffers=True)
         try:
             _set_global_rng_state(state["rng"])
         except (TypeError, ValueError, RuntimeError):
@@ -237,7 +242,7 @@ class Trainer:
             if not ok:
                 r.status = "failed"
                 r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
-                             "stopped, the last good checkpoint is kept")
+                             f"stopped, {self._kept()}")
                 return r
             r.episodes += 1
             r.steps += self.horizon
@@ -256,6 +261,18 @@ class Trainer:
         if self.tb is not None:
             self.tb.close()
         return r
+
+    def _kept(self) -> str:
+        """What a stop leaves on disk, said as it is."""
+        final = self.ckpt_path
+        where = None if final is None else latest_dir(final)
+        if where is None:
+            return "no checkpoint was written"
+        try:
+            episodes = read_trainer_state(where)["episodes"]
+        except UserError:
+            return f"the checkpoint in {where} is kept"
+        return f"the checkpoint after episode {episodes} is kept"
 
     def _episode(self) -> tuple[bool, str]:
         env, pm = self.env, self.pm
@@ -330,7 +347,11 @@ def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False
     trainer = Trainer(scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir)
     if resume:
         trainer.try_resume()
-    result = trainer.run()
+    STOP.deferring = True
+    try:
+        result = trainer.run()
+    finally:
+        STOP.deferring = False
     if carry_checkpoint and result.status == "done" and trainer.ckpt_path is not None:
         where = latest_dir(trainer.ckpt_path)
         if where is not None:
