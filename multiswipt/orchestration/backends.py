@@ -3,6 +3,8 @@
 Both backends run the very same ``run_job`` on the very same ``Job``s (each independent cluster
 in its own ``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is
 retried once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only.
+Each attempt leaves a line in ``checkpoints/.<job>.attempts``, so a retry is recorded
+(``JobResult.attempts``, then ``run.json``'s ``retries``) rather than passing unseen.
 """
 
 from __future__ import annotations
@@ -23,7 +25,16 @@ BACKENDS = ("local", "ray")
 FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
 
 
+def _attempts_file(job: Job) -> Path | None:
+    return None if job.ckpt_dir is None else Path(job.ckpt_dir) / f".{job.name}.attempts"
+
+
 def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: str) -> JobResult:
+    counter = _attempts_file(job)
+    if counter is not None:  # one line per attempt, so the driver can report a retry
+        counter.parent.mkdir(parents=True, exist_ok=True)
+        with open(counter, "a") as fh:
+            fh.write("1\n")
     if fail == "always":
         raise RuntimeError(f"{job.name}: injected failure ({FAIL_ENV})")
     if fail == "once" and job.ckpt_dir is not None:
@@ -149,9 +160,23 @@ def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[Jo
                 res = JobResult(jobs[i].name, jobs[i].clusters, status="failed",
                                 message=f"{jobs[i].name}: Ray task failed twice ({first})")
             _materialise(res, jobs[i])
+            res.attempts = _count_attempts(jobs[i])
             results[i] = res
             if progress is not None and res.curves:
                 progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
+
+
+def _count_attempts(job: Job) -> int:
+    """Attempts the task of ``job`` recorded (1 when the folder is not shared with the workers)."""
+    counter = _attempts_file(job)
+    if counter is None or not counter.is_file():
+        return 1
+    try:
+        n = len(counter.read_text().split())
+        counter.unlink()
+    except OSError:
+        return 1
+    return max(n, 1)
 
 
 def _materialise(res: JobResult, job: Job) -> None:

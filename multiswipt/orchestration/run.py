@@ -302,6 +302,11 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
             statuses[int(c)] = r.status
         if r.message:
             messages.append(r.message)
+    retries = {r.name: r.attempts - 1 for r in results if r.attempts > 1}
+    if retries:
+        run_info["retries"] = retries
+    notes = [f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
+             for name, k in retries.items()]
     train_wall = sum(r.wall_s for r in results)
     base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
             "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
@@ -317,8 +322,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
                                if latest_dir(run_dir / "checkpoints" / j.name) is not None]
         write_json(run_dir / "metrics.json", base)
         write_json(run_dir / "timing.json", timing)
-        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages})
-        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages, timing)
+        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages + notes})
+        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
 
     # -- evaluate ---------------------------------------------------------------------------
     t_eval = time.perf_counter()
@@ -364,9 +369,9 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     if plots:
         _plots(scenario, network, policy, baselines, trails, run_dir / "plots")
     status = metrics["status"]
-    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
+    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
     code = 0 if status == "done" else EXIT_FAILED
-    return RunOutcome(run_dir, status, code, metrics, messages, timing)
+    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
 
 
 def _non_finite(figures: dict[str, dict[str, Any]]) -> str:

@@ -115,6 +115,7 @@ class JobResult:
     losses: list[dict[str, Any]] = field(default_factory=list)
     evals: list[dict[str, Any]] = field(default_factory=list)
     checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
+    attempts: int = 1               # Ray: how many times the task ran (a retry makes 2)
 
 
 def _set_threads(scenario: Scenario) -> None:
