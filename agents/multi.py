@@ -176,7 +176,7 @@ class PolicyMap:
         if not isinstance(meta, dict) or not {"sharing", "agent_ids"} <= set(meta):
             raise CheckpointError(f"{path}: corrupt checkpoint (no sharing and agent_ids)")
         if meta["sharing"] != self.sharing or meta["agent_ids"] != self.agent_ids:
-            raise ValueError(f"{directory}: sharing or agents differ from this policy map")
+            raise CheckpointError(f"{path}: sharing or agents differ from this run's policy map")
         for k, lr in self._learners.items():
             lr.load(directory / f"{k}.pt")
         return self

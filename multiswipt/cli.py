@@ -56,9 +56,16 @@ def _os_error_line(err: OSError) -> str:
 def _guard(fn: Callable[[], int]) -> None:
     """Run a command body; every way it can end becomes one line and a documented exit status."""
     from multiswipt.config import ScenarioError
-    from multiswipt.orchestration.run_dir import UserError, active_run, log_traceback, mark_ended
+    from multiswipt.orchestration.run_dir import (
+        UserError,
+        active_run,
+        log_traceback,
+        mark_ended,
+        set_active_run,
+    )
 
     debug = bool(os.environ.get("MULTISWIPT_DEBUG"))
+    set_active_run(None)  # a folder named by an earlier command in this process is not this one's
     try:
         code = fn()
     except typer.Exit:
@@ -187,13 +194,14 @@ def scale(
     def body() -> int:
         b = _backend(backend, address)
         sc = _load(scenario, set_)
+        from multiswipt.orchestration.scale import parse_counts, run_scale
+
+        counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
         from multiswipt.orchestration.run_dir import check_root
 
         check_root(out)
-        from multiswipt.orchestration.scale import parse_counts, run_scale
         from multiswipt.orchestration.training import install_signal_handlers
 
-        counts = parse_counts(uavs)
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:

@@ -82,8 +82,9 @@ BoundedLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("
 
 def load_text(text: str) -> Any:
     """Parse one YAML document with ``BoundedLoader``; syntax errors say the line only."""
-    loader = BoundedLoader(text)
+    loader = None
     try:
+        loader = BoundedLoader(text)  # the reader refuses control characters right here
         return loader.get_single_data()
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
@@ -92,7 +93,8 @@ def load_text(text: str) -> Any:
     except RecursionError:  # a guard beyond MAX_DEPTH, should the composer ever recurse elsewhere
         raise YamlInputError(f"nested deeper than {MAX_DEPTH} levels") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 def read_regular_text(path: str | os.PathLike[str], max_bytes: int = MAX_FILE_BYTES) -> str:

@@ -207,8 +207,12 @@ class Trainer:
                                               "episodes": r.episodes, "steps": r.steps,
                                               "of_episodes": self.n_episodes})
             replace_dir(tmp, final)
-        except OSError as err:
-            raise UserError(f"{final}: cannot write the checkpoint ({err.strerror or err})") from None
+        except (OSError, UserError) as err:
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)  # the last complete checkpoint stays as it was
+            why = err.strerror if isinstance(err, OSError) and err.strerror else err
+            raise UserError(f"{final}: cannot write the checkpoint ({why})") from None
 
     def try_resume(self) -> bool:
         """Continue from this job's checkpoint if there is one; True when one was loaded."""
