@@ -181,7 +181,7 @@ def run(
 def scale(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     uavs: str = typer.Option("1,2,4,8,16", "--uavs", help="comma-separated UAV counts"),
-    seeds: int = typer.Option(1, "--seeds", min=1, help="training seeds per UAV count"),
+    seeds: int = typer.Option(1, "--seeds", min=1, max=1000, help="training seeds per UAV count"),
     set_: list[str] | None = SetOpt,
     out: Path = OutOpt,
     quiet: bool = QuietOpt,
@@ -219,7 +219,7 @@ def scale(
 @app.command()
 def evaluate(
     run_dir: Path = typer.Argument(..., help="a run folder"),
-    episodes: int | None = typer.Option(None, "--episodes", min=1, help="episodes per evaluation"),
+    episodes: int | None = typer.Option(None, "--episodes", min=1, max=100_000, help="episodes per evaluation"),
     cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
     render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
     quiet: bool = QuietOpt,

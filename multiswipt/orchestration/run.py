@@ -3,7 +3,10 @@
 Run folder::
 
     scenario.yaml      the resolved scenario (every default filled in)
-    run.json           status (running / interrupted / failed / partial / done), jobs, backend
+    run.json           status (running / interrupted / failed / partial / done), jobs, backend,
+                       the reason of a failure, Ray retries
+    run.lock           held (flock) by the process working in the folder: one at a time
+    run.log            tracebacks of internal errors (the CLI prints one line)
     partition.csv      terminal -> cluster, positions, initial battery
     metrics.json       evaluation of the policy and the baselines, margins (no wall times)
     timing.json        wall seconds of training and evaluation (kept apart so metrics.json is
@@ -13,6 +16,7 @@ Run folder::
     losses.csv         per training episode and job: mean of each loss
     evals.csv          periodic evaluations during training (train.eval_interval)
     checkpoints/<job>/ policy map (learners, replay buffers), trainer state
+                       (trainer_state.json, trainer_rng.npz): data only, never pickle
     plots/             learning_curves, clusters_vs_baselines, fleet_top_view, trajectory_3d
 """
 

@@ -43,9 +43,9 @@ def parse_counts(text: str) -> list[int]:
     try:
         counts = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise UserError(f"--uavs: {text!r} is not a comma-separated list of UAV counts") from None
+        raise UserError(f"--uavs: {text[:40]!r} is not a comma-separated list of UAV counts") from None
     if not counts or min(counts) < 1:
-        raise UserError(f"--uavs: {text!r} needs UAV counts >= 1")
+        raise UserError(f"--uavs: {text[:40]!r} needs UAV counts >= 1")
     return sorted(set(counts))
 
 
