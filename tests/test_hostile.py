@@ -572,6 +572,33 @@ def test_signal_stops_a_long_setup_promptly(signum, tmp_path) -> None:
     assert err.strip().splitlines() == ["error: interrupted"], err
 
 
+def test_sigint_on_ray_stops_tasks_cooperatively(tiny, tmp_path) -> None:
+    from tests.conftest import TINY_HP
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "multiswipt.cli", "run", str(tiny), "--out", str(tmp_path), "--quiet",
+         "--no-plots", "--backend", "ray", "--set", "agent.sharing=independent",
+         "--set", "train.steps=3000", "--set", "train.eval_interval=0",
+         "--set", f"agent.hyperparameters={TINY_HP['sac_sk']}"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env())
+    deadline = time.time() + 90
+    while time.time() < deadline and proc.poll() is None:
+        if len(list(tmp_path.glob("*/checkpoints/.cluster_*.attempts"))) == 2:
+            break
+        time.sleep(0.1)
+    time.sleep(1.0)  # both tasks are training
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted: checkpoints of 2 of 2 training jobs" in err, err
+    run = next(tmp_path.iterdir())
+    for job in ("cluster_0", "cluster_1"):
+        state = json.loads((run / "checkpoints" / job / "trainer_state.json").read_text())
+        assert 0 < state["episodes"] < 600, job  # stopped mid-training, after a whole episode
+    assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
+
+
 # -- 5. property-based fuzzing of the schema -----------------------------------------------
 
 from hypothesis import HealthCheck, given, settings  # noqa: E402

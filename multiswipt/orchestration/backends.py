@@ -4,12 +4,15 @@ Both backends run the very same ``run_job`` on the very same ``Job``s (each inde
 in its own ``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is
 retried once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only.
 Each attempt leaves a line in ``checkpoints/.<job>.attempts``, so a retry is recorded
-(``JobResult.attempts``, then ``run.json``'s ``retries``) rather than passing unseen.
+(``JobResult.attempts``, then ``run.json``'s ``retries``) rather than passing unseen. A signal to
+the driver writes ``checkpoints/.stop``: every task finishes its episode and checkpoints, exactly
+as a local job does, and a resume continues from there.
 """
 
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -17,12 +20,34 @@ from typing import Any
 from multiswipt.config import Scenario
 from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError
-from multiswipt.orchestration.training import STOP, Job, JobResult, run_job
+from multiswipt.orchestration.training import STOP, Job, JobResult, StopFlag, run_job
 
 BACKENDS = ("local", "ray")
 #: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
 #: first attempt (``cluster_1:once``): tests of the retry and failure paths.
 FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
+
+
+#: The driver's request to its Ray tasks to stop after their episode (``checkpoints/.stop``).
+STOP_FILE = ".stop"
+#: Seconds the driver waits for stopping tasks to checkpoint before it cancels them.
+STOP_GRACE_S = 120.0
+
+
+class FileStop(StopFlag):
+    """A task's stop flag: set when the driver's stop file appears (the folder is shared on one
+    machine; elsewhere the driver cancels the task after ``STOP_GRACE_S``)."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def __bool__(self) -> bool:
+        return self.signum is not None or self.path.exists()
+
+
+def _stop_file(jobs: list[Job]) -> Path | None:
+    return None if not jobs or jobs[0].ckpt_dir is None else Path(jobs[0].ckpt_dir) / STOP_FILE
 
 
 def _attempts_file(job: Job) -> Path | None:
@@ -43,7 +68,8 @@ def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail
             marker.parent.mkdir(parents=True, exist_ok=True)
             marker.write_text("1")
             raise RuntimeError(f"{job.name}: injected transient failure ({FAIL_ENV})")
-    return run_job(scenario, network, job, resume=resume, carry_checkpoint=True)
+    stop = None if job.ckpt_dir is None else FileStop(Path(job.ckpt_dir) / STOP_FILE)
+    return run_job(scenario, network, job, resume=resume, carry_checkpoint=True, stop=stop)
 
 
 def _failures() -> dict[str, str]:
@@ -127,6 +153,9 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
                 break
         return results
     ray = ray_init(address)
+    stop_file = _stop_file(jobs)
+    if stop_file is not None:
+        stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted run
     task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
     failing = _failures()
     refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
@@ -142,14 +171,25 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
 
 def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[JobResult | None],
             progress: Callable[[str, int, int, float], None] | None) -> None:
+    """Collect results as tasks end. On a signal the tasks are asked to stop (the stop file):
+    each finishes its episode and checkpoints, as a local job does; a task that has not answered
+    within ``STOP_GRACE_S`` is cancelled (a second signal stops the driver at once)."""
+    stop_file = _stop_file(jobs)
+    deadline = None
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
-        if STOP and not done:
+        if STOP and deadline is None:
+            deadline = time.monotonic() + STOP_GRACE_S
+            if stop_file is not None:
+                stop_file.parent.mkdir(parents=True, exist_ok=True)
+                stop_file.write_text("stop\n")
+        if deadline is not None and not done and time.monotonic() > deadline:
             for ref in pending:
                 ray.cancel(ref, force=True)
             for i in pending.values():
                 results[i] = JobResult(jobs[i].name, jobs[i].clusters, status="interrupted",
-                                       message=f"{jobs[i].name}: cancelled by signal")
+                                       message=f"{jobs[i].name}: cancelled after {STOP_GRACE_S:.0f} s "
+                                               "without answering the stop (its last checkpoint is kept)")
             break
         for ref in done:
             i = pending.pop(ref)
