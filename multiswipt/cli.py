@@ -120,6 +120,9 @@ def run(
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
     resume: Path | None = typer.Option(None, "--resume", help="continue the run in RUN_DIR"),
+    without_buffer: bool = typer.Option(False, "--without-buffer",
+                                        help="with --resume: go on when a replay buffer is missing "
+                                             "(the result is then no longer exact)"),
     plots: bool = PlotsOpt,
 ) -> None:
     """Partition, train, evaluate and report into a new run folder."""
@@ -134,6 +137,8 @@ def run(
             open_run(resume)
         elif scenario is None:
             _fail("run: missing SCENARIO (or --resume RUN_DIR)")
+        if without_buffer and resume is None:
+            _fail("--without-buffer: only with --resume RUN_DIR")
         # The scenario and the output folder are checked before the heavy imports, so their
         # errors come at once.
         sc = None if resume is not None else _load(scenario, set_)
@@ -149,7 +154,7 @@ def run(
         try:
             if resume is not None:
                 outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
-                                     console=err_console, plots=plots)
+                                     console=err_console, plots=plots, without_buffer=without_buffer)
             else:
                 outcome = start_run(sc, out, backend=b, address=address, quiet=quiet,
                                     console=err_console, plots=plots)

@@ -478,6 +478,15 @@ def test_resume_cleans_leftover_temporaries(done_run, tmp_path) -> None:
     assert json.loads((run / "run.json").read_text())["status"] == "done"
 
 
+def test_resume_without_buffer_says_it_is_not_exact(done_run, tmp_path) -> None:
+    run = copy_run(done_run, tmp_path, status="interrupted")
+    (run / CKPT / "shared.pt.buffer.npz").unlink()
+    line = check(invoke("run", "--resume", run, "--quiet", "--no-plots", "--without-buffer"), 0)
+    assert line == "note: fleet: resumed without its replay buffer, so the result is no longer the one " \
+                   "an uninterrupted run gives"
+    assert json.loads((run / "metrics.json").read_text())["messages"] == [line.removeprefix("note: ")]
+
+
 def test_internal_error_is_one_line_and_logged(tiny, tmp_path, monkeypatch) -> None:
     import multiswipt.orchestration.run as run_mod
 

@@ -136,21 +136,28 @@ def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], o
     return restore_policy_map(pm, directory)
 
 
+def missing_buffers(pm, directory: Path) -> list[Path]:
+    """The replay-buffer files of ``pm``'s learners that are not in the checkpoint ``directory``."""
+    from agents.base import buffer_path
+
+    return [buffer_path(directory / f"{name}.pt") for name, learner in pm.learners.items()
+            if learner.has_buffer and not buffer_path(directory / f"{name}.pt").is_file()]
+
+
 def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     """Load the checkpoint folder ``directory`` into ``pm``, with one-line errors.
 
     Checkpoint files are read as data only (``agents.base.load_plain``); a file that holds
     anything else is refused with its name. ``need_buffers`` (a resume): a replay buffer that is
     missing is refused, since training on without it would silently differ from the run."""
-    from agents.base import CheckpointError, buffer_path
+    from agents.base import CheckpointError
 
     if not (directory / "policy_map.json").is_file():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
-    for name, learner in pm.learners.items():
-        bpath = buffer_path(directory / f"{name}.pt")
-        if need_buffers and learner.has_buffer and not bpath.is_file():
-            raise UserError(f"{bpath}: the replay buffer is missing, so a resumed run would not be "
-                            "exact; delete the job's checkpoint folder to train it from the start")
+    missing = missing_buffers(pm, directory)
+    if need_buffers and missing:
+        raise UserError(f"{missing[0]}: the replay buffer is missing, so a resumed run would not be "
+                        "exact (--without-buffer continues anyway)")
     try:
         pm.load(directory)
     except CheckpointError as err:

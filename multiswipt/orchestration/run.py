@@ -256,14 +256,18 @@ def _progress(quiet: bool, total_steps: int, console):
 
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True, network: Network | None = None) -> RunOutcome:
+            plots: bool = True, network: Network | None = None,
+            without_buffer: bool = False) -> RunOutcome:
     """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
-    ``network``: the scenario's, when the caller has built it already."""
+    ``network``: the scenario's, when the caller has built it already; ``without_buffer``: a
+    resume goes on when a replay buffer is missing (and says the result is no longer exact)."""
     from multiswipt import report
 
     STOP.clear()
     network = build_network(scenario) if network is None else network
     jobs = make_jobs(scenario, run_dir, network)
+    for j in jobs:
+        j.without_buffer = without_buffer
     run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
                 "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
                 "status": "running", "jobs": [j.name for j in jobs]}

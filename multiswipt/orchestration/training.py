@@ -98,6 +98,7 @@ class Job:
     clusters: list[int] | None
     seed: int
     ckpt_dir: str | None = None  # checkpoints go to <ckpt_dir>/<name>/
+    without_buffer: bool = False  # resume even when a replay buffer is missing (no longer exact)
 
 
 @dataclass
@@ -221,9 +222,13 @@ class Trainer:
         if where is None:
             return False
         state = read_trainer_state(where)
-        from multiswipt.orchestration.policies import restore_policy_map
+        from multiswipt.orchestration.policies import missing_buffers, restore_policy_map
 
-        restore_policy_map(self.pm, where, need_buffers=True)
+        lost = missing_buffers(self.pm, where)
+        restore_policy_map(self.pm, where, need_buffers=not self.job.without_buffer)
+        if lost:
+            self.result.message = (f"{self.job.name}: resumed without its replay buffer, so the result "
+                                   "is no longer the one an uninterrupted run gives")
         try:
             _set_global_rng_state(state["rng"])
         except (TypeError, ValueError, RuntimeError):
