@@ -234,7 +234,13 @@ def evaluate(
     def body() -> int:
         from multiswipt.orchestration.run_dir import open_run
 
-        open_run(run_dir)
+        _, sc = open_run(run_dir)
+        from multiswipt.orchestration.memory import check_memory
+
+        if episodes is not None:
+            sc = sc.model_copy(update={"eval": sc.eval.model_copy(update={"episodes": episodes,
+                                                                          "seeds": None})})
+        check_memory(sc, training=False)
         from multiswipt.orchestration.inspect_run import evaluate_run
 
         out_console, _ = _consoles(quiet)

@@ -435,6 +435,9 @@ RUN_FOLDERS = {
     "buffer_wrong_shape": (_write(CKPT / "shared.pt.buffer.npz",
                                   (lambda b: (np.savez(b, obs=np.zeros((3, 1, 1))), b.getvalue())[1])(io.BytesIO())),
                            RESUME, 2, ("corrupt checkpoint",)),
+    "evaluate_too_big": (_write("scenario.yaml", "physics: {horizon_slots: 1000000}\n"),
+                         ("evaluate", "{run}", "--episodes", "100000", "--quiet"), 2,
+                         ("eval.episodes: the run needs about",)),
     "resume_done_run": (lambda run: None, ("run", "--resume", "{run}", "--quiet"), 2, ("already complete",)),
 }
 

@@ -84,8 +84,10 @@ def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, act_dim: in
     return {"replay buffer": store + batch, "networks": params + acts}
 
 
-def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = None) -> dict[str, float]:
-    """Bytes of each big part of a run; ``configs`` are the learners' (config, num_envs)."""
+def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
+                   training: bool = True) -> dict[str, float]:
+    """Bytes of each big part of a run; ``configs`` are the learners' (config, num_envs);
+    ``training=False``: an evaluation only (no training curves)."""
     n = scenario.fleet.n_uavs
     horizon = scenario.physics.horizon_slots
     width = scenario.observation.max_terminals or max(scenario.layout.terminal_count - n + 1, 1)
@@ -94,7 +96,7 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
         "world": n * width * (horizon * 19.0 + 200.0),
         "evaluation": len(scenario.eval.seed_list) * horizon * n * 3 * 8.0 * (1 + len(scenario.eval.baselines)),
     }
-    if scenario.agent.learned:
+    if scenario.agent.learned and training:
         episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
         parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
         obs_dim = 2 if scenario.observation.mode == "paper" else 3 + 5 * width
@@ -117,9 +119,10 @@ def gib(n_bytes: float) -> str:
     return f"{n_bytes / 2**30:.1f} GiB" if n_bytes >= 2**30 else f"{n_bytes / 2**20:.0f} MiB"
 
 
-def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = None) -> dict[str, float]:
+def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
+                 training: bool = True) -> dict[str, float]:
     """Refuse a run whose estimate exceeds the memory available; returns the estimate."""
-    parts = estimate_bytes(scenario, configs)
+    parts = estimate_bytes(scenario, configs, training)
     total = sum(parts.values())
     avail = available_bytes()
     if total > avail:
