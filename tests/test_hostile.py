@@ -272,8 +272,9 @@ OVERRIDES = {
     "tau_nan": (Case(_run("agent.hyperparameters.tau=.nan"), 2), ("tau: must be finite",)),
     "window_0": (Case(_run("agent.hyperparameters.window=0"), 2), ("window: 0 is outside",)),
     "window_1e6": (Case(_run("agent.hyperparameters.window=1e6"), 2), ("window: 1000000 is outside",)),
-    "window_above_horizon": (Case(_run("agent.hyperparameters.window=6"), 2),
-                             ("window: 6 observations exceed an episode (physics.horizon_slots = 5)",)),
+    "window_above_horizon": (Case(_run("agent.hyperparameters.window=7"), 2),
+                             ("window: 7 observations exceed an episode and its bootstrap step "
+                              "(physics.horizon_slots + 1 = 6)",)),
     "kan_width_0": (Case(_run("agent.hyperparameters.actor_kan=[0]"), 2), ("actor_kan: 0 is outside",)),
     "kan_width_text": (Case(_run("agent.hyperparameters.actor_kan=wide"), 2),
                        ("actor_kan: expected a list of layer widths",)),

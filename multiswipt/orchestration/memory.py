@@ -55,15 +55,17 @@ def _layers_params(in_dim: int, widths: tuple[int, ...], out_dim: int, per_edge:
     return sum(a * b for a, b in zip(dims[:-1], dims[1:])) * per_edge
 
 
-def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, act_dim: int = 2) -> dict[str, float]:
+def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, horizon: int,
+                   act_dim: int = 2) -> dict[str, float]:
     """Replay or rollout storage, and networks with optimizer state and one batch of activations."""
+    window = getattr(cfg, "window", None) or horizon + 1  # None: the whole episode
     if algo == "ppo":
         store = cfg.n_steps * num_envs * (obs_dim + act_dim + 4) * 4.0
         params = 2 * _layers_params(obs_dim, tuple(cfg.hidden), act_dim)
         acts = cfg.batch_size * max(cfg.hidden or (1,)) * 4.0 * 8
         return {"rollout": store, "networks": params * 16.0 + acts}
     store = cfg.buffer_size * (2 * obs_dim + act_dim + 1) * 4.0 + cfg.buffer_size * 2.0
-    batch = cfg.batch_size * cfg.window * (2 * obs_dim + act_dim) * 4.0 * 4
+    batch = cfg.batch_size * window * (2 * obs_dim + act_dim) * 4.0 * 4
     if cfg.network == "sru_kan":
         edge = cfg.kan_grid_size + 4
         actor = (cfg.actor_sru_layers * 4 * (obs_dim + cfg.actor_sru_hidden) * cfg.actor_sru_hidden
@@ -72,7 +74,7 @@ def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, act_dim: in
                   * cfg.critic_sru_hidden
                   + _layers_params(cfg.critic_sru_hidden, tuple(cfg.critic_kan), 1, edge))
         widest = max((*cfg.actor_kan, *cfg.critic_kan, cfg.actor_sru_hidden, cfg.critic_sru_hidden))
-        acts = cfg.batch_size * cfg.window * widest * edge * 4.0 * 8
+        acts = cfg.batch_size * window * widest * edge * 4.0 * 8
     else:
         actor = _layers_params(obs_dim, tuple(cfg.actor_hidden), 2 * act_dim)
         critic = _layers_params(obs_dim + act_dim, tuple(cfg.critic_hidden), 1)
@@ -103,7 +105,8 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
         if scenario.agent.id_in_obs and scenario.agent.sharing == "shared":
             obs_dim += n
         for cfg, num_envs in configs or []:
-            for key, b in _learner_bytes(cfg, scenario.agent.algorithm, num_envs, obs_dim).items():
+            for key, b in _learner_bytes(cfg, scenario.agent.algorithm, num_envs, obs_dim,
+                                         horizon).items():
                 parts[key] = parts.get(key, 0.0) + b
     return parts
 

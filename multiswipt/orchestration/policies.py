@@ -77,9 +77,11 @@ def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
     except TypeError as err:
         raise UserError(f"agent.hyperparameters: {err}") from None
     horizon = scenario.physics.horizon_slots
-    if cfg.window > horizon:
+    # A window reaches back at most over the whole episode, which the bootstrap window of the last
+    # transition sees as T + 1 observations; None (where the learner allows it) means exactly that.
+    if getattr(cfg, "window", None) is not None and cfg.window > horizon + 1:
         raise UserError(f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
-                        f"(physics.horizon_slots = {horizon})")
+                        f"and its bootstrap step (physics.horizon_slots + 1 = {horizon + 1})")
     return [(cfg, num_envs)] * (1 if shared else n)
 
 
