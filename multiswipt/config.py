@@ -33,6 +33,11 @@ MAX_SEED = 2**32 - 1
 MAX_COORD_M = 1e7
 #: Most cells of the Poisson-disk background grid (area / spacing^2 * 2).
 MAX_GRID_CELLS = 4_000_000
+#: Set-up work bounds: terminals x clusters x k-means inits, the balanced flow's edges, and the
+#: terminals of blobs with a minimum spacing (a quadratic sampler).
+MAX_KMEANS_WORK = 1e10
+MAX_BALANCED_EDGES = 1e7
+MAX_SPACED_BLOBS = 20_000
 
 
 def _shown(value: Any) -> str:
@@ -62,7 +67,7 @@ class PhysicsConfig(_Section):
     eta_nlos_db: float = Field(21.0, ge=0, le=300, description="additional NLoS loss")
     beamwidth_rad: float = Field(math.pi / 6, description="half-power beamwidth beta, in (0, pi/2)")
     antenna_gain_constant: float = Field(2.28, gt=0, le=1e6, description="G = constant / beta^2 inside the beam")
-    noise_density_dbm_per_hz: float = Field(-174.0, description="thermal noise density")
+    noise_density_dbm_per_hz: float = Field(-174.0, ge=-300, le=100, description="thermal noise density")
     bandwidth_hz: float = Field(1e6, ge=1, le=1e12, description="bandwidth B")
     uav_transmit_power_w: float = Field(40.0, gt=0, le=1e6, description="P_tran")
     terminal_transmit_power_w: float = Field(0.1, gt=0, le=1e6, description="P_i")
@@ -200,6 +205,12 @@ class FleetConfig(_Section):
     region_margin_m: float = Field(5.0, ge=0, le=1e7, description="growth of each cluster's bounding box")
     kmeans_inits: int = Field(10, ge=1, le=1000)
 
+    @model_validator(mode="after")
+    def _check(self) -> FleetConfig:
+        if max(abs(v) for v in self.depot_m) > MAX_COORD_M:
+            raise _field_error("depot_m", f"coordinates must lie within +-{MAX_COORD_M:g} m")
+        return self
+
 
 class ObservationConfig(_Section):
     """What each UAV observes."""
@@ -304,6 +315,19 @@ class Scenario(_Section):
         n_terminals = self.layout.terminal_count
         if self.fleet.n_uavs > n_terminals:
             raise ValueError(f"@fleet.n_uavs: {self.fleet.n_uavs} UAVs for {n_terminals} terminals")
+        # Bounds on the set-up's work, so that a partition or a layout never runs for hours.
+        fleet, work = self.fleet, n_terminals * self.fleet.n_uavs
+        if fleet.clustering == "kmeans" and work * fleet.kmeans_inits > MAX_KMEANS_WORK:
+            raise ValueError(f"@fleet.kmeans_inits: {fleet.kmeans_inits} inits of {fleet.n_uavs} clusters over "
+                             f"{n_terminals} terminals is more than {MAX_KMEANS_WORK:g} distance "
+                             "evaluations per iteration")
+        if fleet.clustering == "balanced" and work > MAX_BALANCED_EDGES:
+            raise ValueError(f"@fleet.n_uavs: a balanced partition of {n_terminals} terminals into "
+                             f"{fleet.n_uavs} clusters needs {work:g} flow edges (at most "
+                             f"{MAX_BALANCED_EDGES:g})")
+        if self.layout.kind == "blobs" and self.layout.min_spacing_m > 0 and n_terminals > MAX_SPACED_BLOBS:
+            raise ValueError(f"@layout.min_spacing_m: spaced blobs place each terminal against all the "
+                             f"others, so at most {MAX_SPACED_BLOBS} terminals (or min_spacing_m: 0)")
         return self
 
 

@@ -245,6 +245,15 @@ SCENARIO_FILES = {
     "blob_counts_huge": (_file("layout: {kind: blobs, blob_counts: [10000000000]}\n"),
                          ("layout.blob_counts",)),
     "kmeans_inits_1e9": (_file("fleet: {kmeans_inits: 1.0e9}\n"), ("fleet.kmeans_inits",)),
+    "noise_density_huge": (_file("physics: {noise_density_dbm_per_hz: 1.0e5}\n"),
+                           ("physics.noise_density_dbm_per_hz",)),
+    "depot_1e308": (_file("fleet: {depot_m: [1e308, 0]}\n"), ("fleet.depot_m",)),
+    "kmeans_work": (_file("layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
+                          "fleet: {n_uavs: 1000, kmeans_inits: 1000}\n"), ("fleet.kmeans_inits",)),
+    "balanced_work": (_file("layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
+                            "fleet: {n_uavs: 1000, clustering: balanced}\n"), ("fleet.n_uavs", "flow edges")),
+    "spaced_blobs": (_file("layout: {kind: blobs, blob_counts: [50000], min_spacing_m: 0.1}\n"),
+                     ("layout.min_spacing_m", "at most 20000")),
     "seed_2_80": (_file(f"seed: {2**80}\n"), ("seed", "less than or equal to 4294967295")),
     "max_terminals_small": (_file("layout: {kind: poisson, n_terminals: 8, min_spacing_m: 3.0}\n"
                                   "observation: {mode: rich, max_terminals: 1}\n"),
