@@ -72,8 +72,8 @@ def load_plain(path: str | os.PathLike, map_location: str | None = None) -> Any:
         raise CheckpointError(f"{path}: missing") from None
     except Exception as err:  # the unpickler, zip and storage readers raise many types
         # The weights-only unpickler names the global it would have had to import.
-        what = ("refused: it holds objects other than tensors and plain data (loading them could "
-                "run code)" if "Unsupported global" in str(err) else
+        what = ("refused: it holds objects other than tensors and plain data (a file from an older "
+                "version, or one whose loading could run code)" if "Unsupported global" in str(err) else
                 "corrupt checkpoint (not a file of tensors and plain data)")
         raise CheckpointError(f"{path}: {what}") from None
 
