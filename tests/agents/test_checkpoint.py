@@ -5,7 +5,7 @@ import pytest
 import torch
 from toy_envs import Chain, run
 
-from agents import Learner, make_learner
+from agents import CheckpointError, Learner, make_learner
 
 CASES = {
     "sac_sk": {"window": 3, "actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
@@ -99,3 +99,28 @@ def test_same_seed_same_numbers(algo):
     w_a = [v for k, v in flat(runs[0][1]).items() if "weight" in k][0]
     w_b = [v for k, v in flat(other.state_dict()).items() if "weight" in k][0]
     assert not torch.equal(w_a, w_b)
+
+
+class _Plant:
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (exec, (f"open({self.marker!r}, 'w').write('ran')",))
+
+
+def test_checkpoints_are_data_only(tmp_path):
+    learner = make("sac")
+    run(learner, Chain(4, seed=1), 20)
+    learner.save(tmp_path / "ok.pt", include_buffer=True)
+    # numpy arrays in the state are stored as tensors: the file loads with weights_only
+    raw = torch.load(tmp_path / "ok.pt", weights_only=True)
+    assert isinstance(raw["meta"]["obs_low"]["__ndarray__"], torch.Tensor)
+    marker = tmp_path / "marker"
+    torch.save({"meta": _Plant(marker), "state": {}}, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match=r"bad\.pt: refused: it holds objects other than tensors"):
+        Learner.load(tmp_path / "bad.pt")
+    np.savez(tmp_path / "ok.pt.buffer.npz", obs=np.array([_Plant(marker)], dtype=object))
+    with pytest.raises(CheckpointError, match=r"buffer\.npz: refused: it holds pickled objects"):
+        make("sac").load(tmp_path / "ok.pt")
+    assert not marker.exists()
