@@ -49,8 +49,8 @@ EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _os_error_line(err: OSError) -> str:
-    where = err.filename if err.filename is not None else "output"
-    return f"{where}: {(err.strerror or str(err)).lower()}"
+    why = (err.strerror or str(err)).lower()
+    return f"{err.filename}: {why}" if err.filename is not None else why
 
 
 def _guard(fn: Callable[[], int]) -> None:
@@ -71,7 +71,8 @@ def _guard(fn: Callable[[], int]) -> None:
     except typer.Exit:
         raise
     except KeyboardInterrupt:
-        mark_ended(active_run(), "interrupted", "interrupted before a checkpoint was written")
+        mark_ended(active_run(), "interrupted", "stopped by a signal before the run finished "
+                                                "(checkpoints already written are kept)")
         print("error: interrupted", file=sys.stderr)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     except Exception as err:  # noqa: BLE001 - the one place where every error becomes a line
@@ -86,7 +87,8 @@ def _guard(fn: Callable[[], int]) -> None:
         else:
             where = log_traceback(active_run())
             tail = f"; traceback in {where}" if where else "; MULTISWIPT_DEBUG=1 shows the traceback"
-            line, code = f"internal error ({err.__class__.__name__}: {err}){tail}", EXIT_INTERNAL
+            what = " ".join(str(err).split())[:200]
+            line, code = f"internal error ({err.__class__.__name__}: {what}){tail}", EXIT_INTERNAL
         mark_ended(active_run(), "failed", " ".join(line.split()))
         _fail(line, code)
     raise typer.Exit(code or 0)
