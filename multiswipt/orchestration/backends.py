@@ -156,6 +156,10 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
     stop_file = _stop_file(jobs)
     if stop_file is not None:
         stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted run
+    for job in jobs:  # and attempt counts of tasks that driver never collected
+        counter = _attempts_file(job)
+        if counter is not None:
+            counter.unlink(missing_ok=True)
     task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
     failing = _failures()
     refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
