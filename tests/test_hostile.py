@@ -701,5 +701,5 @@ def test_fuzz_hyperparameters_are_checked_or_refused(overrides, algo) -> None:
     except ValueError as err:
         assert "\n" not in str(err) and str(err).startswith("agent.")
         return
-    assert cfg.batch_size >= 1 and 0 < cfg.gamma <= 1 and cfg.window >= 1
+    assert cfg.batch_size >= 1 and 0 < cfg.gamma <= 1 and (cfg.window is None or cfg.window >= 1)
     assert all(w >= 1 for w in cfg.actor_kan)
