@@ -143,6 +143,7 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
     assert Path("checkpoints/fleet/shared.pt") in files and len(files) >= 10
     marker = tmp_path / "marker"
     refused: list[str] = []
+    unread: set[str] = set()
     for rel in files:
         for kind, data in _plants(marker, rel.name):
             for command in ("evaluate", "resume"):
@@ -156,9 +157,10 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
                 assert not marker.exists(), f"{rel} ({kind}) ran code on {command}"
                 if rel.name in READS[command]:
                     line = check(res, 2, rel.name)
-                    refused.append(f"{command} {rel} ({kind}): {line}")
+                    refused.append(f"{command} {rel} ({kind}): {line.replace(str(run), 'RUN')}")
                 else:
                     check(res, 0)
+                    unread.add(str(rel))
                 shutil.rmtree(case)
     # Every file a command reads was planted and refused, in each of its formats.
     assert {r.split()[1].split("/")[-1] for r in refused} == READS["evaluate"] | READS["resume"]
@@ -166,6 +168,8 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
         print("\nplanted pickles, each refused with one line and exit 2:")
         for line in refused:
             print("  " + line)
+        print(f"  planted in {len(unread)} files neither command reads ({', '.join(sorted(unread))}): "
+              "exit 0, nothing ran")
 
 
 def test_old_pickle_trainer_state_is_refused(done_run, tmp_path) -> None:
