@@ -143,7 +143,7 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
     assert Path("checkpoints/fleet/shared.pt") in files and len(files) >= 10
     marker = tmp_path / "marker"
     refused: list[str] = []
-    unread: set[str] = set()
+    unread: dict[str, set[str]] = {}
     for rel in files:
         for kind, data in _plants(marker, rel.name):
             for command in ("evaluate", "resume"):
@@ -160,7 +160,7 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
                     refused.append(f"{command} {rel} ({kind}): {line.replace(str(run), 'RUN')}")
                 else:
                     check(res, 0)
-                    unread.add(str(rel))
+                    unread.setdefault(command, set()).add(str(rel))
                 shutil.rmtree(case)
     # Every file a command reads was planted and refused, in each of its formats.
     assert {r.split()[1].split("/")[-1] for r in refused} == READS["evaluate"] | READS["resume"]
@@ -168,8 +168,9 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
         print("\nplanted pickles, each refused with one line and exit 2:")
         for line in refused:
             print("  " + line)
-        print(f"  planted in {len(unread)} files neither command reads ({', '.join(sorted(unread))}): "
-              "exit 0, nothing ran")
+        for command, names in sorted(unread.items()):
+            print(f"  {command}: planted in {len(names)} files it does not read "
+                  f"({', '.join(sorted(names))}): exit 0, nothing ran")
 
 
 def test_old_pickle_trainer_state_is_refused(done_run, tmp_path) -> None:
