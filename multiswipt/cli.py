@@ -46,6 +46,8 @@ def _fail(message: str, code: int = 2) -> None:
 
 
 EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+#: Most frames ``evaluate --render`` writes (one PNG per slot of the first episode).
+MAX_RENDER_FRAMES = 2000
 
 
 def _os_error_line(err: OSError) -> str:
@@ -243,6 +245,9 @@ def evaluate(
             sc = sc.model_copy(update={"eval": sc.eval.model_copy(update={"episodes": episodes,
                                                                           "seeds": None})})
         check_memory(sc, training=False)
+        if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
+            _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
+                  f"(at most {MAX_RENDER_FRAMES})")
         from multiswipt.orchestration.inspect_run import evaluate_run
 
         out_console, _ = _consoles(quiet)

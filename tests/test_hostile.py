@@ -453,6 +453,8 @@ RUN_FOLDERS = {
     "evaluate_too_big": (_write("scenario.yaml", "physics: {horizon_slots: 1000000}\n"),
                          ("evaluate", "{run}", "--episodes", "100000", "--quiet"), 2,
                          ("eval.episodes: the run needs about",)),
+    "render_too_long": (_write("scenario.yaml", "physics: {horizon_slots: 5000}\n"),
+                        ("evaluate", "{run}", "--render", "--quiet"), 2, ("--render: an episode of 5000 slots",)),
     "resume_done_run": (lambda run: None, ("run", "--resume", "{run}", "--quiet"), 2, ("already complete",)),
 }
 
