@@ -51,6 +51,11 @@ LR_BOUNDS = (0.0, 10.0, True)
 WIDTH_MAX, LAYERS_MAX = 2**16, 64
 #: Network kinds of ``NetArch.network``.
 NETWORKS = ("mlp", "sru_kan")
+#: Last layers of an SRU -> KAN critic (``NetArch.critic_head``).
+CRITIC_HEADS = ("linear", "kan")
+#: Learners updated in one batched pass (``make_learner(members=...)``), and their seeds.
+MEMBERS_MAX = 4096
+SEED_MAX = 2**63 - 1
 
 _DEFAULT_INT = (0, 10**12, False)
 _DEFAULT_FLOAT = (-1e12, 1e12, False)
@@ -139,4 +144,36 @@ def checked(cfg: Any) -> Any:
             changes[name] = value
     if getattr(cfg, "network", "mlp") not in NETWORKS:
         raise ValueError(f"agent.hyperparameters.network: expected one of {', '.join(NETWORKS)}")
+    if getattr(cfg, "critic_head", "linear") not in CRITIC_HEADS:
+        raise ValueError(f"agent.hyperparameters.critic_head: expected one of {', '.join(CRITIC_HEADS)}")
     return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def checked_members(members: Any, seeds: Any) -> tuple[int, list[int] | None]:
+    """``members`` (an integer in [1, MEMBERS_MAX]) and ``seeds`` (None, or that many integers in
+    [0, SEED_MAX]) checked; a ``ValueError`` naming the argument otherwise."""
+    members = _integer("members", members)
+    _in("members", members, (1, MEMBERS_MAX, False))
+    if seeds is None:
+        return members, None
+    if not isinstance(seeds, (list, tuple)):
+        raise ValueError(f"agent.hyperparameters.seeds: expected a list of seeds, got {type(seeds).__name__}")
+    out = [_integer("seeds", s) for s in seeds]
+    for s in out:
+        _in("seeds", s, (0, SEED_MAX, False))
+    if len(out) != members:
+        raise ValueError(f"agent.hyperparameters.seeds: {members} members need {members} seeds, got {len(out)}")
+    return members, out
+
+
+def checked_horizon(horizon: Any) -> int:
+    """The episode length behind a whole-episode window (``window=None``): an integer >= 1 whose
+    window (``horizon + 1`` observations) stays within the bounds of ``window``."""
+    horizon = _integer("horizon", horizon)
+    _, high, _ = BOUNDS["window"]
+    if horizon < 1:
+        raise ValueError(f"agent.hyperparameters.horizon: {horizon!r} is outside [1, {high - 1}]")
+    if horizon + 1 > high:
+        raise ValueError(f"agent.hyperparameters.window: the whole episode ({horizon} slots) needs a "
+                         f"window of {horizon + 1} observations, at most {high}; set an explicit window")
+    return horizon

@@ -8,6 +8,7 @@ A scenario YAML mirrors these classes, so an error can name its key path
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import os
 from pathlib import Path
@@ -258,7 +259,14 @@ class TrainConfig(_Section):
     eval_episodes: int = Field(2, ge=1, le=100_000, description="episodes of each evaluation during training")
     checkpoint_interval: int = Field(0, ge=0, le=10**12, description="env steps between checkpoints (0: only at the end)")
     seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the learners and of the training episodes")
+    reset_seed: int | None = Field(None, ge=0, le=MAX_SEED, description="reset every training episode with this "
+                                   "one seed (the paper's Algorithm 1: the same episode each time); "
+                                   "None: a fresh episode seed each time. The run then also "
+                                   "evaluates on this seed, reported apart from the held-out seeds")
     torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per training process")
+    jobs: int = Field(1, ge=1, le=MAX_TERMINALS, description="independent training: the clusters are split into this "
+                      "many training jobs (consecutive ids), each one batched learner over its "
+                      "clusters; the Ray backend runs the jobs in parallel. Shared training is one job")
     tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 
 
@@ -270,7 +278,7 @@ class EvalConfig(_Section):
     seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
     baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"],
                                  description="heuristics evaluated on the same seeds")
-    cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the 3-D trajectory figure "
+    cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the trajectory figure "
                                                            "(default: the largest)")
 
     @model_validator(mode="after")
@@ -353,6 +361,24 @@ def preset(name: str) -> Scenario:
     return Scenario.model_validate({"name": name, **_preset_data(name)})
 
 
+def did_you_mean(word: str, choices: list[str]) -> str:
+    """`` (did you mean X?)`` for the nearest of ``choices`` (difflib), or ``""``."""
+    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return f" (did you mean {near[0]}?)" if near else ""
+
+
+def _keys_of(path: list[str]) -> list[str]:
+    """The valid keys of the section at ``path`` (``[]``: the top level, ``preset`` included)."""
+    model: type[BaseModel] = Scenario
+    for part in path:
+        field = model.model_fields.get(part)
+        ann = None if field is None else field.annotation
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return []
+        model = ann
+    return [*model.model_fields, *(["preset"] if not path else [])]
+
+
 def _format_error(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
     loc = [str(p) for p in first["loc"]]
@@ -363,7 +389,7 @@ def _format_error(err: ValidationError, source: str) -> str:
         field, _, msg = msg[1:].partition(": ")
         loc.append(field)
     if first["type"] == "extra_forbidden":
-        msg = "unknown key"
+        msg = "unknown key" + did_you_mean(loc[-1], _keys_of(loc[:-1])) if loc else "unknown key"
     elif first["type"] == "missing":
         msg = "required key is missing"
     key = ".".join(loc) if loc else "(top level)"

@@ -6,6 +6,8 @@ so with one UAV they produce the same numbers step for step.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
+
 import numpy as np
 from gymnasium import spaces
 
@@ -14,15 +16,37 @@ from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
 from multiswipt.reward import TERMS, reward_terms
 from multiswipt.slot_kernel import UAV_FIELDS
-from multiswipt.world import SlotOutcome
+from multiswipt.world import LinkTable, SlotOutcome
 
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
 _INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
-#: The slot breakdown of ``info["breakdown"]``: one float field per INFO_KEYS entry.
-BREAKDOWN_DTYPE = np.dtype([(k, np.float64) for k in INFO_KEYS])
+_INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
+
+
+class Breakdown(Mapping):
+    """``info["breakdown"]``: one UAV's figures of a slot (``INFO_KEYS``) as a read-only mapping
+    of floats; ``dict(b)`` copies it. It is a view of the step's info table, so a 64-UAV step
+    builds no dictionaries."""
+
+    __slots__ = ("_row",)
+
+    def __init__(self, row: np.ndarray) -> None:
+        self._row = row
+
+    def __getitem__(self, key: str) -> float:
+        return float(self._row[_INFO_INDEX[key]])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(INFO_KEYS)
+
+    def __len__(self) -> int:
+        return len(INFO_KEYS)
+
+    def __repr__(self) -> str:
+        return f"Breakdown({dict(self)!r})"
 
 
 class FleetCore:
@@ -48,12 +72,19 @@ class FleetCore:
         self.mode = scenario.observation.mode
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.metrics = EpisodeMetrics(self.n_uavs)
+        p = scenario.physics
+        best_offload_j = float(self.world.link_figures(np.zeros(1))[LinkTable.OFFLOAD_J, 0])
+        #: a terminal below this battery cannot pay for an offload even at the best link
+        self.alive_j = p.battery_min_j + p.reserve_j + best_offload_j
+        self.metrics = self._new_metrics()
         self._index_ext = np.concatenate([self.world.index, np.full((self.n_uavs, 1), -1)], axis=1).ravel()
         self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
         self.last_outcome: SlotOutcome | None = None
         self.rng: np.random.Generator | None = None
         self.trails: list[np.ndarray] = []
+
+    def _new_metrics(self) -> EpisodeMetrics:
+        return EpisodeMetrics(self.n_uavs, self.scenario.physics.battery_min_j, self.alive_j)
 
     # -- spaces and observations ----------------------------------------------------------------
     def _make_observation_space(self) -> spaces.Box:
@@ -88,7 +119,7 @@ class FleetCore:
     def reset(self, key: int) -> np.ndarray:
         """Start an episode from an episode key; returns the observations."""
         self.world.reset(key)
-        self.metrics = EpisodeMetrics(self.n_uavs)
+        self.metrics = self._new_metrics()
         self.last_outcome = None
         return self.observations()
 
@@ -107,10 +138,9 @@ class FleetCore:
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
 
-        ``info["breakdown"]`` is a numpy record with one named field per ``INFO_KEYS`` entry
-        (rates, harvest, timing, every energy term, every reward term and the reward): the whole
-        slot at the cost of one array view per UAV, so a 64-UAV step stays cheap. After the
-        last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
+        After a step, ``info["breakdown"]`` is a ``Breakdown``, a mapping of floats with one key
+        per ``INFO_KEYS`` entry (rates, harvest, timing, every energy term, every reward term and
+        the reward); the infos of ``reset`` have none (no slot has run). After the last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
         ``episode``: gymnasium's and SB3's episode recorders own that key).
         """
         w = self.world
@@ -121,7 +151,7 @@ class FleetCore:
         out = self.last_outcome
         # Padded index -1 (nobody served) lands on the -1 appended to each row.
         served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
-        records = list(np.ascontiguousarray(table).view(BREAKDOWN_DTYPE).reshape(self.n_uavs))
+        records = [Breakdown(row) for row in table]
         slot = w.slot
         infos = [{"cluster": c, "slot": slot, "served_terminal": g, "battery_j": b, "breakdown": r}
                  for c, g, b, r in zip(self._cluster_list, served_global.tolist(), batteries, records)]

@@ -20,7 +20,7 @@ from typing import Any
 from multiswipt.config import Scenario
 from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError
-from multiswipt.orchestration.training import STOP, Job, JobResult, StopFlag, run_job
+from multiswipt.orchestration.training import STOP, Job, JobResult, RowsCallback, StopFlag, run_job
 
 BACKENDS = ("local", "ray")
 #: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
@@ -138,13 +138,14 @@ def check_address(address: str) -> None:
 def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str = "local",
              address: str | None = None, resume: bool = False,
              progress: Callable[[str, int, int, float], None] | None = None,
-             tb_dir: str | None = None) -> list[JobResult]:
-    """Run every job; results in job order."""
+             tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+    """Run every job; results in job order. ``on_rows`` gets each episode's rows as it ends
+    (local) or each job's rows when its task returns (Ray)."""
     if backend == "local" or len(jobs) <= 1:
         results = []
         for job in jobs:
             results.append(run_job(scenario, network, job, resume=resume, progress=progress,
-                                   tb_dir=tb_dir))
+                                   tb_dir=tb_dir, on_rows=on_rows))
             if STOP:
                 # Jobs not yet started are left as they are; a resume starts them.
                 results.extend(JobResult(j.name, j.clusters, status="interrupted",
@@ -167,14 +168,15 @@ def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str
     pending = dict(zip(refs, range(len(jobs))))
     STOP.deferring = True  # the loop below answers a signal itself
     try:
-        _gather(ray, jobs, pending, results, progress)
+        _gather(ray, jobs, pending, results, progress, on_rows)
     finally:
         STOP.deferring = False
     return [r for r in results if r is not None]
 
 
 def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[JobResult | None],
-            progress: Callable[[str, int, int, float], None] | None) -> None:
+            progress: Callable[[str, int, int, float], None] | None,
+            on_rows: RowsCallback | None = None) -> None:
     """Collect results as tasks end. On a signal the tasks are asked to stop (the stop file):
     each finishes its episode and checkpoints, as a local job does; a task that has not answered
     within ``STOP_GRACE_S`` is cancelled (a second signal stops the driver at once)."""
@@ -206,6 +208,8 @@ def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[Jo
             _materialise(res, jobs[i])
             res.attempts = _count_attempts(jobs[i])
             results[i] = res
+            if on_rows is not None:
+                on_rows(res.name, res.curves, res.losses)
             if progress is not None and res.curves:
                 progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
 

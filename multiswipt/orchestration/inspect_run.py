@@ -26,12 +26,20 @@ from multiswipt.orchestration.run_dir import (
     write_json,
 )
 
+#: The colour-bar label of each cross-evaluation heatmap.
+CROSS_UNITS = {"return": "return per episode (reward units)", "mean_energy_uj": "mean battery (uJ)"}
+
 
 def _check_checkpoints(run_dir: Path, jobs) -> None:
+    folder = run_dir / "checkpoints"
+    held = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
     for j in jobs:
-        where = latest_dir(run_dir / "checkpoints" / j.name)
+        where = latest_dir(folder / j.name)
+        if where is None and held and not set(held) & {x.name for x in jobs}:
+            raise UserError(f"{folder}: checkpoints do not match the run's scenario.yaml (they hold "
+                            f"{', '.join(held)}; the scenario needs {', '.join(x.name for x in jobs)})")
         if where is None:
-            raise UserError(f"{run_dir / 'checkpoints' / j.name}: missing checkpoint")
+            raise UserError(f"{folder / j.name}: missing checkpoint")
 
 
 def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
@@ -96,8 +104,11 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
 
 
 def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool = False,
-                 render: bool = False, console=None) -> Path:
-    """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder."""
+                 render: bool = False, console=None, paper: bool = False) -> Path:
+    """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder.
+
+    ``paper``: also write ``paper.csv`` (and print it): our figures beside the paper's Fig. 8
+    row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode."""
     from multiswipt import report
 
     run_dir, scenario = open_run(run_dir)
@@ -120,35 +131,44 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
             rows = [{"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
                     for j in range(len(labels))]
             write_csv(out / f"cross_{key}.csv", rows)
-            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png")
+            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png",
+                           CROSS_UNITS[key])
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
     if render:
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
+    paper_rows_ = None
+    if paper:
+        from multiswipt.orchestration.paper_table import paper_rows
+
+        columns = {f"ours, held-out seeds {seeds[0]}..{seeds[-1]}": policy["fleet"]}
+        if scenario.train.reset_seed is not None:
+            own = evaluate_controller(scenario, network, factory, [scenario.train.reset_seed])
+            columns[f"ours, training episode (seed {scenario.train.reset_seed})"] = own["fleet"]
+        paper_rows_ = paper_rows(scenario.agent.algorithm, network.n_uavs, columns)
+        write_csv(out / "paper.csv", paper_rows_)
+        result["paper"] = paper_rows_
     write_json(out / "evaluation.json", result)
     if console is not None:
         _print(console, scenario, policy, baselines, result.get("cross"), labels, out)
+        if paper_rows_ is not None:
+            from multiswipt.orchestration.paper_table import print_paper_table
+
+            print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
 
 
 def _print(console, scenario, policy, baselines, cross, labels, out: Path) -> None:
-    from rich.table import Table
+    from multiswipt.orchestration.tables import fitted_table
 
-    t = Table(title=f"{scenario.name}: {scenario.agent.algorithm} per cluster")
-    for col in ("cluster", "terminals", "return", "mean uJ", *[f"{b} return" for b in baselines]):
-        t.add_column(col, justify="right")
-    for c in policy["clusters"]:
-        k = c["cluster"]
-        t.add_row(str(k), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
-                  *[f"{next(x for x in b['clusters'] if x['cluster'] == k)['return']:.1f}"
-                    for b in baselines.values()])
-    console.print(t)
+    rows = [(str(c["cluster"]), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
+             *[f"{next(x for x in b['clusters'] if x['cluster'] == c['cluster'])['return']:.1f}"
+               for b in baselines.values()]) for c in policy["clusters"]]
+    console.print(fitted_table(console, f"{scenario.name}: {scenario.agent.algorithm} per cluster",
+                               ("cluster", "terminals", "return", "mean uJ",
+                                *[f"{b} return" for b in baselines]), rows, keep=3))
     if cross is not None:
-        ct = Table(title="cross evaluation: return (row: policy of cluster, column: cluster)")
-        ct.add_column("policy")
-        for lab in labels:
-            ct.add_column(lab, justify="right")
-        for j, row in enumerate(cross["return"]):
-            ct.add_row(labels[j], *[f"{v:.0f}" for v in row])
-        console.print(ct)
+        rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]
+        console.print(fitted_table(console, "cross evaluation: return (row: policy of cluster, "
+                                   "column: cluster)", ("policy", *labels), rows))
     console.print(f"evaluation folder: {out}")
 

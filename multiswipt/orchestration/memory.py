@@ -123,9 +123,10 @@ def gib(n_bytes: float) -> str:
 
 
 def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
-                 training: bool = True) -> dict[str, float]:
-    """Refuse a run whose estimate exceeds the memory available; returns the estimate."""
-    parts = estimate_bytes(scenario, configs, training)
+                 training: bool = True, copies: int = 1) -> dict[str, float]:
+    """Refuse a run whose estimate exceeds the memory available; returns the estimate.
+    ``copies``: runs of this size held at once in this process (seeds trained together)."""
+    parts = {k: v * copies for k, v in estimate_bytes(scenario, configs, training).items()}
     total = sum(parts.values())
     avail = available_bytes()
     if total > avail:

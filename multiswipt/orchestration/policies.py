@@ -3,6 +3,8 @@ heuristic bound to an env's core. The only module of the orchestrator that touch
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -29,39 +31,60 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     return hp
 
 
+def agent_seed(scenario: Scenario, agent: str) -> int:
+    """The seed of an independent learner: that of its cluster (``uav_<k>``), whatever job or
+    batch it trains in, so any grouping of clusters into jobs trains the same policies."""
+    return learner_seed(scenario, int(agent.rsplit("_", 1)[1]) + 1)
+
+
 def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_space, seed: int):
-    """A ``PolicyMap`` over ``agent_ids``: shared (one learner) or independent (one per agent).
+    """A ``PolicyMap`` over ``agent_ids``: shared (one learner, seeded ``seed``) or independent
+    (a policy per agent, seeded by its cluster: one batched learner where the algorithm allows).
 
     Hyperparameter errors of the agents package become one-line ``UserError``s.
     """
-    from agents import PolicyMap, make_learner, with_agent_id
+    from agents import PolicyMap, make_learner, supports_members, with_agent_id
 
     a = scenario.agent
-    id_in_obs = a.id_in_obs and a.sharing == "shared"
+    sharing = a.sharing if len(agent_ids) > 1 else "shared"
+    id_in_obs = a.id_in_obs and sharing == "shared"
     space = with_agent_id(obs_space, len(agent_ids)) if id_in_obs else obs_space
-
-    counter = iter(range(10**6))
+    common = dict(profile=a.profile, device="cpu", horizon=scenario.physics.horizon_slots)
+    lone = iter(agent_ids)
 
     def make(num_envs: int):
-        # Independent learners over several agents get distinct seeds in agent order.
-        k = next(counter)
-        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, profile=a.profile,
-                            overrides=learner_overrides(scenario, num_envs), seed=seed + 7919 * k,
-                            device="cpu")
+        s = seed if sharing == "shared" else agent_seed(scenario, next(lone))
+        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, seed=s,
+                            overrides=learner_overrides(scenario, num_envs), **common)
+
+    def make_members(agents: list[str]):
+        return make_learner(a.algorithm, space, action_space, num_envs=1, members=len(agents),
+                            seeds=[agent_seed(scenario, x) for x in agents],
+                            overrides=learner_overrides(scenario, 1), **common)
 
     try:
-        return PolicyMap(agent_ids, sharing=a.sharing if len(agent_ids) > 1 else "shared", make=make,
-                         id_in_obs=id_in_obs)
-    except ValueError as err:
-        msg = str(err)
-        raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
-    except TypeError as err:
-        raise UserError(f"agent.hyperparameters: {err}") from None
+        batched = sharing == "independent" and supports_members(a.algorithm)
+        return PolicyMap(agent_ids, sharing=sharing, make=make, id_in_obs=id_in_obs,
+                         make_members=make_members if batched else None)
+    except (ValueError, TypeError) as err:
+        raise _hyperparameter_error(err, scenario) from None
+
+
+def _hyperparameter_error(err: Exception, scenario: Scenario) -> UserError:
+    """A hyperparameter error of the agents package as a one-line ``UserError`` naming its key
+    (an unknown key gets the nearest valid one)."""
+    msg = str(err)
+    if isinstance(err, ValueError):
+        if msg.endswith(f"unknown hyperparameter for {scenario.agent.algorithm}"):
+            msg += _nearest_hyperparameter(msg.partition(":")[0].removeprefix("agent."), scenario)
+        return UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}")
+    return UserError(f"agent.hyperparameters: {msg}")
 
 
 def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
     """The checked hyperparameters of each learner a run builds, with its ``num_envs``: one over
-    every UAV (shared) or one per UAV (independent). Bad values are one-line ``UserError``s."""
+    every UAV (shared) or one per UAV (independent; the members of a batched learner count one
+    each). Bad values are one-line ``UserError``s."""
     from agents import preset
     from agents.checks import checked
 
@@ -71,11 +94,8 @@ def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
     num_envs = n if shared else 1
     try:
         cfg = checked(preset(a.algorithm, a.profile, learner_overrides(scenario, num_envs)))
-    except ValueError as err:
-        msg = str(err)
-        raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
-    except TypeError as err:
-        raise UserError(f"agent.hyperparameters: {err}") from None
+    except (ValueError, TypeError) as err:
+        raise _hyperparameter_error(err, scenario) from None
     horizon = scenario.physics.horizon_slots
     # A window reaches back at most over the whole episode, which the bootstrap window of the last
     # transition sees as T + 1 observations; None (where the learner allows it) means exactly that.
@@ -83,6 +103,37 @@ def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
         raise UserError(f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
                         f"and its bootstrap step (physics.horizon_slots + 1 = {horizon + 1})")
     return [(cfg, num_envs)] * (1 if shared else n)
+
+
+def hyperparameter_names(scenario: Scenario) -> list[str]:
+    """The hyperparameters the scenario's learner has ([] for a heuristic)."""
+    import dataclasses
+
+    from agents import preset
+
+    if not scenario.agent.learned:
+        return []
+    return [f.name for f in dataclasses.fields(preset(scenario.agent.algorithm, scenario.agent.profile))]
+
+
+def _nearest_hyperparameter(key: str, scenario: Scenario) -> str:
+    from multiswipt.config import did_you_mean
+
+    return did_you_mean(key, hyperparameter_names(scenario))
+
+
+def _load_error(directory: Path, err: Exception) -> UserError:
+    """A checkpoint that loads but does not fit this scenario's networks is mismatched, not
+    corrupt: say so, with the first differing shape torch names."""
+    text = str(err)
+    shapes = re.search(r"size mismatch for ([\w.]+): copying a param with shape torch.Size\((\[.*?\])\) "
+                       r"from checkpoint, the shape in current model is torch.Size\((\[.*?\])\)", text)
+    if shapes or "Missing key" in text or "Unexpected key" in text or "does not fit" in text:
+        what = (f"{shapes[1]} is {shapes[2]} in the checkpoint, {shapes[3]} for this scenario"
+                if shapes else text.strip().splitlines()[0])
+        return UserError(f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
+                         "it was trained on another scenario or learner")
+    return UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})")
 
 
 def check_agent(scenario: Scenario) -> None:
@@ -105,6 +156,39 @@ def check_agent(scenario: Scenario) -> None:
 
     box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
     make_policy_map(scenario, ["uav_0"], box, box, seed=0)
+
+
+def check_budget(scenario: Scenario, n_uavs: int) -> None:
+    """Refuse a training budget under which a learner would take no gradient step.
+
+    An off-policy learner starts after ``learning_starts`` transitions (all the UAVs it serves
+    together); PPO after one rollout of ``n_steps`` steps per UAV. Budgets round up to whole
+    episodes, as training does."""
+    a = scenario.agent
+    if not a.learned:
+        return
+    from agents import preset
+    from multiswipt.orchestration.training import episodes_for
+
+    horizon = scenario.physics.horizon_slots
+    steps = episodes_for(scenario.train.steps, horizon) * horizon
+    streams = n_uavs if a.sharing == "shared" else 1
+    cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
+    if a.algorithm == "ppo":
+        if steps < cfg.n_steps:
+            raise UserError(f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
+                            f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
+                            f"would be taken; set train.steps to at least {cfg.n_steps} or lower "
+                            "n_steps")
+        return
+    transitions = steps * streams
+    if transitions < cfg.learning_starts:
+        need = -(-cfg.learning_starts // streams)
+        who = f"{streams} UAVs sharing one learner" if streams > 1 else "one UAV per learner"
+        raise UserError(f"train.steps: {steps} env steps x {who} = {transitions} transitions, "
+                        f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
+                        f"so no gradient step would be taken; set train.steps to at least {need} "
+                        "or lower learning_starts")
 
 
 def learner_seed(scenario: Scenario, job_index: int) -> int:
@@ -156,6 +240,17 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
 
     if not (directory / "policy_map.json").is_file():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
+    try:
+        meta = json.loads((directory / "policy_map.json").read_text(encoding="utf-8"))
+    except Exception:  # noqa: BLE001 - damaged JSON: reported as corrupt below by pm.load
+        meta = None
+    ids = meta.get("agent_ids") if isinstance(meta, dict) else None
+    if (isinstance(meta, dict) and isinstance(meta.get("sharing"), str) and isinstance(ids, list)
+            and all(isinstance(a, str) for a in ids)
+            and (meta["sharing"], ids) != (pm.sharing, pm.agent_ids)):
+        raise UserError(f"{directory}: checkpoint does not match the run's scenario.yaml (it holds "
+                        f"{meta['sharing'][:40]} policies for {', '.join(ids)[:200]}; the scenario asks "
+                        f"for {pm.sharing} policies for {', '.join(pm.agent_ids)})")
     missing = missing_buffers(pm, directory)
     if need_buffers and missing:
         raise UserError(f"{missing[0]}: the replay buffer is missing, so a resumed run would not be "
@@ -165,5 +260,5 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     except CheckpointError as err:
         raise UserError(str(err)) from None
     except Exception as err:  # json/state-dict mismatches raise many types on a damaged file
-        raise UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})") from None
+        raise _load_error(directory, err) from None
     return pm

@@ -7,6 +7,7 @@ stopped at any moment leaves either the old or the new version of a file, never 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -14,7 +15,7 @@ import math
 import os
 import shutil
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -133,6 +134,21 @@ def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
     atomic_write_text(path, buf.getvalue())
 
 
+def append_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
+               columns: list[str]) -> None:
+    """Append rows to a CSV file written by ``write_csv`` with the same columns (not atomic: a
+    reader may see a last line being written, never a changed one)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    for r in rows:
+        writer.writerow({k: _fmt(r.get(k, "")) for k in columns})
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(buf.getvalue())
+    except OSError as err:
+        raise UserError(f"{path}: cannot write ({err.strerror or err})") from None
+
+
 def _fmt(value: Any) -> Any:
     value = _clean(value)
     if value is None:
@@ -177,6 +193,11 @@ def latest_dir(final: Path) -> Path | None:
 def open_run(run_dir: str | os.PathLike[str]) -> tuple[Path, Scenario]:
     """A run folder and its resolved scenario, with one-line errors."""
     run_dir = Path(run_dir)
+    if run_dir.is_file() and run_dir.suffix in (".yaml", ".yml"):
+        raise UserError(f"{run_dir}: is a scenario file, not a run folder; train it with "
+                        f"'multiswipt run {run_dir}', then give the run folder that prints")
+    if run_dir.is_file():
+        raise UserError(f"{run_dir}: is a file, not a run folder (runs/<run>/)")
     if not run_dir.is_dir():
         raise UserError(f"{run_dir}: no such run folder")
     if not (run_dir / "scenario.yaml").exists():
@@ -203,11 +224,14 @@ def active_run() -> Path | None:
 
 def log_traceback(run_dir: Path | None) -> Path | None:
     """Append the exception being handled, with its traceback, to ``run_dir/run.log``."""
+    import sys
     import traceback
 
     if run_dir is None:
         return None
     path = Path(run_dir) / LOG_FILE
+    if getattr(sys.exc_info()[1], "multiswipt_logged", False):
+        return path  # the run's own log has it already (``run_log.logging_to``)
     try:
         with open(path, "a", encoding="utf-8") as fh:
             fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} internal error\n{traceback.format_exc()}\n")
@@ -260,6 +284,29 @@ class RunLock:
         if self.fd >= 0:
             os.close(self.fd)
             self.fd = -1
+
+
+@contextlib.contextmanager
+def reading_run(run_dir: Path) -> Iterator[None]:
+    """Hold a shared lock on ``run_dir`` while it is read (``continue_run`` copying it): refused
+    while another process works in the folder, and such a process cannot start meanwhile. A
+    folder that was never locked (no ``run.lock``) is read as it is."""
+    import fcntl
+
+    try:
+        fd = os.open(Path(run_dir) / LOCK_FILE, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError:
+        fd = -1
+    try:
+        if fd >= 0:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except OSError:
+                raise UserError(f"{run_dir}: another multiswipt process is using this run folder") from None
+        yield
+    finally:
+        if fd >= 0:
+            os.close(fd)
 
 
 def clean_temporaries(run_dir: Path) -> list[Path]:

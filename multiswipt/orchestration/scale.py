@@ -3,7 +3,11 @@
 Writes ``<root>/<scenario>__scale__<algo>__<sharing>__s<seed>__<time>/`` with ``scaling.csv``
 (UAV count, seed, fleet and per-cluster figures, train wall seconds), one run folder per point
 under ``points/``, and plots of each figure against the UAV count with 95 % t-intervals computed
-from the seeds actually run. On the Ray backend every point is one Ray task.
+from the seeds actually run, clipped to each figure's range. The seeds of one UAV count train
+together, as one batched learner over one env per seed (``seed_batch``), so their
+``train_wall_s`` is the batch's; each seed is still its own run folder. On the local backend a
+short warm-up run comes first, so the first count's time has no start-up in it; on the Ray backend
+every UAV count is one Ray task (and pays its process's start-up).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.config import Scenario, scenario_from_dict, scenario_to_yaml
+from multiswipt.config import MAX_SEED, Scenario, scenario_from_dict, scenario_to_yaml
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.run_dir import (
     UserError,
@@ -25,10 +29,17 @@ from multiswipt.orchestration.run_dir import (
 )
 from multiswipt.orchestration.training import STOP
 
-#: Figures plotted against the UAV count (column, label).
-PLOTTED = [("fleet_return", "fleet return"), ("fleet_mean_energy_uj", "fleet mean battery (uJ)"),
-           ("fleet_jain", "fleet Jain fairness"), ("fleet_energy_total_j", "fleet energy (J)"),
-           ("cluster_return_mean", "mean return per cluster"), ("train_wall_s", "training time (s)")]
+_ANY = (-np.inf, np.inf)
+_POSITIVE = (0.0, np.inf)
+#: Most training seeds per UAV count (``--seeds``).
+MAX_SEEDS = 1000
+#: Figures plotted against the UAV count (column, label, the range its interval is clipped to).
+PLOTTED = [("fleet_return", "fleet return (reward units)", _ANY),
+           ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
+           ("fleet_jain", "fleet Jain fairness", (0.0, 1.0)),
+           ("fleet_energy_total_j", "fleet energy (J)", _POSITIVE),
+           ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
+           ("train_wall_s", "training time (s)", _POSITIVE)]
 
 
 @dataclass
@@ -49,19 +60,47 @@ def parse_counts(text: str) -> list[int]:
     return sorted(set(counts))
 
 
-def point_scenario(scenario: Scenario, n_uavs: int, seed_offset: int) -> Scenario:
+def parse_seeds(text: str, first: int) -> list[int]:
+    """``--seeds``: a count (``"3"``: ``first``, ``first + 1``, ``first + 2``) or a
+    comma-separated list of training seeds (``"0,5,9"``); at most ``MAX_SEEDS`` of them, each
+    in ``0..MAX_SEED``."""
+    try:
+        values = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise UserError(f"--seeds: {text[:40]!r} is neither a count nor a comma-separated list of seeds") from None
+    if "," not in text:
+        if len(values) != 1 or not 1 <= values[0] <= MAX_SEEDS:
+            raise UserError(f"--seeds: {text[:40]!r} needs a count in 1..{MAX_SEEDS} (or a list such as 0,5,9)")
+        if first + values[0] - 1 > MAX_SEED:
+            raise UserError(f"--seeds: {values[0]} seeds from train.seed={first} pass {MAX_SEED}")
+        return [first + k for k in range(values[0])]
+    if not values or min(values) < 0 or max(values) > MAX_SEED or len(set(values)) != len(values):
+        raise UserError(f"--seeds: {text[:40]!r} needs distinct seeds in 0..{MAX_SEED}")
+    if len(values) > MAX_SEEDS:
+        raise UserError(f"--seeds: {len(values)} seeds, at most {MAX_SEEDS}")
+    return values
+
+
+def point_scenario(scenario: Scenario, n_uavs: int, seed: int) -> Scenario:
     data = scenario.model_dump(mode="json")
     data["fleet"]["n_uavs"] = n_uavs
-    data["train"]["seed"] = scenario.train.seed + seed_offset
+    data["train"]["seed"] = seed
     data["name"] = scenario.name
     return scenario_from_dict(data, source=f"scale point n={n_uavs}")
 
 
-def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
-    """Run one point (a whole ``run`` on the local backend); its row of scaling.csv."""
-    from multiswipt.orchestration.run import start_run
+def scale_seeds(scenarios: list[Scenario], points_dir: str) -> list[dict[str, Any]]:
+    """The points of one UAV count, one per training seed, trained together as one batched
+    learner over one env per seed where the algorithm allows (``seed_batch``), each evaluated
+    as its own run; their rows of scaling.csv."""
+    from multiswipt.orchestration.seed_batch import run_seed_batch
 
-    outcome = start_run(scenario, points_dir, backend="local", quiet=True, plots=False)
+    outcomes = run_seed_batch(scenarios, points_dir, quiet=True, plots=False)
+    return [point_row(sc, o) for sc, o in zip(scenarios, outcomes, strict=True)]
+
+
+def point_row(scenario: Scenario, outcome: Any) -> dict[str, Any]:
+    """A point's row of scaling.csv from its run outcome."""
     m = outcome.metrics
     row: dict[str, Any] = {"n_uavs": scenario.fleet.n_uavs, "seed": scenario.train.seed,
                            "status": outcome.status, "run": outcome.run_dir.name,
@@ -84,18 +123,45 @@ def scale_point(scenario: Scenario, points_dir: str) -> dict[str, Any]:
     return row
 
 
-def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str | Path,
+def warm_up(scenario: Scenario) -> None:
+    """A short throw-away run in this process before the timed points, so that the first point's
+    training time holds none of the one-off start-up (compiled slot loaded, torch's first
+    forward and backward passes) the later points do not pay."""
+    import tempfile
+
+    from multiswipt.orchestration.policies import hyperparameter_names
+    from multiswipt.orchestration.run import start_run
+
+    horizon = scenario.physics.horizon_slots
+    data = scenario.model_dump(mode="json")
+    names = set(hyperparameter_names(scenario))
+    hp = dict(data["agent"]["hyperparameters"])
+    if "learning_starts" in names:
+        hp["learning_starts"] = horizon  # updates in the second episode
+    if "n_steps" in names:
+        hp.update(n_steps=horizon, batch_size=horizon)
+    data["agent"]["hyperparameters"] = hp
+    data["train"].update(steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False)
+    data["eval"].update(episodes=1, seeds=None, baselines=[])
+    with tempfile.TemporaryDirectory(prefix="multiswipt-warm-up-") as tmp:
+        start_run(scenario_from_dict(data, source="scale warm-up"), tmp, backend="local", quiet=True,
+                  plots=False)
+
+
+def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
     from multiswipt import report
-    from multiswipt.orchestration.policies import check_agent
+    from multiswipt.orchestration.policies import check_agent, check_budget
 
     n_terminals = scenario.layout.terminal_count
     too_many = [n for n in counts if n > n_terminals]
     if too_many:
         raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
-    points = [point_scenario(scenario, n, s) for n in counts for s in range(seeds)]
+    points = [point_scenario(scenario, n, s) for n in counts for s in seeds]
     check_agent(scenario)
+    for n in counts:
+        check_budget(scenario, n)
     a = scenario.agent
     name = (f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
             f"{time.strftime('%Y%m%d-%H%M%S')}")
@@ -103,12 +169,18 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: int, out_root: str |
     atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
     points_dir = root / "points"
     points_dir.mkdir()
-    calls = [((p, str(points_dir)), {}) for p in points]
+    by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
+    calls = [((group, str(points_dir)), {}) for group in by_count]
     progress = None
     if not quiet and console is not None:
-        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x {seeds} seed(s))")
+        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
-    results = backends.run_points(scale_point, calls, backend, address)
+    if backend == "local":
+        warm_up(points[0])
+    per_count = backends.run_points(scale_seeds, calls, backend, address)
+    results: list[Any] = []
+    for group, res in zip(by_count, per_count):
+        results += res if isinstance(res, list) else [res] * len(group)
     rows = []
     code = 0
     for p, r in zip(points, results):

@@ -86,7 +86,7 @@ def test_independent_has_one_learner_per_agent(tmp_path):
 @pytest.mark.parametrize("algo", ALGORITHMS)
 def test_every_algorithm_acts_in_bounds_on_a_batch(algo):
     learner = make_learner(algo, OBS, ACT, num_envs=5, overrides={"learning_starts": 0}
-                           if algo != "ppo" else None)
+                           if algo != "ppo" else None, horizon=30)
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
     for det in (False, True):
         a = learner.act(obs, deterministic=det, episode_start=np.ones(5, bool))
@@ -115,5 +115,43 @@ def test_presets():
     ddpg = preset("ddpg")
     assert (ddpg.n_critics, ddpg.policy_noise, ddpg.policy_frequency) == (1, 0.0, 1)
     assert preset("sac", overrides={"actor_hidden": [32, 32]}).actor_hidden == (32, 32)
-    learner = make_learner("sac_sk", OBS, ACT, profile="paper")
+    learner = make_learner("sac_sk", OBS, ACT, profile="paper", horizon=30)
     assert learner.config.batch_size == 1024
+    assert learner.config.window == 31  # the whole episode, its final bootstrap window included
+    assert (paper.critic_kan, paper.critic_head, paper.window) == ((128,), "kan", None)
+    assert preset("sac").window == 1 and preset("sac").critic_head == "linear"
+
+
+def test_whole_episode_window_needs_the_episode_length():
+    with pytest.raises(ValueError, match="agent.window: the whole-episode window needs"):
+        make_learner("sac_sk", OBS, ACT)
+    assert make_learner("sac_sk", OBS, ACT, overrides={"window": 1}).config.window == 1
+
+
+def test_independent_batched_is_one_learner_with_a_member_per_agent(tmp_path):
+    seeds = {"uav_0": 3, "uav_1": 9, "uav_2": 4}
+
+    def members(agents):
+        return make_learner("sac", OBS, ACT, num_envs=1, overrides=SMALL, members=len(agents),
+                            seeds=[seeds[a] for a in agents])
+
+    pm = PolicyMap(AGENTS, "independent", lambda n: None, make_members=members)
+    assert list(pm.learners) == ["independent"] and pm.learner_for("uav_1").members == 3
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        obs, rew, nxt, term, trunc = _step_dicts(rng)
+        actions = pm.act(obs, episode_start={"uav_0": True})
+        pm.observe(obs, actions, rew, nxt, term, trunc)
+        out = pm.update()
+    assert {k.split("/")[0] for k in out} == set(AGENTS)
+    assert pm.num_timesteps == 24
+    # an agent alone gets the action its member gives with every agent present
+    obs = _step_dicts(rng)[0]
+    full = pm.act(obs, deterministic=True)
+    alone = pm.act({"uav_2": obs["uav_2"]}, deterministic=True)
+    assert list(alone) == ["uav_2"]
+    np.testing.assert_array_equal(alone["uav_2"], full["uav_2"])
+    pm.save(tmp_path / "pm", include_buffer=True)
+    again = PolicyMap(AGENTS, "independent", lambda n: None, make_members=members)
+    again.load(tmp_path / "pm")
+    np.testing.assert_array_equal(again.act(obs, deterministic=True)["uav_0"], full["uav_0"])
