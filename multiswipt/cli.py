@@ -1,9 +1,15 @@
 """The ``multiswipt`` command line: run, scale, evaluate, inspect.
 
-Every user error (a bad scenario or override, a missing run folder or checkpoint, an unwritable
-output path) prints one line ``error: <message>`` to stderr and exits with status 2. A run stopped
-by Ctrl-C or SIGTERM writes its checkpoint and metrics so far and exits with 130; a run that
-failed (a non-finite loss, a cluster whose task failed twice) exits with 1.
+Every command ends in one line on stderr (``error: <message>``, or a note) and one of these exit
+statuses, never a traceback:
+
+* 0: done.
+* 1: a run that failed (a non-finite loss, a cluster whose task failed twice), or an internal
+  error: the line names the exception, and its traceback goes to the run folder's ``run.log``
+  when there is a run folder (``MULTISWIPT_DEBUG=1`` shows it instead).
+* 2: bad input (a scenario or override, a missing or corrupt run folder or checkpoint, an
+  unwritable or full output path, a size that does not fit in memory, a command-line mistake).
+* 130: stopped by Ctrl-C or SIGTERM; a run writes its checkpoint and metrics so far.
 """
 
 from __future__ import annotations
@@ -62,31 +68,54 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+#: Most frames ``evaluate --render`` writes (one PNG per slot of the first episode).
+MAX_RENDER_FRAMES = 2000
+
+
+def _os_error_line(err: OSError) -> str:
+    why = (err.strerror or str(err)).lower()
+    return f"{err.filename}: {why}" if err.filename is not None else why
+
+
 def _guard(fn: Callable[[], int]) -> None:
-    """Run a command body; user errors become one line on stderr and exit 2."""
+    """Run a command body; every way it can end becomes one line and a documented exit status."""
     from multiswipt.config import ScenarioError
-    from multiswipt.orchestration.run_dir import UserError
+    from multiswipt.orchestration.run_dir import (
+        UserError,
+        active_run,
+        log_traceback,
+        mark_ended,
+        set_active_run,
+    )
 
     debug = bool(os.environ.get("MULTISWIPT_DEBUG"))
+    set_active_run(None)  # a folder named by an earlier command in this process is not this one's
     try:
         code = fn()
     except typer.Exit:
         raise
-    except (ScenarioError, UserError) as err:
-        if debug:
-            raise
-        _fail(str(err))
-    except ValueError as err:
-        if debug:
-            raise
-        _fail(str(err))
-    except PermissionError as err:
-        if debug:
-            raise
-        _fail(f"{err.filename}: permission denied")
     except KeyboardInterrupt:
+        mark_ended(active_run(), "interrupted", "stopped by a signal before the run finished "
+                                                "(checkpoints already written are kept)")
         print("error: interrupted", file=sys.stderr)
-        raise typer.Exit(130) from None
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except Exception as err:  # noqa: BLE001 - the one place where every error becomes a line
+        if debug:
+            raise
+        if isinstance(err, (ScenarioError, UserError)):
+            line, code = str(err), EXIT_BAD_INPUT
+        elif isinstance(err, OSError):  # a full disk, a read-only or vanished folder
+            line, code = _os_error_line(err), EXIT_BAD_INPUT
+        elif isinstance(err, MemoryError):
+            line, code = "out of memory (make the scenario's sizes smaller)", EXIT_BAD_INPUT
+        else:
+            where = log_traceback(active_run())
+            tail = f"; traceback in {where}" if where else "; MULTISWIPT_DEBUG=1 shows the traceback"
+            what = " ".join(str(err).split())[:200]
+            line, code = f"internal error ({err.__class__.__name__}: {what}){tail}", EXIT_INTERNAL
+        mark_ended(active_run(), "failed", " ".join(line.split()))
+        _fail(line, code)
     raise typer.Exit(code or 0)
 
 
@@ -102,9 +131,13 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     """Multi-UAV SWIPT-MEC: partition, train, evaluate, scale."""
 
 
-def _backend(backend: str) -> str:
+def _backend(backend: str, address: str | None = None) -> str:
     if backend not in BACKENDS:
         _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    if backend == "ray" and address:
+        from multiswipt.orchestration.backends import check_address
+
+        check_address(address)  # Ray itself would retry an unreachable head for over a minute
     return backend
 
 
@@ -125,6 +158,9 @@ def run(
     resume: Path | None = typer.Option(
         None, "--resume", help="continue the run in RUN_DIR (stopped by a signal: in place; with "
         "--set train.steps=N: to a larger budget, into a new run folder beside it)"),
+    without_buffer: bool = typer.Option(False, "--without-buffer",
+                                        help="with --resume: go on when a replay buffer is missing "
+                                             "(the result is then no longer exact)"),
     plots: bool = PlotsOpt,
 ) -> None:
     """Partition, train, evaluate and report into a new run folder."""
@@ -132,13 +168,15 @@ def run(
     def body() -> int:
         from multiswipt.orchestration.run_dir import open_run
 
-        b = _backend(backend)
+        b = _backend(backend, address)
         if resume is not None:
             if scenario is not None:
                 _fail("--resume: give the run folder only, no SCENARIO (its scenario.yaml is used)")
             open_run(resume)
         elif scenario is None:
             _fail("run: missing SCENARIO (or --resume RUN_DIR)")
+        if without_buffer and resume is None:
+            _fail("--without-buffer: only with --resume RUN_DIR")
         # The scenario and the output folder are checked before the heavy imports, so their
         # errors come at once.
         sc = None if resume is not None else _load(scenario, set_)
@@ -154,10 +192,10 @@ def run(
         try:
             if resume is not None and set_:
                 outcome = continue_run(resume, set_, backend=b, address=address, quiet=quiet,
-                                       console=err_console, plots=plots)
+                                       console=err_console, plots=plots, without_buffer=without_buffer)
             elif resume is not None:
                 outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
-                                     console=err_console, plots=plots)
+                                     console=err_console, plots=plots, without_buffer=without_buffer)
             else:
                 outcome = start_run(sc, out, backend=b, address=address, quiet=quiet,
                                     console=err_console, plots=plots)
@@ -167,7 +205,11 @@ def run(
         for m in outcome.messages:
             print(f"{kind}: {m}", file=sys.stderr)
         if outcome.status == "interrupted":
-            print(f"interrupted: checkpoint and metrics so far in {outcome.run_dir}; "
+            kept = outcome.metrics.get("checkpoints", [])
+            jobs = outcome.metrics.get("train", {})
+            what = (f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
+                    if kept else "no checkpoint yet (a resume trains from the start), the metrics so far")
+            print(f"interrupted: {what} in {outcome.run_dir}; "
                   f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
         else:
             summary_table(outcome.metrics, out_console, title="held-out evaluation")
@@ -199,16 +241,17 @@ def scale(
     """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and plots."""
 
     def body() -> int:
-        b = _backend(backend)
+        b = _backend(backend, address)
         sc = _load(scenario, set_)
+        from multiswipt.orchestration.scale import parse_counts, parse_seeds, run_scale
+
+        counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
+        seed_list = parse_seeds(seeds, sc.train.seed)
         from multiswipt.orchestration.run_dir import check_root
 
         check_root(out)
-        from multiswipt.orchestration.scale import parse_counts, parse_seeds, run_scale
         from multiswipt.orchestration.training import install_signal_handlers
 
-        counts = parse_counts(uavs)
-        seed_list = parse_seeds(seeds, sc.train.seed)
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
@@ -227,7 +270,7 @@ def scale(
                     f"(any of {' | '.join(HEURISTICS)}).")
 def evaluate(
     run_dir: Path = typer.Argument(..., help="a run folder"),
-    episodes: int | None = typer.Option(None, "--episodes", min=1, help="episodes per evaluation"),
+    episodes: int | None = typer.Option(None, "--episodes", min=1, max=100_000, help="episodes per evaluation"),
     cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
     render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
     paper: bool = typer.Option(False, "--paper", help="our figures beside the paper's Fig. 8 row"),
@@ -238,7 +281,16 @@ def evaluate(
     def body() -> int:
         from multiswipt.orchestration.run_dir import open_run
 
-        open_run(run_dir)
+        _, sc = open_run(run_dir)
+        from multiswipt.orchestration.memory import check_memory
+
+        if episodes is not None:
+            sc = sc.model_copy(update={"eval": sc.eval.model_copy(update={"episodes": episodes,
+                                                                          "seeds": None})})
+        check_memory(sc, training=False)
+        if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
+            _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
+                  f"(at most {MAX_RENDER_FRAMES})")
         from multiswipt.orchestration.inspect_run import evaluate_run
 
         out_console, _ = _consoles(quiet)
@@ -279,9 +331,36 @@ def inspect(
     _guard(body)
 
 
+def _unprinted_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of the CLI: nothing on the terminal."""
+
+
 def main(argv: list[str] | None = None) -> Any:
-    """Console-script entry point."""
-    return app(args=argv, prog_name="multiswipt")
+    """Console-script entry point: command-line mistakes are one line and exit 2, like the rest.
+
+    Python warnings (numpy overflow, scikit-learn convergence) are not printed: a figure they
+    concern is checked where it is made, and the promise of one line holds. A run still copies
+    them into its ``run.log`` (``orchestration.run_log.logging_to``)."""
+    import warnings
+
+    warnings.showwarning = _unprinted_warning
+    try:
+        code = app(args=argv, prog_name="multiswipt", standalone_mode=False)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except Exception as err:  # the vendored click's usage errors have format_message/exit_code
+        if type(err).__name__ == "Abort":  # end of input at a prompt
+            code = EXIT_INTERRUPTED
+        elif not hasattr(err, "format_message") or not hasattr(err, "exit_code"):
+            raise
+        elif type(err).__name__ == "NoArgsIsHelpError":
+            err.show()  # the help text: asked for by giving no arguments
+            code = err.exit_code
+        else:
+            print(f"error: {' '.join(err.format_message().split())}", file=sys.stderr)
+            code = err.exit_code
+    raise SystemExit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

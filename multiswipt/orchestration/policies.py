@@ -66,13 +66,43 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
         batched = sharing == "independent" and supports_members(a.algorithm)
         return PolicyMap(agent_ids, sharing=sharing, make=make, id_in_obs=id_in_obs,
                          make_members=make_members if batched else None)
-    except ValueError as err:
-        msg = str(err)
-        if msg.endswith(f"unknown hyperparameter for {a.algorithm}"):
+    except (ValueError, TypeError) as err:
+        raise _hyperparameter_error(err, scenario) from None
+
+
+def _hyperparameter_error(err: Exception, scenario: Scenario) -> UserError:
+    """A hyperparameter error of the agents package as a one-line ``UserError`` naming its key
+    (an unknown key gets the nearest valid one)."""
+    msg = str(err)
+    if isinstance(err, ValueError):
+        if msg.endswith(f"unknown hyperparameter for {scenario.agent.algorithm}"):
             msg += _nearest_hyperparameter(msg.partition(":")[0].removeprefix("agent."), scenario)
-        raise UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}") from None
-    except TypeError as err:
-        raise UserError(f"agent.hyperparameters: {err}") from None
+        return UserError(msg if msg.startswith("agent.") else f"agent.hyperparameters: {msg}")
+    return UserError(f"agent.hyperparameters: {msg}")
+
+
+def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
+    """The checked hyperparameters of each learner a run builds, with its ``num_envs``: one over
+    every UAV (shared) or one per UAV (independent; the members of a batched learner count one
+    each). Bad values are one-line ``UserError``s."""
+    from agents import preset
+    from agents.checks import checked
+
+    a = scenario.agent
+    n = scenario.fleet.n_uavs
+    shared = a.sharing == "shared" or n == 1
+    num_envs = n if shared else 1
+    try:
+        cfg = checked(preset(a.algorithm, a.profile, learner_overrides(scenario, num_envs)))
+    except (ValueError, TypeError) as err:
+        raise _hyperparameter_error(err, scenario) from None
+    horizon = scenario.physics.horizon_slots
+    # A window reaches back at most over the whole episode, which the bootstrap window of the last
+    # transition sees as T + 1 observations; None (where the learner allows it) means exactly that.
+    if getattr(cfg, "window", None) is not None and cfg.window > horizon + 1:
+        raise UserError(f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
+                        f"and its bootstrap step (physics.horizon_slots + 1 = {horizon + 1})")
+    return [(cfg, num_envs)] * (1 if shared else n)
 
 
 def hyperparameter_names(scenario: Scenario) -> list[str]:
@@ -107,14 +137,19 @@ def _load_error(directory: Path, err: Exception) -> UserError:
 
 
 def check_agent(scenario: Scenario) -> None:
-    """Build the scenario's learner once on a dummy space, so bad overrides fail before any work;
-    check that TensorBoard is importable when the scenario asks for it."""
+    """Check the scenario's hyperparameters and its memory estimate, then build its learner once
+    on a dummy space, so that bad settings fail before any work; check that TensorBoard is
+    importable when the scenario asks for it."""
+    from multiswipt.orchestration.memory import check_memory
+
     if scenario.train.tensorboard:
         try:
             import torch.utils.tensorboard  # noqa: F401
         except ImportError:
             raise UserError("train.tensorboard: TensorBoard is not installed "
                             "(pip install 'multiswipt[tensorboard]')") from None
+    configs = learner_configs(scenario) if scenario.agent.learned else []
+    check_memory(scenario, configs)
     if not scenario.agent.learned:
         return
     from gymnasium import spaces
@@ -184,19 +219,46 @@ def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], o
                     action_space):
     """A policy map restored from a checkpoint folder, with one-line errors."""
     pm = make_policy_map(scenario, agent_ids, obs_space, action_space, seed=0)
-    if not (directory / "policy_map.json").exists():
+    return restore_policy_map(pm, directory)
+
+
+def missing_buffers(pm, directory: Path) -> list[Path]:
+    """The replay-buffer files of ``pm``'s learners that are not in the checkpoint ``directory``."""
+    from agents.base import buffer_path
+
+    return [buffer_path(directory / f"{name}.pt") for name, learner in pm.learners.items()
+            if learner.has_buffer and not buffer_path(directory / f"{name}.pt").is_file()]
+
+
+def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
+    """Load the checkpoint folder ``directory`` into ``pm``, with one-line errors.
+
+    Checkpoint files are read as data only (``agents.base.load_plain``); a file that holds
+    anything else is refused with its name. ``need_buffers`` (a resume): a replay buffer that is
+    missing is refused, since training on without it would silently differ from the run."""
+    from agents.base import CheckpointError
+
+    if not (directory / "policy_map.json").is_file():
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
     try:
         meta = json.loads((directory / "policy_map.json").read_text(encoding="utf-8"))
-        saved = (meta["sharing"], list(meta["agent_ids"]))
     except Exception:  # noqa: BLE001 - damaged JSON: reported as corrupt below by pm.load
-        saved = None
-    if saved is not None and saved != (pm.sharing, pm.agent_ids):
+        meta = None
+    ids = meta.get("agent_ids") if isinstance(meta, dict) else None
+    if (isinstance(meta, dict) and isinstance(meta.get("sharing"), str) and isinstance(ids, list)
+            and all(isinstance(a, str) for a in ids)
+            and (meta["sharing"], ids) != (pm.sharing, pm.agent_ids)):
         raise UserError(f"{directory}: checkpoint does not match the run's scenario.yaml (it holds "
-                        f"{saved[0]} policies for {', '.join(saved[1])}; the scenario asks for "
-                        f"{pm.sharing} policies for {', '.join(pm.agent_ids)})")
+                        f"{meta['sharing'][:40]} policies for {', '.join(ids)[:200]}; the scenario asks "
+                        f"for {pm.sharing} policies for {', '.join(pm.agent_ids)})")
+    missing = missing_buffers(pm, directory)
+    if need_buffers and missing:
+        raise UserError(f"{missing[0]}: the replay buffer is missing, so a resumed run would not be "
+                        "exact (--without-buffer continues anyway)")
     try:
         pm.load(directory)
-    except Exception as err:  # torch/pickle/zip/json raise many types on a damaged file
+    except CheckpointError as err:
+        raise UserError(str(err)) from None
+    except Exception as err:  # json/state-dict mismatches raise many types on a damaged file
         raise _load_error(directory, err) from None
     return pm

@@ -3,8 +3,11 @@
 Run folder::
 
     scenario.yaml      the resolved scenario (every default filled in)
+    run.json           status (running / interrupted / failed / partial / done), jobs, backend,
+                       the reason of a failure, Ray retries, the run a continued run starts from
+    run.lock           held (flock) by the process working in the folder: one at a time
     run.log            what the terminal shows (progress, messages, summary), warnings, tracebacks
-    run.json           status (running / interrupted / failed / partial / done), jobs, backend
+                       (of internal errors too: the CLI prints one line)
     partition.csv      terminal -> cluster, positions, initial battery
     metrics.json       evaluation of the policy and the baselines, margins (no wall times)
     timing.json        wall seconds of training and evaluation (kept apart so metrics.json is
@@ -15,6 +18,7 @@ Run folder::
     losses.csv         per training episode and job: mean of each loss (appended likewise)
     evals.csv          periodic evaluations during training (train.eval_interval)
     checkpoints/<job>/ policy map (learners, replay buffers), trainer state
+                       (trainer_state.json, trainer_rng.npz): data only, never pickle
     plots/             learning_curves, clusters_vs_baselines, fleet_top_view, cluster_trajectory
 """
 
@@ -45,17 +49,22 @@ from multiswipt.orchestration.policies import (
     load_policy_map,
 )
 from multiswipt.orchestration.run_dir import (
+    RunLock,
     UserError,
     atomic_write_text,
+    clean_temporaries,
     create_unique_dir,
     latest_dir,
     open_run,
     read_json,
+    reading_run,
     run_name,
+    set_active_run,
     write_csv,
     write_json,
 )
 from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
+from multiswipt.orchestration.trainer_state import read_trainer_state
 from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
 
 EXIT_INTERRUPTED = 130
@@ -231,9 +240,13 @@ def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
 
 def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
             address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True, parent: Path | None = None) -> RunOutcome:
+            plots: bool = True, network: Network | None = None,
+            without_buffer: bool = False, parent: Path | None = None) -> RunOutcome:
     """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
-    everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``."""
+    everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``.
+    ``network``: the scenario's, when the caller has built it already; ``without_buffer``: a
+    resume goes on when a replay buffer is missing (and says the result is no longer exact);
+    ``parent``: the run this one continues (``continue_run``)."""
     from multiswipt import __version__
 
     log = RunLog(run_dir / "run.log")
@@ -244,7 +257,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
             log.line(f"multiswipt {__version__}: {how}: {scenario.name} ({scenario.agent.algorithm}, "
                      f"{scenario.agent.sharing}, {backend} backend) in {run_dir}")
             outcome = _execute(scenario, run_dir, resume=resume, backend=backend, address=address,
-                               quiet=quiet, console=console, plots=plots, log=log, parent=parent)
+                               quiet=quiet, console=console, plots=plots, log=log, parent=parent,
+                               network=network, without_buffer=without_buffer)
             for m in outcome.messages:
                 log.line(m)
             if outcome.metrics.get("eval"):
@@ -258,12 +272,15 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 
 
 def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
-             quiet: bool, console, plots: bool, log: RunLog, parent: Path | None) -> RunOutcome:
+             quiet: bool, console, plots: bool, log: RunLog, parent: Path | None,
+             network: Network | None, without_buffer: bool) -> RunOutcome:
     from multiswipt import report
 
     STOP.clear()
-    network = build_network(scenario)
+    network = build_network(scenario) if network is None else network
     jobs = make_jobs(scenario, run_dir, network)
+    for j in jobs:
+        j.without_buffer = without_buffer
     run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
                 "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
                 "status": "running", "jobs": [j.name for j in jobs]}
@@ -318,6 +335,11 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
             statuses[int(c)] = r.status
         if r.message:
             messages.append(r.message)
+    retries = {r.name: r.attempts - 1 for r in results if r.attempts > 1}
+    if retries:
+        run_info["retries"] = retries
+    notes = [f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
+             for name, k in retries.items()]
     train_wall = sum(r.wall_s for r in results)
     base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
             "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
@@ -329,10 +351,12 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     if any(r.status == "interrupted" for r in results) or STOP:
         base["status"] = "interrupted"
         base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
+        base["checkpoints"] = [j.name for j in jobs
+                               if latest_dir(run_dir / "checkpoints" / j.name) is not None]
         write_json(run_dir / "metrics.json", base)
         write_json(run_dir / "timing.json", timing)
-        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages})
-        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages, timing)
+        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages + notes})
+        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
 
     # -- evaluate ---------------------------------------------------------------------------
     t_eval = time.perf_counter()
@@ -370,6 +394,12 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
 
     metrics = dict(base)
     metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")
+    bad = _non_finite({"policy": policy["fleet"] or {},
+                       **{name: res["fleet"] for name, res in baselines.items()}})
+    if bad:
+        # A figure that overflowed is never reported as a result.
+        metrics["status"] = "failed"
+        messages.append(f"evaluation: {bad} is not finite (the scenario's values overflow a figure)")
     metrics["eval"] = {"seeds": seeds, "policy": policy, "baselines": baselines}
     if on_training_seed is not None:
         metrics["eval_training_seed"] = on_training_seed
@@ -384,9 +414,18 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     if plots:
         _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")
     status = metrics["status"]
-    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
+    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
     code = 0 if status == "done" else EXIT_FAILED
-    return RunOutcome(run_dir, status, code, metrics, messages, timing)
+    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
+
+
+def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
+    """The first ``who.figure`` whose value is a non-finite number, or ''."""
+    for who, fig in figures.items():
+        for key, value in fig.items():
+            if isinstance(value, (float, np.floating)) and not np.isfinite(value):
+                return f"{who}.{key} = {float(value)}"
+    return ""
 
 
 def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
@@ -404,26 +443,53 @@ def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batt
                               p.battery_min_j, p.slot_s, where / "cluster_trajectory.png")
 
 
+def _locked_execute(scenario: Scenario, run_dir: Path, lock: RunLock, resume: bool,
+                    **kwargs: Any) -> RunOutcome:
+    """``execute`` while holding the folder's lock; the folder is the CLI's to mark on failure."""
+    set_active_run(run_dir)
+    try:
+        outcome = execute(scenario, run_dir, resume=resume, **kwargs)
+    finally:
+        lock.release()
+    set_active_run(None)
+    return outcome
+
+
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
     """A new run folder for ``scenario`` (never an existing one), then ``execute``."""
     check_agent(scenario)
     check_budget(scenario, scenario.fleet.n_uavs)
+    network = build_network(scenario)  # a layout or partition that cannot be made leaves no folder
     run_dir = create_unique_dir(out_root, run_name(scenario))
+    lock = RunLock(run_dir)
     atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
-    return execute(scenario, run_dir, resume=False, **kwargs)
+    return _locked_execute(scenario, run_dir, lock, resume=False, network=network, **kwargs)
 
 
 def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
-    """Continue an interrupted run in its own folder, from its checkpoints."""
+    """Continue an interrupted run in its own folder, from its checkpoints.
+
+    The folder is locked first (a second resume of it is refused), then what an interrupted
+    write left behind is removed."""
     run_dir, scenario = open_run(run_dir)
-    info = read_json(run_dir / "run.json")
-    if info.get("status") == "done":
-        raise UserError(f"{run_dir}: the run is already complete; to train it further, add "
-                        f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)")
-    check_agent(scenario)
-    parent = info.get("parent")
-    return execute(scenario, run_dir, resume=True, parent=None if parent is None else Path(parent),
-                   **kwargs)
+    lock = RunLock(run_dir)
+    try:
+        info = read_json(run_dir / "run.json")
+        if not isinstance(info, dict) or not isinstance(info.get("status"), str):
+            raise UserError(f"{run_dir / 'run.json'}: corrupt (not a run record)")
+        if info["status"] == "done":
+            raise UserError(f"{run_dir}: the run is already complete; to train it further, add "
+                            f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)")
+        parent = info.get("parent")
+        if parent is not None and not isinstance(parent, str):
+            raise UserError(f"{run_dir / 'run.json'}: corrupt (parent is not a folder name)")
+        check_agent(scenario)
+        clean_temporaries(run_dir)
+    except BaseException:
+        lock.release()
+        raise
+    return _locked_execute(scenario, run_dir, lock, resume=True,
+                           parent=None if parent is None else Path(parent), **kwargs)
 
 
 def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> RunOutcome:
@@ -449,13 +515,28 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
     if not (parent / "checkpoints").is_dir():
         raise UserError(f"{parent}: no checkpoints to continue from")
     check_agent(scenario)
-    run_dir = create_unique_dir(parent.parent, run_name(scenario))
-    atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
-    for name in ("partition.csv", "run.log"):
-        if (parent / name).exists():
-            shutil.copy2(parent / name, run_dir / name)
-    shutil.copytree(parent / "checkpoints", run_dir / "checkpoints")
-    return execute(scenario, run_dir, resume=True, parent=parent, **kwargs)
+    check_budget(scenario, scenario.fleet.n_uavs)
+    network = build_network(scenario)
+    with reading_run(parent):  # refused while another process works in the parent
+        for job in make_jobs(scenario, parent, network):
+            where = latest_dir(parent / "checkpoints" / job.name)
+            if where is not None:
+                read_trainer_state(where)  # an old (pickled) or corrupt state leaves no new folder
+        run_dir = create_unique_dir(parent.parent, run_name(scenario))
+        lock = RunLock(run_dir)
+        try:
+            atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(scenario))
+            for name in ("partition.csv", "run.log"):
+                src = parent / name
+                if src.is_file() and not src.is_symlink():
+                    shutil.copy2(src, run_dir / name)
+            shutil.copytree(parent / "checkpoints", run_dir / "checkpoints", symlinks=True)
+            clean_temporaries(run_dir)
+        except BaseException:
+            lock.release()
+            raise
+    return _locked_execute(scenario, run_dir, lock, resume=True, parent=parent, network=network,
+                           **kwargs)
 
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",

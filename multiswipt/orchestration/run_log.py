@@ -65,6 +65,10 @@ def logging_to(log: RunLog) -> Iterator[RunLog]:
             log.line("interrupted (a second signal)")
         else:
             log.line(traceback.format_exc())
+            try:  # the CLI's last word then names this log instead of writing the traceback again
+                err.multiswipt_logged = True  # type: ignore[attr-defined]
+            except AttributeError:
+                pass
         raise
     finally:
         warnings.showwarning = shown

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.config import Scenario, scenario_from_dict, scenario_to_yaml
+from multiswipt.config import MAX_SEED, Scenario, scenario_from_dict, scenario_to_yaml
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.run_dir import (
     UserError,
@@ -31,6 +31,8 @@ from multiswipt.orchestration.training import STOP
 
 _ANY = (-np.inf, np.inf)
 _POSITIVE = (0.0, np.inf)
+#: Most training seeds per UAV count (``--seeds``).
+MAX_SEEDS = 1000
 #: Figures plotted against the UAV count (column, label, the range its interval is clipped to).
 PLOTTED = [("fleet_return", "fleet return (reward units)", _ANY),
            ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
@@ -52,25 +54,30 @@ def parse_counts(text: str) -> list[int]:
     try:
         counts = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise UserError(f"--uavs: {text!r} is not a comma-separated list of UAV counts") from None
+        raise UserError(f"--uavs: {text[:40]!r} is not a comma-separated list of UAV counts") from None
     if not counts or min(counts) < 1:
-        raise UserError(f"--uavs: {text!r} needs UAV counts >= 1")
+        raise UserError(f"--uavs: {text[:40]!r} needs UAV counts >= 1")
     return sorted(set(counts))
 
 
 def parse_seeds(text: str, first: int) -> list[int]:
     """``--seeds``: a count (``"3"``: ``first``, ``first + 1``, ``first + 2``) or a
-    comma-separated list of training seeds (``"0,5,9"``)."""
+    comma-separated list of training seeds (``"0,5,9"``); at most ``MAX_SEEDS`` of them, each
+    in ``0..MAX_SEED``."""
     try:
         values = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise UserError(f"--seeds: {text!r} is neither a count nor a comma-separated list of seeds") from None
+        raise UserError(f"--seeds: {text[:40]!r} is neither a count nor a comma-separated list of seeds") from None
     if "," not in text:
-        if len(values) != 1 or values[0] < 1:
-            raise UserError(f"--seeds: {text!r} needs a count >= 1 (or a list such as 0,5,9)")
+        if len(values) != 1 or not 1 <= values[0] <= MAX_SEEDS:
+            raise UserError(f"--seeds: {text[:40]!r} needs a count in 1..{MAX_SEEDS} (or a list such as 0,5,9)")
+        if first + values[0] - 1 > MAX_SEED:
+            raise UserError(f"--seeds: {values[0]} seeds from train.seed={first} pass {MAX_SEED}")
         return [first + k for k in range(values[0])]
-    if not values or min(values) < 0 or len(set(values)) != len(values):
-        raise UserError(f"--seeds: {text!r} needs distinct seeds >= 0")
+    if not values or min(values) < 0 or max(values) > MAX_SEED or len(set(values)) != len(values):
+        raise UserError(f"--seeds: {text[:40]!r} needs distinct seeds in 0..{MAX_SEED}")
+    if len(values) > MAX_SEEDS:
+        raise UserError(f"--seeds: {len(values)} seeds, at most {MAX_SEEDS}")
     return values
 
 

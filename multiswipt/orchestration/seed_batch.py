@@ -21,8 +21,10 @@ import numpy as np
 
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
-from multiswipt.orchestration.policies import check_agent, check_budget
+from multiswipt.orchestration.memory import check_memory
+from multiswipt.orchestration.policies import check_agent, check_budget, learner_configs
 from multiswipt.orchestration.run_dir import (
+    RunLock,
     atomic_write_text,
     create_unique_dir,
     run_name,
@@ -120,6 +122,13 @@ class SeedBatch:
 
     def run(self) -> list[Any]:
         """Train every seed to its budget (or to a stop); each trainer's result."""
+        STOP.deferring = True  # a signal finishes the episode under way and checkpoints
+        try:
+            return self._run()
+        finally:
+            STOP.deferring = False
+
+    def _run(self) -> list[Any]:
         t0 = time.perf_counter()
         trainers = self.trainers
         while trainers[0].result.episodes < trainers[0].n_episodes:
@@ -152,20 +161,28 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path, *, quiet: bo
     if not batchable(scenarios):
         return [start_run(sc, out_root, quiet=quiet, console=console, plots=plots)
                 for sc in scenarios]
-    network = build_network(scenarios[0])
-    run_dirs, jobs = [], []
     for sc in scenarios:
         check_agent(sc)
         check_budget(sc, sc.fleet.n_uavs)
-        run_dir = create_unique_dir(out_root, run_name(sc))
-        atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
-        write_json(run_dir / "run.json", {"scenario": sc.name, "algorithm": sc.agent.algorithm,
-                                          "sharing": sc.agent.sharing, "status": "running",
-                                          "seed_batch": len(scenarios)})
-        run_dirs.append(run_dir)
-        (job,) = make_jobs(sc, run_dir, network)
-        jobs.append(job)
-    results = SeedBatch(scenarios, network, jobs, progress=progress).run()
+    # the seeds train in this one process: all of them must fit at once
+    check_memory(scenarios[0], learner_configs(scenarios[0]), copies=len(scenarios))
+    network = build_network(scenarios[0])
+    run_dirs, jobs, locks = [], [], []
+    try:
+        for sc in scenarios:
+            run_dir = create_unique_dir(out_root, run_name(sc))
+            locks.append(RunLock(run_dir))
+            atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
+            write_json(run_dir / "run.json", {"scenario": sc.name, "algorithm": sc.agent.algorithm,
+                                              "sharing": sc.agent.sharing, "status": "running",
+                                              "seed_batch": len(scenarios)})
+            run_dirs.append(run_dir)
+            (job,) = make_jobs(sc, run_dir, network)
+            jobs.append(job)
+        results = SeedBatch(scenarios, network, jobs, progress=progress).run()
+    finally:
+        for lock in locks:  # each seed is then evaluated (or resumed) as a run of its own
+            lock.release()
     if STOP or any(r.status != "done" for r in results):
         # the seeds keep their checkpoints; ``run --resume`` continues each one alone
         return [resume_run(d, quiet=quiet, console=console, plots=plots) if r.status == "done"
@@ -177,7 +194,7 @@ def _unfinished(run_dir: Path, result: Any) -> Any:
     from multiswipt.orchestration.run import EXIT_FAILED, EXIT_INTERRUPTED, RunOutcome
 
     status = result.status
-    write_json(run_dir / "run.json", {"status": status, "messages": [result.message],
-                                      "seed_batch": True})
+    write_json(run_dir / "run.json", {"status": status, "reason": result.message,
+                                      "messages": [result.message], "seed_batch": True})
     code = EXIT_INTERRUPTED if status == "interrupted" else EXIT_FAILED
     return RunOutcome(run_dir, status, code, {"status": status}, [result.message], {})

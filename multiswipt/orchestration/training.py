@@ -15,7 +15,6 @@ cluster simulated alone), in whole episodes of T slots.
 from __future__ import annotations
 
 import math
-import pickle
 import random
 import signal
 import time
@@ -30,6 +29,7 @@ from multiswipt.config import Scenario
 from multiswipt.metrics import FIGURES
 from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError, latest_dir, replace_dir, write_json
+from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
 CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "mean_energy_uj",
@@ -42,10 +42,15 @@ RowsCallback = Callable[[str, list[dict[str, Any]], list[dict[str, Any]]], None]
 
 
 class StopFlag:
-    """Set by a signal handler; checked by the training loop every step."""
+    """Set by a signal handler; checked by the training loop every step.
+
+    Only a training loop defers a signal (``deferring``: it finishes the episode and
+    checkpoints); anywhere else (set-up, k-means, evaluation) a signal stops the process at once,
+    since there is nothing to save."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.deferring = False
 
     def __bool__(self) -> bool:
         return self.signum is not None
@@ -62,7 +67,7 @@ def install_signal_handlers() -> Callable[[], None]:
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def handler(signum, frame):
-        if STOP:
+        if STOP or not STOP.deferring:
             raise KeyboardInterrupt
         STOP.signum = signum
 
@@ -99,6 +104,7 @@ class Job:
     clusters: list[int] | None
     seed: int
     ckpt_dir: str | None = None  # checkpoints go to <ckpt_dir>/<name>/
+    without_buffer: bool = False  # resume even when a replay buffer is missing (no longer exact)
 
 
 @dataclass
@@ -116,6 +122,7 @@ class JobResult:
     losses: list[dict[str, Any]] = field(default_factory=list)
     evals: list[dict[str, Any]] = field(default_factory=list)
     checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
+    attempts: int = 1               # Ray: how many times the task ran (a retry makes 2)
 
 
 def _set_threads(scenario: Scenario) -> None:
@@ -211,13 +218,17 @@ class Trainer:
             r = self.result
             state = {"episodes": r.episodes, "steps": r.steps, "wall_s": r.wall_s, "curves": r.curves,
                      "losses": r.losses, "evals": r.evals, "rng": _global_rng_state()}
-            (tmp / "trainer.pkl").write_bytes(pickle.dumps(state))
+            write_trainer_state(tmp, state)
             write_json(tmp / "trainer.json", {"job": self.job.name, "clusters": self.job.clusters,
                                               "episodes": r.episodes, "steps": r.steps,
                                               "of_episodes": self.n_episodes})
             replace_dir(tmp, final)
-        except OSError as err:
-            raise UserError(f"{final}: cannot write the checkpoint ({err.strerror or err})") from None
+        except (OSError, UserError) as err:
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)  # the last complete checkpoint stays as it was
+            why = err.strerror if isinstance(err, OSError) and err.strerror else err
+            raise UserError(f"{final}: cannot write the checkpoint ({why})") from None
 
     def try_resume(self) -> bool:
         """Continue from this job's checkpoint if there is one; True when one was loaded."""
@@ -225,17 +236,21 @@ class Trainer:
         where = None if final is None else latest_dir(final)
         if where is None:
             return False
-        if not (where / "trainer.pkl").exists():
-            raise UserError(f"{where}: corrupt checkpoint (no trainer.pkl)")
+        state = read_trainer_state(where)
+        from multiswipt.orchestration.policies import missing_buffers, restore_policy_map
+
+        lost = missing_buffers(self.pm, where)
+        restore_policy_map(self.pm, where, need_buffers=not self.job.without_buffer)
+        if lost:
+            self.result.message = (f"{self.job.name}: resumed without its replay buffer, so the result "
+                                   "is no longer the one an uninterrupted run gives")
         try:
-            state = pickle.loads((where / "trainer.pkl").read_bytes())
-            self.pm.load(where)
-        except Exception as err:
-            raise UserError(f"{where}: corrupt checkpoint ({err.__class__.__name__})") from None
+            _set_global_rng_state(state["rng"])
+        except (TypeError, ValueError, RuntimeError):
+            raise UserError(f"{where}: corrupt trainer state (rng)") from None
         r = self.result
         r.episodes, r.steps, r.wall_s = state["episodes"], state["steps"], state["wall_s"]
         r.curves, r.losses, r.evals = state["curves"], state["losses"], state["evals"]
-        _set_global_rng_state(state["rng"])
         return True
 
     # -- the loop --------------------------------------------------------------------------
@@ -259,7 +274,7 @@ class Trainer:
         r = self.result
         r.status = "failed"
         r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
-                     "stopped, the last good checkpoint is kept")
+                     f"stopped, {self._kept()}")
 
     def finish(self) -> JobResult:
         self.result.status = "done"
@@ -302,6 +317,18 @@ class Trainer:
         tr = self.scenario.train
         seed = tr.reset_seed if tr.reset_seed is not None else episode_seed(tr.seed, self.result.episodes)
         return self.env.reset(seed=seed)[0]
+
+    def _kept(self) -> str:
+        """What a stop leaves on disk, said as it is."""
+        final = self.ckpt_path
+        where = None if final is None else latest_dir(final)
+        if where is None:
+            return "no checkpoint was written"
+        try:
+            episodes = read_trainer_state(where)["episodes"]
+        except UserError:
+            return f"the checkpoint in {where} is kept"
+        return f"the checkpoint after episode {episodes} is kept"
 
     def _episode(self) -> tuple[bool, str]:
         env, pm = self.env, self.pm
@@ -380,7 +407,11 @@ def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False
                       on_rows=on_rows)
     if resume:
         trainer.try_resume()
-    result = trainer.run()
+    STOP.deferring = True
+    try:
+        result = trainer.run()
+    finally:
+        STOP.deferring = False
     if carry_checkpoint and result.status == "done" and trainer.ckpt_path is not None:
         where = latest_dir(trainer.ckpt_path)
         if where is not None:
