@@ -28,7 +28,9 @@ class NetArch:
     """Network shape shared by the off-policy learners."""
 
     network: str = "mlp"
-    """torso kind: "mlp" or "sru_kan" (SRU -> KAN layers, the SAC-SK networks)"""
+    """torso kind: "mlp", "sru_kan" (SRU -> KAN layers, the SAC-SK networks), or the ablations
+    "sru_mlp" (SRU -> ReLU layers of the ``*_kan`` widths) and "kan" (``*_kan`` layers on the
+    newest observation, no SRU)"""
     actor_hidden: tuple[int, ...] = (256, 256)
     """MLP actor hidden widths"""
     critic_hidden: tuple[int, ...] = (256, 256)

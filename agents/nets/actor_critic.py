@@ -5,9 +5,13 @@ learner; M = 1 for one learner) on a leading axis of every parameter, so M learn
 backward passes are one batched matrix product per layer. Every torso reads a window of
 observations ``obs (M, B, W, D)`` with its validity mask ``mask (M, B, W)`` (True = a real
 observation, False = padding before the episode start; windows are left-padded, so the newest
-observation is ``obs[:, :, -1]``). The MLP torso reads only the newest
-observation; the SRU torso runs over the whole window (padding handled as the reference's
-``mask_pad``: state carried over, output 0) and keeps the output of the last step.
+observation is ``obs[:, :, -1]``). The MLP and KAN torsos read only the newest
+observation; the SRU torsos run over the whole window (padding handled as the reference's
+``mask_pad``: state carried over, output 0) and keep the output of the last step.
+
+Network kinds (``NetArch.network``): ``mlp``; ``sru_kan`` (SAC-SK); and two ablations of it,
+``sru_mlp`` (the SRU followed by ReLU layers of the KAN widths) and ``kan`` (the KAN layers on
+the newest observation, no SRU).
 
 Critics also carry their twin axis E: member m's critic e is ensemble entry ``m * E + e``, one
 batched matrix product per layer evaluates all of them, and ``forward`` returns ``(M, E, B)``. A critic's SRU reads
@@ -29,6 +33,8 @@ from agents.nets.mlp import MLP, EnsembleLinear
 from agents.nets.sru import SRU
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+#: Torso kinds ``build_torso`` makes (``NetArch.network``).
+NETWORKS: tuple[str, ...] = ("mlp", "sru_kan", "sru_mlp", "kan")
 
 
 def _members_input(x: Tensor, repeat: int) -> Tensor:
@@ -55,8 +61,38 @@ class MLPTorso(nn.Module):
         return self.mlp(_members_input(x, self.repeat))
 
 
+def _kan_stack(in_features: int, widths: tuple[int, ...], arch: NetArch, ensemble: int
+               ) -> tuple[nn.Module, int]:
+    """KAN layers of ``widths`` after ``in_features``, and the width they end with."""
+    layers = []
+    width = in_features
+    for w in widths:
+        layers.append(KANLayer(width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble,
+                               fused=arch.kan_fused))
+        width = w
+    return nn.Sequential(*layers), width
+
+
+class KANTorso(nn.Module):
+    """Newest observation (and the action, for critics) -> KAN layers (the ``kan`` ablation)."""
+
+    def __init__(self, in_features: int, kan_widths: tuple[int, ...], arch: NetArch,
+                 members: int, repeat: int):
+        super().__init__()
+        self.repeat = repeat
+        self.kan, self.out_features = _kan_stack(in_features, kan_widths, arch, members * repeat)
+
+    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
+                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+        x = obs[:, :, -1]
+        if action is not None:
+            x = torch.cat([x, action], dim=-1)
+        return self.kan(_members_input(x, self.repeat))
+
+
 class SRUKANTorso(nn.Module):
-    """Observation window (and the actions) -> SRU layers -> last step -> KAN layers."""
+    """Observation window (and the actions) -> SRU layers -> last step -> KAN layers (or, with
+    ``body="mlp"``, ReLU layers of the same widths: the ``sru_mlp`` ablation)."""
 
     def __init__(
         self,
@@ -67,21 +103,17 @@ class SRUKANTorso(nn.Module):
         arch: NetArch,
         members: int,
         repeat: int,
+        body: str = "kan",
     ):
         super().__init__()
         self.repeat = repeat
         ensemble = members * repeat
         self.sru = SRU(in_features, sru_hidden, sru_layers, ensemble)
-        layers = []
-        width = sru_hidden
-        for w in kan_widths:
-            layers.append(
-                KANLayer(width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble,
-                         fused=arch.kan_fused)
-            )
-            width = w
-        self.kan = nn.Sequential(*layers)
-        self.out_features = width
+        if body == "mlp":
+            self.kan: nn.Module = MLP(sru_hidden, kan_widths, None, "relu", ensemble)
+            self.out_features = self.kan.out_features
+        else:
+            self.kan, self.out_features = _kan_stack(sru_hidden, kan_widths, arch, ensemble)
 
     def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
@@ -113,13 +145,17 @@ def build_torso(arch: NetArch, in_features: int, role: str, members: int = 1,
     if arch.network == "mlp":
         hidden = arch.actor_hidden if role == "actor" else arch.critic_hidden
         return MLPTorso(in_features, tuple(hidden), members, repeat)
-    if arch.network == "sru_kan":
+    kan = tuple(arch.actor_kan if role == "actor" else arch.critic_kan)
+    if arch.network in ("sru_kan", "sru_mlp"):
         if role == "actor":
-            sizes = (arch.actor_sru_hidden, arch.actor_sru_layers, tuple(arch.actor_kan))
+            sizes = (arch.actor_sru_hidden, arch.actor_sru_layers, kan)
         else:
-            sizes = (arch.critic_sru_hidden, arch.critic_sru_layers, tuple(arch.critic_kan))
-        return SRUKANTorso(in_features, *sizes, arch, members, repeat)
-    raise ValueError(f"unknown network {arch.network!r} (expected 'mlp' or 'sru_kan')")
+            sizes = (arch.critic_sru_hidden, arch.critic_sru_layers, kan)
+        return SRUKANTorso(in_features, *sizes, arch, members, repeat,
+                           body="mlp" if arch.network == "sru_mlp" else "kan")
+    if arch.network == "kan":
+        return KANTorso(in_features, kan, arch, members, repeat)
+    raise ValueError(f"unknown network {arch.network!r} (expected one of {', '.join(NETWORKS)})")
 
 
 def _log1m_tanh_sq(x: Tensor) -> Tensor:
@@ -200,8 +236,8 @@ class EnsembleCritic(nn.Module):
         width = self.torso.out_features
         ensemble = members * n_critics
         if arch.critic_head == "kan":
-            if arch.network != "sru_kan":
-                raise ValueError("agent.critic_head: 'kan' needs network 'sru_kan'")
+            if arch.network not in ("sru_kan", "kan"):
+                raise ValueError("agent.critic_head: 'kan' needs network 'sru_kan' or 'kan'")
             self.head: nn.Module = KANLayer(width, 1, arch.kan_grid_size, arch.kan_grid_range,
                                             ensemble, fused=arch.kan_fused)
         elif arch.critic_head == "linear":
