@@ -1,4 +1,4 @@
-"""The ``multiswipt`` command line: run, scale, evaluate, inspect.
+"""The ``multiswipt`` command line: run, scale, study, evaluate, inspect.
 
 Every user error (a bad scenario or override, a missing run folder or checkpoint, an unwritable
 output path) prints one line ``error: <message>`` to stderr and exits with status 2. A run stopped
@@ -218,6 +218,62 @@ def scale(
             restore()
         if quiet:
             print(outcome.run_dir)
+        return outcome.exit_code
+
+    _guard(body)
+
+
+@app.command(epilog="Keys of a study file: scenarios, algorithms, variants, seeds, train, agent, "
+                    "eval, report (docs/STUDIES.md); --set works on them (--set train.steps=3000, "
+                    "--set seeds=5, --set agent.profile=cpu).")
+def study(
+    study_file: Path = typer.Argument(..., help="study YAML file"),
+    set_: list[str] | None = typer.Option(None, "--set", help="override a study key: "
+                                          "KEY.PATH=VALUE (repeatable)"),
+    out: Path | None = typer.Option(None, "--out", help="the study folder (default: "
+                                    "studies_out/<study name>); a stopped study continues there"),
+    only: str | None = typer.Option(None, "--only", help="re-make the chosen cells only: "
+                                    "scenario=NAME,algorithm=NAME,seed=N (a key given twice "
+                                    "matches either value)"),
+    backend: str = typer.Option("local", "--backend", help="local: cells in turn; ray: the "
+                                "configurations (scenario x algorithm) in parallel Ray tasks"),
+    address: str | None = AddressOpt,
+    report_only: bool = typer.Option(False, "--report-only", help="rewrite the report from the "
+                                     "finished cells, train nothing"),
+) -> None:
+    """Train and evaluate a grid of scenarios x algorithms x seeds, then report with intervals
+    and a verdict on each of the paper's claims."""
+
+    def body() -> int:
+        b = _backend(backend)
+        from multiswipt.orchestration.study import load_study, parse_only
+
+        st = load_study(study_file, set_ or [])
+        chosen = parse_only(only, st)
+        if chosen is not None and report_only:
+            _fail("--only and --report-only: choose one")
+        where = out if out is not None else Path("studies_out") / st.spec.name
+        from multiswipt.orchestration.run_dir import check_root
+
+        check_root(where)
+        import shlex
+
+        from multiswipt.orchestration.study import run_study
+        from multiswipt.orchestration.training import install_signal_handlers
+
+        parts = ["multiswipt", "study", str(study_file), *(f"--set={s}" for s in set_ or []),
+                 f"--out={where}", *([f"--only={only}"] if only else []),
+                 *([f"--backend={b}"] if b != "local" else [])]
+        command = shlex.join(parts)
+        restore = install_signal_handlers()
+        try:
+            outcome = run_study(st, where, only=chosen, backend=b, address=address,
+                                report_only=report_only, command=command)
+        finally:
+            restore()
+        if outcome.exit_code == 130:
+            print(f"interrupted: continue with: multiswipt study {study_file} --out {where}",
+                  file=sys.stderr)
         return outcome.exit_code
 
     _guard(body)

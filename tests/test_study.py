@@ -1,0 +1,207 @@
+"""``multiswipt study`` end to end on a tiny grid (2 scenarios x 2 algorithms x 2 seeds): the
+report's files, its intervals against a direct computation, resume after a signal (no finished
+cell trained again, the interrupted one continued from its checkpoint), ``--only`` and bad input."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import cli, multiswipt, popen
+from scipy import stats
+
+TINY = """\
+name: {name}
+seed: 1
+physics: {{horizon_slots: 5}}
+layout: {{kind: poisson, area_m: [-15, -15, 15, 15], n_terminals: 8, min_spacing_m: 3.0, seed: {seed}}}
+fleet: {{n_uavs: 2}}
+observation: {{mode: rich}}
+train: {{reset_seed: 0}}
+eval: {{episodes: 2, baselines: [random, hover]}}
+"""
+
+STUDY = """\
+name: tiny_study
+scenarios: [tiny_a.yaml, tiny_b.yaml]
+algorithms: [sac_sk, sac]
+variants:
+  sac_sk: {algorithm: sac_sk, hyperparameters: {actor_sru_hidden: 8, actor_kan: [8],
+           critic_sru_hidden: 8, critic_kan: [8], batch_size: 16, learning_starts: 20}}
+  sac: {algorithm: sac, hyperparameters: {actor_hidden: [8], critic_hidden: [8], batch_size: 16,
+        learning_starts: 20}}
+seeds: 2
+train: {steps: 300, checkpoint_interval: 50}
+"""
+
+CELLS = [f"{s}/{a}/s{k}" for s in ("tiny_a", "tiny_b") for a in ("sac_sk", "sac") for k in (0, 1)]
+
+
+def _run_folder(out: Path, key: str) -> Path:
+    (run,) = [d for d in (out / "cells" / key).iterdir() if d.is_dir()]
+    return run
+
+
+def _stamps(out: Path) -> dict[str, tuple[str, float]]:
+    """Each finished cell's run folder and the time its metrics were written."""
+    got = {}
+    for key in CELLS:
+        root = out / "cells" / key
+        runs = [d for d in root.iterdir() if d.is_dir()] if root.is_dir() else []
+        if runs and json.loads((runs[0] / "run.json").read_text())["status"] == "done":
+            got[key] = (runs[0].name, (runs[0] / "metrics.json").stat().st_mtime)
+    return got
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory) -> dict:
+    """The study stopped by SIGINT in its second cell's training, then continued to the end."""
+    where = tmp_path_factory.mktemp("study")
+    (where / "tiny_a.yaml").write_text(TINY.format(name="tiny_a", seed=2))
+    (where / "tiny_b.yaml").write_text(TINY.format(name="tiny_b", seed=3))
+    (where / "study.yaml").write_text(STUDY)
+    out = where / "out"
+    proc = popen("study", where / "study.yaml", "--out", out)
+    second = out / "cells" / "tiny_a" / "sac_sk" / "s1"
+    deadline = time.time() + 90
+    while time.time() < deadline and proc.poll() is None:
+        if list(second.glob("*/checkpoints/fleet")):
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, first_err = proc.communicate(timeout=60)
+    stopped = _stamps(out)
+    interrupted_run = next(second.iterdir()).name
+    second_run = multiswipt("study", where / "study.yaml", "--out", out, check=True, timeout=120)
+    return {"where": where, "out": out, "first_code": proc.returncode, "first_err": first_err,
+            "stopped": stopped, "interrupted_run": interrupted_run, "resumed": second_run}
+
+
+def test_a_stopped_study_resumes_without_training_a_finished_cell_again(study):
+    out = study["out"]
+    assert study["first_code"] == 130, study["first_err"]
+    assert "continue with: multiswipt study" in study["first_err"]
+    assert "tiny_a/sac_sk/s0" in study["stopped"] and "tiny_a/sac_sk/s1" not in study["stopped"]
+    err = study["resumed"].stderr
+    assert f"7 of {len(CELLS)} cells to train" in err
+    assert "running tiny_a/sac_sk/s0" not in err
+    now = _stamps(out)
+    assert set(now) == set(CELLS)
+    for key, stamp in study["stopped"].items():
+        assert now[key] == stamp, f"{key} was trained again"
+    # The interrupted cell went on in its own run folder, from its checkpoint.
+    run = _run_folder(out, "tiny_a/sac_sk/s1")
+    assert run.name == study["interrupted_run"]
+    assert "resume: tiny_a" in (run / "run.log").read_text()
+    assert re.search(r"\[8/8\] .*ETA", err)
+
+
+def test_report_files_and_every_cell_done(study):
+    out = study["out"]
+    for name in ("report.md", "cells.csv", "summary.csv", "study.json", "study.yaml",
+                 "baselines/tiny_a.json", "plots/learning_tiny_a.png", "plots/fig8_tiny_b.png"):
+        assert (out / name).stat().st_size > 0, name
+    from multiswipt.orchestration.run_dir import read_csv
+
+    cells = read_csv(out / "cells.csv")
+    assert sorted(f"{r['scenario']}/{r['algorithm']}/s{r['seed']}" for r in cells) == sorted(CELLS)
+    assert {r["status"] for r in cells} == {"done"}
+    for col in ("final_energy_uj", "mean_energy_uj", "final_jain", "jain", "alive_share",
+                "energy_total_no_tx_j", "train_episode_final_energy_uj"):
+        assert all(r[col] != "" for r in cells), col
+    report = (out / "report.md").read_text()
+    assert "multiswipt study" in report and "code version" in report
+    assert "cells: 8 of 8 done" in report
+    assert report.count("### ") >= 7 + 2  # seven claims, two layouts
+
+
+def test_summary_intervals_equal_a_direct_t_interval(study):
+    from multiswipt.orchestration.run_dir import read_csv
+
+    cells = read_csv(study["out"] / "cells.csv")
+    summary = {(r["scenario"], r["algorithm"], r["figure"]): r
+               for r in read_csv(study["out"] / "summary.csv")}
+    # An energy's interval is clipped at 0, a Jain index's to [0, 1], a return's not at all.
+    for key, low, high in ((("tiny_a", "sac", "return"), -np.inf, np.inf),
+                           (("tiny_b", "sac_sk", "energy_total_j"), 0.0, np.inf),
+                           (("tiny_a", "sac_sk", "final_jain"), 0.0, 1.0)):
+        v = np.array([float(r[key[2]]) for r in cells if (r["scenario"], r["algorithm"]) == key[:2]])
+        half = stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size)
+        row = summary[key]
+        assert int(row["n"]) == 2
+        np.testing.assert_allclose([float(row["mean"]), float(row["ci95_low"]), float(row["ci95_high"])],
+                                   [v.mean(), max(v.mean() - half, low), min(v.mean() + half, high)],
+                                   rtol=1e-9)
+    assert summary[("tiny_a", "hover", "return")]["kind"] == "heuristic"
+
+
+def test_claim_interval_equals_a_direct_paired_bootstrap(study):
+    from multiswipt.orchestration.run_dir import read_csv
+
+    cells = read_csv(study["out"] / "cells.csv")
+
+    def values(alg: str) -> np.ndarray:
+        rows = sorted((r for r in cells if r["scenario"] == "tiny_a" and r["algorithm"] == alg),
+                      key=lambda r: int(r["seed"]))
+        return np.array([float(r["return"]) for r in rows])
+
+    a, b = values("sac_sk"), values("sac")
+    idx = np.random.default_rng(2025).integers(0, 2, (10_000, 2))
+    lo, hi = np.percentile(a[idx].mean(1) - b[idx].mean(1), [2.5, 97.5])
+    line = next(x for x in (study["out"] / "report.md").read_text().splitlines()
+                if x.startswith("| tiny_a | sac_sk vs sac | return |"))
+    assert f"{a.mean() - b.mean():+.1f} [{lo:+.1f}, {hi:+.1f}], n=2" in line
+    verdict = "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved at this budget"
+    assert line.rstrip(" |").endswith(verdict)
+
+
+def test_only_remakes_the_chosen_cell_and_report_only_trains_nothing(study):
+    where, out = study["where"], study["out"]
+    before = _stamps(out)
+    res = multiswipt("study", where / "study.yaml", "--out", out,
+                     "--only", "scenario=tiny_b,algorithm=sac,seed=1", check=True)
+    assert f"1 of {len(CELLS)} cells to train" in res.stderr
+    after = _stamps(out)
+    assert after["tiny_b/sac/s1"] != before["tiny_b/sac/s1"]
+    assert {k: v for k, v in after.items() if k != "tiny_b/sac/s1"} == \
+        {k: v for k, v in before.items() if k != "tiny_b/sac/s1"}
+    res = multiswipt("study", where / "study.yaml", "--out", out, "--report-only", check=True)
+    assert "cells to train" not in res.stderr and _stamps(out) == after
+    assert "report:" in res.stderr
+
+
+def test_changed_settings_are_refused(study):
+    res = cli("study", study["where"] / "study.yaml", "--out", study["out"],
+              "--set", "train.steps=400")
+    assert res.exit_code == 2
+    assert "train.steps" in res.stderr and "other settings" in res.stderr
+
+
+@pytest.mark.parametrize("text,expect", [
+    ("algorithms: [sac_sk, sacc]", "algorithms: unknown algorithm 'sacc' (did you mean sac?"),
+    ("seeds: 0", "seeds: "),
+    ("scenarios: [nowhere]", "scenarios: 'nowhere': no such scenario file or shipped scenario"),
+    ("variants: {v: {algorithm: hover}}\nalgorithms: [v]", "variants.v.algorithm: "),
+    ("algorithmz: [sac]", "algorithmz: unknown key (did you mean algorithms?)"),
+])
+def test_bad_study_files_get_one_line(tmp_path, text, expect):
+    base = {"scenarios": "scenarios: [paper_uniform]", "algorithms": "algorithms: [sac]"}
+    key = text.split(":")[0]
+    lines = [v for k, v in base.items() if k != key] + [text]
+    (tmp_path / "s.yaml").write_text("\n".join(lines) + "\n")
+    res = cli("study", tmp_path / "s.yaml", "--out", tmp_path / "out")
+    assert res.exit_code == 2
+    assert res.stderr.count("\n") == 1 and expect in res.stderr, res.stderr
+
+
+def test_bad_only_gets_one_line(tmp_path):
+    (tmp_path / "s.yaml").write_text("scenarios: [paper_uniform]\nalgorithms: [sac]\n")
+    for only, expect in (("algo=sac", "--only: 'algo=sac' is not KEY=VALUE"),
+                         ("algorithm=td3", "--only: algorithm=td3 is not in the study")):
+        res = cli("study", tmp_path / "s.yaml", "--out", tmp_path / "out", "--only", only)
+        assert res.exit_code == 2 and expect in res.stderr, res.stderr
