@@ -202,13 +202,24 @@ def cell_scenario_data(base: dict[str, Any], spec: StudySpec, label: str, seed: 
     data = copy.deepcopy(base)
     for section in ("train", "eval"):
         data[section] = _deep_merge(data.get(section) or {}, getattr(spec, section))
-    agent = data.get("agent") or {}
+    agent = copy.deepcopy(data.get("agent") or {})
     ours = _agent_section(spec, label)
-    if agent.get("algorithm") != ours["algorithm"]:
-        agent = {k: v for k, v in agent.items() if k != "hyperparameters"}  # another learner's
+    if agent.get("algorithm") != ours["algorithm"] and agent.get("hyperparameters"):
+        # The scenario's hyperparameters were written for another learner: keep those this
+        # one has too (learning_starts, gamma ...), so every algorithm gets the same.
+        names = _hyperparameter_names(ours["algorithm"])
+        agent["hyperparameters"] = {k: v for k, v in agent["hyperparameters"].items() if k in names}
     data["agent"] = _deep_merge(agent, ours)
     data["train"]["seed"] = seed
     return data
+
+
+def _hyperparameter_names(algorithm: str) -> set[str]:
+    import dataclasses
+
+    from agents.config import CONFIG_CLASSES
+
+    return {f.name for f in dataclasses.fields(CONFIG_CLASSES[algorithm])}
 
 
 def without_baselines(scenario: Scenario) -> Scenario:

@@ -460,13 +460,15 @@ def render_report(study, out: Path, rows, summary, claims, extras, plots: list[s
     missing = [r for r in rows if r["status"] != "done"]
     seeds = study.scenarios[next(iter(study.scenarios))].eval.seed_list
     wall = sum(float(r.get("train_wall_s") or 0.0) for r in rows)
-    cmds = info.get("commands") or [{}]
-    last = cmds[-1]
+    from multiswipt.orchestration.study import code_version
+
+    cmds = info.get("commands") or []
+    last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
     lines = [f"# Study `{study.spec.name}`", "",
-             f"- command: `{last.get('command', '')}`"
+             f"- command: `{last['command']}`"
              + (f" (and {len(cmds) - 1} earlier invocation(s), listed in `study.json`)"
                 if len(cmds) > 1 else ""),
-             f"- code version: `{last.get('version', '')}`",
+             f"- code version: `{last['version']}`",
              f"- budget: {_budget(study)}",
              f"- training seeds: {', '.join(map(str, study.spec.seed_list))}; evaluation seeds "
              f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
@@ -474,9 +476,12 @@ def render_report(study, out: Path, rows, summary, claims, extras, plots: list[s
              f"{wall / 3600:.2f} h", ""]
     if missing:
         lines += ["**Missing cells** (not done; their figures are left out of every interval):", ""]
-        lines += [f"- `{r['scenario']}/{r['algorithm']}/s{r['seed']}`: {r['status']}"
-                  + ("" if r["status"] in FINISHED else " (a later `multiswipt study` continues it)")
-                  for r in missing]
+        groups: dict[tuple[str, str, str], list[str]] = {}
+        for r in missing:
+            groups.setdefault((r["scenario"], r["algorithm"], r["status"]), []).append(str(r["seed"]))
+        lines += [f"- `{s}/{a}`, seeds {', '.join(seeds)}: {status}"
+                  + ("" if status in FINISHED else " (a later `multiswipt study` continues them)")
+                  for (s, a, status), seeds in groups.items()]
         lines.append("")
     lines += ["## The paper's headline claims", "",
               "Figures of the held-out evaluation (fleet-wide, mean over the evaluation episodes of "
