@@ -319,6 +319,14 @@ def _curves(out: Path, rows: list[dict[str, Any]], scenario: str, label: str
     return got
 
 
+_HEURISTIC_LINES = (":", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))
+
+
+def _heuristic_style(j: int) -> dict[str, Any]:
+    """The j-th heuristic's reference line: black, one dash pattern each."""
+    return {"color": "k", "lw": 1.0, "alpha": 0.8, "ls": _HEURISTIC_LINES[j % len(_HEURISTIC_LINES)]}
+
+
 def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
                   baselines: dict[str, Any], path: Path) -> bool:
     """Mean training return per episode over seeds with a 95 % t-band, per algorithm, and the
@@ -327,7 +335,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
 
     from multiswipt.report import _colour, _figure, _save, _smooth
 
-    fig = _figure((8, 4.5))
+    fig = _figure((9.5, 4.5))
     ax = fig.add_subplot(111)
     drawn = False
     for k, label in enumerate(study.spec.algorithms):
@@ -349,12 +357,11 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
     ref = baselines.get("training_episode") or baselines
     where = "training episode" if baselines.get("training_episode") else "evaluation seeds"
     for j, (h, res) in enumerate(ref.get("baselines", {}).items()):
-        ax.axhline(res["fleet"]["return"], color="0.35", ls=(0, (2 + 2 * j, 2)), lw=0.9,
-                   label=f"{h} ({where})")
+        ax.axhline(res["fleet"]["return"], label=f"{h} ({where})", **_heuristic_style(j))
     ax.set_xlabel("training episode")
     ax.set_ylabel("fleet return per episode (reward units)")
     ax.set_title(f"{scenario}: training return, mean over seeds with 95 % t-band")
-    ax.legend(fontsize=7, loc="best", ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     _save(fig, path)
     return True
@@ -404,7 +411,7 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
                        and r["kind"] == "heuristic" and r["figure"] == ours})
         for j, h in enumerate(heur):
             v = look[(h, ours)]["mean"] * scale
-            ax.axhline(v, color="0.3", ls=(0, (2 + 2 * j, 2)), lw=0.9, label=h)
+            ax.axhline(v, label=h, **_heuristic_style(j))
         ax.set_xticks(x)
         ax.set_xticklabels(labels, rotation=35, ha="right", fontsize=8)
         ax.set_ylabel(ylabel)
