@@ -4,12 +4,19 @@
 # once on the same ten seeds)? The scenario's own settings otherwise (cpu profile,
 # learning_starts 3000 for both learners, fresh training episodes).
 #
-# Budget: train.steps = 9000 per UAV (300 episodes of 30 slots), the budget of `make run`.
-# Cost, measured on this project's 2-core machine (see docs/STUDIES.md): shared SAC-SK about
-# 300 s per seed (the README's `make run`: 282 s of training); the independent learners are
-# one batched update over six members (see the header of studies/paper_fig8.yaml for how the
-# measurement was made). 4 configurations x 3 seeds = 12 cells.
-#   multiswipt study studies/large_area.yaml --out results/large_area --backend ray
+# Budget: train.steps = 9000 per UAV (300 episodes of 30 slots), the budget of `make run`;
+# learning starts after the scenario's 3000 transitions: 500 steps for a shared learner (six
+# UAVs' transitions), 3000 for each independent one (its own cluster's).
+#   MULTISWIPT_RAY_CPUS=2 multiswipt study studies/large_area.yaml --out results/large_area --backend ray
+# Measured on this project's 2-core machine (shared with other work, nice 15), one seed at 900
+# steps learning from transition 300: training took sac_sk_shared 77.8 s (850 learning steps),
+# sac_sk_independent 497.6 s (600), sac_shared 8.5 s (850), sac_independent 34.3 s (600):
+# 92, 829, 10 and 57 ms per learning step. At 9000 steps:
+#   sac_sk_shared 8500 x 0.092 = 780 s, sac_sk_independent 6000 x 0.829 = 4975 s,
+#   sac_shared 8500 x 0.010 = 85 s, sac_independent 6000 x 0.057 = 342 s: 6180 s per seed,
+#   18550 s for 3 seeds = 5.2 h in one process; with --backend ray the sac_sk_independent
+#   configuration (its 3 seeds in turn, 4.1 h) is the longest task and the other three
+#   (1.0 h) run beside it: about 4.1 h.
 # A larger budget on bigger hardware: --set train.steps=30000 (1000 episodes).
 name: large_area
 scenarios: [large_area]

@@ -205,3 +205,25 @@ def test_bad_only_gets_one_line(tmp_path):
                          ("algorithm=td3", "--only: algorithm=td3 is not in the study")):
         res = cli("study", tmp_path / "s.yaml", "--out", tmp_path / "out", "--only", only)
         assert res.exit_code == 2 and expect in res.stderr, res.stderr
+
+
+def test_the_shipped_studies_load_with_their_grids():
+    from multiswipt.orchestration.study import load_study  # builds each configuration's learner
+
+    root = Path(__file__).resolve().parents[1] / "studies"
+    paper = load_study(root / "paper_fig8.yaml")
+    assert len(paper.cells) == 3 * 8 * 5
+    cell = {(c.scenario, c.algorithm): c.spec for c in paper.cells if c.seed == 0}
+    for name in ("paper_uniform", "paper_clustered", "paper_asymmetric"):
+        assert cell[(name, "sac_sk")].train.reset_seed == 0  # the paper's reset
+        assert cell[(name, "sac_sk")].agent.profile == "cpu"
+    hp = {a: cell[("paper_uniform", a)].agent.hyperparameters for a in ("sac_sk_w1", "sru_mlp", "kan_only")}
+    assert hp["sac_sk_w1"]["window"] == 1 and cell[("paper_uniform", "sac_sk_w1")].agent.algorithm == "sac_sk"
+    assert (hp["sru_mlp"]["network"], hp["sru_mlp"]["window"]) == ("sru_mlp", None)
+    assert (hp["kan_only"]["network"], hp["kan_only"]["window"]) == ("kan", 1)
+    large = load_study(root / "large_area.yaml")
+    assert len(large.cells) == 4 * 3
+    sharing = {c.algorithm: (c.spec.agent.algorithm, c.spec.agent.sharing) for c in large.cells}
+    assert sharing["sac_independent"] == ("sac", "independent")
+    # The scenario's learning_starts (written for sac_sk) reaches the SAC cells too.
+    assert {c.spec.agent.hyperparameters.get("learning_starts") for c in large.cells} == {3000}

@@ -269,10 +269,11 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
 
 
 def _check_cells(cells: list[Cell], source: Path) -> None:
-    """Hyperparameter names and budgets of every cell, before anything trains."""
+    """Hyperparameter names and budgets of every configuration (the seed changes neither),
+    before anything trains."""
     from multiswipt.orchestration.policies import check_agent, check_budget
 
-    for c in cells:
+    for c in {(c.scenario, c.algorithm): c for c in cells}.values():
         try:
             check_agent(c.spec)
             check_budget(c.spec, c.spec.fleet.n_uavs)

@@ -187,7 +187,7 @@ class Comparison:
     def ours(self) -> str:
         unit = " %" if self.relative else ""
         if not math.isfinite(self.point):
-            return f"missing ({self.note})"
+            return f"- ({self.note})"
         if not math.isfinite(self.low):
             return f"{self.point:+.1f}{unit} (no interval)"
         return f"{self.point:+.1f}{unit} [{self.low:+.1f}, {self.high:+.1f}], n={self.n}"
@@ -501,6 +501,10 @@ def render_report(study, out: Path, rows, summary, claims, extras, plots: list[s
               "this budget**; a claim is supported when all its comparisons are, contradicted "
               "when any is. \"paper in CI\" says whether the paper's own figure lies inside our "
               "interval (the direction and the size of a gain are different questions).", ""]
+    if claims and all(c.absent for c in claims):
+        lines += ["None is tested here: the claims compare the plain learners `sac_sk`, `sac`, "
+                  "`td3`, `ddpg` and `ppo`, and this study names none of them.", ""]
+        claims = []
     for k, c in enumerate(claims, 1):
         lines.append(f"### {k}. {c.text}: **{c.verdict}**")
         lines.append("")
@@ -592,5 +596,6 @@ def write_report(study, out: Path, emit=None) -> Path:
         done = sum(r["status"] == "done" for r in rows)
         emit(f"report: {out / 'report.md'} ({done}/{len(rows)} cells done)")
         for c in claims:
-            emit(f"  {c.verdict}: {c.text}")
+            if not c.absent:
+                emit(f"  {c.verdict}: {c.text}")
     return out / "report.md"
