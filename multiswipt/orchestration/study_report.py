@@ -467,7 +467,7 @@ def render_report(study, out: Path, rows, summary, claims, extras, plots: list[s
     missing = [r for r in rows if r["status"] != "done"]
     seeds = study.scenarios[next(iter(study.scenarios))].eval.seed_list
     wall = sum(float(r.get("train_wall_s") or 0.0) for r in rows)
-    from multiswipt.orchestration.study import code_version
+    from multiswipt.orchestration.study import _duration, code_version
 
     cmds = info.get("commands") or []
     last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
@@ -480,7 +480,7 @@ def render_report(study, out: Path, rows, summary, claims, extras, plots: list[s
              f"- training seeds: {', '.join(map(str, study.spec.seed_list))}; evaluation seeds "
              f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
              f"- cells: {done} of {total} done; summed training time of the done cells "
-             f"{wall / 3600:.2f} h", ""]
+             f"{_duration(wall)}", ""]
     if missing:
         lines += ["**Missing cells** (not done; their figures are left out of every interval):", ""]
         groups: dict[tuple[str, str, str], list[str]] = {}
