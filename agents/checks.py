@@ -12,6 +12,8 @@ import dataclasses
 import math
 from typing import Any
 
+from agents.config import NETWORKS
+
 #: name -> (low, high, low is open): the value must lie in [low, high] (or (low, high]).
 BOUNDS: dict[str, tuple[float, float, bool]] = {
     "gamma": (0.0, 1.0, True),
@@ -50,7 +52,6 @@ LR_BOUNDS = (0.0, 10.0, True)
 #: Layer widths (tuples of ints): each width, and how many layers.
 WIDTH_MAX, LAYERS_MAX = 2**16, 64
 #: Network kinds of ``NetArch.network``.
-NETWORKS = ("mlp", "sru_kan")
 #: Last layers of an SRU -> KAN critic (``NetArch.critic_head``).
 CRITIC_HEADS = ("linear", "kan")
 #: Learners updated in one batched pass (``make_learner(members=...)``), and their seeds.

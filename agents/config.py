@@ -21,6 +21,9 @@ from typing import Any
 
 ALGORITHMS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
 PROFILES: tuple[str, ...] = ("cpu", "paper")
+#: Torso kinds (``NetArch.network``): ``mlp``, ``sru_kan`` (SAC-SK) and its ablations
+#: ``sru_mlp`` (SRU then an MLP) and ``kan`` (KAN layers, no SRU); see ``nets/actor_critic.py``.
+NETWORKS: tuple[str, ...] = ("mlp", "sru_kan", "sru_mlp", "kan")
 
 
 @dataclass

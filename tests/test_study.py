@@ -60,14 +60,15 @@ def _stamps(out: Path) -> dict[str, tuple[str, float]]:
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory) -> dict:
-    """The study stopped by SIGINT in its second cell's training, then continued to the end."""
+    """The study stopped by SIGINT while its second configuration (tiny_a/sac, its two seeds
+    trained together as one batch) trains, then continued to the end."""
     where = tmp_path_factory.mktemp("study")
     (where / "tiny_a.yaml").write_text(TINY.format(name="tiny_a", seed=2))
     (where / "tiny_b.yaml").write_text(TINY.format(name="tiny_b", seed=3))
     (where / "study.yaml").write_text(STUDY)
     out = where / "out"
     proc = popen("study", where / "study.yaml", "--out", out)
-    second = out / "cells" / "tiny_a" / "sac_sk" / "s1"
+    second = out / "cells" / "tiny_a" / "sac" / "s1"
     deadline = time.time() + 90
     while time.time() < deadline and proc.poll() is None:
         if list(second.glob("*/checkpoints/fleet")):
@@ -86,16 +87,17 @@ def test_a_stopped_study_resumes_without_training_a_finished_cell_again(study):
     out = study["out"]
     assert study["first_code"] == 130, study["first_err"]
     assert "continue with: multiswipt study" in study["first_err"]
-    assert "tiny_a/sac_sk/s0" in study["stopped"] and "tiny_a/sac_sk/s1" not in study["stopped"]
+    assert {"tiny_a/sac_sk/s0", "tiny_a/sac_sk/s1"} <= set(study["stopped"])
+    assert not {"tiny_a/sac/s0", "tiny_a/sac/s1"} & set(study["stopped"])
     err = study["resumed"].stderr
-    assert f"7 of {len(CELLS)} cells to train" in err
-    assert "running tiny_a/sac_sk/s0" not in err
+    assert f"6 of {len(CELLS)} cells to train" in err
+    assert "running tiny_a/sac_sk/s0" not in err and "running tiny_a/sac_sk/s1" not in err
     now = _stamps(out)
     assert set(now) == set(CELLS)
     for key, stamp in study["stopped"].items():
         assert now[key] == stamp, f"{key} was trained again"
-    # The interrupted cell went on in its own run folder, from its checkpoint.
-    run = _run_folder(out, "tiny_a/sac_sk/s1")
+    # The interrupted cells went on in their own run folders, from their checkpoints.
+    run = _run_folder(out, "tiny_a/sac/s1")
     assert run.name == study["interrupted_run"]
     assert "resume: tiny_a" in (run / "run.log").read_text()
     assert re.search(r"\[8/8\] .*ETA", err)
@@ -191,8 +193,8 @@ def test_changed_settings_are_refused(study):
 ])
 def test_bad_study_files_get_one_line(tmp_path, text, expect):
     base = {"scenarios": "scenarios: [paper_uniform]", "algorithms": "algorithms: [sac]"}
-    key = text.split(":")[0]
-    lines = [v for k, v in base.items() if k != key] + [text]
+    keys = {line.split(":")[0] for line in text.splitlines()}  # the base keys the text replaces
+    lines = [v for k, v in base.items() if k not in keys] + [text]
     (tmp_path / "s.yaml").write_text("\n".join(lines) + "\n")
     res = cli("study", tmp_path / "s.yaml", "--out", tmp_path / "out")
     assert res.exit_code == 2

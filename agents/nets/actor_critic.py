@@ -27,14 +27,13 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from agents.config import NetArch
+from agents.config import NETWORKS, NetArch
 from agents.nets.kan import KANLayer
 from agents.nets.mlp import MLP, EnsembleLinear
 from agents.nets.sru import SRU
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 #: Torso kinds ``build_torso`` makes (``NetArch.network``).
-NETWORKS: tuple[str, ...] = ("mlp", "sru_kan", "sru_mlp", "kan")
 
 
 def _members_input(x: Tensor, repeat: int) -> Tensor:

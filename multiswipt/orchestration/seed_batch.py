@@ -151,16 +151,18 @@ class SeedBatch:
         return [t.finish() for t in trainers]
 
 
-def run_seed_batch(scenarios: list[Scenario], out_root: str | Path, *, quiet: bool = True,
-                   console=None, plots: bool = True,
+def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | Path], *,
+                   quiet: bool = True, console=None, plots: bool = True,
                    progress: Callable[[str, int, int, float], None] | None = None) -> list[Any]:
     """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
-    one after another, and evaluate each as its own run folder; the run outcomes, in order."""
+    one after another, and evaluate each as its own run folder (in ``out_root``, or in
+    ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
     from multiswipt.orchestration.run import make_jobs, resume_run, start_run
 
+    roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):
-        return [start_run(sc, out_root, quiet=quiet, console=console, plots=plots)
-                for sc in scenarios]
+        return [start_run(sc, root, quiet=quiet, console=console, plots=plots)
+                for sc, root in zip(scenarios, roots, strict=True)]
     for sc in scenarios:
         check_agent(sc)
         check_budget(sc, sc.fleet.n_uavs)
@@ -169,8 +171,8 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path, *, quiet: bo
     network = build_network(scenarios[0])
     run_dirs, jobs, locks = [], [], []
     try:
-        for sc in scenarios:
-            run_dir = create_unique_dir(out_root, run_name(sc))
+        for sc, root in zip(scenarios, roots, strict=True):
+            run_dir = create_unique_dir(root, run_name(sc))
             locks.append(RunLock(run_dir))
             atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
             write_json(run_dir / "run.json", {"scenario": sc.name, "algorithm": sc.agent.algorithm,

@@ -355,13 +355,33 @@ def _train_configuration(scenarios: list[Scenario], roots: list[Path],
     one cell folder per seed in, one ``(status, run folder, wall s)`` per seed out (None for a
     seed not reached because a signal stopped the study). Each seed resumes its run when one is
     left unfinished in its folder, else starts one. ``on_cell(i, None)`` is called as seed i
-    starts and ``on_cell(i, outcome)`` as it ends. This is where a batched multi-seed trainer
-    goes: same list in, same list out."""
+    starts and ``on_cell(i, outcome)`` as it ends. Seeds with no run yet train together as one
+    batch (``seed_batch``) when the configuration allows; the others one after another."""
     from multiswipt.orchestration.run import resume_run, start_run
+    from multiswipt.orchestration.seed_batch import batchable, run_seed_batch
     from multiswipt.orchestration.training import STOP
 
     out: list[SeedOutcome | None] = []
+    # seeds with no run yet train together, as one batched learner over one env per seed
+    fresh = [i for i, root in enumerate(roots) if cell_run(root)[1] is None]
+    batched: dict[int, SeedOutcome] = {}
+    if len(fresh) > 1 and not STOP and batchable([scenarios[i] for i in fresh]):
+        for i in fresh:
+            roots[i].mkdir(parents=True, exist_ok=True)
+            if on_cell is not None:
+                on_cell(i, None)
+        t0 = time.perf_counter()
+        outcomes = run_seed_batch([without_baselines(scenarios[i]) for i in fresh],
+                                  [roots[i] for i in fresh], quiet=True, plots=False)
+        wall = time.perf_counter() - t0  # the batch's: every seed trained in it
+        for i, outcome in zip(fresh, outcomes, strict=True):
+            batched[i] = SeedOutcome(outcome.status, outcome.run_dir, wall)
     for sc, root in zip(scenarios, roots, strict=True):
+        if len(out) in batched:
+            out.append(batched[len(out)])
+            if on_cell is not None:
+                on_cell(len(out) - 1, out[-1])
+            continue
         if STOP:
             out.append(None)
             continue
