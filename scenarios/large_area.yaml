@@ -30,12 +30,13 @@ observation:
 agent:
   algorithm: sac_sk
   sharing: shared            # one learner over every UAV's transitions
-  profile: cpu               # SRU 1x64 -> KAN (64, 64) actor and critics, batch 256
+  profile: cpu               # actor SRU 1x64 -> KAN (64, 64), critics SRU 1x64 -> KAN 64 -> KAN -> Q, batch 256
   hyperparameters:
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
 
 train:
-  steps: 9000                # env steps per UAV (300 episodes; 54000 transitions in all)
+  steps: 7200                # env steps per UAV (240 episodes; 43200 transitions in all): SAC-SK
+                             # reads whole episodes, about 0.1 s per update on this machine
   eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 1500  # a resumable checkpoint every 50 episodes

@@ -4,7 +4,7 @@
 # once on the same ten seeds)? The scenario's own settings otherwise (cpu profile,
 # learning_starts 3000 for both learners, fresh training episodes).
 #
-# Budget: train.steps = 9000 per UAV (300 episodes of 30 slots), the budget of `make run`;
+# Budget: train.steps = 9000 per UAV (300 episodes of 30 slots), above `make run`'s 7200;
 # learning starts after the scenario's 3000 transitions: 500 steps for a shared learner (six
 # UAVs' transitions), 3000 for each independent one (its own cluster's).
 #   MULTISWIPT_RAY_CPUS=2 multiswipt study studies/large_area.yaml --out results/large_area --backend ray
