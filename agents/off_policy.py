@@ -20,7 +20,7 @@ from torch import nn
 
 from agents.base import Learner, clip_member_grads
 from agents.buffers import ObsWindow, ReplayBuffer, to_tensors
-from agents.config import OffPolicyConfig
+from agents.config import OffPolicyConfig, config_to_dict
 
 
 class OffPolicyLearner(Learner):
@@ -197,7 +197,7 @@ class OffPolicyLearner(Learner):
 
         out = make_learner(self.algo, self.observation_space, self.action_space,
                            num_envs=self.num_envs, profile=self.profile, seed=self.seeds[members[0]],
-                           overrides=_config_dict(self.config),
+                           overrides=config_to_dict(self.config),
                            device=str(self.device), members=len(members),
                            seeds=[self.seeds[m] for m in members])
         d = self.state_dict()
@@ -221,12 +221,6 @@ class OffPolicyLearner(Learner):
 
     def buffer_load_state_dict(self, d):
         self.buffer.load_state_dict(d)
-
-
-def _config_dict(cfg: Any) -> dict[str, Any]:
-    from agents.config import config_to_dict
-
-    return config_to_dict(cfg)
 
 
 def _slice_members(obj: Any, members: int, keep: list[int]) -> Any:

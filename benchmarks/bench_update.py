@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -152,6 +153,7 @@ OBS = gym.spaces.Box(-1.0, 1.0, (8,), np.float32)
 ACT = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
 
 
+ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 30  # the paper's T: SAC-SK's default window is the whole episode (T + 1 steps)
 
 
@@ -281,14 +283,13 @@ def bench_fleet(steps: int = 600) -> None:
     from multiswipt.network import build_network
     from multiswipt.orchestration.training import Job, run_job
 
-    root = __import__("pathlib").Path(__file__).resolve().parents[1]
     print(f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
           "per UAV, learning from step 60, wall seconds of training)")
     print("| sharing | wall s | vs shared |")
     print("|---|---|---|")
     times = {}
     for sharing in ("shared", "independent", "shared", "independent"):
-        sc = load_scenario(root / "scenarios" / "large_area.yaml", [
+        sc = load_scenario(ROOT / "scenarios" / "large_area.yaml", [
             f"train.steps={steps}", "train.eval_interval=0", "train.checkpoint_interval=0",
             f"agent.sharing={sharing}",
             "agent.hyperparameters={learning_starts: 360}" if sharing == "shared"
@@ -313,8 +314,7 @@ def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
     from multiswipt.orchestration.scale import point_scenario
     from multiswipt.orchestration.seed_batch import run_seed_batch
 
-    root = __import__("pathlib").Path(__file__).resolve().parents[1]
-    sc = load_scenario(root / "scenarios" / "paper_uniform.yaml", [
+    sc = load_scenario(ROOT / "scenarios" / "paper_uniform.yaml", [
         "agent.profile=cpu", f"train.steps={steps}", "train.eval_interval=0",
         "train.checkpoint_interval=0", "agent.hyperparameters={learning_starts: 300}"])
     seeds = [point_scenario(sc, 1, s) for s in range(n_seeds)]

@@ -282,13 +282,18 @@ class Trainer:
             self.tb.close()
         return self.result
 
+    def _due(self, episodes: int) -> tuple[bool, bool]:
+        """Whether ending episode ``episodes`` (counted from 1) brings an evaluation, and a
+        checkpoint."""
+        evaluate = bool(self.eval_every and episodes % self.eval_every == 0)
+        checkpoint = bool(episodes >= self.n_episodes or self.stop
+                          or (self.ckpt_every and episodes % self.ckpt_every == 0))
+        return evaluate, checkpoint
+
     def policy_due(self) -> bool:
         """Whether the episode under way ends with an evaluation or a checkpoint (so the
         policy map must hold the current policy then)."""
-        e = self.result.episodes + 1
-        return bool(e >= self.n_episodes or self.stop
-                    or (self.eval_every and e % self.eval_every == 0)
-                    or (self.ckpt_every and e % self.ckpt_every == 0))
+        return any(self._due(self.result.episodes + 1))
 
     def after_episode(self, n_rows: tuple[int, int]) -> bool:
         """The bookkeeping of a finished episode (counters, evaluation, rows, progress,
@@ -296,17 +301,17 @@ class Trainer:
         r = self.result
         r.episodes += 1
         r.steps += self.horizon
-        if self.eval_every and r.episodes % self.eval_every == 0:
+        evaluate, checkpoint = self._due(r.episodes)
+        if evaluate:
             self._evaluate()
         if self.on_rows is not None:
             self.on_rows(self.job.name, r.curves[n_rows[0]:], r.losses[n_rows[1]:])
         if self.progress is not None:
             self.progress(self.job.name, r.steps, self.n_episodes * self.horizon,
                           r.curves[-1]["return"])
-        last = r.episodes >= self.n_episodes
-        if last or self.stop or (self.ckpt_every and r.episodes % self.ckpt_every == 0):
+        if checkpoint:
             self.save_checkpoint()
-        if self.stop and not last:
+        if self.stop and r.episodes < self.n_episodes:
             r.status = "interrupted"
             r.message = f"{self.job.name}: stopped by signal after episode {r.episodes}"
             return True
