@@ -92,6 +92,10 @@ class OffPolicyConfig(NetArch):
     """target networks are updated every this many critic updates"""
     max_grad_norm: float = 0.0
     """gradient-norm clip for every network (0 = off)"""
+    reward_scale: float = 1.0
+    """rewards are stored times this factor, so Q-values (and the temperature's balance against
+    them) live near unit scale; returns of tens of thousands otherwise leave the entropy term,
+    the critic's initial outputs and Adam's step sizes orders of magnitude apart"""
 
 
 @dataclass

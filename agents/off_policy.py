@@ -117,7 +117,7 @@ class OffPolicyLearner(Learner):
         self.buffer.add(
             np.asarray(obs, np.float32).reshape(n, self.obs_dim),
             self.from_env_action(np.asarray(action).reshape(n, self.act_dim)),
-            np.asarray(reward, np.float32).reshape(n),
+            np.asarray(reward, np.float32).reshape(n) * np.float32(self.config.reward_scale),
             np.asarray(next_obs, np.float32).reshape(n, self.obs_dim),
             terminated, truncated,
         )

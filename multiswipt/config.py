@@ -219,6 +219,17 @@ class ObservationConfig(_Section):
     mode: Literal["paper", "rich"] = "paper"
     max_terminals: int | None = Field(None, ge=1, le=MAX_TERMINALS, description="padding size of the rich observation "
                                                               "(default: the largest cluster)")
+    order: Literal["index", "battery", "servable"] = Field(
+        "index", description="order of the rich observation's terminal slots: by terminal index; by "
+                             "battery, lowest first; or servable (can pay an offload) first, then by "
+                             "battery (padding last)")
+
+
+class ActionConfig(_Section):
+    """How an action in [-1, 1]^2 codes a UAV's speed and heading (``multiswipt.actions``)."""
+
+    mode: Literal["polar", "velocity"] = Field(
+        "polar", description="polar: the paper's (speed, heading); velocity: the velocity over v_max")
 
 
 #: Learning algorithms of the ``agents`` package (``agent.algorithm``).
@@ -309,6 +320,7 @@ class Scenario(_Section):
     layout: LayoutConfig = Field(default_factory=LayoutConfig)
     fleet: FleetConfig = Field(default_factory=FleetConfig)
     observation: ObservationConfig = Field(default_factory=ObservationConfig)
+    action: ActionConfig = Field(default_factory=ActionConfig)
     agent: AgentConfig = Field(default_factory=AgentConfig)
     train: TrainConfig = Field(default_factory=TrainConfig)
     eval: EvalConfig = Field(default_factory=EvalConfig)

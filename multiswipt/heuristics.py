@@ -4,8 +4,9 @@ Every controller has a trained policy's ``act``::
 
     act(obs (N, obs_dim), deterministic=True, episode_start=None) -> actions (N, 2) float32 in [-1, 1]
 
-with a0 -> speed v = (a0 + 1)/2 v_max and a1 -> heading theta = (a1 + 1) pi
-(``World.action_to_motion``), so evaluation treats heuristics and learners alike.
+in the env's action coding (``action.mode``: the paper's ``polar`` a0 -> speed
+v = (a0 + 1)/2 v_max, a1 -> heading theta = (a1 + 1) pi, or ``velocity``; ``multiswipt.actions``),
+so evaluation treats heuristics and learners alike and a coding changes no heuristic's flight.
 
 **They read the simulator, not the observation.** The paper's observation is only the UAV's own
 position, which says nothing of batteries or where the terminals are; a heuristic is therefore
@@ -34,16 +35,19 @@ import networkx as nx
 import numpy as np
 from networkx.algorithms import approximation as nx_approx
 
+from multiswipt.actions import ActionMode, action_from_motion, motion_from_action
+
 HEURISTIC_NAMES: tuple[str, ...] = ("random", "hover", "greedy", "tour")
 
 
 def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: float, slot_s: float,
-                 speed_cap_mps: float | np.ndarray | None = None) -> np.ndarray:
+                 speed_cap_mps: float | np.ndarray | None = None,
+                 mode: ActionMode = "polar") -> np.ndarray:
     """Actions (N, 2) that fly each UAV straight at its target without overshooting.
 
     speed v = min(cap, d / tau) (cap = ``speed_cap_mps``, default v_max), heading
-    theta = atan2(dy, dx) in [0, 2 pi); returned as a0 = 2 v / v_max - 1, a1 = theta / pi - 1
-    (float32, in [-1, 1]). A target closer than cap * tau is reached exactly in one slot (up to
+    theta = atan2(dy, dx) in [0, 2 pi); returned in the coding ``mode`` (polar:
+    a0 = 2 v / v_max - 1, a1 = theta / pi - 1; float32, in [-1, 1]). A target closer than cap * tau is reached exactly in one slot (up to
     float32 rounding of the action, about 1e-6 m); a UAV on its target gets speed 0.
 
     Args:
@@ -52,6 +56,7 @@ def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: fl
         max_speed_mps: v_max, the scale of a0.
         slot_s: slot length tau.
         speed_cap_mps: optional cruise speed (scalar or (N,)), at most v_max.
+        mode: the env's action coding (``action.mode``).
     """
     pos = np.asarray(position_m, dtype=float).reshape(-1, 2)
     diff = np.asarray(target_m, dtype=float).reshape(-1, 2) - pos
@@ -59,9 +64,7 @@ def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: fl
     cap = max_speed_mps if speed_cap_mps is None else np.minimum(speed_cap_mps, max_speed_mps)
     speed = np.minimum(cap, dist / slot_s)
     heading = np.mod(np.arctan2(diff[:, 1], diff[:, 0]), 2.0 * np.pi)
-    a0 = 2.0 * speed / max_speed_mps - 1.0
-    a1 = heading / np.pi - 1.0
-    return np.clip(np.stack([a0, a1], axis=1), -1.0, 1.0).astype(np.float32)
+    return action_from_motion(speed, heading, mode, max_speed_mps)
 
 
 class _Controller:
@@ -105,7 +108,7 @@ class _Controller:
     def _towards(self, target_m: np.ndarray, speed_cap_mps: float | None = None) -> np.ndarray:
         w = self.world
         return move_towards(w.position_m, target_m, w.physics.max_speed_mps, w.physics.slot_s,
-                            speed_cap_mps)
+                            speed_cap_mps, self.core.action_mode)
 
     def act(self, obs: np.ndarray, deterministic: bool = True,
             episode_start: np.ndarray | None = None) -> np.ndarray:
@@ -146,7 +149,13 @@ class RandomController(_Controller):
         self.rng = np.random.default_rng(self.seed)
 
     def _act(self) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, size=(self.n_uavs, 2)).astype(np.float32)
+        a = self.rng.uniform(-1.0, 1.0, size=(self.n_uavs, 2)).astype(np.float32)
+        mode = self.core.action_mode
+        if mode == "polar":
+            return a
+        # The same motions under any coding: uniform speed and heading, re-coded.
+        return action_from_motion(*motion_from_action(a, "polar", self.world.physics.max_speed_mps),
+                                  mode, self.world.physics.max_speed_mps)
 
 
 class HoverController(_Controller):

@@ -12,6 +12,7 @@ import numpy as np
 
 from multiswipt import physics as ph
 from multiswipt import slot_kernel, streams
+from multiswipt.actions import ActionMode, motion_from_action
 from multiswipt.config import PhysicsConfig
 
 _BOOL_FIELDS = frozenset({"out_of_bound", "served", "served_was_lowest", "timing_violation"})
@@ -211,10 +212,12 @@ class World:
         self._task_plan = (u < p.task_probability) & self.mask
         self.tasks = self._task_plan[0]
 
-    def action_to_motion(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Agent action in [-1, 1]^2 -> (speed v = (a0 + 1)/2 v_max, heading theta = (a1 + 1) pi)."""
-        a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(self.n_uavs, 2), -1.0), 1.0)
-        return (a[:, 0] + 1.0) * (0.5 * self.physics.max_speed_mps), (a[:, 1] + 1.0) * np.pi
+    def action_to_motion(self, action: np.ndarray,
+                         mode: ActionMode = "polar") -> tuple[np.ndarray, np.ndarray]:
+        """Agent actions (N, 2) in [-1, 1]^2 -> speeds and headings (``multiswipt.actions``; the
+        paper's ``polar`` coding: v = (a0 + 1)/2 v_max, theta = (a1 + 1) pi)."""
+        a = np.asarray(action, dtype=float).reshape(self.n_uavs, 2)
+        return motion_from_action(a, mode, self.physics.max_speed_mps)
 
     # -- one slot ---------------------------------------------------------------------------
     def step(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:

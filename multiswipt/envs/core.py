@@ -70,6 +70,9 @@ class FleetCore:
         self.rich_scale_m = float(max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9))
         self._mask3 = self.world.mask[..., None].astype(float)
         self.mode = scenario.observation.mode
+        self.order = scenario.observation.order
+        #: the coding of actions (``multiswipt.actions``); heuristics code their motions in it
+        self.action_mode = scenario.action.mode
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         p = scenario.physics
@@ -113,7 +116,25 @@ class FleetCore:
         feats[..., 2] = w.battery_j * (1.0 / w.physics.battery_max_j)
         feats[..., 3] = w.tasks
         feats[..., 4] = w.mask
+        if self.order != "index":
+            feats[:] = np.take_along_axis(feats, self.slot_order()[..., None], axis=1)
         return obs
+
+    def slot_order(self) -> np.ndarray:
+        """(N, width) terminal slots in the rich observation's order (``observation.order``).
+
+        ``battery``: lowest battery first. ``servable``: first the terminals that can pay for an
+        offload at the best link (battery >= ``alive_j``), lowest battery first, then the others,
+        lowest first. Padding is last in both. The neediest terminal then sits in slot 0 whatever
+        its index, so a shared policy need not learn an argmin over slots.
+        """
+        w = self.world
+        key = w.battery_j.copy()
+        if self.order == "servable":
+            # Batteries are at most E_max: 2 E_max moves the unservable behind every servable one.
+            key += np.where(w.battery_j < self.alive_j, 2.0 * w.physics.battery_max_j, 0.0)
+        key[~w.mask] = np.inf
+        return np.argsort(key, axis=1, kind="stable")
 
     # -- episode --------------------------------------------------------------------------------
     def reset(self, key: int) -> np.ndarray:
@@ -125,7 +146,7 @@ class FleetCore:
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
         """Apply (N, 2) actions; returns (observations, rewards, truncated, info table (N, K))."""
-        speed, heading = self.world.action_to_motion(actions)
+        speed, heading = self.world.action_to_motion(actions, self.action_mode)
         outcome = self.world.step(speed, heading)
         terms = reward_terms(outcome, self.scenario.reward)
         self.metrics.add(outcome, terms)
