@@ -2,25 +2,37 @@
 
 ``make_learner(algo, observation_space, action_space, ...)`` builds SAC-SK, SAC, TD3, DDPG or
 PPO behind one ``Learner`` interface; ``PolicyMap`` maps the agents of a PettingZoo parallel env
-to learners (shared or independent). See docs/AGENTS.md.
+to learners (shared or independent). The algorithms are ``agents.config.REGISTRY``. See
+docs/AGENTS.md.
+
+``import agents`` (and so reading the registry) imports no torch: the names that need it
+(``Learner``, ``CheckpointError``, ``PolicyMap``, ``with_agent_id``) load on first use.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+import importlib
+from typing import TYPE_CHECKING, Any
 
-import gymnasium as gym
-
-from agents.base import CheckpointError, Learner
 from agents.checks import checked, checked_horizon, checked_members
-from agents.config import ALGORITHMS, PROFILES, preset
-from agents.multi import PolicyMap, with_agent_id
-from agents.ppo import PPO
-from agents.sac import SAC
-from agents.td3 import TD3
+from agents.config import ALGORITHMS, PROFILES, REGISTRY, preset
 
-_CLASSES: dict[str, type[Learner]] = {"sac_sk": SAC, "sac": SAC, "td3": TD3, "ddpg": TD3, "ppo": PPO}
+if TYPE_CHECKING:
+    import gymnasium as gym
+
+    from agents.base import CheckpointError, Learner
+    from agents.multi import PolicyMap, with_agent_id
+
+#: Names re-exported from the modules that import torch, loaded when first asked for.
+_LAZY = {"CheckpointError": "agents.base", "Learner": "agents.base", "PolicyMap": "agents.multi",
+         "with_agent_id": "agents.multi"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")
 
 
 def make_learner(
@@ -50,23 +62,31 @@ def make_learner(
     seed; arrays then hold ``members * num_envs`` rows, member-major."""
     cfg = checked(preset(algo, profile, overrides))
     members, seeds = checked_members(members, seeds)
-    if algo == "sac_sk" and cfg.network != "sru_kan":
-        raise ValueError("agent.network: sac_sk uses the 'sru_kan' network (use sac for an MLP)")
+    spec = REGISTRY[algo]
+    if spec.network is not None and cfg.network != spec.network:
+        raise ValueError(f"agent.network: {algo} uses the {spec.network!r} network "
+                         "(use sac for an MLP)")
     if getattr(cfg, "window", 1) is None:
         if horizon is None:
             raise ValueError("agent.window: the whole-episode window needs the episode length "
                              "(make_learner(..., horizon=T)) or an explicit window")
         cfg = checked(dataclasses.replace(cfg, window=checked_horizon(horizon) + 1))
-    learner = _CLASSES[algo](observation_space, action_space, num_envs, cfg, seed, device, profile,
-                             members, seeds)
+    learner = spec.learner_class()(observation_space, action_space, num_envs, cfg, seed, device,
+                                   profile, members, seeds)
     learner.algo = algo
     return learner
 
 
 def supports_members(algo: str) -> bool:
     """Whether ``algo`` can hold several learners in one batched update (``members`` > 1)."""
-    return _CLASSES[algo].supports_members
+    return REGISTRY[algo].learner_class().supports_members
 
 
-__all__ = ["ALGORITHMS", "PROFILES", "CheckpointError", "Learner", "PolicyMap", "make_learner", "preset",
-           "supports_members", "with_agent_id"]
+def has_buffer(algo: str) -> bool:
+    """Whether ``algo`` learns from a replay buffer (sized by ``buffer_size``, saved beside its
+    checkpoint) rather than from rollouts."""
+    return REGISTRY[algo].learner_class().has_buffer
+
+
+__all__ = ["ALGORITHMS", "PROFILES", "REGISTRY", "CheckpointError", "Learner", "PolicyMap",
+           "has_buffer", "make_learner", "preset", "supports_members", "with_agent_id"]

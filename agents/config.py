@@ -1,7 +1,9 @@
-"""Hyperparameters: one dataclass per algorithm family (a docstring per field) and presets.
+"""Hyperparameters: one dataclass per algorithm family (a docstring per field), presets, and
+``REGISTRY``, the one table of the algorithms (what every list of algorithm names reads).
 
-``preset(algo, profile)`` returns the config of ``algo`` in {"sac_sk", "sac", "td3", "ddpg",
-"ppo"} for ``profile`` in {"cpu", "paper"}; ``apply_overrides`` sets any field by name.
+``preset(algo, profile)`` returns the config of ``algo`` (one of ``ALGORITHMS``: sac_sk, sac,
+td3, ddpg, ppo) for ``profile`` in {"cpu", "paper"}; ``apply_overrides`` sets any field by name.
+This module imports no torch, so multiswipt's schema and CLI read the registry at no cost.
 
 * ``paper``: the paper's SAC-SK settings (gamma 0.92, actor lr 3e-4, critic lr 1e-3, batch 1024,
   tau 5e-3, replay 1e6, policy frequency 2, initial temperature 0.2 tuned to -|A|) and its
@@ -16,10 +18,11 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-ALGORITHMS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
 PROFILES: tuple[str, ...] = ("cpu", "paper")
 #: Torso kinds (``NetArch.network``): ``mlp``, ``sru_kan`` (SAC-SK) and its ablations
 #: ``sru_mlp`` (SRU then an MLP) and ``kan`` (KAN layers, no SRU); see ``nets/actor_critic.py``.
@@ -164,14 +167,6 @@ class PPOConfig:
     """observation window (PPO's MLPs read the newest observation only; kept for symmetry)"""
 
 
-CONFIG_CLASSES: dict[str, type] = {
-    "sac_sk": SACConfig,
-    "sac": SACConfig,
-    "td3": TD3Config,
-    "ddpg": TD3Config,
-    "ppo": PPOConfig,
-}
-
 _PAPER_TRAINING: dict[str, Any] = dict(
     gamma=0.92, actor_lr=3e-4, critic_lr=1e-3, batch_size=1024, tau=5e-3,
     buffer_size=1_000_000, policy_frequency=2, target_network_frequency=1,
@@ -188,21 +183,48 @@ _CPU_SRU_KAN: dict[str, Any] = dict(
     critic_sru_hidden=64, critic_sru_layers=1, critic_kan=(64,), critic_head="kan",
     window=None,
 )
+_DDPG: dict[str, Any] = dict(n_critics=1, policy_noise=0.0, policy_frequency=1)
 
-PRESETS: dict[tuple[str, str], dict[str, Any]] = {
-    ("sac_sk", "paper"): {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
-    ("sac_sk", "cpu"): {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256},
-    ("sac", "paper"): {**_PAPER_TRAINING},
-    ("sac", "cpu"): {**_PAPER_TRAINING, "batch_size": 256},
-    ("td3", "paper"): {**_PAPER_TRAINING},
-    ("td3", "cpu"): {**_PAPER_TRAINING, "batch_size": 256},
-    ("ddpg", "paper"): {**_PAPER_TRAINING, "n_critics": 1, "policy_noise": 0.0,
-                        "policy_frequency": 1},
-    ("ddpg", "cpu"): {**_PAPER_TRAINING, "batch_size": 256, "n_critics": 1,
-                      "policy_noise": 0.0, "policy_frequency": 1},
-    ("ppo", "paper"): {"gamma": 0.92},
-    ("ppo", "cpu"): {"gamma": 0.92},
+
+@dataclass(frozen=True)
+class Algorithm:
+    """One learning algorithm, as the registry knows it."""
+
+    config: type
+    """its hyperparameter dataclass"""
+    learner: str
+    """its ``Learner`` class as ``"module:Class"``, imported on first use (so that reading the
+    registry imports no torch); the class says what it has (``has_buffer``,
+    ``supports_members``)"""
+    presets: Mapping[str, Mapping[str, Any]]
+    """per profile of ``PROFILES``, the values set over the config's defaults"""
+    network: str | None = None
+    """the torso the algorithm is defined by (SAC-SK: "sru_kan"); None: any of ``NETWORKS``"""
+
+    def learner_class(self) -> type:
+        module, _, name = self.learner.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+
+#: Every learning algorithm, by the name a scenario's ``agent.algorithm`` gives.
+REGISTRY: dict[str, Algorithm] = {
+    "sac_sk": Algorithm(SACConfig, "agents.sac:SAC", network="sru_kan", presets={
+        "paper": {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
+        "cpu": {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256}}),
+    "sac": Algorithm(SACConfig, "agents.sac:SAC", presets={
+        "paper": {**_PAPER_TRAINING},
+        "cpu": {**_PAPER_TRAINING, "batch_size": 256}}),
+    "td3": Algorithm(TD3Config, "agents.td3:TD3", presets={
+        "paper": {**_PAPER_TRAINING},
+        "cpu": {**_PAPER_TRAINING, "batch_size": 256}}),
+    "ddpg": Algorithm(TD3Config, "agents.td3:TD3", presets={
+        "paper": {**_PAPER_TRAINING, **_DDPG},
+        "cpu": {**_PAPER_TRAINING, "batch_size": 256, **_DDPG}}),
+    "ppo": Algorithm(PPOConfig, "agents.ppo:PPO", presets={
+        "paper": {"gamma": 0.92},
+        "cpu": {"gamma": 0.92}}),
 }
+ALGORITHMS: tuple[str, ...] = tuple(REGISTRY)
 
 
 def _coerce(value: Any, current: Any) -> Any:
@@ -229,7 +251,8 @@ def preset(algo: str, profile: str = "cpu", overrides: dict[str, Any] | None = N
         raise ValueError(f"agent.algo: unknown algorithm {algo!r} (expected one of {ALGORITHMS})")
     if profile not in PROFILES:
         raise ValueError(f"agent.profile: unknown profile {profile!r} (expected one of {PROFILES})")
-    cfg = CONFIG_CLASSES[algo](**PRESETS[(algo, profile)])
+    spec = REGISTRY[algo]
+    cfg = spec.config(**spec.presets[profile])
     return apply_overrides(cfg, overrides, algo)
 
 
@@ -240,5 +263,5 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 __all__ = [
     "ALGORITHMS", "PROFILES", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
-    "PPOConfig", "PRESETS", "preset", "apply_overrides", "config_to_dict",
+    "PPOConfig", "REGISTRY", "Algorithm", "preset", "apply_overrides", "config_to_dict",
 ]

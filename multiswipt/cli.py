@@ -24,12 +24,10 @@ import typer
 
 from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
+from multiswipt.orchestration.backends import BACKENDS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.")
-
-BACKENDS = ("local", "ray")
-
 
 def _choices(field: str) -> str:
     from typing import get_args
@@ -134,7 +132,7 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
 def _backend(backend: str, address: str | None = None) -> str:
     if backend not in BACKENDS:
         _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
-    if backend == "ray" and address:
+    if not BACKENDS[backend].in_process and address:
         from multiswipt.orchestration.backends import check_address
 
         check_address(address)  # Ray itself would retry an unreachable head for over a minute

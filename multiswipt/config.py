@@ -17,6 +17,11 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+# The registries are the one home of the names the schema accepts; neither module imports
+# anything that reads a scenario, so the schema can read them.
+from agents.config import ALGORITHMS
+from multiswipt.heuristics import HEURISTIC_NAMES
+
 
 class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line naming the key path or file."""
@@ -221,16 +226,17 @@ class ObservationConfig(_Section):
                                                               "(default: the largest cluster)")
 
 
-#: Learning algorithms of the ``agents`` package (``agent.algorithm``).
-LEARNERS: tuple[str, ...] = ("sac_sk", "sac", "td3", "ddpg", "ppo")
-#: Non-learned controllers of ``multiswipt.heuristics`` (``agent.algorithm`` or ``eval.baselines``).
-HEURISTICS: tuple[str, ...] = ("random", "hover", "greedy", "tour")
+#: Learning algorithms (``agent.algorithm``): the names of the ``agents`` registry.
+LEARNERS: tuple[str, ...] = ALGORITHMS
+#: Non-learned controllers (``agent.algorithm`` or ``eval.baselines``): the names of the
+#: ``multiswipt.heuristics`` registry.
+HEURISTICS: tuple[str, ...] = HEURISTIC_NAMES
 
 
 class AgentConfig(_Section):
     """Learner or heuristic controlling the UAVs."""
 
-    algorithm: str = Field("sac_sk", description="sac_sk, sac, td3, ddpg, ppo, or a heuristic's name")
+    algorithm: str = Field("sac_sk", description=f"{', '.join(LEARNERS)}, or a heuristic's name")
     sharing: Literal["shared", "independent"] = Field(
         "shared", description="shared: one learner over every UAV; independent: one per cluster")
     profile: Literal["cpu", "paper"] = Field("cpu", description="network profile of the learner")
@@ -276,7 +282,7 @@ class EvalConfig(_Section):
     episodes: int = Field(5, ge=1, le=100_000, description="evaluation episodes (seeds seed, seed+1, ...)")
     seed: int = Field(10_000, ge=0, le=MAX_SEED, description="first of the fixed evaluation seeds")
     seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
-    baselines: list[str] = Field(default_factory=lambda: ["random", "hover", "greedy", "tour"],
+    baselines: list[str] = Field(default_factory=lambda: list(HEURISTICS),
                                  description="heuristics evaluated on the same seeds")
     cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the trajectory figure "
                                                            "(default: the largest)")

@@ -30,11 +30,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import networkx as nx
 import numpy as np
-from networkx.algorithms import approximation as nx_approx
-
-HEURISTIC_NAMES: tuple[str, ...] = ("random", "hover", "greedy", "tour")
 
 
 def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: float, slot_s: float,
@@ -291,6 +287,11 @@ def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
     n = xy_m.shape[0]
     if n <= 3:  # every cycle through three points or fewer has the same length
         return np.arange(n)
+    # networkx is imported here, not above: the schema reads this module's registry, and the
+    # command line should not pay for networkx before a tour is built.
+    import networkx as nx
+    from networkx.algorithms import approximation as nx_approx
+
     g = nx.Graph()
     diff = xy_m[:, None, :] - xy_m[None, :, :]
     dist = np.hypot(diff[..., 0], diff[..., 1])
@@ -303,12 +304,10 @@ def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
     return np.asarray(list(seen), dtype=np.int64)
 
 
+#: Every heuristic, by its ``name`` (what ``agent.algorithm`` and ``eval.baselines`` accept).
 HEURISTICS: dict[str, type[_Controller]] = {
-    "random": RandomController,
-    "hover": HoverController,
-    "greedy": GreedyController,
-    "tour": TourController,
-}
+    c.name: c for c in (RandomController, HoverController, GreedyController, TourController)}
+HEURISTIC_NAMES: tuple[str, ...] = tuple(HEURISTICS)
 
 
 def make_heuristic(name: str, core: Any, seed: int = 0, **kwargs: Any) -> _Controller:

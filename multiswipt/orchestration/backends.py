@@ -1,12 +1,18 @@
 """Where training jobs run: in this process (``local``) or as Ray tasks (``ray``).
 
-Both backends run the very same ``run_job`` on the very same ``Job``s (each independent cluster
-in its own ``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is
-retried once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only.
-Each attempt leaves a line in ``checkpoints/.<job>.attempts``, so a retry is recorded
-(``JobResult.attempts``, then ``run.json``'s ``retries``) rather than passing unseen. A signal to
-the driver writes ``checkpoints/.stop``: every task finishes its episode and checkpoints, exactly
-as a local job does, and a resume continues from there.
+``BACKENDS`` is the one table of them: each is an object with the methods the orchestrator calls
+(``run_jobs`` for a run's training jobs, ``run_points`` for scale points, ``run_configurations``
+for a study's configurations); ``backend(name, address)`` builds one. Both backends run the very
+same ``run_job`` on the very same ``Job``s (each independent cluster in its own
+``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is retried
+once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only, and its
+traceback goes to the run's ``run.log``. Each attempt leaves a line in
+``checkpoints/.<job>.attempts``, so a retry is recorded (``JobResult.attempts``, then
+``run.json``'s ``retries``) rather than passing unseen. A signal to the driver writes
+``checkpoints/.stop``: every task finishes its episode and checkpoints, exactly as a local job
+does, and a resume continues from there.
+
+This module imports nothing heavy at import time (the command line reads ``BACKENDS``).
 """
 
 from __future__ import annotations
@@ -15,14 +21,16 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
-from multiswipt.config import Scenario
-from multiswipt.network import Network
 from multiswipt.orchestration.run_dir import UserError
-from multiswipt.orchestration.training import STOP, Job, JobResult, RowsCallback, StopFlag, run_job
 
-BACKENDS = ("local", "ray")
+if TYPE_CHECKING:
+    from multiswipt.config import Scenario
+    from multiswipt.network import Network
+    from multiswipt.orchestration.study import Cell, CellResult, StudyProgress
+    from multiswipt.orchestration.training import Job, JobResult, RowsCallback
+
 #: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
 #: first attempt (``cluster_1:once``): tests of the retry and failure paths.
 FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
@@ -34,16 +42,33 @@ STOP_FILE = ".stop"
 STOP_GRACE_S = 120.0
 
 
-class FileStop(StopFlag):
-    """A task's stop flag: set when the driver's stop file appears (the folder is shared on one
-    machine; elsewhere the driver cancels the task after ``STOP_GRACE_S``)."""
+class Backend:
+    """Where independent work runs. Every method returns its results in the order of its input."""
 
-    def __init__(self, path: Path) -> None:
-        super().__init__()
-        self.path = path
+    name: ClassVar[str]
+    #: Whether the work runs in this process (so a warm-up here, e.g. numba's compilation, helps).
+    in_process: ClassVar[bool]
+    #: How many study cells are under way at once (for the study's progress estimate).
+    parallel: ClassVar[int]
 
-    def __bool__(self) -> bool:
-        return self.signum is not None or self.path.exists()
+    def __init__(self, address: str | None = None) -> None:
+        self.address = address
+
+    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
+                 progress: Callable[[str, int, int, float], None] | None = None,
+                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+        """Run every training job; ``on_rows`` gets each episode's rows as it ends (local) or
+        each job's rows when its task returns (Ray)."""
+        raise NotImplementedError
+
+    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
+        """Run independent calls ``fn(*args, **kwargs)`` (scale points); exceptions are returned."""
+        raise NotImplementedError
+
+    def run_configurations(self, groups: list[list[Cell]], out: Path,
+                           progress: StudyProgress) -> list[CellResult]:
+        """Train a study's configurations (the seeds of one scenario x algorithm each)."""
+        raise NotImplementedError
 
 
 def _stop_file(jobs: list[Job]) -> Path | None:
@@ -55,6 +80,8 @@ def _attempts_file(job: Job) -> Path | None:
 
 
 def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: str) -> JobResult:
+    from multiswipt.orchestration.training import FileStop, run_job
+
     counter = _attempts_file(job)
     if counter is not None:  # one line per attempt, so the driver can report a retry
         counter.parent.mkdir(parents=True, exist_ok=True)
@@ -135,51 +162,14 @@ def check_address(address: str) -> None:
         raise UserError(f"--address: no Ray head answers at {hostport} ({str(why).lower()})") from None
 
 
-def run_jobs(scenario: Scenario, network: Network, jobs: list[Job], backend: str = "local",
-             address: str | None = None, resume: bool = False,
-             progress: Callable[[str, int, int, float], None] | None = None,
-             tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-    """Run every job; results in job order. ``on_rows`` gets each episode's rows as it ends
-    (local) or each job's rows when its task returns (Ray)."""
-    if backend == "local" or len(jobs) <= 1:
-        results = []
-        for job in jobs:
-            results.append(run_job(scenario, network, job, resume=resume, progress=progress,
-                                   tb_dir=tb_dir, on_rows=on_rows))
-            if STOP:
-                # Jobs not yet started are left as they are; a resume starts them.
-                results.extend(JobResult(j.name, j.clusters, status="interrupted",
-                                         message=f"{j.name}: not started")
-                               for j in jobs[len(results):])
-                break
-        return results
-    ray = ray_init(address)
-    stop_file = _stop_file(jobs)
-    if stop_file is not None:
-        stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted run
-    for job in jobs:  # and attempt counts of tasks that driver never collected
-        counter = _attempts_file(job)
-        if counter is not None:
-            counter.unlink(missing_ok=True)
-    task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
-    failing = _failures()
-    refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
-    results: list[JobResult | None] = [None] * len(jobs)
-    pending = dict(zip(refs, range(len(jobs))))
-    STOP.deferring = True  # the loop below answers a signal itself
-    try:
-        _gather(ray, jobs, pending, results, progress, on_rows)
-    finally:
-        STOP.deferring = False
-    return [r for r in results if r is not None]
-
-
 def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[JobResult | None],
             progress: Callable[[str, int, int, float], None] | None,
             on_rows: RowsCallback | None = None) -> None:
     """Collect results as tasks end. On a signal the tasks are asked to stop (the stop file):
     each finishes its episode and checkpoints, as a local job does; a task that has not answered
     within ``STOP_GRACE_S`` is cancelled (a second signal stops the driver at once)."""
+    from multiswipt.orchestration.training import STOP, JobResult
+
     stop_file = _stop_file(jobs)
     deadline = None
     while pending:
@@ -239,10 +229,33 @@ def _materialise(res: JobResult, job: Job) -> None:
     res.checkpoint = {}
 
 
-def run_points(fn: Callable[..., Any], calls: list[tuple[tuple, dict]], backend: str,
-               address: str | None = None) -> list[Any]:
-    """Run independent calls ``fn(*args, **kwargs)`` (scale points); exceptions are returned."""
-    if backend == "local":
+class LocalBackend(Backend):
+    """Everything in this process, one job (or point, or configuration) after the other."""
+
+    name = "local"
+    in_process = True
+    parallel = 1
+
+    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
+                 progress: Callable[[str, int, int, float], None] | None = None,
+                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+        from multiswipt.orchestration.training import STOP, JobResult, run_job
+
+        results = []
+        for job in jobs:
+            results.append(run_job(scenario, network, job, resume=resume, progress=progress,
+                                   tb_dir=tb_dir, on_rows=on_rows))
+            if STOP:
+                # Jobs not yet started are left as they are; a resume starts them.
+                results.extend(JobResult(j.name, j.clusters, status="interrupted",
+                                         message=f"{j.name}: not started")
+                               for j in jobs[len(results):])
+                break
+        return results
+
+    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
+        from multiswipt.orchestration.training import STOP
+
         out = []
         for args, kwargs in calls:
             try:
@@ -254,13 +267,76 @@ def run_points(fn: Callable[..., Any], calls: list[tuple[tuple, dict]], backend:
             if STOP:
                 break
         return out
-    ray = ray_init(address)
-    task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_point_task)
-    refs = [task.remote(fn, *args, **kwargs) for args, kwargs in calls]
-    out = []
-    for ref in refs:
+
+    def run_configurations(self, groups: list[list[Cell]], out: Path,
+                           progress: StudyProgress) -> list[CellResult]:
+        from multiswipt.orchestration.study import run_configurations_here
+
+        return run_configurations_here(groups, out, progress)
+
+
+class RayBackend(Backend):
+    """Each job (point, configuration) a Ray task, on a local Ray or the cluster at ``address``."""
+
+    name = "ray"
+    in_process = False
+    parallel = 2
+
+    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
+                 progress: Callable[[str, int, int, float], None] | None = None,
+                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+        from multiswipt.orchestration.training import STOP
+
+        if len(jobs) <= 1:  # nothing to run side by side: no Ray start-up for it
+            return LocalBackend().run_jobs(scenario, network, jobs, resume=resume,
+                                           progress=progress, tb_dir=tb_dir, on_rows=on_rows)
+        ray = ray_init(self.address)
+        stop_file = _stop_file(jobs)
+        if stop_file is not None:
+            stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted run
+        for job in jobs:  # and attempt counts of tasks that driver never collected
+            counter = _attempts_file(job)
+            if counter is not None:
+                counter.unlink(missing_ok=True)
+        task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
+        failing = _failures()
+        refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
+        results: list[JobResult | None] = [None] * len(jobs)
+        pending = dict(zip(refs, range(len(jobs))))
+        STOP.deferring = True  # the loop below answers a signal itself
         try:
-            out.append(ray.get(ref))
-        except Exception as err:  # noqa: BLE001
-            out.append(err)
-    return out
+            _gather(ray, jobs, pending, results, progress, on_rows)
+        finally:
+            STOP.deferring = False
+        return [r for r in results if r is not None]
+
+    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
+        ray = ray_init(self.address)
+        task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_point_task)
+        refs = [task.remote(fn, *args, **kwargs) for args, kwargs in calls]
+        out = []
+        for ref in refs:
+            try:
+                out.append(ray.get(ref))
+            except Exception as err:  # noqa: BLE001
+                out.append(err)
+        return out
+
+    def run_configurations(self, groups: list[list[Cell]], out: Path,
+                           progress: StudyProgress) -> list[CellResult]:
+        from multiswipt.orchestration.study import run_configurations_on_ray
+
+        return run_configurations_on_ray(groups, out, progress, ray_init(self.address))
+
+
+#: Every backend, by the name ``--backend`` gives.
+BACKENDS: dict[str, type[Backend]] = {b.name: b for b in (LocalBackend, RayBackend)}
+
+
+def backend(name: str, address: str | None = None) -> Backend:
+    """The backend called ``name`` (one of ``BACKENDS``), joining ``address`` where it has one."""
+    if name not in BACKENDS:
+        raise UserError(f"--backend: unknown backend {name!r} (choose from {', '.join(BACKENDS)})")
+    return BACKENDS[name](address)
+
+

@@ -58,8 +58,10 @@ def _layers_params(in_dim: int, widths: tuple[int, ...], out_dim: int, per_edge:
 def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, horizon: int,
                    act_dim: int = 2) -> dict[str, float]:
     """Replay or rollout storage, and networks with optimizer state and one batch of activations."""
+    from agents import has_buffer
+
     window = getattr(cfg, "window", None) or horizon + 1  # None: the whole episode
-    if algo == "ppo":
+    if not has_buffer(algo):  # a rollout learner (PPO)
         store = cfg.n_steps * num_envs * (obs_dim + act_dim + 4) * 4.0
         params = 2 * _layers_params(obs_dim, tuple(cfg.hidden), act_dim)
         acts = cfg.batch_size * max(cfg.hidden or (1,)) * 4.0 * 8

@@ -21,10 +21,10 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     (never more than the preset's capacity), so a buffer that never wraps behaves exactly as the
     preset's would while not reserving a million rows.
     """
-    hp = dict(scenario.agent.hyperparameters)
-    if scenario.agent.algorithm != "ppo" and "buffer_size" not in hp:
-        from agents import preset
+    from agents import has_buffer, preset
 
+    hp = dict(scenario.agent.hyperparameters)
+    if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
         hp["buffer_size"] = int(min(cap, need))
@@ -167,14 +167,14 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
     a = scenario.agent
     if not a.learned:
         return
-    from agents import preset
+    from agents import has_buffer, preset
     from multiswipt.orchestration.training import episodes_for
 
     horizon = scenario.physics.horizon_slots
     steps = episodes_for(scenario.train.steps, horizon) * horizon
     streams = n_uavs if a.sharing == "shared" else 1
     cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
-    if a.algorithm == "ppo":
+    if not has_buffer(a.algorithm):  # a rollout learner (PPO): one rollout before a step
         if steps < cfg.n_steps:
             raise UserError(f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
                             f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "

@@ -313,8 +313,9 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
 
     progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
     try:
-        results = backends.run_jobs(scenario, network, jobs, backend=backend, address=address,
-                                    resume=resume, progress=progress, tb_dir=tb_dir, on_rows=on_rows)
+        results = backends.backend(backend, address).run_jobs(
+            scenario, network, jobs, resume=resume, progress=progress, tb_dir=tb_dir,
+            on_rows=on_rows)
     finally:
         train_s = progress.stop()
     curves, losses, evals = _merge_results(results)

@@ -175,9 +175,10 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     if not quiet and console is not None:
         console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
         progress = console
-    if backend == "local":
+    where = backends.backend(backend, address)
+    if where.in_process:
         warm_up(points[0])
-    per_count = backends.run_points(scale_seeds, calls, backend, address)
+    per_count = where.run_points(scale_seeds, calls)
     results: list[Any] = []
     for group, res in zip(by_count, per_count):
         results += res if isinstance(res, list) else [res] * len(group)

@@ -41,6 +41,7 @@ from multiswipt.config import (
     read_scenario_file,
     scenario_from_dict,
 )
+from multiswipt.orchestration import backends
 from multiswipt.orchestration.run_dir import UserError, atomic_write_text, read_json, write_json
 
 #: Where shipped scenarios live (a name in ``scenarios:`` is ``<name>.yaml`` here).
@@ -217,9 +218,9 @@ def cell_scenario_data(base: dict[str, Any], spec: StudySpec, label: str, seed: 
 def _hyperparameter_names(algorithm: str) -> set[str]:
     import dataclasses
 
-    from agents.config import CONFIG_CLASSES
+    from agents.config import REGISTRY
 
-    return {f.name for f in dataclasses.fields(CONFIG_CLASSES[algorithm])}
+    return {f.name for f in dataclasses.fields(REGISTRY[algorithm].config)}
 
 
 def without_baselines(scenario: Scenario) -> Scenario:
@@ -573,27 +574,12 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     results: list[CellResult] = []
     emit = emit or (lambda s: print(s, file=sys.stderr, flush=True))
     if todo:
+        where = backends.backend(backend, address)
         done_before = sum(states[c.key] in FINISHED for c in study.cells)
-        parallel = 2 if backend == "ray" else 1
-        progress = StudyProgress(len(study.cells), done_before, parallel, emit)
+        progress = StudyProgress(len(study.cells), done_before, where.parallel, emit)
         emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
              f"({backend} backend) into {out}")
-        groups = _configurations(todo)
-        if backend == "ray":
-            results = _run_ray(groups, out, progress, address)
-        else:
-            for group in groups:
-                def on_cell(i: int, r: SeedOutcome | None, group=group) -> None:
-                    if r is None:
-                        progress.start(group[i].key)
-                    else:
-                        results.append(CellResult(group[i], r))
-                        progress.finish(group[i].key, r.status, r.wall_s)
-
-                _train_configuration([c.spec for c in group], [cell_root(out, c) for c in group],
-                                     on_cell)
-                if STOP:
-                    break
+        results = where.run_configurations(_configurations(todo), out, progress)
         for r in results:
             states[r.cell.key] = r.outcome.status
     study_report.write_report(study, out, emit=emit)
@@ -603,13 +589,32 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     return StudyOutcome(out, code, results, states)
 
 
-def _run_ray(groups: list[list[Cell]], out: Path, progress: StudyProgress,
-             address: str | None) -> list[CellResult]:
-    """Each configuration one Ray task (its seeds in turn); results as tasks finish."""
-    from multiswipt.orchestration.backends import ray_init
+def run_configurations_here(groups: list[list[Cell]], out: Path,
+                            progress: StudyProgress) -> list[CellResult]:
+    """Each configuration in turn in this process (the local backend)."""
     from multiswipt.orchestration.training import STOP
 
-    ray = ray_init(address)
+    results: list[CellResult] = []
+    for group in groups:
+        def on_cell(i: int, r: SeedOutcome | None, group=group) -> None:
+            if r is None:
+                progress.start(group[i].key)
+            else:
+                results.append(CellResult(group[i], r))
+                progress.finish(group[i].key, r.status, r.wall_s)
+
+        _train_configuration([c.spec for c in group], [cell_root(out, c) for c in group], on_cell)
+        if STOP:
+            break
+    return results
+
+
+def run_configurations_on_ray(groups: list[list[Cell]], out: Path, progress: StudyProgress,
+                              ray: Any) -> list[CellResult]:
+    """Each configuration one Ray task (its seeds in turn); results as tasks finish (the Ray
+    backend, ``ray`` started)."""
+    from multiswipt.orchestration.training import STOP
+
     task = ray.remote(max_retries=0, num_cpus=1)(_configuration_task)
     refs = {task.remote([c.spec for c in g], [str(cell_root(out, c)) for c in g]): g
             for g in groups}

@@ -59,6 +59,18 @@ class StopFlag:
         self.signum = None
 
 
+class FileStop(StopFlag):
+    """A Ray task's stop flag: set when the driver's stop file appears (the folder is shared on one
+    machine; elsewhere the driver cancels the task after ``backends.STOP_GRACE_S``)."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def __bool__(self) -> bool:
+        return self.signum is not None or self.path.exists()
+
+
 STOP = StopFlag()
 
 
