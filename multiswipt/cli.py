@@ -182,7 +182,8 @@ def run(
             from multiswipt.orchestration.run_dir import check_root
 
             check_root(out)
-        from multiswipt.orchestration.run import continue_run, resume_run, start_run, summary_table
+        from multiswipt.orchestration.run import continue_run, resume_run, start_run
+        from multiswipt.orchestration.tables import summary_table
         from multiswipt.orchestration.training import install_signal_handlers
 
         out_console, err_console = _consoles(quiet)
@@ -345,7 +346,7 @@ def evaluate(
         if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
             _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
                   f"(at most {MAX_RENDER_FRAMES})")
-        from multiswipt.orchestration.inspect_run import evaluate_run
+        from multiswipt.orchestration.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
         outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,

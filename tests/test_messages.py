@@ -11,8 +11,8 @@ from rich.console import Console
 
 from multiswipt.config import ScenarioError, scenario_from_dict
 from multiswipt.orchestration.policies import check_agent
-from multiswipt.orchestration.run import summary_table
 from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.tables import summary_table
 from tests.conftest import cli
 
 

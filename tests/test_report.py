@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from multiswipt import report
 from multiswipt.config import scenario_from_dict
 from multiswipt.network import build_network
+from multiswipt.orchestration import report
 from multiswipt.orchestration.scale import PLOTTED
 from tests.test_envs import SMALL_FLEET
 

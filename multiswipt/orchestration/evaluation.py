@@ -138,3 +138,35 @@ def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]
             d[f"{k}_pct"] = 100.0 * diff / abs(b[k]) if abs(b[k]) > 1e-12 else None
         out[name] = d
     return out
+
+
+def cluster_table(scenario: Scenario, policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
+                  statuses: dict[int, str]) -> list[dict[str, Any]]:
+    """``clusters.csv``: one row per cluster (its status from ``statuses``, done when absent),
+    the policy's figures, each baseline's, and the policy's difference to each."""
+    from multiswipt.metrics import ENERGY_PARTS
+
+    rows = []
+    by = {c["cluster"]: c for c in policy["clusters"]}
+    for k in sorted(set(by) | set(statuses)):
+        row: dict[str, Any] = {"cluster": k, "status": statuses.get(k, "done")}
+        c = by.get(k)
+        if c is not None:
+            row.update({
+                "n_terminals": c["n_terminals"], "return": c["return"],
+                "mean_energy_uj": c["mean_energy_uj"], "final_energy_uj": c["final_energy_uj"],
+                "jain": c["jain"], "final_jain": c["final_jain"], "energy_total_j": c["energy_total_j"],
+                **{f"energy_{p}": c[f"energy_{p}"] for p in ENERGY_PARTS},
+                "tasks_offloaded": c["tasks_offloaded"], "tasks_local": c["tasks_local"],
+                "tasks_dropped": c["tasks_dropped"], "out_of_bound_slots": c["out_of_bound_slots"],
+            })
+        for name, res in baselines.items():
+            b = next((x for x in res["clusters"] if x["cluster"] == k), None)
+            if b is None:
+                continue
+            for key in COMPARED:
+                row[f"{name}_{key}"] = b[key]
+                if c is not None:
+                    row[f"{key}_vs_{name}"] = c[key] - b[key]
+        rows.append(row)
+    return rows

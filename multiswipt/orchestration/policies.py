@@ -6,12 +6,16 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from multiswipt.config import Scenario
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.run_dir import UserError, latest_dir
+
+if TYPE_CHECKING:
+    from multiswipt.network import Network
+    from multiswipt.orchestration.training import Job
 
 
 def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
@@ -212,6 +216,72 @@ class PolicyController:
         return np.stack([np.asarray(out[a], dtype=np.float32) for a in self.agent_ids])
 
     def reset(self) -> None:
+        pass
+
+
+def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
+                   clusters: list[int] | None = None):
+    """``core -> controller`` of the run's policy over ``clusters``: the trained one (from the
+    checkpoints in ``run_dir``), or the heuristic the scenario names."""
+    from multiswipt.envs.fleet_v0 import FleetEnv
+    from multiswipt.orchestration.evaluation import RowsController, heuristic_factory
+
+    if not scenario.agent.learned:
+        return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])
+    ckpt = run_dir / "checkpoints"
+
+    def load(job: Job, agent_ids: list[str]):
+        env = FleetEnv(scenario, network=network,
+                       clusters=None if job.clusters is None else np.asarray(job.clusters))
+        where = latest_dir(ckpt / job.name)
+        if where is None:
+            raise UserError(f"{ckpt / job.name}: missing checkpoint")
+        pm = load_policy_map(scenario, where, list(env.possible_agents),
+                             env.observation_space(env.possible_agents[0]),
+                             env.action_space(env.possible_agents[0]))
+        return pm
+
+    loaded: dict[str, Any] = {}
+
+    def make(core):
+        ids = core.cluster_ids.tolist()
+        agents = [f"uav_{c}" for c in ids]
+        if scenario.agent.sharing == "shared":
+            pm = load(jobs[0], [])
+            if len(ids) == network.n_uavs:
+                return PolicyController(pm, agents)
+            # A shared policy over a subset of clusters: rows act through the fleet's map.
+            learner = next(iter(pm.learners.values()))
+            return _SubsetShared(pm, learner, ids, network.n_uavs)
+        # Independent: each row acts through the policy of its cluster, in the job holding it.
+        by_cluster = {c: j for j in jobs for c in j.clusters}
+        rows_of: dict[str, list[int]] = {}
+        for n, c in enumerate(ids):
+            rows_of.setdefault(by_cluster[c].name, []).append(n)
+        parts = []
+        for job in jobs:
+            if job.name in rows_of:
+                pm = loaded.setdefault(job.name, load(job, []))
+                rows = rows_of[job.name]
+                parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
+        return RowsController(parts, len(ids))
+
+    return make
+
+
+class _SubsetShared:
+    """A shared fleet policy acting for some clusters only (one-hot ids keep their fleet index)."""
+
+    def __init__(self, pm, learner, ids: list[int], n_total: int) -> None:
+        self.pm, self.learner, self.ids, self.n_total = pm, learner, ids, n_total
+
+    def act(self, obs, deterministic=True, episode_start=None):
+        o = np.asarray(obs, np.float32)
+        if self.pm.id_in_obs:
+            o = np.concatenate([o, np.eye(self.n_total, dtype=np.float32)[self.ids]], axis=1)
+        return np.asarray(self.learner.act(o, deterministic, episode_start), np.float32)
+
+    def reset(self):
         pass
 
 

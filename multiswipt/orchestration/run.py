@@ -35,18 +35,16 @@ from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.evaluation import (
-    COMPARED,
-    RowsController,
+    cluster_table,
     evaluate_baselines,
     evaluate_controller,
     margins,
 )
 from multiswipt.orchestration.policies import (
-    PolicyController,
     check_agent,
     check_budget,
     learner_seed,
-    load_policy_map,
+    policy_factory,
 )
 from multiswipt.orchestration.run_dir import (
     RunLock,
@@ -64,6 +62,7 @@ from multiswipt.orchestration.run_dir import (
     write_json,
 )
 from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
+from multiswipt.orchestration.tables import summary_table
 from multiswipt.orchestration.trainer_state import read_trainer_state
 from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
 
@@ -105,102 +104,6 @@ def write_partition(network: Network, path: Path) -> None:
              "weight": float(part.weights[i])}
             for i, p in enumerate(network.layout.positions_m)]
     write_csv(path, rows)
-
-
-def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
-                   clusters: list[int] | None = None):
-    """``core -> controller`` of the trained policy (from its checkpoints) over ``clusters``."""
-    from multiswipt.envs.fleet_v0 import FleetEnv
-
-    if not scenario.agent.learned:
-        from multiswipt.orchestration.evaluation import heuristic_factory
-
-        return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])
-    ckpt = run_dir / "checkpoints"
-
-    def load(job: Job, agent_ids: list[str]):
-        env = FleetEnv(scenario, network=network,
-                       clusters=None if job.clusters is None else np.asarray(job.clusters))
-        where = latest_dir(ckpt / job.name)
-        if where is None:
-            raise UserError(f"{ckpt / job.name}: missing checkpoint")
-        pm = load_policy_map(scenario, where, list(env.possible_agents),
-                             env.observation_space(env.possible_agents[0]),
-                             env.action_space(env.possible_agents[0]))
-        return pm
-
-    loaded: dict[str, Any] = {}
-
-    def make(core):
-        ids = core.cluster_ids.tolist()
-        agents = [f"uav_{c}" for c in ids]
-        if scenario.agent.sharing == "shared":
-            pm = load(jobs[0], [])
-            if len(ids) == network.n_uavs:
-                return PolicyController(pm, agents)
-            # A shared policy over a subset of clusters: rows act through the fleet's map.
-            learner = next(iter(pm.learners.values()))
-            return _SubsetShared(pm, learner, ids, network.n_uavs)
-        # Independent: each row acts through the policy of its cluster, in the job holding it.
-        by_cluster = {c: j for j in jobs for c in j.clusters}
-        rows_of: dict[str, list[int]] = {}
-        for n, c in enumerate(ids):
-            rows_of.setdefault(by_cluster[c].name, []).append(n)
-        parts = []
-        for job in jobs:
-            if job.name in rows_of:
-                pm = loaded.setdefault(job.name, load(job, []))
-                rows = rows_of[job.name]
-                parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
-        return RowsController(parts, len(ids))
-
-    return make
-
-
-class _SubsetShared:
-    """A shared fleet policy acting for some clusters only (one-hot ids keep their fleet index)."""
-
-    def __init__(self, pm, learner, ids: list[int], n_total: int) -> None:
-        self.pm, self.learner, self.ids, self.n_total = pm, learner, ids, n_total
-
-    def act(self, obs, deterministic=True, episode_start=None):
-        o = np.asarray(obs, np.float32)
-        if self.pm.id_in_obs:
-            o = np.concatenate([o, np.eye(self.n_total, dtype=np.float32)[self.ids]], axis=1)
-        return np.asarray(self.learner.act(o, deterministic, episode_start), np.float32)
-
-    def reset(self):
-        pass
-
-
-def _cluster_table(scenario: Scenario, policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
-                   statuses: dict[int, str]) -> list[dict[str, Any]]:
-    from multiswipt.metrics import ENERGY_PARTS
-
-    rows = []
-    by = {c["cluster"]: c for c in policy["clusters"]}
-    for k in sorted(set(by) | set(statuses)):
-        row: dict[str, Any] = {"cluster": k, "status": statuses.get(k, "done")}
-        c = by.get(k)
-        if c is not None:
-            row.update({
-                "n_terminals": c["n_terminals"], "return": c["return"],
-                "mean_energy_uj": c["mean_energy_uj"], "final_energy_uj": c["final_energy_uj"],
-                "jain": c["jain"], "final_jain": c["final_jain"], "energy_total_j": c["energy_total_j"],
-                **{f"energy_{p}": c[f"energy_{p}"] for p in ENERGY_PARTS},
-                "tasks_offloaded": c["tasks_offloaded"], "tasks_local": c["tasks_local"],
-                "tasks_dropped": c["tasks_dropped"], "out_of_bound_slots": c["out_of_bound_slots"],
-            })
-        for name, res in baselines.items():
-            b = next((x for x in res["clusters"] if x["cluster"] == k), None)
-            if b is None:
-                continue
-            for key in COMPARED:
-                row[f"{name}_{key}"] = b[key]
-                if c is not None:
-                    row[f"{key}_vs_{name}"] = c[key] - b[key]
-        rows.append(row)
-    return rows
 
 
 def _fleet_curves(curves: list[dict[str, Any]], network: Network) -> list[dict[str, Any]]:
@@ -274,7 +177,7 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
              quiet: bool, console, plots: bool, log: RunLog, parent: Path | None,
              network: Network | None, without_buffer: bool) -> RunOutcome:
-    from multiswipt import report
+    from multiswipt.orchestration import report
 
     STOP.clear()
     network = build_network(scenario) if network is None else network
@@ -410,7 +313,7 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         metrics["messages"] = messages
     write_json(run_dir / "metrics.json", metrics)
     write_json(run_dir / "timing.json", timing)
-    write_csv(run_dir / "clusters.csv", _cluster_table(scenario, policy, baselines, statuses))
+    write_csv(run_dir / "clusters.csv", cluster_table(scenario, policy, baselines, statuses))
 
     if plots:
         _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")
@@ -431,7 +334,7 @@ def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
 
 def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
            where: Path) -> None:
-    from multiswipt import report
+    from multiswipt.orchestration import report
 
     if policy["clusters"]:
         report.cluster_bars(policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png")
@@ -538,42 +441,3 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
             raise
     return _locked_execute(scenario, run_dir, lock, resume=True, parent=parent, network=network,
                            **kwargs)
-
-
-def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
-                  key: str = "eval") -> None:
-    """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
-    for the held-out evaluation, the margins."""
-    from multiswipt.orchestration.tables import fitted_table
-
-    ev = metrics.get(key)
-    if not ev:
-        return
-    named = []
-    if ev["policy"]["fleet"] is not None:
-        named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
-    named += list((n, r["fleet"]) for n, r in ev["baselines"].items())
-    rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
-             f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
-             f"{f['tasks_dropped']:.0f}") for name, f in named]
-    console.print(fitted_table(
-        console, f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
-                 f"{metrics['n_terminals']} terminals, seeds {_seed_range(ev['seeds'])})",
-        ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
-    if key != "eval":
-        return
-    for name, m in (metrics.get("margins") or {}).items():
-        if name not in ("hover", "random"):
-            continue
-        r, e = m["return"], m["mean_energy_uj"]
-        rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
-        ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
-        verdict = "beats" if r > 0 and e > 0 else "does not beat"
-        console.print(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
-
-
-def _seed_range(seeds: list[int]) -> str:
-    """``10000-10009`` for consecutive seeds, else the list."""
-    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
-        return f"{seeds[0]}-{seeds[-1]}"
-    return ", ".join(map(str, seeds))

@@ -151,7 +151,7 @@ def warm_up(scenario: Scenario) -> None:
 def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
-    from multiswipt import report
+    from multiswipt.orchestration import report
     from multiswipt.orchestration.policies import check_agent, check_budget
 
     n_terminals = scenario.layout.terminal_count

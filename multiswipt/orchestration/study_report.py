@@ -99,7 +99,7 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
                  ) -> list[dict[str, Any]]:
     """Long format: per scenario, algorithm and figure the mean over seeds, its 95 % t-interval
     and n; the heuristics as references (their mean over the evaluation episodes, n blank)."""
-    from multiswipt.report import mean_interval
+    from multiswipt.orchestration.report import mean_interval
 
     figures = [k for k in cell_columns(rows) if k in FIGURES or k.startswith(TRAIN_EP)]
     out = []
@@ -333,7 +333,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
     heuristics on the training episode (or the evaluation seeds) as dashed lines."""
     from scipy import stats
 
-    from multiswipt.report import _colour, _figure, _save, _smooth
+    from multiswipt.orchestration.report import _colour, _figure, _save, _smooth
 
     fig = _figure((9.5, 4.5))
     ax = fig.add_subplot(111)
@@ -384,7 +384,7 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
               ) -> bool:
     """The Fig. 8 figures per algorithm: our mean over seeds with its 95 % t-interval, the
     paper's value beside it (black cross), the heuristics as dashed lines."""
-    from multiswipt.report import _colour, _figure, _save
+    from multiswipt.orchestration.report import _colour, _figure, _save
 
     labels = study.spec.algorithms
     look = {(r["algorithm"], r["figure"]): r for r in summary if r["scenario"] == scenario}

@@ -1,9 +1,11 @@
 """Console tables that never cut a number: columns that do not fit the console's width are left
-out (the rightmost first, named in the caption) rather than squeezed into ``-1359…``."""
+out (the rightmost first, named in the caption) rather than squeezed into ``-1359…``; and the
+summary a run ends with (``summary_table``: the console after ``run``, and ``run.log``)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 
 def fitted_table(console, title: str, headers: Sequence[str], rows: Sequence[Sequence[str]],
@@ -26,3 +28,40 @@ def fitted_table(console, title: str, headers: Sequence[str], rows: Sequence[Seq
         if width <= console.width or n <= keep:
             return table
         n -= 1
+
+
+def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
+                  key: str = "eval") -> None:
+    """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
+    for the held-out evaluation, the margins."""
+    ev = metrics.get(key)
+    if not ev:
+        return
+    named = []
+    if ev["policy"]["fleet"] is not None:
+        named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
+    named += list((n, r["fleet"]) for n, r in ev["baselines"].items())
+    rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
+             f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
+             f"{f['tasks_dropped']:.0f}") for name, f in named]
+    console.print(fitted_table(
+        console, f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
+                 f"{metrics['n_terminals']} terminals, seeds {_seed_range(ev['seeds'])})",
+        ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
+    if key != "eval":
+        return
+    for name, m in (metrics.get("margins") or {}).items():
+        if name not in ("hover", "random"):
+            continue
+        r, e = m["return"], m["mean_energy_uj"]
+        rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
+        ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
+        verdict = "beats" if r > 0 and e > 0 else "does not beat"
+        console.print(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
+
+
+def _seed_range(seeds: list[int]) -> str:
+    """``10000-10009`` for consecutive seeds, else the list."""
+    if len(seeds) > 1 and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))

@@ -15,8 +15,14 @@ from typing import Any
 import numpy as np
 
 from multiswipt.network import build_network
-from multiswipt.orchestration.evaluation import evaluate_baselines, evaluate_controller, margins
-from multiswipt.orchestration.run import _cluster_table, make_jobs, policy_factory
+from multiswipt.orchestration.evaluation import (
+    cluster_table,
+    evaluate_baselines,
+    evaluate_controller,
+    margins,
+)
+from multiswipt.orchestration.policies import policy_factory
+from multiswipt.orchestration.run import make_jobs
 from multiswipt.orchestration.run_dir import (
     UserError,
     create_unique_dir,
@@ -90,8 +96,8 @@ class _Relabel:
 
 def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
     """Frames (PNG) and an animated GIF of one deterministic fleet episode."""
-    from multiswipt import report
     from multiswipt.envs.render import top_view_rgb
+    from multiswipt.orchestration import report
 
     frames: list[np.ndarray] = []
     evaluate_controller(scenario, network, factory, [seed], frames=lambda core: frames.append(top_view_rgb(core)))
@@ -109,7 +115,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
 
     ``paper``: also write ``paper.csv`` (and print it): our figures beside the paper's Fig. 8
     row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode."""
-    from multiswipt import report
+    from multiswipt.orchestration import report
 
     run_dir, scenario = open_run(run_dir)
     network = build_network(scenario)
@@ -123,7 +129,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
     result: dict[str, Any] = {"run": run_dir.name, "seeds": seeds, "policy": policy,
                               "baselines": baselines, "margins": margins(policy["fleet"], baselines)}
-    write_csv(out / "clusters.csv", _cluster_table(scenario, policy, baselines, {}))
+    write_csv(out / "clusters.csv", cluster_table(scenario, policy, baselines, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
     if cross:
         mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)
