@@ -114,6 +114,13 @@ def _point_task(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     return fn(*args, **kwargs)
 
 
+def task_error(err: BaseException) -> str:
+    """The line that names a Ray task's error: the last of Ray's report (the remote exception
+    comes after its traceback), or the class of ``err``."""
+    text = str(err).strip()
+    return text.splitlines()[-1] if text else type(err).__name__
+
+
 def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
     """Start (or join) Ray; one-line errors when it is missing or unreachable."""
     try:
@@ -191,10 +198,10 @@ def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[Jo
             i = pending.pop(ref)
             try:
                 res = ray.get(ref)
-            except Exception as err:
-                first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
+            except Exception as err:  # noqa: BLE001 - one job's failure, reported with its cause
                 res = JobResult(jobs[i].name, jobs[i].clusters, status="failed",
-                                message=f"{jobs[i].name}: Ray task failed twice ({first})")
+                                message=f"{jobs[i].name}: Ray task failed twice ({task_error(err)})",
+                                traceback=str(err))
             _materialise(res, jobs[i])
             res.attempts = _count_attempts(jobs[i])
             results[i] = res

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from multiswipt.config import Scenario
-from multiswipt.orchestration.run_dir import UserError, latest_dir
+from multiswipt.orchestration.run_dir import UserError, cause, latest_dir
 
 if TYPE_CHECKING:
     from multiswipt.network import Network
@@ -137,7 +137,7 @@ def _load_error(directory: Path, err: Exception) -> UserError:
                 if shapes else text.strip().splitlines()[0])
         return UserError(f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
                          "it was trained on another scenario or learner")
-    return UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})")
+    return UserError(f"{directory}: corrupt checkpoint ({cause(err)})")
 
 
 def check_agent(scenario: Scenario) -> None:
@@ -330,5 +330,5 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     except CheckpointError as err:
         raise UserError(str(err)) from None
     except Exception as err:  # json/state-dict mismatches raise many types on a damaged file
-        raise _load_error(directory, err) from None
+        raise _load_error(directory, err) from err
     return pm

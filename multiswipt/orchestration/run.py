@@ -239,6 +239,8 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
             statuses[int(c)] = r.status
         if r.message:
             messages.append(r.message)
+        if r.traceback:  # the one line above keeps the cause; the log keeps the whole report
+            log.line(f"{r.name}: {r.traceback}")
     retries = {r.name: r.attempts - 1 for r in results if r.attempts > 1}
     if retries:
         run_info["retries"] = retries

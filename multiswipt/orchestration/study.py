@@ -632,8 +632,8 @@ def run_configurations_on_ray(groups: list[list[Cell]], out: Path, progress: Stu
             try:
                 res = ray.get(ref)
             except Exception as err:  # noqa: BLE001 - one configuration's failure, reported
-                first = str(err).strip().splitlines()[-1] if str(err).strip() else type(err).__name__
-                progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed ({first})")
+                progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed "
+                              f"({backends.task_error(err)})")
                 res = [SeedOutcome(*cell_run(cell_root(out, c))) for c in group]
             for c, r in zip(group, res, strict=True):
                 if r is not None:

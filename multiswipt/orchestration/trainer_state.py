@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.orchestration.run_dir import UserError, atomic_write_bytes, atomic_write_text
+from multiswipt.orchestration.run_dir import UserError, atomic_write_bytes, atomic_write_text, cause
 
 STATE_FILE = "trainer_state.json"
 RNG_FILE = "trainer_rng.npz"
@@ -88,6 +88,6 @@ def read_trainer_state(where: Path) -> dict[str, Any]:
         data["rng"] = _rng_from_data(data["rng"], arrays)
     except CheckpointError as err:
         raise UserError(str(err)) from None
-    except (KeyError, TypeError, ValueError):
-        raise UserError(f"{path}: corrupt trainer state (rng)") from None
+    except (KeyError, TypeError, ValueError) as err:
+        raise UserError(f"{path}: corrupt trainer state (rng): {cause(err)}") from err
     return data

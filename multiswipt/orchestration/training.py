@@ -28,7 +28,7 @@ import numpy as np
 from multiswipt.config import Scenario
 from multiswipt.metrics import FIGURES
 from multiswipt.network import Network
-from multiswipt.orchestration.run_dir import UserError, latest_dir, replace_dir, write_json
+from multiswipt.orchestration.run_dir import UserError, cause, latest_dir, replace_dir, write_json
 from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
@@ -135,6 +135,7 @@ class JobResult:
     evals: list[dict[str, Any]] = field(default_factory=list)
     checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
     attempts: int = 1               # Ray: how many times the task ran (a retry makes 2)
+    traceback: str = ""             # a failed Ray task: Ray's report of it (for run.log)
 
 
 def _set_threads(scenario: Scenario) -> None:
@@ -258,8 +259,8 @@ class Trainer:
                                    "is no longer the one an uninterrupted run gives")
         try:
             _set_global_rng_state(state["rng"])
-        except (TypeError, ValueError, RuntimeError):
-            raise UserError(f"{where}: corrupt trainer state (rng)") from None
+        except (TypeError, ValueError, RuntimeError) as err:
+            raise UserError(f"{where}: corrupt trainer state (rng): {cause(err)}") from err
         r = self.result
         r.episodes, r.steps, r.wall_s = state["episodes"], state["steps"], state["wall_s"]
         r.curves, r.losses, r.evals = state["curves"], state["losses"], state["evals"]
