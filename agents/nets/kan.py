@@ -18,6 +18,7 @@ Every layer optionally carries a leading ensemble axis E (``ensemble_size``), as
 from __future__ import annotations
 
 import math
+import warnings
 
 import torch
 from torch import Tensor, nn
@@ -68,7 +69,12 @@ def _compiled(name: str):
     """``torch.compile`` of the two kernels (one fused loop each, one compile per input shape)."""
     if name not in _COMPILED:
         fn = _bases_dense if name == "bases" else _bases_grad
-        _COMPILED[name] = torch.compile(fn, dynamic=False)
+        with warnings.catch_warnings():
+            # torch.compile's first call imports torch.utils.mkldnn, which still uses torch's own
+            # deprecated torch.jit.script_method (14 DeprecationWarnings, none about our code).
+            warnings.filterwarnings("ignore", r"`torch\.jit\.script_method` is deprecated",
+                                    DeprecationWarning)
+            _COMPILED[name] = torch.compile(fn, dynamic=False)
     return _COMPILED[name]
 
 
