@@ -10,6 +10,7 @@ process CPU time (medians), which other work on a shared machine disturbs less t
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -20,21 +21,10 @@ import torch
 from agents import PolicyMap, make_learner
 from agents.nets.kan import KANLayer
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "agents"))
+from spline_reference import cox_de_boor  # noqa: E402  (the KAN test's reference)
+
 # -- KAN layer ----------------------------------------------------------------------------
-
-
-def cox_de_boor(x: torch.Tensor, grid_size: int, grid_range, order: int = 3) -> torch.Tensor:
-    """The textbook recursion (efficient-kan's ``b_splines``): ``(*x.shape, G + order)``."""
-    lo, hi = grid_range
-    h = (hi - lo) / grid_size
-    knots = torch.arange(-order, grid_size + order + 1, dtype=x.dtype) * h + lo
-    x = x.unsqueeze(-1)
-    b = ((x >= knots[:-1]) & (x < knots[1:])).to(x.dtype)
-    for k in range(1, order + 1):
-        left = (x - knots[: -(k + 1)]) / (knots[k:-1] - knots[: -(k + 1)]) * b[..., :-1]
-        right = (knots[k + 1 :] - x) / (knots[k + 1 :] - knots[1:(-k)]) * b[..., 1:]
-        b = left + right
-    return b
 
 
 def timeit(fn, repeat: int = 20, warmup: int = 3) -> float:
