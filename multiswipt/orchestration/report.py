@@ -279,17 +279,22 @@ def heatmap(matrix: np.ndarray, labels: list[str], title: str, path: Path,
     _save(fig, path)
 
 
+def t_half_width(values: np.ndarray) -> Any:
+    """Half the width of the 95 % t-interval of the mean over the first axis of ``values`` (at
+    least two rows; one figure per column of a 2-D array)."""
+    from scipy import stats
+
+    n = values.shape[0]
+    return stats.t.ppf(0.975, n - 1) * values.std(axis=0, ddof=1) / np.sqrt(n)
+
+
 def mean_interval(values: np.ndarray, bounds: tuple[float, float]) -> tuple[float, float, float]:
     """The mean of ``values`` and its 95 % t-interval (from as many values as there are), clipped
     to ``bounds``; NaNs for no values, a zero-width interval for one."""
-    from scipy import stats
-
     if values.size == 0:
         return np.nan, np.nan, np.nan
     m = float(values.mean())
-    half = 0.0
-    if values.size >= 2:
-        half = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size))
+    half = float(t_half_width(values)) if values.size >= 2 else 0.0
     return m, max(m - half, bounds[0]), min(m + half, bounds[1])
 
 

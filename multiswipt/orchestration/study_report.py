@@ -331,9 +331,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
                   baselines: dict[str, Any], path: Path) -> bool:
     """Mean training return per episode over seeds with a 95 % t-band, per algorithm, and the
     heuristics on the training episode (or the evaluation seeds) as dashed lines."""
-    from scipy import stats
-
-    from multiswipt.orchestration.report import _colour, _figure, _save, _smooth
+    from multiswipt.orchestration.report import _colour, _figure, _save, _smooth, t_half_width
 
     fig = _figure((9.5, 4.5))
     ax = fig.add_subplot(111)
@@ -349,7 +347,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
         m = y.mean(axis=0)
         ax.plot(x, m, color=_colour(k), lw=1.3, label=f"{label} (n={len(runs)})")
         if len(runs) > 1:
-            half = stats.t.ppf(0.975, len(runs) - 1) * y.std(axis=0, ddof=1) / np.sqrt(len(runs))
+            half = t_half_width(y)
             ax.fill_between(x, m - half, m + half, color=_colour(k), alpha=0.2, lw=0)
         drawn = True
     if not drawn:
