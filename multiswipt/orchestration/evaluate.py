@@ -65,7 +65,8 @@ def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
         # The controller of cluster src's policy, built once over a one-cluster env.
         src_ctrl = factory(_OneCore(src))
         for dst in range(n):
-            res = evaluate_controller(scenario, network, lambda core, c=src_ctrl: _Relabel(c), seeds,
+            # The one-row controller acts on cluster dst as it is (its row keeps src's policy).
+            res = evaluate_controller(scenario, network, lambda core, c=src_ctrl: c, seeds,
                                       clusters=[dst])
             for k in keys:
                 out[k][src, dst] = res["clusters"][0][k]
@@ -78,20 +79,6 @@ class _OneCore:
     def __init__(self, k: int) -> None:
         self.cluster_ids = np.array([k])
         self.n_uavs = 1
-
-
-class _Relabel:
-    """A one-row controller used on another cluster (the row keeps the policy's agent name)."""
-
-    def __init__(self, ctrl) -> None:
-        self.ctrl = ctrl
-
-    def act(self, obs, deterministic=True, episode_start=None):
-        return self.ctrl.act(obs, deterministic, episode_start)
-
-    def reset(self):
-        if hasattr(self.ctrl, "reset"):
-            self.ctrl.reset()
 
 
 def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
@@ -129,7 +116,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
     result: dict[str, Any] = {"run": run_dir.name, "seeds": seeds, "policy": policy,
                               "baselines": baselines, "margins": margins(policy["fleet"], baselines)}
-    write_csv(out / "clusters.csv", cluster_table(scenario, policy, baselines, {}))
+    write_csv(out / "clusters.csv", cluster_table(policy, baselines, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
     if cross:
         mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)

@@ -70,8 +70,7 @@ def run_episodes(core, controller, seeds: list[int], keep_trails: bool = False,
     return {"clusters": clusters, "fleet": fleets, "trails": trails, "batteries": batteries}
 
 
-def summarise(scenario: Scenario, network: Network, cluster_ids: list[int], raw: dict[str, Any]
-              ) -> dict[str, Any]:
+def summarise(network: Network, cluster_ids: list[int], raw: dict[str, Any]) -> dict[str, Any]:
     """Means over episodes: a list of per-cluster dicts and a fleet dict."""
     sizes = network.partition.sizes()
     keys = list(raw["clusters"][0])
@@ -100,7 +99,7 @@ def evaluate_controller(scenario: Scenario, network: Network, make_controller: C
     core = env.core
     ctrl = make_controller(core)
     raw = run_episodes(core, ctrl, seeds, keep_trails=keep_trails, frames=frames)
-    out = summarise(scenario, network, core.cluster_ids.tolist(), raw)
+    out = summarise(network, core.cluster_ids.tolist(), raw)
     if keep_trails:
         out["trails"], out["batteries"] = raw["trails"], raw["batteries"]
     return out
@@ -140,7 +139,7 @@ def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]
     return out
 
 
-def cluster_table(scenario: Scenario, policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
+def cluster_table(policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
                   statuses: dict[int, str]) -> list[dict[str, Any]]:
     """``clusters.csv``: one row per cluster (its status from ``statuses``, done when absent),
     the policy's figures, each baseline's, and the policy's difference to each."""

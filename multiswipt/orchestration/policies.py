@@ -219,10 +219,9 @@ class PolicyController:
         pass
 
 
-def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
-                   clusters: list[int] | None = None):
-    """``core -> controller`` of the run's policy over ``clusters``: the trained one (from the
-    checkpoints in ``run_dir``), or the heuristic the scenario names."""
+def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job]):
+    """``core -> controller`` of the run's policy over the core's clusters: the trained one (from
+    the checkpoints in ``run_dir`` of ``jobs``), or the heuristic the scenario names."""
     from multiswipt.envs.fleet_v0 import FleetEnv
     from multiswipt.orchestration.evaluation import RowsController, heuristic_factory
 
@@ -230,7 +229,7 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
         return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])
     ckpt = run_dir / "checkpoints"
 
-    def load(job: Job, agent_ids: list[str]):
+    def load(job: Job):
         env = FleetEnv(scenario, network=network,
                        clusters=None if job.clusters is None else np.asarray(job.clusters))
         where = latest_dir(ckpt / job.name)
@@ -247,7 +246,7 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
         ids = core.cluster_ids.tolist()
         agents = [f"uav_{c}" for c in ids]
         if scenario.agent.sharing == "shared":
-            pm = load(jobs[0], [])
+            pm = load(jobs[0])
             if len(ids) == network.n_uavs:
                 return PolicyController(pm, agents)
             # A shared policy over a subset of clusters: rows act through the fleet's map.
@@ -261,7 +260,7 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
         parts = []
         for job in jobs:
             if job.name in rows_of:
-                pm = loaded.setdefault(job.name, load(job, []))
+                pm = loaded.setdefault(job.name, load(job))
                 rows = rows_of[job.name]
                 parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
         return RowsController(parts, len(ids))

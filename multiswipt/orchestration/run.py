@@ -315,7 +315,7 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         metrics["messages"] = messages
     write_json(run_dir / "metrics.json", metrics)
     write_json(run_dir / "timing.json", timing)
-    write_csv(run_dir / "clusters.csv", cluster_table(scenario, policy, baselines, statuses))
+    write_csv(run_dir / "clusters.csv", cluster_table(policy, baselines, statuses))
 
     if plots:
         _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")

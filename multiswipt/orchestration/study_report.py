@@ -456,7 +456,7 @@ def _budget(study) -> str:
             f"train.reset_seed = {', '.join(reset)} (None: a fresh episode each time)")
 
 
-def render_report(study, out: Path, rows, summary, claims, extras, plots: list[str],
+def render_report(study, rows, summary, claims, extras, plots: list[str],
                   info: dict[str, Any]) -> str:
     from multiswipt.orchestration.study import FINISHED
 
@@ -588,7 +588,7 @@ def write_report(study, out: Path, emit=None) -> Path:
         if fig8_plot(study, summary, name, n_uavs, out / "plots" / f"fig8_{name}.png"):
             plots.append(f"fig8_{name}.png")
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
-    atomic_write_text(out / "report.md", render_report(study, out, rows, summary, claims, extras,
+    atomic_write_text(out / "report.md", render_report(study, rows, summary, claims, extras,
                                                        plots, info))
     if emit is not None:
         done = sum(r["status"] == "done" for r in rows)
