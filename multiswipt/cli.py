@@ -24,12 +24,10 @@ import typer
 
 from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
+from multiswipt.orchestration.backends import BACKENDS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.")
-
-BACKENDS = ("local", "ray")
-
 
 def _choices(field: str) -> str:
     from typing import get_args
@@ -134,7 +132,7 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
 def _backend(backend: str, address: str | None = None) -> str:
     if backend not in BACKENDS:
         _fail(f"--backend: unknown backend {backend!r} (choose from {', '.join(BACKENDS)})")
-    if backend == "ray" and address:
+    if not BACKENDS[backend].in_process and address:
         from multiswipt.orchestration.backends import check_address
 
         check_address(address)  # Ray itself would retry an unreachable head for over a minute
@@ -184,7 +182,8 @@ def run(
             from multiswipt.orchestration.run_dir import check_root
 
             check_root(out)
-        from multiswipt.orchestration.run import continue_run, resume_run, start_run, summary_table
+        from multiswipt.orchestration.run import continue_run, resume_run, start_run
+        from multiswipt.orchestration.tables import summary_table
         from multiswipt.orchestration.training import install_signal_handlers
 
         out_console, err_console = _consoles(quiet)
@@ -347,7 +346,7 @@ def evaluate(
         if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
             _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
                   f"(at most {MAX_RENDER_FRAMES})")
-        from multiswipt.orchestration.inspect_run import evaluate_run
+        from multiswipt.orchestration.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
         outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,

@@ -6,12 +6,16 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from multiswipt.config import Scenario
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.run_dir import UserError, cause, latest_dir
+
+if TYPE_CHECKING:
+    from multiswipt.network import Network
+    from multiswipt.orchestration.training import Job
 
 
 def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
@@ -21,10 +25,10 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     (never more than the preset's capacity), so a buffer that never wraps behaves exactly as the
     preset's would while not reserving a million rows.
     """
-    hp = dict(scenario.agent.hyperparameters)
-    if scenario.agent.algorithm != "ppo" and "buffer_size" not in hp:
-        from agents import preset
+    from agents import has_buffer, preset
 
+    hp = dict(scenario.agent.hyperparameters)
+    if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
         hp["buffer_size"] = int(min(cap, need))
@@ -133,7 +137,7 @@ def _load_error(directory: Path, err: Exception) -> UserError:
                 if shapes else text.strip().splitlines()[0])
         return UserError(f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
                          "it was trained on another scenario or learner")
-    return UserError(f"{directory}: corrupt checkpoint ({err.__class__.__name__})")
+    return UserError(f"{directory}: corrupt checkpoint ({cause(err)})")
 
 
 def check_agent(scenario: Scenario) -> None:
@@ -167,14 +171,14 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
     a = scenario.agent
     if not a.learned:
         return
-    from agents import preset
+    from agents import has_buffer, preset
     from multiswipt.orchestration.training import episodes_for
 
     horizon = scenario.physics.horizon_slots
     steps = episodes_for(scenario.train.steps, horizon) * horizon
     streams = n_uavs if a.sharing == "shared" else 1
     cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
-    if a.algorithm == "ppo":
+    if not has_buffer(a.algorithm):  # a rollout learner (PPO): one rollout before a step
         if steps < cfg.n_steps:
             raise UserError(f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
                             f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
@@ -212,6 +216,71 @@ class PolicyController:
         return np.stack([np.asarray(out[a], dtype=np.float32) for a in self.agent_ids])
 
     def reset(self) -> None:
+        pass
+
+
+def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job]):
+    """``core -> controller`` of the run's policy over the core's clusters: the trained one (from
+    the checkpoints in ``run_dir`` of ``jobs``), or the heuristic the scenario names."""
+    from multiswipt.envs.fleet_v0 import FleetEnv
+    from multiswipt.orchestration.evaluation import RowsController, heuristic_factory
+
+    if not scenario.agent.learned:
+        return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])
+    ckpt = run_dir / "checkpoints"
+
+    def load(job: Job):
+        env = FleetEnv(scenario, network=network,
+                       clusters=None if job.clusters is None else np.asarray(job.clusters))
+        where = latest_dir(ckpt / job.name)
+        if where is None:
+            raise UserError(f"{ckpt / job.name}: missing checkpoint")
+        pm = load_policy_map(scenario, where, list(env.possible_agents),
+                             env.observation_space(env.possible_agents[0]),
+                             env.action_space(env.possible_agents[0]))
+        return pm
+
+    loaded: dict[str, Any] = {}
+
+    def make(core):
+        ids = core.cluster_ids.tolist()
+        agents = [f"uav_{c}" for c in ids]
+        if scenario.agent.sharing == "shared":
+            pm = load(jobs[0])
+            if len(ids) == network.n_uavs:
+                return PolicyController(pm, agents)
+            # A shared policy over a subset of clusters: rows act through the fleet's map.
+            learner = next(iter(pm.learners.values()))
+            return _SubsetShared(pm, learner, ids, network.n_uavs)
+        # Independent: each row acts through the policy of its cluster, in the job holding it.
+        by_cluster = {c: j for j in jobs for c in j.clusters}
+        rows_of: dict[str, list[int]] = {}
+        for n, c in enumerate(ids):
+            rows_of.setdefault(by_cluster[c].name, []).append(n)
+        parts = []
+        for job in jobs:
+            if job.name in rows_of:
+                pm = loaded.setdefault(job.name, load(job))
+                rows = rows_of[job.name]
+                parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
+        return RowsController(parts, len(ids))
+
+    return make
+
+
+class _SubsetShared:
+    """A shared fleet policy acting for some clusters only (one-hot ids keep their fleet index)."""
+
+    def __init__(self, pm, learner, ids: list[int], n_total: int) -> None:
+        self.pm, self.learner, self.ids, self.n_total = pm, learner, ids, n_total
+
+    def act(self, obs, deterministic=True, episode_start=None):
+        o = np.asarray(obs, np.float32)
+        if self.pm.id_in_obs:
+            o = np.concatenate([o, np.eye(self.n_total, dtype=np.float32)[self.ids]], axis=1)
+        return np.asarray(self.learner.act(o, deterministic, episode_start), np.float32)
+
+    def reset(self):
         pass
 
 
@@ -260,5 +329,5 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     except CheckpointError as err:
         raise UserError(str(err)) from None
     except Exception as err:  # json/state-dict mismatches raise many types on a damaged file
-        raise _load_error(directory, err) from None
+        raise _load_error(directory, err) from err
     return pm

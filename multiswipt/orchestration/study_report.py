@@ -99,7 +99,7 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
                  ) -> list[dict[str, Any]]:
     """Long format: per scenario, algorithm and figure the mean over seeds, its 95 % t-interval
     and n; the heuristics as references (their mean over the evaluation episodes, n blank)."""
-    from multiswipt.report import mean_interval
+    from multiswipt.orchestration.report import mean_interval
 
     figures = [k for k in cell_columns(rows) if k in FIGURES or k.startswith(TRAIN_EP)]
     out = []
@@ -331,9 +331,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
                   baselines: dict[str, Any], path: Path) -> bool:
     """Mean training return per episode over seeds with a 95 % t-band, per algorithm, and the
     heuristics on the training episode (or the evaluation seeds) as dashed lines."""
-    from scipy import stats
-
-    from multiswipt.report import _colour, _figure, _save, _smooth
+    from multiswipt.orchestration.report import _colour, _figure, _save, _smooth, t_half_width
 
     fig = _figure((9.5, 4.5))
     ax = fig.add_subplot(111)
@@ -349,7 +347,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
         m = y.mean(axis=0)
         ax.plot(x, m, color=_colour(k), lw=1.3, label=f"{label} (n={len(runs)})")
         if len(runs) > 1:
-            half = stats.t.ppf(0.975, len(runs) - 1) * y.std(axis=0, ddof=1) / np.sqrt(len(runs))
+            half = t_half_width(y)
             ax.fill_between(x, m - half, m + half, color=_colour(k), alpha=0.2, lw=0)
         drawn = True
     if not drawn:
@@ -384,7 +382,7 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
               ) -> bool:
     """The Fig. 8 figures per algorithm: our mean over seeds with its 95 % t-interval, the
     paper's value beside it (black cross), the heuristics as dashed lines."""
-    from multiswipt.report import _colour, _figure, _save
+    from multiswipt.orchestration.report import _colour, _figure, _save
 
     labels = study.spec.algorithms
     look = {(r["algorithm"], r["figure"]): r for r in summary if r["scenario"] == scenario}
@@ -458,7 +456,7 @@ def _budget(study) -> str:
             f"train.reset_seed = {', '.join(reset)} (None: a fresh episode each time)")
 
 
-def render_report(study, out: Path, rows, summary, claims, extras, plots: list[str],
+def render_report(study, rows, summary, claims, extras, plots: list[str],
                   info: dict[str, Any]) -> str:
     from multiswipt.orchestration.study import FINISHED
 
@@ -590,7 +588,7 @@ def write_report(study, out: Path, emit=None) -> Path:
         if fig8_plot(study, summary, name, n_uavs, out / "plots" / f"fig8_{name}.png"):
             plots.append(f"fig8_{name}.png")
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
-    atomic_write_text(out / "report.md", render_report(study, out, rows, summary, claims, extras,
+    atomic_write_text(out / "report.md", render_report(study, rows, summary, claims, extras,
                                                        plots, info))
     if emit is not None:
         done = sum(r["status"] == "done" for r in rows)
