@@ -32,6 +32,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
 from multiswipt.actions import ActionMode, action_from_motion, motion_from_action
 
 
