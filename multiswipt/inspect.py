@@ -3,8 +3,9 @@
 :func:`inspect_figures` computes every number as plain Python (floats, ints, lists, ``None``), so
 tests and JSON output read the same figures the tables print; :func:`inspect_report` turns them
 into ``rich`` renderables and :func:`print_inspect` prints those. Every formula is a
-``multiswipt.physics`` function fed from the scenario's ``PhysicsConfig``; nothing is re-derived
-here. The partition is ``multiswipt.network.build_network``'s.
+``multiswipt.physics`` function fed from the scenario's ``PhysicsConfig``; the link chain and the
+service radius are ``multiswipt.links``' (the world's own), nothing is re-derived here. The
+partition is ``multiswipt.network.build_network``'s.
 """
 
 from __future__ import annotations
@@ -15,54 +16,27 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from multiswipt import links
 from multiswipt import physics as ph
 from multiswipt.config import PhysicsConfig, Scenario
 from multiswipt.network import Network, build_network
 
 #: Horizontal distances of the link-budget table, as fractions of the beam radius.
 LINK_FRACTIONS: tuple[float, ...] = (0.0, 0.5, 0.8, 1.0, 1.25)
+#: Link figures of the link-budget table, from ``links.link_chain``.
+_BUDGET_FIGURES = ("path_loss_db", "downlink_bps", "uplink_bps", "harvest_w")
 _SPEED_GRID = 2001
-_BISECT_STEPS = 60
+_GOLDEN_STEPS = 60
 
 
 # --------------------------------------------------------------------------- physics figures
 
 
-def _link(p: PhysicsConfig, distance_m: np.ndarray) -> dict[str, np.ndarray]:
-    """Path loss, rates and harvest rate at horizontal distances, from the physics functions."""
-    d = np.asarray(distance_m, dtype=float)
-    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
-    loss = ph.path_loss_db(d, p.altitude_m, p.carrier_hz, p.los_a, p.los_b, p.eta_los_db, p.eta_nlos_db)
-    gain = ph.channel_gain(loss)
-    ant = ph.antenna_gain(d, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-    down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
-    up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
-    harvest = ph.harvest_power_w(ph.harvested_input_power_w(gain, ant, p.uav_transmit_power_w, p.power_split),
-                                 p.harvest_max_w, p.harvest_a, p.harvest_b_w)
-    return {"path_loss_db": loss, "downlink_bps": down, "uplink_bps": up, "harvest_w": harvest}
-
-
-def _serves(p: PhysicsConfig, distance_m: float) -> bool:
-    link = _link(p, np.asarray(distance_m))
-    return bool(link["downlink_bps"] >= p.min_rate_bps and link["uplink_bps"] >= p.min_rate_bps)
-
-
 def max_service_distance_m(p: PhysicsConfig) -> float | None:
-    """Largest horizontal distance meeting R_min on both links (``None`` if not even at 0 m).
-
-    Rates fall with distance inside the beam and are 0 outside it, so bisection on
-    [0, beam radius] finds the edge.
-    """
-    radius = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
-    if not _serves(p, 0.0):
-        return None
-    if _serves(p, radius):
-        return radius
-    lo, hi = 0.0, radius
-    for _ in range(_BISECT_STEPS):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _serves(p, mid) else (lo, mid)
-    return lo
+    """Largest horizontal distance meeting R_min on both links inside the beam (``None`` if not
+    even at 0 m): the world's service radius, ``links.service_radius_m``."""
+    radius = links.service_radius_m(p)
+    return None if radius < 0 else radius
 
 
 def _propulsion_w(p: PhysicsConfig, speed_mps: Any) -> np.ndarray:
@@ -77,7 +51,7 @@ def best_speed_mps(p: PhysicsConfig) -> float:
     k = int(np.argmin(_propulsion_w(p, grid)))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    for _ in range(_BISECT_STEPS):
+    for _ in range(_GOLDEN_STEPS):
         a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
         if _propulsion_w(p, a) <= _propulsion_w(p, b):
             hi = b
@@ -89,21 +63,19 @@ def best_speed_mps(p: PhysicsConfig) -> float:
 def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
     """Link budget, propulsion and per-slot energy figures of one physics configuration."""
     radius = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
-    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
     distances = np.array([f * radius for f in LINK_FRACTIONS])
-    link = _link(p, distances)
+    link = links.link_chain(p, distances)
     rows = [{"distance_m": float(d), "fraction_of_radius": float(f),
-             **{k: float(v[i]) for k, v in link.items()}}
-            for i, (d, f) in enumerate(zip(distances, LINK_FRACTIONS))]
+             **{k: float(link[k][i]) for k in _BUDGET_FIGURES}}
+            for i, (d, f) in enumerate(zip(distances, LINK_FRACTIONS, strict=True))]
 
     hover_w = float(_propulsion_w(p, 0.0))
     v_best = best_speed_mps(p)
     best_w = float(_propulsion_w(p, v_best))
 
-    centre = _link(p, np.asarray(0.0))
-    up0, down0, harvest0 = float(centre["uplink_bps"]), float(centre["downlink_bps"]), float(centre["harvest_w"])
-    offload_s = float(ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up0))
-    info_s = float(ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down0))
+    centre = links.link_chain(p, 0.0)
+    harvest0 = float(centre["harvest_w"])
+    offload_s, info_s = float(centre["offload_s"]), float(centre["info_s"])
     # Best harvest in one slot: an empty battery right under the UAV, charging for tau - tau_up.
     harvest_s = float(ph.harvest_time_s(p.battery_min_j, p.battery_max_j, harvest0, p.slot_s, offload_s))
     best_harvest_j = harvest0 * harvest_s
@@ -114,7 +86,7 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
         "uav_compute_j": ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance,
                                              p.cpu_exponent),
         "local_compute_j": local_j,
-        "offload_centre_j": float(ph.offload_energy_j(p.terminal_transmit_power_w, offload_s)),
+        "offload_centre_j": float(centre["offload_j"]),
         "offload_centre_s": offload_s,
         "uav_transmit_full_slot_j": float(ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, p.slot_s, True)),
         "uav_transmit_id_only_j": float(ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, 0.0, True)),
@@ -131,7 +103,7 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
     per_slot["break_even_terminals"] = (per_slot["expected_harvest_parked_j"] / per_term) if per_term > 0 else None
     return {
         "beam_radius_m": radius,
-        "noise_w": noise,
+        "noise_w": links.noise_w(p),
         "antenna_gain": float(ph.antenna_gain(0.0, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)),
         "min_rate_bps": p.min_rate_bps,
         "max_service_distance_m": max_service_distance_m(p),
@@ -147,11 +119,6 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
         },
         "per_slot": per_slot,
     }
-
-
-def cluster_balance(p: PhysicsConfig, n_terminals: int) -> dict[str, float]:
-    """Energy balance per slot of a cluster of ``n_terminals`` with a UAV parked over one of them."""
-    return _balance(physics_figures(p)["per_slot"], n_terminals)
 
 
 def _balance(per_slot: dict[str, Any], n: int) -> dict[str, float]:

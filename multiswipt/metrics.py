@@ -9,9 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from multiswipt import physics as ph
-from multiswipt.reward import TERMS, RewardTerms
-from multiswipt.slot_kernel import ROW
-from multiswipt.world import SlotOutcome
+from multiswipt.outcome import ROW, SlotOutcome
+from multiswipt.reward import T_TOTAL, TERMS, RewardTerms
 
 #: Energy parts of E_total, as SlotOutcome field names.
 ENERGY_PARTS = ("move_j", "uav_transmit_j", "uav_compute_j", "terminal_compute_j", "terminal_transmit_j")
@@ -76,7 +75,7 @@ class EpisodeMetrics:
         mask = self._mask
         for i, t in enumerate(TERMS):
             out[f"reward_{t}"] = rewards[i]
-        out["return"] = rewards[len(TERMS)]
+        out["return"] = rewards[T_TOTAL]
         for name, field in _SUMMED.items():
             out[name] = tables[ROW[field]]
         out["energy_total_no_tx_j"] = out["energy_total_j"] - out["energy_uav_transmit_j"]

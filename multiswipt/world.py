@@ -10,65 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from multiswipt import links, slot_kernel, streams
 from multiswipt import physics as ph
-from multiswipt import slot_kernel, streams
 from multiswipt.actions import ActionMode, motion_from_action
 from multiswipt.config import PhysicsConfig
-
-_BOOL_FIELDS = frozenset({"out_of_bound", "served", "served_was_lowest", "timing_violation"})
-
-
-class SlotOutcome:
-    """Everything that happened in one slot.
-
-    Per-UAV fields (N,) are rows of ``table`` (K, N), in ``slot_kernel.UAV_FIELDS`` order:
-    speed, heading, out_of_bound, served, served_index (padded, -1 if none), served_was_lowest
-    (it had the lowest battery of its cluster), served_weight w_i, served_distance_m (-1 if none),
-    downlink_bps, uplink_bps, harvest_w, offload_s (tau_up), harvest_s (t_eh), info_s (t_id),
-    swipt_s (tau_S), timing_violation (tau_up + tau_S > tau), charged_j (dE_charge), move_j,
-    uav_transmit_j, uav_compute_j, terminal_compute_j and terminal_transmit_j (cluster sums),
-    total_j (E_total), tasks_offloaded / _local / _dropped (counts), energy_objective_uj
-    (F_energy after the slot). Each is also an attribute (flags as bool, served_index as int).
-    Per-terminal fields are (N, M): battery_before_j, battery_j, had_task, offloaded, local,
-    dropped, mask.
-    """
-
-    __slots__ = ("slot", "position_m", "table", "battery_before_j", "battery_j", "had_task",
-                 "offloaded", "local", "dropped", "mask")
-
-    def __init__(self, slot: int, position_m: np.ndarray, table: np.ndarray, battery_before_j: np.ndarray,
-                 battery_j: np.ndarray, had_task: np.ndarray, offloaded: np.ndarray, local: np.ndarray,
-                 dropped: np.ndarray, mask: np.ndarray) -> None:
-        self.slot = slot
-        self.position_m = position_m
-        self.table = table
-        self.battery_before_j = battery_before_j
-        self.battery_j = battery_j
-        self.had_task = had_task
-        self.offloaded = offloaded
-        self.local = local
-        self.dropped = dropped
-        self.mask = mask
-
-    def fields(self) -> dict[str, np.ndarray]:
-        """Every field by name (per-UAV rows and per-terminal arrays)."""
-        out = {name: getattr(self, name) for name in slot_kernel.UAV_FIELDS}
-        for name in ("position_m", "battery_before_j", "battery_j", "had_task", "offloaded", "local",
-                     "dropped", "mask"):
-            out[name] = getattr(self, name)
-        return out
-
-
-def _row_property(name: str, row: int) -> property:
-    if name in _BOOL_FIELDS:
-        return property(lambda self: self.table[row] != 0.0)
-    if name == "served_index":
-        return property(lambda self: self.table[row].astype(np.int64))
-    return property(lambda self: self.table[row])
-
-
-for _name, _row in slot_kernel.ROW.items():
-    setattr(SlotOutcome, _name, _row_property(_name, _row))
+from multiswipt.links import L_OFFLOAD_J, LinkTable
+from multiswipt.outcome import UAV_FIELDS, SlotOutcome
 
 
 class World:
@@ -139,7 +86,7 @@ class World:
 
     def _constants(self) -> None:
         p = self.physics
-        self.noise_w = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
+        self.noise_w = links.noise_w(p)
         self.beam_radius_m = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
         self.local_compute_j = ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz,
                                                    p.capacitance, p.cpu_exponent)
@@ -147,49 +94,31 @@ class World:
                                                  p.capacitance, p.cpu_exponent)
         self.uav_compute_s = ph.compute_time_s(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz)
         self.drain_j = p.daily_drain_w * p.slot_s
-        self.serve_radius_m = service_radius_m(p)
-        self.link_table = LinkTable(self._link, max(self.serve_radius_m, 0.0))
+        self.serve_radius_m = links.service_radius_m(p)
+        self.link_table = LinkTable.of(p, max(self.serve_radius_m, 0.0))
         # Offloading energy grows with distance, so its worst case inside the service radius
         # tells which terminals can afford to offload without evaluating every link.
-        self.max_offload_j = float(self.link_table.values[LinkTable.OFFLOAD_J, -1])
+        self.max_offload_j = float(self.link_table.values[L_OFFLOAD_J, -1])
         self._region_lo = self.regions_m[:, :2].copy()
         self._region_hi = self.regions_m[:, 2:].copy()
         self._flat_base = np.arange(self.n_uavs) * self.width
         self.use_kernel = slot_kernel.AVAILABLE and not self.exact_links
-        prm = dict(max_speed_mps=p.max_speed_mps, slot_s=p.slot_s,
-                   battery_floor_j=p.battery_min_j + p.reserve_j, local_compute_j=self.local_compute_j,
-                   uav_compute_j=self.uav_compute_j, uav_compute_s=self.uav_compute_s,
-                   drain_j=self.drain_j, battery_min_j=p.battery_min_j, battery_max_j=p.battery_max_j,
-                   uav_transmit_power_w=p.uav_transmit_power_w, serve_radius_m=self.serve_radius_m,
-                   max_offload_j=self.max_offload_j, link_scale=self.link_table.scale,
-                   blade_power_w=p.blade_power_w, induced_power_w=p.induced_power_w,
-                   tip_speed_mps=p.tip_speed_mps, hover_induced_velocity_mps=p.hover_induced_velocity_mps,
-                   fuselage_drag_ratio=p.fuselage_drag_ratio, air_density_kg_m3=p.air_density_kg_m3,
-                   rotor_solidity=p.rotor_solidity, rotor_disc_area_m2=p.rotor_disc_area_m2)
-        self._kernel_params = np.array([prm[k] for k in slot_kernel.PARAMS], dtype=float)
+        self._kernel_params = slot_kernel.param_vector(
+            max_speed_mps=p.max_speed_mps, slot_s=p.slot_s,
+            battery_floor_j=p.battery_min_j + p.reserve_j, local_compute_j=self.local_compute_j,
+            uav_compute_j=self.uav_compute_j, uav_compute_s=self.uav_compute_s,
+            drain_j=self.drain_j, battery_min_j=p.battery_min_j, battery_max_j=p.battery_max_j,
+            uav_transmit_power_w=p.uav_transmit_power_w, serve_radius_m=self.serve_radius_m,
+            max_offload_j=self.max_offload_j, link_scale=self.link_table.scale,
+            blade_power_w=p.blade_power_w, induced_power_w=p.induced_power_w,
+            tip_speed_mps=p.tip_speed_mps, hover_induced_velocity_mps=p.hover_induced_velocity_mps,
+            fuselage_drag_ratio=p.fuselage_drag_ratio, air_density_kg_m3=p.air_density_kg_m3,
+            rotor_solidity=p.rotor_solidity, rotor_disc_area_m2=p.rotor_disc_area_m2)
         self._txy = np.ascontiguousarray(self.terminal_xy_m)
 
-    def _link(self, dist_m: np.ndarray) -> np.ndarray:
-        """Link figures at horizontal distances, stacked in ``LinkTable.FIELDS`` order."""
-        p = self.physics
-        loss_db = ph.path_loss_db(dist_m, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                                  p.eta_los_db, p.eta_nlos_db)
-        gain = ph.channel_gain(loss_db)
-        ant = ph.antenna_gain(dist_m, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-        down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, self.noise_w,
-                                    p.bandwidth_hz)
-        up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, self.noise_w, p.bandwidth_hz)
-        tau_up = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
-        offload_j = ph.offload_energy_j(p.terminal_transmit_power_w, tau_up)
-        t_id = ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down)
-        harvest_w = ph.harvest_power_w(
-            ph.harvested_input_power_w(gain, ant, p.uav_transmit_power_w, p.power_split),
-            p.harvest_max_w, p.harvest_a, p.harvest_b_w)
-        return np.stack([down, up, tau_up, offload_j, t_id, harvest_w])
-
     def link_figures(self, dist_m: np.ndarray) -> np.ndarray:
-        """``LinkTable.FIELDS`` at distances within the service radius (table or exact)."""
-        return self._link(dist_m) if self.exact_links else self.link_table(dist_m)
+        """``links.LINK_FIELDS`` at distances within the service radius (table or exact)."""
+        return links.link_figures(self.physics, dist_m) if self.exact_links else self.link_table(dist_m)
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, episode_key: int) -> None:
@@ -228,7 +157,7 @@ class World:
         speed = np.asarray(speed_mps, dtype=float).reshape(n)
         heading = np.asarray(heading_rad, dtype=float).reshape(n)
         position = np.empty((n, 2))
-        table = np.empty((len(slot_kernel.UAV_FIELDS), n))
+        table = np.empty((len(UAV_FIELDS), n))
         battery = np.empty((n, m))
         offloaded = np.empty((n, m), dtype=bool)
         local = np.empty((n, m), dtype=bool)
@@ -270,7 +199,7 @@ class World:
         tight = servable & (budget_j <= self.max_offload_j)
         if tight.any():
             # Rare: a terminal near its reserve; check its own offloading energy.
-            offload_all = self.link_figures(np.minimum(dist, self.serve_radius_m))[LinkTable.OFFLOAD_J]
+            offload_all = self.link_figures(np.minimum(dist, self.serve_radius_m))[L_OFFLOAD_J]
             servable &= ~tight | (offload_all < budget_j)
         pick = np.where(servable, dist, np.inf).argmin(axis=1)
         flat = self._flat_base + pick
@@ -321,7 +250,7 @@ class World:
             tasks_local=local.sum(axis=1), tasks_dropped=dropped.sum(axis=1),
             energy_objective_uj=ph.energy_objective_uj(new_battery, self.mask),
         )
-        table = np.stack([np.asarray(per_uav[f], dtype=float) for f in slot_kernel.UAV_FIELDS])
+        table = np.stack([np.asarray(per_uav[f], dtype=float) for f in UAV_FIELDS])
         outcome = SlotOutcome(self.slot, position, table, battery, new_battery, tasks, offloaded,
                               local, dropped, self.mask)
         self.position_m = position
@@ -335,70 +264,3 @@ class World:
         """Whether the horizon T has been reached."""
         return self.slot >= self.physics.horizon_slots
 
-
-def service_radius_m(physics: PhysicsConfig) -> float:
-    """Largest horizontal distance at which a terminal can be served: inside the beam and with
-    R_min met on both links (-1 if nowhere).
-
-    Rates fall monotonically with distance (longer range, lower LoS probability), so the radius is
-    the beam edge or the first R_min crossing, found by bisection on the physics functions.
-    """
-    p = physics
-    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
-
-    def worst_rate(d: float) -> float:
-        dist = np.array([d])
-        gain = ph.channel_gain(ph.path_loss_db(dist, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                                               p.eta_los_db, p.eta_nlos_db))
-        ant = ph.antenna_gain(dist, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-        down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
-        up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
-        return float(min(down[0], up[0]))
-
-    edge = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad) * (1.0 + ph.BEAM_EDGE_RTOL)
-    if worst_rate(0.0) < p.min_rate_bps or worst_rate(0.0) <= 0.0:
-        return -1.0
-    if worst_rate(edge) >= p.min_rate_bps:
-        return edge
-    lo, hi = 0.0, edge
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if worst_rate(mid) >= p.min_rate_bps:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-12 * max(edge, 1.0):
-            break
-    return lo
-
-
-class LinkTable:
-    """The link figures of a terminal as a function of its horizontal distance, tabulated.
-
-    Within the service radius every link figure (rates, offloading time and energy, ID time,
-    harvest rate) depends on the horizontal distance alone, so the world evaluates the physics
-    functions once on a uniform grid and interpolates linearly: a handful of numpy calls per
-    slot instead of dozens. With 2^13 intervals the relative error stays below 1e-7 (tested
-    against the physics functions); ``World(exact_links=True)`` skips the table.
-    """
-
-    FIELDS = ("downlink_bps", "uplink_bps", "offload_s", "offload_j", "info_s", "harvest_w")
-    OFFLOAD_J = 3
-
-    def __init__(self, exact, radius_m: float, intervals: int = 8192) -> None:
-        self.radius_m = radius_m
-        self.intervals = intervals
-        self.grid_m = np.linspace(0.0, radius_m, intervals + 1)
-        values = exact(self.grid_m) if radius_m > 0 else exact(np.zeros(intervals + 1))
-        self.values = np.where(np.isfinite(values), values, 0.0)
-        # Row-major by grid point, so one gather fetches every field of a distance.
-        self.rows = np.ascontiguousarray(self.values[:, :-1].T)
-        self.slopes = np.ascontiguousarray(np.diff(self.values, axis=1).T)
-        self.scale = intervals / radius_m if radius_m > 0 else 0.0
-
-    def __call__(self, dist_m: np.ndarray) -> np.ndarray:
-        """Fields (K, ...) at distances (...) in [0, radius]."""
-        x = dist_m * self.scale
-        i = np.minimum(x.astype(np.intp), self.intervals - 1)
-        out = self.rows[i] + self.slopes[i] * (x - i)[..., None]
-        return np.moveaxis(out, -1, 0)

@@ -15,12 +15,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from multiswipt import links, outcome, slot_kernel
 from multiswipt import physics as ph
 from multiswipt.config import Scenario, preset, scenario_from_dict
+from multiswipt.links import LINK_FIELDS, LinkTable
 from multiswipt.metrics import ENERGY_PARTS, EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
+from multiswipt.outcome import SlotOutcome
 from multiswipt.reward import TERMS, reward_terms
-from multiswipt.world import LinkTable, SlotOutcome, World
+from multiswipt.world import World
 
 PROFILE = settings(max_examples=25, deadline=None)
 
@@ -81,20 +84,8 @@ def exact_world(sc: Scenario, net: Network) -> World:
 
 # ------------------------------------------------------------------------------ reference
 def exact_link(p, d) -> dict[str, np.ndarray]:
-    """Every link figure at horizontal distance(s) d, from the physics functions."""
-    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
-    gain = ph.channel_gain(ph.path_loss_db(d, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                                           p.eta_los_db, p.eta_nlos_db))
-    ant = ph.antenna_gain(d, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-    down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
-    up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
-    tau_up = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
-    harvest = ph.harvest_power_w(ph.harvested_input_power_w(gain, ant, p.uav_transmit_power_w, p.power_split),
-                                 p.harvest_max_w, p.harvest_a, p.harvest_b_w)
-    return {"antenna": ant, "downlink_bps": down, "uplink_bps": up, "offload_s": tau_up,
-            "offload_j": ph.offload_energy_j(p.terminal_transmit_power_w, tau_up),
-            "info_s": ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down),
-            "harvest_w": harvest}
+    """Every link figure at horizontal distance(s) d, from the physics functions (the one chain)."""
+    return links.link_chain(p, d)
 
 
 def local_energy_j(p) -> float:
@@ -142,7 +133,7 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
     link = exact_link(p, dist)
     budget = battery - (p.battery_min_j + p.reserve_j)
     with np.errstate(invalid="ignore"):
-        servable = (mask & tasks & (link["antenna"] > 0) & (link["downlink_bps"] >= p.min_rate_bps)
+        servable = (mask & tasks & (link["antenna_gain"] > 0) & (link["downlink_bps"] >= p.min_rate_bps)
                     & (link["uplink_bps"] >= p.min_rate_bps) & (link["offload_j"] < budget))
     rows = np.arange(n_uavs)
     pick = np.where(servable, dist, np.inf).argmin(axis=1)
@@ -264,6 +255,33 @@ def test_some_slots_are_served(name):
         assert dropped > 0
 
 
+# ------------------------------------------------------------------------------ layouts by name
+@pytest.mark.parametrize("module, prefix, names", [
+    (outcome, "R_", outcome.UAV_FIELDS),
+    (links, "L_", links.LINK_FIELDS),
+    (slot_kernel, "P_", slot_kernel.PARAMS),
+])
+def test_named_indices_match_their_layouts(module, prefix, names):
+    """Each row, column and parameter constant is the index of the name it spells, and no other
+    constant of that prefix exists: the kernel writes and every reader reads the same slot."""
+    want = {f"{prefix}{name.upper()}": i for i, name in enumerate(names)}
+    got = {k: v for k, v in vars(module).items() if k.startswith(prefix) and k[len(prefix):].isupper()}
+    assert got == want
+    assert all(type(v) is int for v in got.values())  # plain ints: numba freezes them
+
+
+def test_kernel_parameters_are_passed_by_name():
+    world = build_world(SCENARIOS["fleet"], network_of("fleet"))
+    p = world.physics
+    prm = world._kernel_params
+    assert prm[slot_kernel.P_SLOT_S] == p.slot_s
+    assert prm[slot_kernel.P_BATTERY_FLOOR_J] == p.battery_min_j + p.reserve_j
+    assert prm[slot_kernel.P_SERVE_RADIUS_M] == world.serve_radius_m
+    assert prm[slot_kernel.P_ROTOR_DISC_AREA_M2] == p.rotor_disc_area_m2
+    with pytest.raises(ValueError, match="missing"):
+        slot_kernel.param_vector(slot_s=1.0)
+
+
 # ------------------------------------------------------------------------------ link table
 def test_link_table_matches_the_physics_functions():
     p = SCENARIOS["paper"].physics
@@ -271,12 +289,12 @@ def test_link_table_matches_the_physics_functions():
 
     def exact(d):
         fig = exact_link(p, d)
-        return np.stack([fig[f] for f in LinkTable.FIELDS])
+        return np.stack([fig[f] for f in LINK_FIELDS])
 
     table = LinkTable(exact, radius)
     d = np.concatenate([np.random.default_rng(1).uniform(0.0, radius, 5000), [0.0, radius, radius / 2]])
     np.testing.assert_allclose(table(d), exact(d), rtol=1e-6)
-    assert table(d).shape == (len(LinkTable.FIELDS), d.size)
+    assert table(d).shape == (len(LINK_FIELDS), d.size)
 
 
 @pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])

@@ -12,15 +12,15 @@ import numpy as np
 from gymnasium import spaces
 
 from multiswipt.config import Scenario
+from multiswipt.links import L_OFFLOAD_J
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
-from multiswipt.reward import TERMS, reward_terms
-from multiswipt.slot_kernel import UAV_FIELDS
-from multiswipt.world import LinkTable, SlotOutcome
+from multiswipt.outcome import ROW, UAV_FIELDS, SlotOutcome
+from multiswipt.reward import T_TOTAL, TERMS, reward_terms
 
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
-_INFO_ROWS = np.array([i for i, k in enumerate(UAV_FIELDS) if k != "served_index"])
+_INFO_ROWS = np.array([ROW[k] for k in UAV_FIELDS if k != "served_index"])
 _INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
 #: Features per terminal slot in the rich observation.
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
@@ -76,7 +76,7 @@ class FleetCore:
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         p = scenario.physics
-        best_offload_j = float(self.world.link_figures(np.zeros(1))[LinkTable.OFFLOAD_J, 0])
+        best_offload_j = float(self.world.link_figures(np.zeros(1))[L_OFFLOAD_J, 0])
         #: a terminal below this battery cannot pay for an offload even at the best link
         self.alive_j = p.battery_min_j + p.reserve_j + best_offload_j
         self.metrics = self._new_metrics()
@@ -154,7 +154,7 @@ class FleetCore:
         self.trails.append(outcome.position_m)
         rewards = terms.stacked
         table = np.concatenate([outcome.table[_INFO_ROWS], rewards]).T
-        return self.observations(), rewards[-1], self.world.done, table
+        return self.observations(), rewards[T_TOTAL], self.world.done, table
 
     def infos(self, table: np.ndarray | None) -> list[dict]:
         """One info dict per UAV: cluster id, slot, served terminal, batteries and the breakdown.
