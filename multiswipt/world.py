@@ -175,7 +175,9 @@ class World:
         return outcome
 
     def step_numpy(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:
-        """The same slot in plain numpy: the readable reference the compiled kernel is tested against."""
+        """The same slot in plain numpy: the readable reference, the step where numba is missing and
+        the step of ``exact_links``. Tested against the kernel over the same link table (to
+        rounding) and, separately, with the table against exact links (tests/test_world.py)."""
         p = self.physics
         speed = np.minimum(np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
                            p.max_speed_mps)

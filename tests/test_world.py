@@ -3,7 +3,8 @@ brute-force recomputation with the physics functions.
 
 Only the world's behaviour is tested: its constructor, ``reset``, ``step``, the ``SlotOutcome``
 fields and the state the envs read (positions, batteries, tasks, mask, index), plus
-``World(exact_links=True)`` and ``LinkTable``.
+``World(exact_links=True)``, ``LinkTable``, the named layouts of ``outcome``, ``links`` and the
+kernel's parameters, and the compiled and numpy slot paths as a pair.
 """
 
 from __future__ import annotations
@@ -297,25 +298,54 @@ def test_link_table_matches_the_physics_functions():
     assert table(d).shape == (len(LINK_FIELDS), d.size)
 
 
-@pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
-def test_table_world_equals_exact_world(name):
-    sc = SCENARIOS[name]
-    net = network_of(name)
-    fast, exact = build_world(sc, net), exact_world(sc, net)
-    for key in (3, 11):
-        fast.reset(key)
-        exact.reset(key)
+def assert_same_episodes(a: World, step_a, b: World, step_b, rtol: float, keys=(3, 11)) -> None:
+    """Fly worlds ``a`` and ``b`` through the same episodes (seek actions chosen on ``a``), stepping
+    them with ``step_a`` and ``step_b``: flags, indices and the slot must be equal, every other
+    field of every ``SlotOutcome`` within ``rtol``."""
+    fields = ("slot", *outcome.UAV_FIELDS, *outcome.ARRAY_FIELDS)
+    for key in keys:
+        a.reset(key)
+        b.reset(key)
         rng = np.random.default_rng(key)
-        while not fast.done:
-            speed, heading = seek_actions(fast, rng, 0.2)
-            a, b = fast.step(speed, heading), exact.step(speed, heading)
-            for name in OUTCOME_FIELDS:
-                x, y = getattr(a, name), getattr(b, name)
+        while not a.done:
+            speed, heading = seek_actions(a, rng, 0.2)
+            x_out, y_out = step_a(speed, heading), step_b(speed, heading)
+            for name in fields:
+                x, y = getattr(x_out, name), getattr(y_out, name)
                 if np.asarray(x).dtype == bool or name in ("slot", "served_index"):
                     np.testing.assert_array_equal(x, y, err_msg=name)
                 else:
-                    np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-15, err_msg=name)
-        assert exact.done
+                    np.testing.assert_allclose(x, y, rtol=rtol, atol=1e-15, err_msg=name)
+        assert b.done
+
+
+# The two slot paths are tested as a pair, each difference on its own. ``World.step_numpy`` stays:
+# it is the readable reference, the step where numba has no wheel, and the only path that
+# evaluates every link exactly (the kernel reads the table). So (1) kernel and numpy over the
+# same link table agree to rounding (only F_energy's sums are ordered differently), (2) the table
+# and exact links agree to the table's error bound on the numpy path, and (3) the default world
+# (kernel and table) agrees with the exact one end to end.
+@pytest.mark.skipif(not slot_kernel.AVAILABLE, reason="without numba the numpy step is the only step")
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_kernel_step_equals_numpy_step_over_the_same_table(name):
+    sc, net = SCENARIOS[name], network_of(name)
+    kernel, numpy_ = build_world(sc, net), build_world(sc, net)
+    assert kernel.use_kernel
+    assert_same_episodes(kernel, kernel.step, numpy_, numpy_.step_numpy, rtol=1e-12, keys=(3, 11, 12))
+
+
+@pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
+def test_table_links_equal_exact_links_on_the_numpy_step(name):
+    sc, net = SCENARIOS[name], network_of(name)
+    table, exact = build_world(sc, net), exact_world(sc, net)
+    assert_same_episodes(table, table.step_numpy, exact, exact.step_numpy, rtol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
+def test_table_world_equals_exact_world(name):
+    sc, net = SCENARIOS[name], network_of(name)
+    fast, exact = build_world(sc, net), exact_world(sc, net)
+    assert_same_episodes(fast, fast.step, exact, exact.step, rtol=1e-6)
 
 
 # ------------------------------------------------------------------------------ single behaviours
