@@ -1,8 +1,9 @@
 """Tests for multiswipt.envs: the gymnasium single-UAV env and the PettingZoo fleet env.
 
-API checkers of both libraries, our own whole-episode determinism test (PettingZoo's seed test
-long checked only the first step), single env == fleet env with one UAV, factories, render,
-state, infos, and the SuperSuit + Stable-Baselines3 path with parameter sharing.
+API checkers of both libraries (the parallel fleet and its AEC form), our own whole-episode
+determinism test (PettingZoo's seed test long checked only the first step), single env == fleet
+env with one UAV, AEC episode == parallel episode, refused actions, factories, render, state,
+infos, and the SuperSuit + Stable-Baselines3 path with parameter sharing.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from pettingzoo.test import parallel_api_test, parallel_seed_test
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import multiswipt.envs  # noqa: F401  (registers multiswipt/SwiptMec-v0)
 from multiswipt.config import preset, scenario_from_dict, scenario_to_yaml
@@ -119,6 +120,76 @@ def test_pettingzoo_seed_test():
     parallel_seed_test(fleet_v0.parallel_env)
 
 
+@pytest.mark.parametrize("mode", ["paper", "rich"])
+def test_pettingzoo_aec_api(mode):
+    """``fleet_v0.env()`` is PettingZoo's AEC env: its own API test passes on it."""
+    env = fleet_v0.env(scenario={**SMALL_FLEET, "observation": {"mode": mode}})
+    api_test(env, num_cycles=100)
+    assert isinstance(env.unwrapped, fleet_v0.FleetEnv)
+
+
+def test_aec_env_plays_the_parallel_env_episode():
+    """Agents acting in turn in the AEC env give the parallel env's episode: the slot runs when
+    the last agent has acted, then every agent is truncated and steps out with ``None``."""
+    aec, par = fleet_v0.env(scenario=SMALL_FLEET), fleet_v0.parallel_env(scenario=SMALL_FLEET)
+    agents = par.possible_agents
+    acts = np.random.default_rng(6).uniform(-1, 1, (30, len(agents), 2)).astype(np.float32)
+    aec.reset(seed=9)
+    obs, _ = par.reset(seed=9)
+    assert_same({a: aec.observe(a) for a in agents}, obs, "reset obs")
+    for t, a in enumerate(acts):
+        obs, rew, _, truncs, infos = par.step(dict(zip(agents, a)))
+        for i, agent in enumerate(agents):
+            assert aec.agent_selection == agent
+            aec.step(a[i])
+        assert_same({k: aec.observe(k) for k in agents}, obs, f"obs {t}")
+        assert aec.rewards == rew and aec.truncations == truncs, t
+        assert_same(aec.infos, infos, f"infos {t}")
+    assert not par.agents and set(aec.agents) == set(agents)
+    for agent in agents:
+        assert aec.agent_selection == agent and aec.last()[3]  # truncated
+        aec.step(None)
+    assert not aec.agents
+
+
+def test_missing_or_malformed_actions_raise():
+    env = fleet_v0.parallel_env()
+    env.reset(seed=0)
+    good = {a: np.zeros(2, np.float32) for a in env.possible_agents}
+    for bad, error, match in (
+        ({k: v for k, v in good.items() if k != "uav_2"}, KeyError, r"no action for \['uav_2'\]"),
+        ({**good, "uav_7": np.zeros(2)}, KeyError, "unknown agents"),
+        ({**good, "uav_1": None}, ValueError, "uav_1 is None"),
+        ({**good, "uav_1": np.zeros(3)}, ValueError, r"uav_1 should have shape \(2,\)"),
+        ({**good, "uav_0": np.zeros((1, 2))}, ValueError, r"uav_0 should have shape \(2,\)"),
+        ({**good, "uav_3": np.array([0.0, np.nan])}, ValueError, "uav_3 is NaN"),
+        ({**good, "uav_0": "fast"}, ValueError, "uav_0 is not numeric"),
+        ([np.zeros(2)] * 4, TypeError, "must be a dict"),
+    ):
+        with pytest.raises(error, match=match):
+            env.step(bad)
+    assert env.core.world.slot == 0  # nothing was stepped
+    env.step(good)
+    assert env.core.world.slot == 1
+
+
+def test_aec_env_refuses_and_warns_as_pettingzoo_does(caplog):
+    env = fleet_v0.env(scenario=SMALL_FLEET)
+    with pytest.raises(AssertionError, match="reset"):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=0)
+    with pytest.raises(AssertionError, match="nan"):
+        env.step(np.array([np.nan, 0.0], np.float32))
+    with pytest.raises(AssertionError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    with caplog.at_level("WARNING"):
+        env.step(np.array([3.0, 0.0], np.float32))  # outside the Box: clipped, with a warning
+    assert "outside action space" in caplog.text
+    with pytest.raises(ValueError, match="is None"):
+        for _ in env.possible_agents[1:]:
+            env.step(None)  # a live agent without an action reaches the fleet as None
+
+
 # ------------------------------------------------------------------------------ determinism
 @pytest.mark.parametrize("mode", ["paper", "rich"])
 def test_whole_episode_determinism_fleet(mode):
@@ -208,7 +279,7 @@ def test_parallel_env_from_path_object_and_mapping(tmp_path):
     path.write_text(scenario_to_yaml(sc), encoding="utf-8")
     envs = [fleet_v0.parallel_env(scenario=str(path)), fleet_v0.parallel_env(scenario=path),
             fleet_v0.parallel_env(scenario=sc), fleet_v0.parallel_env(scenario=SMALL_FLEET),
-            fleet_v0.env(scenario=sc)]
+            fleet_v0.env(scenario=sc).unwrapped]  # the AEC factory wraps the same fleet
     acts = np.random.default_rng(3).uniform(-1, 1, (30, 3, 2))
     runs = [run_fleet(e, 5, acts) for e in envs]
     for e in envs:

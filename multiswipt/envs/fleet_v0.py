@@ -8,16 +8,27 @@
 | Reward      | each agent's own reward over its own cluster                                 |
 
 ``parallel_env()`` with no arguments builds a small default fleet of four UAVs over 24 terminals
-that needs no file; ``parallel_env(scenario=PATH_OR_OBJECT)`` builds any other.
+that needs no file; ``parallel_env(scenario=PATH_OR_OBJECT)`` builds any other. ``env()`` is the
+same fleet as PettingZoo's AEC env (agents act in turn; the slot runs when the last has acted),
+made the way PettingZoo makes its own: ``parallel_to_aec``, then ``ClipOutOfBoundsWrapper`` and
+``OrderEnforcingWrapper``.
+
+Every live agent needs an action of shape (2,) at every step: a missing one raises ``KeyError``,
+a misshapen, non-numeric or NaN one ``ValueError`` (the parallel env never invents an action).
+Values outside [-1, 1] are clipped, as the action mapping always did; the AEC env's
+``ClipOutOfBoundsWrapper`` also warns about them, as in every PettingZoo env with a Box action.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec
 
 from multiswipt.config import Scenario, scenario_from_dict
 from multiswipt.envs.core import FleetCore
@@ -34,8 +45,6 @@ DEFAULT_FLEET: dict[str, Any] = {
     "observation": {"mode": "rich"},
 }
 
-
-_HOVER = np.array([-1.0, -1.0])
 
 
 class FleetEnv(ParallelEnv):
@@ -62,6 +71,7 @@ class FleetEnv(ParallelEnv):
         self.state_space = spaces.Box(np.tile(obs_space.low, n), np.tile(obs_space.high, n),
                                       dtype=np.float32)
         self._obs = np.zeros((n,) + obs_space.shape, dtype=np.float32)
+        self._action_shape = (n, 2)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_spaces[agent]
@@ -75,14 +85,17 @@ class FleetEnv(ParallelEnv):
         infos = self.core.infos(None)
         return dict(zip(self.agents, self._obs)), dict(zip(self.agents, infos))
 
-    def step(self, actions: dict[str, np.ndarray]):
+    def step(self, actions: Mapping[str, np.ndarray]):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset()")
         try:
-            act = np.concatenate([actions[a] for a in self.possible_agents]).reshape(-1, 2)
-        except (KeyError, ValueError):
-            # An agent without an action hovers (speed 0).
-            act = np.array([actions.get(a, _HOVER) for a in self.possible_agents], dtype=float)
+            act = np.array([actions[a] for a in self.possible_agents], dtype=float)
+        except (KeyError, TypeError, ValueError):
+            act = None
+        # Refuse rather than guess, as PettingZoo's wrappers refuse a NaN or a wrong shape.
+        if (act is None or act.shape != self._action_shape or len(actions) != act.shape[0]
+                or np.isnan(act).any()):
+            raise self._action_error(actions)
         self._obs, rewards, truncated, table = self.core.step(act)
         agents = self.possible_agents
         obs = dict(zip(agents, self._obs))
@@ -93,6 +106,30 @@ class FleetEnv(ParallelEnv):
         if truncated:
             self.agents = []
         return obs, rew, terms, truncs, infos
+
+    def _action_error(self, actions: Any) -> Exception:
+        """The one-line error for the first bad entry of ``actions`` (the slow path of ``step``)."""
+        if not isinstance(actions, Mapping):
+            return TypeError(f"step(): actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        missing = [a for a in self.possible_agents if a not in actions]
+        if missing:
+            return KeyError(f"step(): no action for {missing}; every live agent needs one")
+        unknown = sorted(str(a) for a in set(actions) - set(self.possible_agents))
+        if unknown:
+            return KeyError(f"step(): actions for unknown agents {unknown} "
+                            f"(this fleet has {self.possible_agents[0]}..{self.possible_agents[-1]})")
+        for agent in self.possible_agents:
+            if actions[agent] is None:
+                return ValueError(f"step(): the action of {agent} is None; every live agent needs one")
+            try:
+                a = np.asarray(actions[agent], dtype=float)
+            except (TypeError, ValueError):
+                return ValueError(f"step(): the action of {agent} is not numeric: {actions[agent]!r}")
+            if a.shape != (2,):
+                return ValueError(f"step(): the action of {agent} should have shape (2,), has shape {a.shape}")
+            if np.isnan(a).any():
+                return ValueError(f"step(): the action of {agent} is NaN: {a.tolist()}")
+        return ValueError("step(): malformed actions")  # unreachable: one check above fails
 
     def state(self) -> np.ndarray:
         """Every agent's observation concatenated, for centralised critics."""
@@ -113,4 +150,17 @@ def parallel_env(scenario: Scenario | dict | str | None = None, render_mode: str
     return FleetEnv(scenario=scenario, render_mode=render_mode, **kwargs)
 
 
-env = parallel_env
+def raw_env(scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
+            **kwargs: Any) -> AECEnv:
+    """The fleet as an AEC env without the checking wrappers: ``parallel_to_aec(parallel_env(...))``."""
+    return parallel_to_aec(parallel_env(scenario=scenario, render_mode=render_mode, **kwargs))
+
+
+def env(scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
+        **kwargs: Any) -> AECEnv:
+    """The fleet as PettingZoo's AEC env, wrapped as PettingZoo wraps its own envs with a Box
+    action: ``ClipOutOfBoundsWrapper`` (warns about and clips an action outside [-1, 1]^2, refuses
+    NaN or a wrong shape) and ``OrderEnforcingWrapper`` (no step, observe or render before
+    ``reset``). ``env.unwrapped`` is the ``FleetEnv``."""
+    aec = wrappers.ClipOutOfBoundsWrapper(raw_env(scenario=scenario, render_mode=render_mode, **kwargs))
+    return wrappers.OrderEnforcingWrapper(aec)
