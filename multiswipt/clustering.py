@@ -279,7 +279,11 @@ def partition_terminals(
             raise ValueError(f"depot_m: expected 2 finite numbers, got {depot_m!r}")
         _check_inside(depot[None, :], area, "depot_m")
 
-    if method == "kmeans":
+    if n_clusters == 1:
+        # One cluster holds every terminal whatever the method: no k-means, no scikit-learn import.
+        labels = np.zeros(n_terms, dtype=np.int64)
+        centres = _member_means(pos, labels, n_clusters)
+    elif method == "kmeans":
         labels, _ = _kmeans(pos, n_clusters, int(seed), int(n_init))
         # The members' means: k-means' own centres up to rounding, but exact (a one-terminal
         # cluster's centre is that terminal), so a centre start gives that terminal w = 0.
