@@ -19,14 +19,9 @@ from multiswipt.config import PhysicsConfig
 #: The link figures that depend on distance alone, in ``LinkTable`` column order.
 LINK_FIELDS: tuple[str, ...] = ("downlink_bps", "uplink_bps", "offload_s", "offload_j", "info_s",
                                 "harvest_w")
-# Column constants, one per field (plain ints, so the compiled kernel reads them as constants).
-L_DOWNLINK_BPS = 0
-L_UPLINK_BPS = 1
-L_OFFLOAD_S = 2
-L_OFFLOAD_J = 3
-L_INFO_S = 4
-L_HARVEST_W = 5
-
+# Column constants, one per field in order (plain ints, which the compiled kernel freezes as
+# constants; tests/test_world.py checks them against LINK_FIELDS).
+L_DOWNLINK_BPS, L_UPLINK_BPS, L_OFFLOAD_S, L_OFFLOAD_J, L_INFO_S, L_HARVEST_W = range(len(LINK_FIELDS))
 
 #: Bisection steps of the service radius (a relative width of 1e-12 ends it sooner).
 _BISECT_STEPS = 200
