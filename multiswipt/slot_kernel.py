@@ -95,7 +95,6 @@ P_ROTOR_SOLIDITY = 19
 P_ROTOR_DISC_AREA_M2 = 20
 
 
-
 def param_vector(**values: float) -> np.ndarray:
     """The kernel's parameter vector from every ``PARAMS`` entry by name."""
     if set(values) != set(PARAMS):

@@ -86,7 +86,6 @@ class World:
 
     def _constants(self) -> None:
         p = self.physics
-        self.noise_w = links.noise_w(p)
         self.beam_radius_m = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
         self.local_compute_j = ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz,
                                                    p.capacitance, p.cpu_exponent)

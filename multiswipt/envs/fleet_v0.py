@@ -16,7 +16,7 @@ made the way PettingZoo makes its own: ``parallel_to_aec``, then ``ClipOutOfBoun
 Every live agent needs an action of shape (2,) at every step: a missing one raises ``KeyError``,
 a misshapen, non-numeric or NaN one ``ValueError`` (the parallel env never invents an action).
 Values outside [-1, 1] are clipped, as the action mapping always did; the AEC env's
-``ClipOutOfBoundsWrapper`` also warns about them, as in every PettingZoo env with a Box action.
+``ClipOutOfBoundsWrapper`` also warns about them, as PettingZoo's own Box-action envs do.
 """
 
 from __future__ import annotations
@@ -116,8 +116,8 @@ class FleetEnv(ParallelEnv):
             return KeyError(f"step(): no action for {missing}; every live agent needs one")
         unknown = sorted(str(a) for a in set(actions) - set(self.possible_agents))
         if unknown:
-            return KeyError(f"step(): actions for unknown agents {unknown} "
-                            f"(this fleet has {self.possible_agents[0]}..{self.possible_agents[-1]})")
+            return KeyError(f"step(): actions for unknown agents {unknown} (this fleet has "
+                            f"{', '.join(self.possible_agents)})")
         for agent in self.possible_agents:
             if actions[agent] is None:
                 return ValueError(f"step(): the action of {agent} is None; every live agent needs one")
