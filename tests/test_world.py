@@ -3,7 +3,8 @@ brute-force recomputation with the physics functions.
 
 Only the world's behaviour is tested: its constructor, ``reset``, ``step``, the ``SlotOutcome``
 fields and the state the envs read (positions, batteries, tasks, mask, index), plus
-``World(exact_links=True)`` and ``LinkTable``.
+``World(exact_links=True)``, ``LinkTable``, the named layouts of ``outcome``, ``links`` and the
+kernel's parameters, and the compiled and numpy slot paths as a pair.
 """
 
 from __future__ import annotations
@@ -15,12 +16,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from multiswipt import links, outcome, slot_kernel
 from multiswipt import physics as ph
 from multiswipt.config import Scenario, preset, scenario_from_dict
+from multiswipt.links import LINK_FIELDS, LinkTable
 from multiswipt.metrics import ENERGY_PARTS, EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
+from multiswipt.outcome import SlotOutcome
 from multiswipt.reward import TERMS, reward_terms
-from multiswipt.world import LinkTable, SlotOutcome, World
+from multiswipt.world import World
 
 PROFILE = settings(max_examples=25, deadline=None)
 
@@ -81,20 +85,8 @@ def exact_world(sc: Scenario, net: Network) -> World:
 
 # ------------------------------------------------------------------------------ reference
 def exact_link(p, d) -> dict[str, np.ndarray]:
-    """Every link figure at horizontal distance(s) d, from the physics functions."""
-    noise = ph.noise_power_w(p.bandwidth_hz, p.noise_density_dbm_per_hz)
-    gain = ph.channel_gain(ph.path_loss_db(d, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                                           p.eta_los_db, p.eta_nlos_db))
-    ant = ph.antenna_gain(d, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
-    down = ph.downlink_rate_bps(gain, ant, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
-    up = ph.uplink_rate_bps(gain, ant, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
-    tau_up = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
-    harvest = ph.harvest_power_w(ph.harvested_input_power_w(gain, ant, p.uav_transmit_power_w, p.power_split),
-                                 p.harvest_max_w, p.harvest_a, p.harvest_b_w)
-    return {"antenna": ant, "downlink_bps": down, "uplink_bps": up, "offload_s": tau_up,
-            "offload_j": ph.offload_energy_j(p.terminal_transmit_power_w, tau_up),
-            "info_s": ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down),
-            "harvest_w": harvest}
+    """Every link figure at horizontal distance(s) d, from the physics functions (the one chain)."""
+    return links.link_chain(p, d)
 
 
 def local_energy_j(p) -> float:
@@ -142,7 +134,7 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
     link = exact_link(p, dist)
     budget = battery - (p.battery_min_j + p.reserve_j)
     with np.errstate(invalid="ignore"):
-        servable = (mask & tasks & (link["antenna"] > 0) & (link["downlink_bps"] >= p.min_rate_bps)
+        servable = (mask & tasks & (link["antenna_gain"] > 0) & (link["downlink_bps"] >= p.min_rate_bps)
                     & (link["uplink_bps"] >= p.min_rate_bps) & (link["offload_j"] < budget))
     rows = np.arange(n_uavs)
     pick = np.where(servable, dist, np.inf).argmin(axis=1)
@@ -264,6 +256,33 @@ def test_some_slots_are_served(name):
         assert dropped > 0
 
 
+# ------------------------------------------------------------------------------ layouts by name
+@pytest.mark.parametrize("module, prefix, names", [
+    (outcome, "R_", outcome.UAV_FIELDS),
+    (links, "L_", links.LINK_FIELDS),
+    (slot_kernel, "P_", slot_kernel.PARAMS),
+])
+def test_named_indices_match_their_layouts(module, prefix, names):
+    """Each row, column and parameter constant is the index of the name it spells, and no other
+    constant of that prefix exists: the kernel writes and every reader reads the same slot."""
+    want = {f"{prefix}{name.upper()}": i for i, name in enumerate(names)}
+    got = {k: v for k, v in vars(module).items() if k.startswith(prefix) and k[len(prefix):].isupper()}
+    assert got == want
+    assert all(type(v) is int for v in got.values())  # plain ints: numba freezes them
+
+
+def test_kernel_parameters_are_passed_by_name():
+    world = build_world(SCENARIOS["fleet"], network_of("fleet"))
+    p = world.physics
+    prm = world._kernel_params
+    assert prm[slot_kernel.P_SLOT_S] == p.slot_s
+    assert prm[slot_kernel.P_BATTERY_FLOOR_J] == p.battery_min_j + p.reserve_j
+    assert prm[slot_kernel.P_SERVE_RADIUS_M] == world.serve_radius_m
+    assert prm[slot_kernel.P_ROTOR_DISC_AREA_M2] == p.rotor_disc_area_m2
+    with pytest.raises(ValueError, match="missing"):
+        slot_kernel.param_vector(slot_s=1.0)
+
+
 # ------------------------------------------------------------------------------ link table
 def test_link_table_matches_the_physics_functions():
     p = SCENARIOS["paper"].physics
@@ -271,33 +290,62 @@ def test_link_table_matches_the_physics_functions():
 
     def exact(d):
         fig = exact_link(p, d)
-        return np.stack([fig[f] for f in LinkTable.FIELDS])
+        return np.stack([fig[f] for f in LINK_FIELDS])
 
     table = LinkTable(exact, radius)
     d = np.concatenate([np.random.default_rng(1).uniform(0.0, radius, 5000), [0.0, radius, radius / 2]])
     np.testing.assert_allclose(table(d), exact(d), rtol=1e-6)
-    assert table(d).shape == (len(LinkTable.FIELDS), d.size)
+    assert table(d).shape == (len(LINK_FIELDS), d.size)
+
+
+def assert_same_episodes(a: World, step_a, b: World, step_b, rtol: float, keys=(3, 11)) -> None:
+    """Fly worlds ``a`` and ``b`` through the same episodes (seek actions chosen on ``a``), stepping
+    them with ``step_a`` and ``step_b``: flags, indices and the slot must be equal, every other
+    field of every ``SlotOutcome`` within ``rtol``."""
+    fields = ("slot", *outcome.UAV_FIELDS, *outcome.ARRAY_FIELDS)
+    for key in keys:
+        a.reset(key)
+        b.reset(key)
+        rng = np.random.default_rng(key)
+        while not a.done:
+            speed, heading = seek_actions(a, rng, 0.2)
+            x_out, y_out = step_a(speed, heading), step_b(speed, heading)
+            for name in fields:
+                x, y = getattr(x_out, name), getattr(y_out, name)
+                if np.asarray(x).dtype == bool or name in ("slot", "served_index"):
+                    np.testing.assert_array_equal(x, y, err_msg=name)
+                else:
+                    np.testing.assert_allclose(x, y, rtol=rtol, atol=1e-15, err_msg=name)
+        assert b.done
+
+
+# The two slot paths are tested as a pair, each difference on its own. ``World.step_numpy`` stays:
+# it is the readable reference, the step where numba has no wheel, and the only path that
+# evaluates every link exactly (the kernel reads the table). So (1) kernel and numpy over the
+# same link table agree to rounding (only F_energy's sums are ordered differently), (2) the table
+# and exact links agree to the table's error bound on the numpy path, and (3) the default world
+# (kernel and table) agrees with the exact one end to end.
+@pytest.mark.skipif(not slot_kernel.AVAILABLE, reason="without numba the numpy step is the only step")
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_kernel_step_equals_numpy_step_over_the_same_table(name):
+    sc, net = SCENARIOS[name], network_of(name)
+    kernel, numpy_ = build_world(sc, net), build_world(sc, net)
+    assert kernel.use_kernel
+    assert_same_episodes(kernel, kernel.step, numpy_, numpy_.step_numpy, rtol=1e-12, keys=(3, 11, 12))
+
+
+@pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
+def test_table_links_equal_exact_links_on_the_numpy_step(name):
+    sc, net = SCENARIOS[name], network_of(name)
+    table, exact = build_world(sc, net), exact_world(sc, net)
+    assert_same_episodes(table, table.step_numpy, exact, exact.step_numpy, rtol=1e-6)
 
 
 @pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
 def test_table_world_equals_exact_world(name):
-    sc = SCENARIOS[name]
-    net = network_of(name)
+    sc, net = SCENARIOS[name], network_of(name)
     fast, exact = build_world(sc, net), exact_world(sc, net)
-    for key in (3, 11):
-        fast.reset(key)
-        exact.reset(key)
-        rng = np.random.default_rng(key)
-        while not fast.done:
-            speed, heading = seek_actions(fast, rng, 0.2)
-            a, b = fast.step(speed, heading), exact.step(speed, heading)
-            for name in OUTCOME_FIELDS:
-                x, y = getattr(a, name), getattr(b, name)
-                if np.asarray(x).dtype == bool or name in ("slot", "served_index"):
-                    np.testing.assert_array_equal(x, y, err_msg=name)
-                else:
-                    np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-15, err_msg=name)
-        assert exact.done
+    assert_same_episodes(fast, fast.step, exact, exact.step, rtol=1e-6)
 
 
 # ------------------------------------------------------------------------------ single behaviours
