@@ -228,6 +228,8 @@ class ObservationConfig(_Section):
         "index", description="order of the rich observation's terminal slots: by terminal index; by "
                              "battery, lowest first; or servable (can pay an offload) first, then by "
                              "battery (padding last)")
+    rank: bool = Field(False, description="append each terminal's battery rank in its cluster "
+                                          "(0 = lowest, 1 = highest) to the rich observation")
 
 
 class ActionConfig(_Section):

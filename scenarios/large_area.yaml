@@ -1,8 +1,9 @@
 # large_area: the main job (`make run`). A 300 m x 300 m area with 52 terminals in six uneven
 # groups plus a sparse background, partitioned by k-means into six clusters, one UAV each, all
 # flown by ONE shared SAC-SK policy (SRU + KAN networks, the "cpu" profile) that sees its own
-# cluster through the padded "rich" observation. Sized to train, evaluate and report within
-# 15 minutes on two CPU cores.
+# cluster through the padded "rich" observation. Sized to install, train, evaluate and report
+# within 15 minutes on two CPU cores. The learner's settings below (velocity actions, reward
+# scale, window 1, the budget) are the levers measured in docs/AGENTS.md ("Beating the rules").
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -27,19 +28,27 @@ fleet:
 observation:
   mode: rich                 # time left, own position, the cluster's terminals (padded, masked)
 
+action:
+  mode: velocity             # the action is the velocity over v_max: reaching a terminal is then
+                             # linear in its relative position (the paper's polar coding wraps at 0 = 2 pi)
+
 agent:
   algorithm: sac_sk
   sharing: shared            # one learner over every UAV's transitions
   profile: cpu               # actor SRU 1x64 -> KAN (64, 64), critics SRU 1x64 -> KAN 64 -> KAN -> Q, batch 256
   hyperparameters:
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
+    reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
+    window: 1                # the SRU reads the newest observation: the rich observation shows
+                             # batteries and tasks, and a longer window learnt no more per step
+                             # at 1.25x (window 4) to 5x (whole episode) the cost of an update
 
 train:
-  steps: 7200                # env steps per UAV (240 episodes; 43200 transitions in all): SAC-SK
-                             # reads whole episodes, about 0.1 s per update on this machine
-  eval_interval: 3000        # a short deterministic evaluation every 100 episodes
+  steps: 36000               # env steps per UAV (1200 episodes; 216000 transitions in all), about
+                             # 60 updates a second on this machine
+  eval_interval: 6000        # a short deterministic evaluation every 200 episodes
   eval_episodes: 2
-  checkpoint_interval: 1500  # a resumable checkpoint every 50 episodes
+  checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
   seed: 0
 
 eval:

@@ -114,3 +114,16 @@ def test_servable_order_puts_terminals_that_can_pay_an_offload_first():
     assert servable[: n - 2].all() and not servable[n - 2:].any()
     assert np.all(np.diff(battery_j[: n - 2]) >= -1e-6)
     assert battery_j[0] == pytest.approx(world.battery_j[0, present[2:]].min(), rel=1e-6)
+
+
+def test_rank_feature_is_the_battery_rank_over_the_cluster_size():
+    env = fleet_v0.parallel_env(scenario={**FLEET, "observation": {"mode": "rich", "rank": True}})
+    obs, _ = env.reset(seed=2)
+    world = env.core.world
+    assert env.observation_space("uav_0").shape == (3 + 6 * world.width,)
+    for n, agent in enumerate(env.possible_agents):
+        feats = obs[agent][3:].reshape(world.width, 6)
+        present = np.flatnonzero(world.mask[n])
+        expected = np.argsort(np.argsort(world.battery_j[n, present])) / max(len(present) - 1, 1)
+        np.testing.assert_allclose(feats[present, 5], expected, atol=1e-7)
+        assert np.all(feats[~world.mask[n], 5] == 0.0)

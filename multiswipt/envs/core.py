@@ -22,8 +22,13 @@ from multiswipt.reward import T_TOTAL, TERMS, reward_terms
 INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
 _INFO_ROWS = np.array([ROW[k] for k in UAV_FIELDS if k != "served_index"])
 _INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
-#: Features per terminal slot in the rich observation.
+#: Features per terminal slot in the rich observation (``observation.rank`` appends "rank").
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
+
+
+def rich_terminal_features(rank: bool) -> tuple[str, ...]:
+    """The features of one terminal slot of the rich observation."""
+    return (*RICH_TERMINAL_FEATURES, "rank") if rank else RICH_TERMINAL_FEATURES
 
 
 class Breakdown(Mapping):
@@ -71,6 +76,7 @@ class FleetCore:
         self._mask3 = self.world.mask[..., None].astype(float)
         self.mode = scenario.observation.mode
         self.order = scenario.observation.order
+        self.features = rich_terminal_features(scenario.observation.rank)
         #: the coding of actions (``multiswipt.actions``); heuristics code their motions in it
         self.action_mode = scenario.action.mode
         self.observation_space = self._make_observation_space()
@@ -93,9 +99,9 @@ class FleetCore:
     def _make_observation_space(self) -> spaces.Box:
         if self.mode == "paper":
             return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        m = self.world.width
-        low = np.concatenate([[0.0, -1.0, -1.0], np.tile([-2.0, -2.0, 0.0, 0.0, 0.0], m)])
-        high = np.concatenate([[1.0, 1.0, 1.0], np.tile([2.0, 2.0, 1.0, 1.0, 1.0], m)])
+        m, extra = self.world.width, len(self.features) - len(RICH_TERMINAL_FEATURES)
+        low = np.concatenate([[0.0, -1.0, -1.0], np.tile([-2.0, -2.0, 0.0, 0.0, 0.0] + [0.0] * extra, m)])
+        high = np.concatenate([[1.0, 1.0, 1.0], np.tile([2.0, 2.0, 1.0, 1.0, 1.0] + [1.0] * extra, m)])
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     def observations(self) -> np.ndarray:
@@ -106,16 +112,24 @@ class FleetCore:
             return ((w.position_m - self.region_centre_m) / self.region_half_m).astype(np.float32)
         # Rich: [time left, own position in the region, then per terminal slot
         # (dx, dy) / scale, battery / E_max, task flag, present flag], zero for padding slots.
-        n, m = self.n_uavs, w.width
-        obs = np.empty((n, 3 + 5 * m), dtype=np.float32)
+        n, m, f = self.n_uavs, w.width, len(self.features)
+        obs = np.empty((n, 3 + f * m), dtype=np.float32)
         obs[:, 0] = 1.0 - w.slot / w.physics.horizon_slots
         obs[:, 1:3] = (w.position_m - self.region_centre_m) / self.region_half_m
-        feats = obs[:, 3:].reshape(n, m, 5)
+        feats = obs[:, 3:].reshape(n, m, f)
         rel = (w.terminal_xy_m - w.position_m[:, None, :]) * (self._mask3 / self.rich_scale_m)
         feats[..., :2] = np.minimum(np.maximum(rel, -2.0), 2.0)
         feats[..., 2] = w.battery_j * (1.0 / w.physics.battery_max_j)
         feats[..., 3] = w.tasks
         feats[..., 4] = w.mask
+        if f > 5:
+            # Battery rank in the cluster over its size minus one: 0 is the lowest (the terminal
+            # whose service earns the charging bonus C), 1 the highest; 0 for padding.
+            by_battery = np.argsort(np.where(w.mask, w.battery_j, np.inf), axis=1, kind="stable")
+            rank = np.empty((n, m))
+            np.put_along_axis(rank, by_battery, np.arange(m, dtype=float)[None, :], axis=1)
+            size = np.maximum(w.mask.sum(axis=1, keepdims=True) - 1, 1)
+            feats[..., 5] = np.where(w.mask, rank / size, 0.0)
         if self.order != "index":
             feats[:] = np.take_along_axis(feats, self.slot_order()[..., None], axis=1)
         return obs

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from multiswipt.config import Scenario
+from multiswipt.envs.core import rich_terminal_features
 from multiswipt.orchestration.run_dir import UserError
 
 #: Overrides the memory this machine has available (bytes): tests, or a deliberate limit.
@@ -103,7 +104,8 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
     if scenario.agent.learned and training:
         episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
         parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
-        obs_dim = 2 if scenario.observation.mode == "paper" else 3 + 5 * width
+        features = len(rich_terminal_features(scenario.observation.rank))
+        obs_dim = 2 if scenario.observation.mode == "paper" else 3 + features * width
         if scenario.agent.id_in_obs and scenario.agent.sharing == "shared":
             obs_dim += n
         for cfg, num_envs in configs or []:
