@@ -26,6 +26,13 @@
 #   = 28550 s of one process = 4.0 h on two processes (--backend ray, two Ray workers),
 # which leaves a 1.5x margin for a shared machine inside about 6 hours. (1000 episodes per
 # cell, S = 30000, would take about 10 h here.)
+#
+# Measured (results/paper_fig8, paper_uniform, each configuration's 5 seeds as one batch, two
+# Ray workers on a machine shared with other work): training took sac_sk 2345 s, sac 414,
+# td3 317, ddpg 252, ppo 5 x 6, sac_sk_w1 730, kan_only 307 s; sru_mlp is about 1.2x sac_sk
+# (the sizing above), so about 2800 s. That is about 7200 s of one worker per layout, 6 h for
+# the three layouts in one process, and about 3.5 h on two workers (the SAC-SK and SRU-MLP
+# batches, 40 to 47 minutes each, are the longest tasks).
 name: paper_fig8
 scenarios: [paper_uniform, paper_clustered, paper_asymmetric]
 algorithms: [sac_sk, sac, td3, ddpg, ppo, sac_sk_w1, sru_mlp, kan_only]

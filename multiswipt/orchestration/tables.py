@@ -50,9 +50,8 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
         ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
     if key != "eval":
         return
+    # Every baseline: the learned fleet's claim is to beat each rule on both figures.
     for name, m in (metrics.get("margins") or {}).items():
-        if name not in ("hover", "random"):
-            continue
         r, e = m["return"], m["mean_energy_uj"]
         rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
         ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
