@@ -32,7 +32,8 @@ def test_run_log_progress_and_growing_csv(tiny_yaml, tmp_path, monkeypatch) -> N
         report(self, job, steps, job_total, ret)
 
     monkeypatch.setattr(run_log.TrainProgress, "__call__", spy)
-    res = cli("run", tiny_yaml, "--out", tmp_path, "--no-plots", "--set", "train.steps=50")
+    res = cli("run", tiny_yaml, "--out", tmp_path, "--no-plots", "--set", "train.steps=50",
+              "--set", "eval.baselines=[random,hover,greedy,tour]")
     assert res.exit_code == 0, res.stderr
     # Each episode's rows (2 clusters + the fleet) are on disk when its progress is reported.
     assert [s for s, _, _ in seen] == list(range(5, 55, 5))
@@ -45,7 +46,11 @@ def test_run_log_progress_and_growing_csv(tiny_yaml, tmp_path, monkeypatch) -> N
     run = next(tmp_path.glob("tiny__*"))
     log = (run / "run.log").read_text()
     assert "train: 50/50 steps" in log and "status: done" in log
-    assert "sac_sk/shared" in log and "vs hover" in log  # the summary table, as on the terminal
+    assert "sac_sk/shared" in log  # the summary table, as on the terminal
+    # A margin line against every baseline the run evaluated, not only the weak ones.
+    baselines = json.loads((run / "metrics.json").read_text())["eval"]["baselines"]
+    assert sorted(baselines) == ["greedy", "hover", "random", "tour"]
+    assert all(f"vs {name}: return" in log for name in baselines)
     # One clock: the summary's training time is the progress clock's, as timing.json records it.
     timing = json.loads((run / "timing.json").read_text())
     assert f"(train {timing['train_elapsed_s']:.1f} s" in res.stdout
