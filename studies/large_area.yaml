@@ -9,10 +9,16 @@
 # starts after the scenario's 3000 transitions: 500 steps for a shared learner (six UAVs'
 # transitions), 3000 for each independent one (its own cluster's).
 #   MULTISWIPT_RAY_CPUS=2 multiswipt study studies/large_area.yaml --out results/large_area --backend ray
-# Measured on this project's 2-core machine (the other core busy): sac_sk_shared, the 3 seeds as
-# one batch, trained in 1610 s (one seed alone: 620 s). The independent configurations (six
-# members per seed) were last sized at window 31 (829 ms per learning step for six SAC-SK
-# members); at window 1 they are to be measured before the study runs.
+# Measured on this project's 2-core machine: sac_sk_shared, the 3 seeds as one batch, trained in
+# 1610 s at the full budget (one seed alone: 620 s, with the other core busy). One seed at 900
+# steps learning from transition 300 (the machine otherwise idle) took sac_sk_shared 14.4 s
+# (850 learning steps), sac_sk_independent 53.6 s (600), sac_shared 9.2 s (850),
+# sac_independent 34.7 s (600): 16.9, 89, 10.8 and 58 ms per learning step. At 36000 steps:
+#   sac_sk_shared 1610 s for the 3 seeds (measured), sac_sk_independent 33000 x 0.089 = 2940 s
+#   per seed, sac_shared 35500 x 0.0108 = 383 s per seed, sac_independent 33000 x 0.058 = 1914 s
+#   per seed: about 17300 s for 3 seeds if the independent seeds gain nothing from batching,
+#   4.8 h in one process; with --backend ray the sac_sk_independent configuration (about 2.5 h)
+#   is the longest task and the other three run beside it: about 2.5 to 3 h.
 # A larger budget on bigger hardware: --set train.steps=90000 (3000 episodes).
 name: large_area
 scenarios: [large_area]
