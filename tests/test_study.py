@@ -178,10 +178,12 @@ def test_only_remakes_the_chosen_cell_and_report_only_trains_nothing(study):
 
 
 def test_changed_settings_are_refused(study):
-    res = cli("study", study["where"] / "study.yaml", "--out", study["out"],
-              "--set", "train.steps=400")
+    out = study["out"]
+    before = {name: (out / name).read_bytes() for name in ("study.json", "study.yaml")}
+    res = cli("study", study["where"] / "study.yaml", "--out", out, "--set", "train.steps=400")
     assert res.exit_code == 2
     assert "train.steps" in res.stderr and "other settings" in res.stderr
+    assert {name: (out / name).read_bytes() for name in before} == before  # nothing recorded
 
 
 @pytest.mark.parametrize("text,expect", [
@@ -229,3 +231,61 @@ def test_the_shipped_studies_load_with_their_grids():
     assert sharing["sac_independent"] == ("sac", "independent")
     # The scenario's learning_starts (written for sac_sk) reaches the SAC cells too.
     assert {c.spec.agent.hyperparameters.get("learning_starts") for c in large.cells} == {3000}
+
+
+def test_wall_time_and_versions_come_from_the_recorded_invocations():
+    from multiswipt.orchestration.study import stamp_epoch
+    from multiswipt.orchestration.study_report import cell_version, study_wall
+
+    cmds = [{"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
+            {"version": "v2", "started": "2026-01-01 12:00:00 UTC", "ended": "2026-01-01 12:05:30 UTC"},
+            {"version": "v3", "started": "2026-01-01 13:00:00 UTC"}]  # still under way
+    # 40 min + 5 min 30 s: the hour and more between the parts is not counted
+    assert study_wall(cmds) == (2400.0 + 330.0, 2, 1)
+    at = stamp_epoch
+    assert cell_version(cmds, at("2026-01-01 10:39:59")) == "v1"
+    assert cell_version(cmds, at("2026-01-01 12:01:00")) == "v2"
+    assert cell_version(cmds, at("2026-01-01 13:00:00")) == "v3"
+    assert cell_version(cmds, None) == ""
+
+
+def test_report_states_the_wall_time_and_the_version_of_each_cell(study):
+    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.study import _duration, code_version, stamp_epoch
+
+    out = study["out"]
+    cmds = json.loads((out / "study.json").read_text())["commands"]
+    # the stopped part, its continuation and the --only one; --report-only records nothing
+    assert len(cmds) == 3 and all(c.get("ended") for c in cmds)
+    assert [c["cells_done"] for c in cmds] == [len(study["stopped"]), 8 - len(study["stopped"]), 1]
+    wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in cmds)
+    report = (out / "report.md").read_text()
+    assert f"- wall time: {_duration(wall)} over 3 part(s) (" in report
+    assert {r["version"] for r in read_csv(out / "cells.csv")} == {code_version()}
+
+
+def test_report_sets_the_learners_against_the_best_rule(study):
+    from multiswipt.orchestration.run_dir import read_csv
+
+    out = study["out"]
+    cells = read_csv(out / "cells.csv")
+    rules = {r["algorithm"]: float(r["mean"]) for r in read_csv(out / "summary.csv")
+             if (r["scenario"], r["figure"], r["kind"]) == ("tiny_b", "return", "heuristic")}
+    best = max(rules, key=rules.get)
+    above = sum(float(r["return"]) > rules[best] for r in cells if r["scenario"] == "tiny_b")
+    report = (out / "report.md").read_text()
+    assert "## Learners against the hand-written rules" in report
+    line = next(x for x in report.splitlines() if x.startswith("| tiny_b | return | "))
+    assert f"| {best} {rules[best]:.1f} |" in line or f"| {best} {rules[best]:.3f} |" in line
+    assert line.endswith(f"| {above} of 4 |")
+
+
+def test_floor_cells_count_emptied_networks_only():
+    from multiswipt.orchestration.study_report import floor_cells
+
+    def row(jain: float, alive: float, status: str = "done") -> dict:
+        return {"scenario": "s", "algorithm": "a", "status": status, "final_jain": jain,
+                "alive_share": alive}
+
+    rows = [row(1.0, 0.0), row(1.0, 0.2), row(0.4, 0.0), row(1.0, 0.0, "running")]
+    assert floor_cells(rows, "s", "a") == (1, 3)

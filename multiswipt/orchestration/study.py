@@ -441,6 +441,20 @@ def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any
     return found
 
 
+#: How study.json writes a moment (local time, its zone's name after).
+STAMP_FORMAT = "%Y-%m-%d %H:%M:%S"
+
+
+def _now() -> str:
+    return time.strftime(STAMP_FORMAT + " %Z")
+
+
+def stamp_epoch(stamp: str) -> float:
+    """Epoch seconds of a study.json or run.log stamp (local time; a zone name after is read
+    as the local zone, the one the stamps were written in)."""
+    return time.mktime(time.strptime(stamp[:19], STAMP_FORMAT))
+
+
 def code_version() -> str:
     """``git describe --always --dirty`` of the source tree, or the package version."""
     import subprocess
@@ -547,20 +561,20 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     from multiswipt.orchestration import study_report
     from multiswipt.orchestration.training import STOP
 
-    info_path = out / "study.json"
-    info = read_json(info_path) if info_path.exists() else {"commands": []}
-    if not report_only:
-        info["commands"].append({"command": command or "", "version": code_version(),
-                                 "started": time.strftime("%Y-%m-%d %H:%M:%S %Z")})
-    info.update(name=study.spec.name, cells=len(study.cells))
-    write_json(info_path, info)
-    atomic_write_text(out / "study.yaml", _yaml(study.raw))
-
     states = {c.key: cell_run(cell_root(out, c))[0] for c in study.cells}
-    for c in study.cells:
+    for c in study.cells:  # before anything is written: a refused invocation leaves no trace
         status, run = cell_run(cell_root(out, c))
         if run is not None and (only is None or c not in only):
             check_same_settings(c, run)
+    info_path = out / "study.json"
+    info = read_json(info_path) if info_path.exists() else {"commands": []}
+    entry: dict[str, Any] | None = None
+    if not report_only:
+        entry = {"command": command or "", "version": code_version(), "started": _now()}
+        info["commands"].append(entry)
+    info.update(name=study.spec.name, cells=len(study.cells))
+    write_json(info_path, info)
+    atomic_write_text(out / "study.yaml", _yaml(study.raw))
     todo: list[Cell] = []
     if not report_only:
         if only is not None:
@@ -573,15 +587,20 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     evaluate_study_baselines(study, out)
     results: list[CellResult] = []
     emit = emit or (lambda s: print(s, file=sys.stderr, flush=True))
-    if todo:
-        where = backends.backend(backend, address)
-        done_before = sum(states[c.key] in FINISHED for c in study.cells)
-        progress = StudyProgress(len(study.cells), done_before, where.parallel, emit)
-        emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
-             f"({backend} backend) into {out}")
-        results = where.run_configurations(_configurations(todo), out, progress)
-        for r in results:
-            states[r.cell.key] = r.outcome.status
+    try:
+        if todo:
+            where = backends.backend(backend, address)
+            done_before = sum(states[c.key] in FINISHED for c in study.cells)
+            progress = StudyProgress(len(study.cells), done_before, where.parallel, emit)
+            emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
+                 f"({backend} backend) into {out}")
+            results = where.run_configurations(_configurations(todo), out, progress)
+            for r in results:
+                states[r.cell.key] = r.outcome.status
+    finally:
+        if entry is not None:  # the part's end, for the study's wall time (also when stopped)
+            entry.update(ended=_now(), cells_done=sum(r.outcome.status == "done" for r in results))
+            write_json(info_path, info)
     study_report.write_report(study, out, emit=emit)
     code = 1 if any(s in ("failed", "partial") for s in states.values()) else 0
     if STOP or any(r.outcome.status == "interrupted" for r in results):

@@ -20,6 +20,7 @@ else not resolved. Whether the paper's own figure lies inside our interval is re
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,9 +56,11 @@ def _bounds(figure: str) -> tuple[float, float]:
 
 # -- cells.csv and summary.csv ------------------------------------------------------------------
 
-def cell_rows(study, out: Path) -> list[dict[str, Any]]:
-    """One row per cell: its state and, when done, every evaluation figure (held-out seeds, and
-    the training episode under ``train.reset_seed`` with the ``train_episode_`` prefix)."""
+def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
+              ) -> list[dict[str, Any]]:
+    """One row per cell: its state and, when done, the code version that finished it (from
+    ``commands``, study.json's) and every evaluation figure (held-out seeds, and the training
+    episode under ``train.reset_seed`` with the ``train_episode_`` prefix)."""
     from multiswipt.orchestration.study import cell_root, cell_run
 
     rows = []
@@ -71,6 +74,7 @@ def cell_rows(study, out: Path) -> list[dict[str, Any]]:
             m = read_json(run / "metrics.json")
             timing = read_json(run / "timing.json") if (run / "timing.json").exists() else {}
             row["train_wall_s"] = timing.get("train_wall_s")
+            row["version"] = cell_version(commands or [], finished_at(run / "run.log"))
             fleet = m["eval"]["policy"]["fleet"] or {}
             row.update({k: fleet.get(k) for k in FIGURES})
             own = (m.get("eval_training_seed") or {}).get("policy", {}).get("fleet") or {}
@@ -81,7 +85,7 @@ def cell_rows(study, out: Path) -> list[dict[str, Any]]:
 
 def cell_columns(rows: list[dict[str, Any]]) -> list[str]:
     head = ["scenario", "algorithm", "learner", "seed", "status", "n_uavs", "train_steps",
-            "train_wall_s", "run"]
+            "train_wall_s", "version", "run"]
     tail = [*FIGURES, *(TRAIN_EP + k for k in FIGURES)]
     have = {k for r in rows for k in r}
     return head + [k for k in tail if k in have]
@@ -124,6 +128,49 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
     return out
 
 
+# -- time and code versions ---------------------------------------------------------------------
+
+#: The run.log line that closes a finished cell: its stamp is when the cell was done.
+_DONE_LINE = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)  status: done")
+
+
+def finished_at(log: Path) -> float | None:
+    """Epoch seconds of a cell's last ``status: done`` line in its run.log, if any."""
+    from multiswipt.orchestration.study import stamp_epoch
+
+    if not log.exists():
+        return None
+    found = None
+    for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+        m = _DONE_LINE.match(line)
+        if m:
+            found = m.group(1)
+    return None if found is None else stamp_epoch(found)
+
+
+def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
+    """The code version of the invocation under way when a cell finished ("" if unknown)."""
+    from multiswipt.orchestration.study import stamp_epoch
+
+    if done_s is None:
+        return ""
+    version = ""
+    for c in commands:  # in the order they ran
+        if stamp_epoch(c["started"]) <= done_s:
+            version = c["version"]
+    return version
+
+
+def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
+    """``(seconds, parts, parts without an end)`` over the invocations that trained: each from
+    its start to its recorded end, so the time between parts does not count."""
+    from multiswipt.orchestration.study import stamp_epoch
+
+    timed = [c for c in commands if c.get("ended")]
+    wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in timed)
+    return wall, len(timed), len(commands) - len(timed)
+
+
 # -- claims -------------------------------------------------------------------------------------
 
 def paired_bootstrap(a: np.ndarray, b: np.ndarray, relative: bool,
@@ -163,7 +210,8 @@ class Comparison:
     low: float = math.nan
     high: float = math.nan
     verdict: str = OPEN
-    note: str = ""
+    note: str = ""  # why there is no figure
+    tag: str = ""  # what the layout is to the claim ("hardest layout")
 
     def compute(self, rows: list[dict[str, Any]], n_uavs: int) -> Comparison:
         va, vb = (done_values(rows, self.scenario, x, self.figure) for x in (self.a, self.b))
@@ -279,7 +327,7 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
                                       4000.0 if s == hardest else 10_000.0).compute(rows, n_uavs[s])
                            for s in names]
         for c in gap.comparisons:
-            c.note = "hardest layout" if c.scenario == hardest else ""
+            c.tag = "hardest layout" if c.scenario == hardest else ""
     claims.append(gap)
     return claims
 
@@ -452,8 +500,63 @@ def _budget(study) -> str:
     profiles = sorted({c.spec.agent.profile for c in study.cells})
     reset = sorted({str(c.spec.train.reset_seed) for c in study.cells})
     eps = ", ".join(f"{s} steps ({-(-s // horizon)} episodes of {horizon} slots)" for s in steps)
+    how = ("a fresh episode each time" if reset == ["None"] else
+           "every training episode is that episode of the layout, the paper's reset")
     return (f"train.steps = {eps} per cell; agent.profile = {', '.join(profiles)}; "
-            f"train.reset_seed = {', '.join(reset)} (None: a fresh episode each time)")
+            f"train.reset_seed = {', '.join(reset)} ({how})")
+
+
+def floor_cells(rows: list[dict[str, Any]], scenario: str, algorithm: str) -> tuple[int, int]:
+    """(cells whose batteries all end at the floor, done cells) of one configuration: final
+    Jain 1 with no terminal alive, the fairness of an emptied network."""
+    done = [r for r in rows if r["scenario"] == scenario and r["algorithm"] == algorithm
+            and r["status"] == "done"]
+    floor = sum(float(r["final_jain"]) > 1.0 - 1e-9 and float(r["alive_share"]) == 0.0
+                for r in done)
+    return floor, len(done)
+
+
+def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
+    """For a claim on the final Jain index: which cells reach Jain 1 by emptying every battery."""
+    pairs = dict.fromkeys((x.scenario, name) for x in claim.comparisons if x.figure == "final_jain"
+                          for name in (x.a, x.b))
+    found = [(s, a, *floor_cells(rows, s, a)) for s, a in pairs]
+    found = [f"{a} {k} of {n} on {s}" for s, a, k, n in found if k]
+    if not found:
+        return []
+    return [f"Final Jain is 1.000 when every battery ends at the floor E_min (all equal, none "
+            f"alive): cells that end so are {'; '.join(found)}. The index rewards them for "
+            "fairness; `alive_share` and `final_energy_uj` in `cells.csv` show the cost.", ""]
+
+
+def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> list[str]:
+    """Per layout: the best heuristic against the best learner, on return and final battery,
+    and how many learned cells beat the best heuristic at all."""
+    look = {(r["scenario"], r["algorithm"], r["figure"]): r for r in summary}
+    out = ["## Learners against the hand-written rules", "",
+           "The best heuristic of each layout on the same evaluation seeds, against the learner "
+           "with the highest mean over seeds [95 % t-interval], and the learned cells (every "
+           "algorithm and seed) above that heuristic.", "",
+           "| layout | figure | best rule | best learner | learned cells above the best rule |",
+           "|---|---|---|---|---|"]
+    any_rule = False
+    for name in study.scenarios:
+        for figure, label in (("return", "return"), ("final_energy_uj", "final energy (uJ)")):
+            rules = {r["algorithm"]: float(r["mean"]) for r in summary if r["scenario"] == name
+                     and r["kind"] == "heuristic" and r["figure"] == figure}
+            learned = {a: look[(name, a, figure)] for a in study.spec.algorithms
+                       if look.get((name, a, figure), {}).get("n")}
+            if not rules or not learned:
+                continue
+            any_rule = True
+            rule = max(rules, key=rules.get)
+            best = max(learned, key=lambda a: float(learned[a]["mean"]))
+            values = [v for a in study.spec.algorithms
+                      for v in done_values(rows, name, a, figure).values()]
+            above = sum(v > rules[rule] for v in values)
+            out.append(f"| {name} | {label} | {rule} {_fmt(rules[rule])} | {best} "
+                       f"{_interval(learned[best])} | {above} of {len(values)} |")
+    return out + [""] if any_rule else []
 
 
 def render_report(study, rows, summary, claims, extras, plots: list[str],
@@ -464,21 +567,32 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
     done = sum(r["status"] == "done" for r in rows)
     missing = [r for r in rows if r["status"] != "done"]
     seeds = study.scenarios[next(iter(study.scenarios))].eval.seed_list
-    wall = sum(float(r.get("train_wall_s") or 0.0) for r in rows)
     from multiswipt.orchestration.study import _duration, code_version
 
     cmds = info.get("commands") or []
     last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
+    made: dict[str, int] = {}
+    for r in rows:
+        if r["status"] == "done":
+            made[r.get("version") or "unknown"] = made.get(r.get("version") or "unknown", 0) + 1
+    versions = "; ".join(f"`{v}` finished {n} cell(s)" for v, n in made.items())
+    wall, parts, open_parts = study_wall(cmds)
     lines = [f"# Study `{study.spec.name}`", "",
              f"- command: `{last['command']}`"
              + (f" (and {len(cmds) - 1} earlier invocation(s), listed in `study.json`)"
                 if len(cmds) > 1 else ""),
-             f"- code version: `{last['version']}`",
+             f"- code version: `{last['version']}`"
+             + (f" (by cell: {versions}; the invocation under way when each cell finished, "
+                "`version` in `cells.csv`)" if len(made) > 1 else ""),
              f"- budget: {_budget(study)}",
              f"- training seeds: {', '.join(map(str, study.spec.seed_list))}; evaluation seeds "
              f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
-             f"- cells: {done} of {total} done; summed training time of the done cells "
-             f"{_duration(wall)}", ""]
+             f"- cells: {done} of {total} done",
+             f"- wall time: {_duration(wall)} over {parts} part(s) (each invocation from its "
+             "start to its end in `study.json`; the time between parts is not counted)"
+             + (f"; {open_parts} invocation(s) without a recorded end left out"
+                if open_parts else ""),
+             ""]
     if missing:
         lines += ["**Missing cells** (not done; their figures are left out of every interval):", ""]
         groups: dict[tuple[str, str, str], list[str]] = {}
@@ -514,11 +628,13 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
         lines += ["| layout | comparison | figure | ours [95 % CI] | paper | paper in CI | verdict |",
                   "|---|---|---|---|---|---|---|"]
         for x in c.comparisons:
-            note = f" ({x.note})" if x.note else ""
-            lines.append(f"| {x.scenario}{note} | {x.a} vs {x.b} | {x.figure}"
+            tag = f" ({x.tag})" if x.tag else ""
+            lines.append(f"| {x.scenario}{tag} | {x.a} vs {x.b} | {x.figure}"
                          f"{' per UAV' if x.per_uav else ''} | {x.ours()} | {x.paper_text()} | "
                          f"{x.paper_inside()} | {x.verdict} |")
         lines.append("")
+        lines += _floor_note(c, rows)
+    lines += rules_section(study, rows, summary)
     if extras:
         lines += ["## Other comparisons (ablations and the study's own pairs)", "",
                   "Same rule, threshold 0: a positive difference means the first is ahead.", "",
@@ -535,23 +651,25 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
     for name in study.scenarios:
         n_uavs = next(c.spec.fleet.n_uavs for c in study.cells if c.scenario == name)
         lines += [f"### {name}", "",
-                  "| algorithm | n | return | final energy (uJ) | final Jain | E_total per UAV (J) "
-                  "| paper energy | paper Jain | paper E_total |", "|---|---|---|---|---|---|---|---|---|"]
+                  "| algorithm | n | return | final energy (uJ) | final Jain | alive at the end "
+                  "| E_total per UAV (J) | paper energy | paper Jain | paper E_total |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for label in study.spec.algorithms:
             r = look.get((name, label, "final_energy_uj"))
             paper = paper_row(study, name, label)
             p = [_fmt(paper[k], 2) if paper else "-" for k in ("energy_uj", "jain", "energy_total_j")]
             lines.append(f"| {label} | {r['n'] if r else 0} | {_interval(look.get((name, label, 'return')))} | "
                          f"{_interval(r)} | {_interval(look.get((name, label, 'final_jain')))} | "
+                         f"{_interval(look.get((name, label, 'alive_share')))} | "
                          f"{_interval(look.get((name, label, 'energy_total_j')), 1.0 / n_uavs)} | "
                          + " | ".join(p) + " |")
         heur = sorted({r["algorithm"] for r in summary if r["scenario"] == name and r["kind"] == "heuristic"})
         for h in heur:
             g = {k: look.get((name, h, k), {}).get("mean") for k in
-                 ("return", "final_energy_uj", "final_jain", "energy_total_j")}
+                 ("return", "final_energy_uj", "final_jain", "alive_share", "energy_total_j")}
             e = None if g["energy_total_j"] is None else g["energy_total_j"] / n_uavs
             lines.append(f"| *{h}* (heuristic) | - | {_fmt(g['return'])} | {_fmt(g['final_energy_uj'])} | "
-                         f"{_fmt(g['final_jain'])} | {_fmt(e)} | - | - | - |")
+                         f"{_fmt(g['final_jain'])} | {_fmt(g['alive_share'])} | {_fmt(e)} | - | - | - |")
         lines.append("")
     if plots:
         lines += ["## Plots", ""]
@@ -570,7 +688,8 @@ def write_report(study, out: Path, emit=None) -> Path:
     """Write cells.csv, summary.csv, the plots and report.md into the study folder ``out``."""
     from multiswipt.orchestration.run_dir import atomic_write_text
 
-    rows = cell_rows(study, out)
+    info = read_json(out / "study.json") if (out / "study.json").exists() else {}
+    rows = cell_rows(study, out, info.get("commands"))
     write_csv(out / "cells.csv", rows, cell_columns(rows))
     baselines = {name: read_json(out / "baselines" / f"{name}.json") for name in study.scenarios
                  if (out / "baselines" / f"{name}.json").exists()}
@@ -587,7 +706,6 @@ def write_report(study, out: Path, emit=None) -> Path:
             plots.append(f"learning_{name}.png")
         if fig8_plot(study, summary, name, n_uavs, out / "plots" / f"fig8_{name}.png"):
             plots.append(f"fig8_{name}.png")
-    info = read_json(out / "study.json") if (out / "study.json").exists() else {}
     atomic_write_text(out / "report.md", render_report(study, rows, summary, claims, extras,
                                                        plots, info))
     if emit is not None:
