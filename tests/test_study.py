@@ -289,3 +289,12 @@ def test_floor_cells_count_emptied_networks_only():
 
     rows = [row(1.0, 0.0), row(1.0, 0.2), row(0.4, 0.0), row(1.0, 0.0, "running")]
     assert floor_cells(rows, "s", "a") == (1, 3)
+
+
+def test_a_batch_logs_its_training_in_each_seeds_run_log(study):
+    log = (_run_folder(study["out"], "tiny_b/sac_sk/s1") / "run.log").read_text().splitlines()
+    head = next(i for i, x in enumerate(log) if ": run: tiny_b (sac_sk, shared, train.seed 1) in a "
+                "batch of 2 seeds" in x)
+    done = next(i for i, x in enumerate(log) if "train: 300/300 steps (100 %)" in x)
+    evaluated = next(i for i, x in enumerate(log) if ": resume: tiny_b" in x)
+    assert head < done < evaluated

@@ -52,16 +52,22 @@ def batchable(scenarios: list[Scenario]) -> bool:
             and all(key(sc) == key(first) for sc in scenarios[1:]))
 
 
+#: A training callback: (job, steps done, the job's steps, last episode's return).
+Progress = Callable[[str, int, int, float], None]
+
+
 class SeedBatch:
     """K trainers (one job each) whose learners train as members of one batched learner."""
 
     def __init__(self, scenarios: list[Scenario], network: Network, jobs: list[Job],
-                 progress: Callable[[str, int, int, float], None] | None = None) -> None:
+                 progress: Progress | list[Progress | None] | None = None) -> None:
+        """``progress``: one training callback for every seed, or one per seed."""
         from agents import make_learner
         from agents.config import config_to_dict
 
-        self.trainers = [Trainer(sc, network, job, progress=progress)
-                         for sc, job in zip(scenarios, jobs, strict=True)]
+        each = progress if isinstance(progress, list) else [progress] * len(scenarios)
+        self.trainers = [Trainer(sc, network, job, progress=cb)
+                         for sc, job, cb in zip(scenarios, jobs, each, strict=True)]
         lone = [t.pm.learner_for(t.agents[0]) for t in self.trainers]
         first = lone[0]
         self.per_seed = first.members  # members of each seed: 1 (shared) or one per cluster
@@ -157,7 +163,10 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
     """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
     one after another, and evaluate each as its own run folder (in ``out_root``, or in
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
+    from multiswipt import __version__
     from multiswipt.orchestration.run import make_jobs, resume_run, start_run
+    from multiswipt.orchestration.run_log import RunLog, TrainProgress
+    from multiswipt.orchestration.training import episodes_for
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):
@@ -169,7 +178,7 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
     # the seeds train in this one process: all of them must fit at once
     check_memory(scenarios[0], learner_configs(scenarios[0]), copies=len(scenarios))
     network = build_network(scenarios[0])
-    run_dirs, jobs, locks = [], [], []
+    run_dirs, jobs, locks, logs, bars = [], [], [], [], []
     try:
         for sc, root in zip(scenarios, roots, strict=True):
             run_dir = create_unique_dir(root, run_name(sc))
@@ -181,8 +190,20 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
             run_dirs.append(run_dir)
             (job,) = make_jobs(sc, run_dir, network)
             jobs.append(job)
-        results = SeedBatch(scenarios, network, jobs, progress=progress).run()
+            # the batch's progress goes to each seed's run.log, as a lone run's does
+            logs.append(RunLog(run_dir / "run.log"))
+            logs[-1].line(f"multiswipt {__version__}: run: {sc.name} ({sc.agent.algorithm}, "
+                          f"{sc.agent.sharing}, train.seed {sc.train.seed}) in a batch of "
+                          f"{len(scenarios)} seeds, in {run_dir}")
+            horizon = sc.physics.horizon_slots
+            bars.append(TrainProgress(episodes_for(sc.train.steps, horizon) * horizon, 1, horizon,
+                                      quiet=True, log=logs[-1]))
+        callbacks = [_both(bar, progress) for bar in bars]
+        results = SeedBatch(scenarios, network, jobs, progress=callbacks).run()
     finally:
+        for bar, log in zip(bars, logs, strict=True):
+            bar.stop()
+            log.close()
         for lock in locks:  # each seed is then evaluated (or resumed) as a run of its own
             lock.release()
     if STOP or any(r.status != "done" for r in results):
@@ -190,6 +211,16 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
         return [resume_run(d, quiet=quiet, console=console, plots=plots) if r.status == "done"
                 else _unfinished(d, r) for d, r in zip(run_dirs, results, strict=True)]
     return [resume_run(d, quiet=quiet, console=console, plots=plots) for d in run_dirs]
+
+
+def _both(first: Progress, second: Progress | None) -> Progress:
+    if second is None:
+        return first
+
+    def call(job: str, steps: int, total: int, ret: float) -> None:
+        first(job, steps, total, ret)
+        second(job, steps, total, ret)
+    return call
 
 
 def _unfinished(run_dir: Path, result: Any) -> Any:
