@@ -298,3 +298,35 @@ def test_a_batch_logs_its_training_in_each_seeds_run_log(study):
     done = next(i for i, x in enumerate(log) if "train: 300/300 steps (100 %)" in x)
     evaluated = next(i for i, x in enumerate(log) if ": resume: tiny_b" in x)
     assert head < done < evaluated
+
+
+def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
+    from multiswipt.orchestration.study import load_study
+    from multiswipt.orchestration.study_report import ablation_pairs
+
+    root = Path(__file__).resolve().parents[1] / "studies"
+    assert ablation_pairs(load_study(root / "paper_fig8.yaml")) == [
+        ("sac_sk", "sac_sk_w1"), ("sac_sk", "sru_mlp"), ("sru_mlp", "sac"),
+        ("sac_sk", "kan_only"), ("kan_only", "sac")]
+    # large_area's variants only rename sharing settings; it compares them by report.comparisons
+    assert ablation_pairs(load_study(root / "large_area.yaml")) == []
+
+
+def test_the_floor_note_names_the_cells_and_the_ties():
+    from multiswipt.orchestration.study_report import Claim, Comparison, _floor_note
+
+    def rows(label: str, alive: list[float]) -> list[dict]:
+        return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k,
+                 "final_jain": 1.0 if a == 0 else 0.5, "alive_share": a}
+                for k, a in enumerate(alive)]
+
+    cells = rows("a", [0.0, 0.0]) + rows("b", [0.0, 0.0]) + rows("c", [0.2, 0.0])
+    energy = Claim("t", "r", [Comparison("s", "a", "b", "final_energy_uj", True, 0.0, None),
+                              Comparison("s", "c", "b", "final_energy_uj", True, 0.0, None)])
+    (note, _) = _floor_note(energy, cells)
+    assert "a 2 of 2 on s; b 2 of 2 on s; c 1 of 2 on s" in note
+    assert "Both sides of a vs b on s end every seed so" in note and "c vs b" not in note
+    jain = Claim("t", "r", [Comparison("s", "c", "b", "final_jain", True, 0.0, None)])
+    (note, _) = _floor_note(jain, cells)
+    assert "final Jain index is 1.000" in note and "Both sides" not in note
+    assert _floor_note(jain, rows("c", [0.2]) + rows("b", [0.4])) == []

@@ -332,16 +332,28 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
     return claims
 
 
-def extra_comparisons(study, rows: list[dict[str, Any]]) -> list[Comparison]:
-    """The study's ``report.comparisons`` and, for SAC-SK, each ablation variant against it."""
-    pairs = list(study.spec.report.comparisons)
+def ablation_pairs(study) -> list[tuple[str, str]]:
+    """Each ablation (a variant with a name of its own, of a learner in the study) against
+    SAC-SK, for what the part it lacks adds, and against the learner it configures when that
+    is not SAC-SK, for what the part it has brings to that learner."""
     from multiswipt.config import LEARNERS
 
-    for label in study.spec.algorithms:
-        # A variant with a name of its own (not one replacing a learner's defaults) is an ablation.
-        if (label not in LEARNERS and study.spec.base_algorithm(label) == "sac_sk"
-                and "sac_sk" in study.spec.algorithms):
+    labels = study.spec.algorithms
+    pairs = []
+    for label in labels:
+        if label in LEARNERS:
+            continue
+        base = study.spec.base_algorithm(label)
+        if "sac_sk" in labels and base in ("sac_sk", "sac"):
             pairs.append(("sac_sk", label))
+        if base != "sac_sk" and base in labels:
+            pairs.append((label, base))
+    return pairs
+
+
+def extra_comparisons(study, rows: list[dict[str, Any]]) -> list[Comparison]:
+    """The study's ``report.comparisons``, then the ablations' pairs."""
+    pairs = list(study.spec.report.comparisons) + ablation_pairs(study)
     n_uavs = {c.scenario: c.spec.fleet.n_uavs for c in study.cells}
     return [Comparison(s, a, b, k, rel, 0.0, None).compute(rows, n_uavs[s])
             for a, b in pairs for s in study.scenarios
@@ -517,16 +529,28 @@ def floor_cells(rows: list[dict[str, Any]], scenario: str, algorithm: str) -> tu
 
 
 def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
-    """For a claim on the final Jain index: which cells reach Jain 1 by emptying every battery."""
-    pairs = dict.fromkeys((x.scenario, name) for x in claim.comparisons if x.figure == "final_jain"
-                          for name in (x.a, x.b))
+    """For a claim on the final Jain index or battery: the cells that emptied every battery."""
+    figures = {x.figure for x in claim.comparisons}
+    pairs = dict.fromkeys((x.scenario, name) for x in claim.comparisons
+                          if x.figure in ("final_jain", "final_energy_uj") for name in (x.a, x.b))
     found = [(s, a, *floor_cells(rows, s, a)) for s, a in pairs]
     found = [f"{a} {k} of {n} on {s}" for s, a, k, n in found if k]
     if not found:
         return []
-    return [f"Final Jain is 1.000 when every battery ends at the floor E_min (all equal, none "
-            f"alive): cells that end so are {'; '.join(found)}. The index rewards them for "
-            "fairness; `alive_share` and `final_energy_uj` in `cells.csv` show the cost.", ""]
+    text = [f"Cells whose batteries all end at the floor E_min (none alive): {'; '.join(found)}."]
+    if "final_jain" in figures:
+        text.append("Their final Jain index is 1.000 (every battery equal): the index scores an "
+                    "emptied network as perfectly fair; `alive_share` in `cells.csv` shows the cost.")
+    def emptied(scenario: str, label: str) -> bool:
+        k, n = floor_cells(rows, scenario, label)
+        return n > 0 and k == n
+
+    ties = [f"{x.a} vs {x.b} on {x.scenario}" for x in claim.comparisons
+            if x.figure == "final_energy_uj" and emptied(x.scenario, x.a) and emptied(x.scenario, x.b)]
+    if ties:
+        text.append(f"Both sides of {'; '.join(ties)} end every seed so: they tie at E_min, "
+                    "+0.0 % with no spread, not resolved.")
+    return [" ".join(text), ""]
 
 
 def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> list[str]:
@@ -581,6 +605,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
              f"- command: `{last['command']}`"
              + (f" (and {len(cmds) - 1} earlier invocation(s), listed in `study.json`)"
                 if len(cmds) > 1 else ""),
+             f"- report written by: `{code_version()}`",
              f"- code version: `{last['version']}`"
              + (f" (by cell: {versions}; the invocation under way when each cell finished, "
                 "`version` in `cells.csv`)" if len(made) > 1 else ""),
@@ -637,7 +662,18 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
     lines += rules_section(study, rows, summary)
     if extras:
         lines += ["## Other comparisons (ablations and the study's own pairs)", "",
-                  "Same rule, threshold 0: a positive difference means the first is ahead.", "",
+                  "Same rule, threshold 0: a positive difference means the first is ahead.", ""]
+        named = list(dict.fromkeys(x for pair in ablation_pairs(study) for x in pair
+                                   if x in study.spec.variants))
+        if named:
+            lines += ["Each ablation is set against SAC-SK (what the part it lacks adds) and "
+                      "against the learner it configures (what the part it has brings to it):", ""]
+            for label in named:
+                v = study.spec.variants[label]
+                hp = ", ".join(f"{k}={val}" for k, val in v.hyperparameters.items())
+                lines.append(f"- `{label}`: {v.algorithm}" + (f" with {hp}" if hp else ""))
+            lines.append("")
+        lines += [
                   "| layout | comparison | figure | ours [95 % CI] | verdict |",
                   "|---|---|---|---|---|"]
         lines += [f"| {x.scenario} | {x.a} vs {x.b} | {x.figure} | {x.ours()} | {x.verdict} |"
