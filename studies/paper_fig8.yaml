@@ -27,6 +27,13 @@
 # which leaves a 1.5x margin for a shared machine inside about 6 hours. (1000 episodes per
 # cell, S = 30000, would take about 10 h here.)
 #
+# Measured in the shipped run (results/paper_fig8, cells.csv's train_wall_s; each configuration's
+# five seeds as one batch, two Ray workers): one layout took sac_sk 2302-2345 s, sac 414-427,
+# td3 317, ddpg 252-274, ppo 6, sac_sk_w1 695-730, sru_mlp 1754-2011, kan_only 307-508 s, about
+# 6200 s of one worker per layout, 5.2 h for the study. The study's wall time was 3 h 53 min in
+# 7 parts (report.md), the machine shared with other work in most of them. On an idle machine
+# 6 h on two workers would hold about S = 28000 (--set train.steps=28000, 930 episodes).
+#
 # Measured (results/paper_fig8, paper_uniform, each configuration's 5 seeds as one batch, two
 # Ray workers on a machine shared with other work): training took sac_sk 2345 s, sac 414,
 # td3 317, ddpg 252, ppo 5 x 6, sac_sk_w1 730, kan_only 307 s; sru_mlp is about 1.2x sac_sk
