@@ -456,16 +456,24 @@ def stamp_epoch(stamp: str) -> float:
 
 
 def code_version() -> str:
-    """``git describe --always --dirty`` of the source tree, or the package version."""
+    """``git describe --always`` of the source tree, ``-dirty`` when a tracked file outside
+    ``results/`` differs (a study writing its results does not make the code dirty), or the
+    package version outside a checkout."""
     import subprocess
 
     from multiswipt import __version__
 
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10,
+                              cwd=Path(__file__).resolve().parent)
+
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True,
-                             text=True, timeout=10, cwd=Path(__file__).resolve().parent)
+        out = git("describe", "--always")
         if out.returncode == 0 and out.stdout.strip():
-            return f"{out.stdout.strip()} (multiswipt {__version__})"
+            changed = git("status", "--porcelain", "--untracked-files=no", "--", ":/",
+                          ":(exclude,top)results")
+            dirty = "-dirty" if changed.returncode == 0 and changed.stdout.strip() else ""
+            return f"{out.stdout.strip()}{dirty} (multiswipt {__version__})"
     except (OSError, subprocess.SubprocessError):
         pass
     return f"multiswipt {__version__}"
