@@ -330,3 +330,20 @@ def test_the_floor_note_names_the_cells_and_the_ties():
     (note, _) = _floor_note(jain, cells)
     assert "final Jain index is 1.000" in note and "Both sides" not in note
     assert _floor_note(jain, rows("c", [0.2]) + rows("b", [0.4])) == []
+
+
+def test_configurations_whose_seeds_agree_are_named():
+    from types import SimpleNamespace
+
+    from multiswipt.orchestration.study_report import _agree_note, agreeing_configurations
+
+    def rows(label: str, returns: list[float]) -> list[dict]:
+        return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k, "return": v}
+                for k, v in enumerate(returns)]
+
+    study = SimpleNamespace(scenarios={"s": None}, spec=SimpleNamespace(algorithms=["a", "b", "c"]))
+    cells = (rows("a", [101.99, 102.0, 102.04]) + rows("b", [100.0, 100.5, 99.0])
+             + rows("c", [5.0, 5.0]))  # two seeds are too few to say
+    assert agreeing_configurations(study, cells) == [("s", "a", 101.99, 102.04)]
+    (note, _) = _agree_note(study, cells)
+    assert "`a` on s (101.99 to 102.04)" in note and "`b`" not in note

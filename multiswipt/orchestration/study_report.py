@@ -553,6 +553,34 @@ def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
     return [" ".join(text), ""]
 
 
+#: Seeds whose held-out returns agree within this share of their mean learned one behaviour.
+AGREE_REL = 1e-3
+
+
+def agreeing_configurations(study, rows: list[dict[str, Any]]) -> list[tuple[str, str, float, float]]:
+    """``(scenario, algorithm, lowest, highest return)`` of each configuration with at least 3
+    done seeds whose held-out returns all lie within ``AGREE_REL`` of their mean: seeds that
+    learned one and the same behaviour whatever their seed (a collapse, as a rule)."""
+    found = []
+    for name in study.scenarios:
+        for label in study.spec.algorithms:
+            v = np.array(list(done_values(rows, name, label, "return").values()))
+            if v.size >= 3 and np.ptp(v) <= AGREE_REL * max(abs(float(v.mean())), 1.0):
+                found.append((name, label, float(v.min()), float(v.max())))
+    return found
+
+
+def _agree_note(study, rows: list[dict[str, Any]]) -> list[str]:
+    found = agreeing_configurations(study, rows)
+    if not found:
+        return []
+    listed = "; ".join(f"`{a}` on {s} ({lo:.2f} to {hi:.2f})" for s, a, lo, hi in found)
+    return ["**Seeds that agree.** Every seed of these configurations scores the same held-out "
+            f"return, within {AGREE_REL:.1%} of it: {listed}. They learned one behaviour whatever "
+            "their seed (compare their E_total and alive share below), which as a rule is a "
+            "collapsed policy rather than an answer to the layout; read their comparisons so.", ""]
+
+
 def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> list[str]:
     """Per layout: the best heuristic against the best learner, on return and final battery,
     and how many learned cells beat the best heuristic at all."""
@@ -660,6 +688,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
         lines.append("")
         lines += _floor_note(c, rows)
     lines += rules_section(study, rows, summary)
+    lines += _agree_note(study, rows)
     if extras:
         lines += ["## Other comparisons (ablations and the study's own pairs)", "",
                   "Same rule, threshold 0: a positive difference means the first is ahead.", ""]
