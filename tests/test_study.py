@@ -347,3 +347,26 @@ def test_configurations_whose_seeds_agree_are_named():
     assert agreeing_configurations(study, cells) == [("s", "a", 101.99, 102.04)]
     (note, _) = _agree_note(study, cells)
     assert "`a` on s (101.99 to 102.04)" in note and "`b`" not in note
+
+
+def test_code_version_is_dirty_for_code_and_not_for_results(tmp_path):
+    import subprocess
+
+    from multiswipt.orchestration.study import code_version
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,
+                       check=True, capture_output=True)
+
+    (tmp_path / "results").mkdir()
+    (tmp_path / "code.py").write_text("a = 1\n")
+    (tmp_path / "results" / "report.md").write_text("old\n")
+    git("init", "-q")
+    git("add", ".")
+    git("commit", "-qm", "one")
+    clean = code_version(tmp_path)
+    assert "dirty" not in clean
+    (tmp_path / "results" / "report.md").write_text("new\n")  # a study writing its results
+    assert code_version(tmp_path) == clean
+    (tmp_path / "code.py").write_text("a = 2\n")
+    assert code_version(tmp_path).split(" ")[0] == clean.split(" ")[0] + "-dirty"

@@ -455,17 +455,17 @@ def stamp_epoch(stamp: str) -> float:
     return time.mktime(time.strptime(stamp[:19], STAMP_FORMAT))
 
 
-def code_version() -> str:
-    """``git describe --always`` of the source tree, ``-dirty`` when a tracked file outside
-    ``results/`` differs (a study writing its results does not make the code dirty), or the
-    package version outside a checkout."""
+def code_version(where: Path | None = None) -> str:
+    """``git describe --always`` of the source tree (or of the checkout holding ``where``),
+    ``-dirty`` when a tracked file outside ``results/`` differs (a study writing its results
+    does not make the code dirty), or the package version outside a checkout."""
     import subprocess
 
     from multiswipt import __version__
 
     def git(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10,
-                              cwd=Path(__file__).resolve().parent)
+                              cwd=where or Path(__file__).resolve().parent)
 
     try:
         out = git("describe", "--always")
