@@ -655,21 +655,23 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
                   + ("" if status in FINISHED else " (a later `multiswipt study` continues them)")
                   for (s, a, status), seeds in groups.items()]
         lines.append("")
-    lines += ["## The paper's headline claims", "",
-              "Figures of the held-out evaluation (fleet-wide, mean over the evaluation episodes of "
-              "each cell). Each comparison pairs the two algorithms by training seed; its interval "
-              f"is a 95 % percentile bootstrap of the seeds ({BOOTSTRAP_RESAMPLES} resamples, "
-              f"numpy generator seed {BOOTSTRAP_SEED}) of the relative difference of the means "
-              "(% of the second algorithm's mean) or, for claims in units, of the difference. "
-              "A comparison is **supported** when the whole interval lies beyond its threshold, "
-              "**contradicted** when it lies wholly on the other side, else **not resolved at "
-              "this budget**; a claim is supported when all its comparisons are, contradicted "
-              "when any is. \"paper in CI\" says whether the paper's own figure lies inside our "
-              "interval (the direction and the size of a gain are different questions).", ""]
+    method = ("Figures of the held-out evaluation (fleet-wide, mean over the evaluation episodes "
+              "of each cell). Each comparison pairs the two algorithms by training seed; its "
+              f"interval is a 95 % percentile bootstrap of the seeds ({BOOTSTRAP_RESAMPLES} "
+              f"resamples, numpy generator seed {BOOTSTRAP_SEED}) of the relative difference of "
+              "the means (% of the second algorithm's mean) or, for figures in units, of the "
+              "difference. A comparison is **supported** when the whole interval lies beyond its "
+              "threshold, **contradicted** when it lies wholly on the other side, else **not "
+              "resolved at this budget**")
+    lines += ["## The paper's headline claims", ""]
     if claims and all(c.absent for c in claims):
         lines += ["None is tested here: the claims compare the plain learners `sac_sk`, `sac`, "
                   "`td3`, `ddpg` and `ppo`, and this study names none of them.", ""]
         claims = []
+    else:
+        lines += [method + "; a claim is supported when all its comparisons are, contradicted "
+                  "when any is. \"paper in CI\" says whether the paper's own figure lies inside "
+                  "our interval (the direction and the size of a gain are different questions).", ""]
     for k, c in enumerate(claims, 1):
         lines.append(f"### {k}. {c.text}: **{c.verdict}**")
         lines.append("")
@@ -690,8 +692,10 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
     lines += rules_section(study, rows, summary)
     lines += _agree_note(study, rows)
     if extras:
-        lines += ["## Other comparisons (ablations and the study's own pairs)", "",
-                  "Same rule, threshold 0: a positive difference means the first is ahead.", ""]
+        lines += ["## Other comparisons (ablations and the study's own pairs)" if claims
+                  else "## Comparisons", "",
+                  ("Same rule, threshold 0" if claims else method + "; the threshold is 0")
+                  + ": a positive difference means the first is ahead.", ""]
         named = list(dict.fromkeys(x for pair in ablation_pairs(study) for x in pair
                                    if x in study.spec.variants))
         if named:
@@ -708,17 +712,20 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
         lines += [f"| {x.scenario} | {x.a} vs {x.b} | {x.figure} | {x.ours()} | {x.verdict} |"
                   for x in extras]
         lines.append("")
-    lines += ["## Fig. 8 figures", "",
-              "Mean over training seeds [95 % t-interval] of the held-out evaluation; the paper's "
-              "value (one run, final or time mean not stated) in the last columns. Time means "
-              "and every other figure are in `summary.csv`.", ""]
+    paper_any = any(paper_layout(study, name) for name in study.scenarios)
+    lines += ["## Fig. 8 figures" if paper_any else "## Figures", "",
+              "Mean over training seeds [95 % t-interval] of the held-out evaluation"
+              + ("; the paper's value (one run, final or time mean not stated) in the last "
+                 "columns" if paper_any else "") + ". Time means and every other figure are in "
+              "`summary.csv`.", ""]
     look = {(r["scenario"], r["algorithm"], r["figure"]): r for r in summary}
     for name in study.scenarios:
         n_uavs = next(c.spec.fleet.n_uavs for c in study.cells if c.scenario == name)
+        extra = paper_layout(study, name)
         lines += [f"### {name}", "",
                   "| algorithm | n | return | final energy (uJ) | final Jain | alive at the end "
-                  "| E_total per UAV (J) | paper energy | paper Jain | paper E_total |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| E_total per UAV (J) |" + (" paper energy | paper Jain | paper E_total |" if extra else ""),
+                  "|---|---|---|---|---|---|---|" + ("---|---|---|" if extra else "")]
         for label in study.spec.algorithms:
             r = look.get((name, label, "final_energy_uj"))
             paper = paper_row(study, name, label)
@@ -726,15 +733,16 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
             lines.append(f"| {label} | {r['n'] if r else 0} | {_interval(look.get((name, label, 'return')))} | "
                          f"{_interval(r)} | {_interval(look.get((name, label, 'final_jain')))} | "
                          f"{_interval(look.get((name, label, 'alive_share')))} | "
-                         f"{_interval(look.get((name, label, 'energy_total_j')), 1.0 / n_uavs)} | "
-                         + " | ".join(p) + " |")
+                         f"{_interval(look.get((name, label, 'energy_total_j')), 1.0 / n_uavs)} |"
+                         + (" " + " | ".join(p) + " |" if extra else ""))
         heur = sorted({r["algorithm"] for r in summary if r["scenario"] == name and r["kind"] == "heuristic"})
         for h in heur:
             g = {k: look.get((name, h, k), {}).get("mean") for k in
                  ("return", "final_energy_uj", "final_jain", "alive_share", "energy_total_j")}
             e = None if g["energy_total_j"] is None else g["energy_total_j"] / n_uavs
             lines.append(f"| *{h}* (heuristic) | - | {_fmt(g['return'])} | {_fmt(g['final_energy_uj'])} | "
-                         f"{_fmt(g['final_jain'])} | {_fmt(g['alive_share'])} | {_fmt(e)} | - | - | - |")
+                         f"{_fmt(g['final_jain'])} | {_fmt(g['alive_share'])} | {_fmt(e)} |"
+                         + (" - | - | - |" if extra else ""))
         lines.append("")
     if plots:
         lines += ["## Plots", ""]
