@@ -120,6 +120,9 @@ def test_report_files_and_every_cell_done(study):
     assert "multiswipt study" in report and "code version" in report
     assert "cells: 8 of 8 done" in report
     assert report.count("### ") >= 7 + 2  # seven claims, two layouts
+    # no paper layout here: plain figure tables, without the paper's columns
+    assert "## Figures" in report and "## Fig. 8 figures" not in report
+    assert "paper energy" not in report and "| algorithm | n | return |" in report
 
 
 def test_summary_intervals_equal_a_direct_t_interval(study):
