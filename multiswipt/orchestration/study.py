@@ -519,6 +519,11 @@ class StudyOutcome:
     states: dict[str, str]
 
 
+def _cells_done(study: Study, out: Path) -> int:
+    """How many of the study's cells have a finished (done) run in ``out`` now."""
+    return sum(cell_run(cell_root(out, c))[0] == "done" for c in study.cells)
+
+
 def _configurations(cells: list[Cell]) -> list[list[Cell]]:
     groups: dict[tuple[str, str], list[Cell]] = {}
     for c in cells:
@@ -576,6 +581,8 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
             check_same_settings(c, run)
     info_path = out / "study.json"
     info = read_json(info_path) if info_path.exists() else {"commands": []}
+    done_at_start = _cells_done(study, out) - sum(
+        states[c.key] == "done" for c in (only or []))  # --only cells are re-made
     entry: dict[str, Any] | None = None
     if not report_only:
         entry = {"command": command or "", "version": code_version(), "started": _now()}
@@ -607,7 +614,7 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
                 states[r.cell.key] = r.outcome.status
     finally:
         if entry is not None:  # the part's end, for the study's wall time (also when stopped)
-            entry.update(ended=_now(), cells_done=sum(r.outcome.status == "done" for r in results))
+            entry.update(ended=_now(), cells_done=_cells_done(study, out) - done_at_start)
             write_json(info_path, info)
     study_report.write_report(study, out, emit=emit)
     code = 1 if any(s in ("failed", "partial") for s in states.values()) else 0
