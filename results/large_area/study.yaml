@@ -1,0 +1,36 @@
+name: large_area
+scenarios:
+- large_area
+algorithms:
+- sac_sk_shared
+- sac_sk_independent
+- sac_shared
+- sac_independent
+variants:
+  sac_sk_shared:
+    algorithm: sac_sk
+    sharing: shared
+  sac_sk_independent:
+    algorithm: sac_sk
+    sharing: independent
+  sac_shared:
+    algorithm: sac
+    sharing: shared
+  sac_independent:
+    algorithm: sac
+    sharing: independent
+seeds: 3
+train:
+  steps: 36000
+  eval_interval: 0
+  checkpoint_interval: 6000
+report:
+  comparisons:
+  - - sac_sk_shared
+    - sac_sk_independent
+  - - sac_shared
+    - sac_independent
+  - - sac_sk_shared
+    - sac_shared
+  - - sac_sk_independent
+    - sac_independent
