@@ -399,9 +399,15 @@ def _keys_of(path: list[str]) -> list[str]:
     return [*model.model_fields, *(["preset"] if not path else [])]
 
 
+def _key_text(part: Any) -> str:
+    """A key as the message shows it: as written, or escaped (``'\\n'``) when unprintable."""
+    text = str(part)
+    return text if text.isprintable() else repr(text)
+
+
 def _format_error(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
-    loc = [str(p) for p in first["loc"]]
+    loc = [_key_text(p) for p in first["loc"]]
     msg = str(first["msg"])
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
@@ -415,7 +421,7 @@ def _format_error(err: ValidationError, source: str) -> str:
     key = ".".join(loc) if loc else "(top level)"
     more = len(err.errors()) - 1
     tail = f" (and {more} more)" if more else ""
-    return f"{source}: {key}: {msg}{tail}"
+    return " ".join(f"{source}: {key}: {msg}{tail}".splitlines())  # one line, whatever the input
 
 
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:

@@ -710,3 +710,15 @@ def test_fuzz_hyperparameters_are_checked_or_refused(overrides, algo) -> None:
         return
     assert cfg.batch_size >= 1 and 0 < cfg.gamma <= 1 and (cfg.window is None or cfg.window >= 1)
     assert all(w >= 1 for w in cfg.actor_kan)
+
+
+@pytest.mark.parametrize("data,expect", [
+    ({"action": {"\n": None}}, "fuzz.yaml: action.'\\n': unknown key"),
+    ({"physics": {"a\tb": 1}}, "fuzz.yaml: physics.'a\\tb': unknown key"),
+])
+def test_an_unprintable_key_is_named_escaped_on_one_line(data, expect):
+    from multiswipt.config import ScenarioError, scenario_from_dict
+
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(data, source="fuzz.yaml")
+    assert str(err.value) == expect
