@@ -574,15 +574,16 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     from multiswipt.orchestration import study_report
     from multiswipt.orchestration.training import STOP
 
-    states = {c.key: cell_run(cell_root(out, c))[0] for c in study.cells}
+    runs = {c.key: cell_run(cell_root(out, c)) for c in study.cells}
+    states = {key: status for key, (status, _) in runs.items()}
     for c in study.cells:  # before anything is written: a refused invocation leaves no trace
-        status, run = cell_run(cell_root(out, c))
+        run = runs[c.key][1]
         if run is not None and (only is None or c not in only):
             check_same_settings(c, run)
     info_path = out / "study.json"
     info = read_json(info_path) if info_path.exists() else {"commands": []}
-    done_at_start = _cells_done(study, out) - sum(
-        states[c.key] == "done" for c in (only or []))  # --only cells are re-made
+    remade = set() if only is None else {c.key for c in only}  # --only cells are made anew
+    done_at_start = sum(v == "done" for k, v in states.items() if k not in remade)
     entry: dict[str, Any] | None = None
     if not report_only:
         entry = {"command": command or "", "version": code_version(), "started": _now()}

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -533,16 +534,17 @@ def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
     figures = {x.figure for x in claim.comparisons}
     pairs = dict.fromkeys((x.scenario, name) for x in claim.comparisons
                           if x.figure in ("final_jain", "final_energy_uj") for name in (x.a, x.b))
-    found = [(s, a, *floor_cells(rows, s, a)) for s, a in pairs]
-    found = [f"{a} {k} of {n} on {s}" for s, a, k, n in found if k]
+    counts = {pair: floor_cells(rows, *pair) for pair in pairs}
+    found = [f"{a} {k} of {n} on {s}" for (s, a), (k, n) in counts.items() if k]
     if not found:
         return []
     text = [f"Cells whose batteries all end at the floor E_min (none alive): {'; '.join(found)}."]
     if "final_jain" in figures:
         text.append("Their final Jain index is 1.000 (every battery equal): the index scores an "
                     "emptied network as perfectly fair; `alive_share` in `cells.csv` shows the cost.")
+
     def emptied(scenario: str, label: str) -> bool:
-        k, n = floor_cells(rows, scenario, label)
+        k, n = counts[(scenario, label)]
         return n > 0 and k == n
 
     ties = [f"{x.a} vs {x.b} on {x.scenario}" for x in claim.comparisons
@@ -591,7 +593,7 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
            "algorithm and seed) above that heuristic.", "",
            "| layout | figure | best rule | best learner | learned cells above the best rule |",
            "|---|---|---|---|---|"]
-    any_rule = False
+    body = []
     for name in study.scenarios:
         for figure, label in (("return", "return"), ("final_energy_uj", "final energy (uJ)")):
             rules = {r["algorithm"]: float(r["mean"]) for r in summary if r["scenario"] == name
@@ -600,15 +602,14 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
                        if look.get((name, a, figure), {}).get("n")}
             if not rules or not learned:
                 continue
-            any_rule = True
             rule = max(rules, key=rules.get)
             best = max(learned, key=lambda a: float(learned[a]["mean"]))
             values = [v for a in study.spec.algorithms
                       for v in done_values(rows, name, a, figure).values()]
             above = sum(v > rules[rule] for v in values)
-            out.append(f"| {name} | {label} | {rule} {_fmt(rules[rule])} | {best} "
-                       f"{_interval(learned[best])} | {above} of {len(values)} |")
-    return out + [""] if any_rule else []
+            body.append(f"| {name} | {label} | {rule} {_fmt(rules[rule])} | {best} "
+                        f"{_interval(learned[best])} | {above} of {len(values)} |")
+    return out + body + [""] if body else []
 
 
 def render_report(study, rows, summary, claims, extras, plots: list[str],
@@ -623,10 +624,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
 
     cmds = info.get("commands") or []
     last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
-    made: dict[str, int] = {}
-    for r in rows:
-        if r["status"] == "done":
-            made[r.get("version") or "unknown"] = made.get(r.get("version") or "unknown", 0) + 1
+    made = Counter(r.get("version") or "unknown" for r in rows if r["status"] == "done")
     versions = "; ".join(f"`{v}` finished {n} cell(s)" for v, n in made.items())
     wall, parts, open_parts = study_wall(cmds)
     lines = [f"# Study `{study.spec.name}`", "",
@@ -706,9 +704,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
                 hp = ", ".join(f"{k}={val}" for k, val in v.hyperparameters.items())
                 lines.append(f"- `{label}`: {v.algorithm}" + (f" with {hp}" if hp else ""))
             lines.append("")
-        lines += [
-                  "| layout | comparison | figure | ours [95 % CI] | verdict |",
-                  "|---|---|---|---|---|"]
+        lines += ["| layout | comparison | figure | ours [95 % CI] | verdict |", "|---|---|---|---|---|"]
         lines += [f"| {x.scenario} | {x.a} vs {x.b} | {x.figure} | {x.ours()} | {x.verdict} |"
                   for x in extras]
         lines.append("")
