@@ -19,6 +19,12 @@
 #   per seed: about 17300 s for 3 seeds if the independent seeds gain nothing from batching,
 #   4.8 h in one process; with --backend ray the sac_sk_independent configuration (about 2.5 h)
 #   is the longest task and the other three run beside it: about 2.5 to 3 h.
+# The shipped run (results/large_area, 2 parts on two workers, the other core busy throughout):
+#   2 h 53 min of wall time. Shared seeds as one batch: sac_sk_shared 2216 s, sac_shared 1181 s.
+#   sac_sk_independent: the 3 seeds batched ran 12060 steps in 3462 s (3.5 steps/s, 10.5
+#   seed-steps/s); resumed one seed at a time, 24000 steps took 2059 / 2097 / 2620 s (about 11.5
+#   steps/s): about 3100 s per seed, batching three bought nothing on one core.
+#   sac_independent: 1999 / 1989 / 2436 s per seed, one at a time.
 # A larger budget on bigger hardware: --set train.steps=90000 (3000 episodes).
 name: large_area
 scenarios: [large_area]
