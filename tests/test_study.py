@@ -195,6 +195,7 @@ def test_changed_settings_are_refused(study):
     ("scenarios: [nowhere]", "scenarios: 'nowhere': no such scenario file or shipped scenario"),
     ("variants: {v: {algorithm: hover}}\nalgorithms: [v]", "variants.v.algorithm: "),
     ("algorithmz: [sac]", "algorithmz: unknown key (did you mean algorithms?)"),
+    ('"a\\tb": 1', "s.yaml: 'a\\tb': unknown key"),  # an unprintable key, named escaped
 ])
 def test_bad_study_files_get_one_line(tmp_path, text, expect):
     base = {"scenarios": "scenarios: [paper_uniform]", "algorithms": "algorithms: [sac]"}

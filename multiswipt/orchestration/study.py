@@ -35,6 +35,7 @@ from multiswipt.config import (
     ScenarioError,
     _deep_merge,
     _format_error,
+    _key_text,
     _Section,
     apply_overrides,
     did_you_mean,
@@ -168,7 +169,7 @@ class Study:
 def _study_error(err: ValidationError, source: str) -> ScenarioError:
     """``_format_error``'s one line, with the nearest key of the study's own sections."""
     first = err.errors()[0]
-    loc = [str(p) for p in first["loc"]]
+    loc = [_key_text(p) for p in first["loc"]]
     if first["type"] == "extra_forbidden" and loc:
         model = {"variants": VariantSpec, "report": ReportSpec}.get(loc[0], StudySpec)
         keys = list(model.model_fields) if len(loc) > 1 or model is StudySpec else []
