@@ -112,14 +112,15 @@ class Fleet:
     ``load`` or ``reset()`` starts an episode; call ``reset()`` when the env resets.
     """
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, torch_threads: int | None = None) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
         from multiswipt.network import build_network
-        from multiswipt.orchestration.policies import load_policy_map
+        from multiswipt.orchestration.policies import load_policy_map, with_torch_threads
         from multiswipt.orchestration.run import make_jobs
         from multiswipt.orchestration.run_dir import UserError, latest_dir, open_run
 
-        self.run_dir, self.scenario = open_run(run_dir)
+        self.run_dir, scenario = open_run(run_dir)
+        self.scenario = with_torch_threads(scenario, torch_threads)
         if not self.scenario.agent.learned:
             raise UserError(f"{self.run_dir}: the run flew the heuristic "
                             f"{self.scenario.agent.algorithm!r}; there is no trained policy to load")
@@ -181,6 +182,7 @@ class Fleet:
         return (acts if as_dict else np.stack([acts[a] for a in obs])), state
 
 
-def load(run_dir: str | os.PathLike[str]) -> Fleet:
-    """The trained fleet of a run folder (its latest checkpoints)."""
-    return Fleet(Path(run_dir))
+def load(run_dir: str | os.PathLike[str], torch_threads: int | None = None) -> Fleet:
+    """The trained fleet of a run folder (its latest checkpoints). Torch acts on the run's
+    ``train.torch_threads`` threads (1 unless the run set more), or on ``torch_threads``."""
+    return Fleet(Path(run_dir), torch_threads=torch_threads)

@@ -211,7 +211,8 @@ def run(
             print(f"interrupted: {what} in {outcome.run_dir}; "
                   f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
         else:
-            summary_table(outcome.metrics, out_console, title="held-out evaluation")
+            summary_table(outcome.metrics, out_console, title="held-out evaluation",
+                          timing=outcome.timing)
             summary_table(outcome.metrics, out_console, title="training episode (train.reset_seed)",
                           key="eval_training_seed")
             t = outcome.timing
@@ -329,6 +330,10 @@ def evaluate(
     cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
     render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
     paper: bool = typer.Option(False, "--paper", help="our figures beside the paper's Fig. 8 row"),
+    baselines: str | None = typer.Option(None, "--baselines", help="rules to evaluate besides the "
+                                         "run's eval.baselines, comma-separated, e.g. triage,oracle"),
+    threads: int | None = typer.Option(None, "--threads", min=1, max=1024,
+                                       help="torch threads (default: the run's train.torch_threads)"),
     quiet: bool = QuietOpt,
 ) -> None:
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
@@ -349,8 +354,10 @@ def evaluate(
         from multiswipt.orchestration.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
+        extra = [b.strip() for b in baselines.split(",") if b.strip()] if baselines else None
         outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,
-                               console=out_console, paper=paper)
+                               console=out_console, paper=paper, baselines=extra,
+                               torch_threads=threads)
         if quiet:
             print(outcome)
         return 0

@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 # The registries are the one home of the names the schema accepts; neither module imports
 # anything that reads a scenario, so the schema can read them.
 from agents.config import ALGORITHMS
+from multiswipt import planner
 from multiswipt.heuristics import HEURISTIC_NAMES
 
 
@@ -289,6 +290,27 @@ class TrainConfig(_Section):
     tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
 
 
+class OracleConfig(_Section):
+    """The search of the ``oracle`` reference (``multiswipt.planner``): each beam state tries
+    triage's own move (always, so the oracle is never below triage), hover, and "fly to terminal
+    k" at each speed, each finished by triage with the episode's task arrivals known."""
+
+    beam_width: int = Field(planner.DEFAULT_BEAM_WIDTH, ge=1, le=planner.MAX_BEAM_WIDTH,
+                            description="states kept per UAV and slot")
+    hover: bool = Field(True, description="try hovering in place")
+    speeds: list[float | Literal["max", "economy"]] = Field(
+        default_factory=lambda: list(planner.DEFAULT_SPEEDS), min_length=0, max_length=4,
+        description="cruise speeds of the fly-to-terminal moves: m/s, max (v_max) or economy "
+                    "(the speed of least propulsion power)")
+
+    @model_validator(mode="after")
+    def _check(self) -> OracleConfig:
+        for v in self.speeds:
+            if not isinstance(v, str) and not 0 < v <= 1000:
+                raise _field_error("speeds", f"{v!r} m/s is not a speed in (0, 1000]")
+        return self
+
+
 class EvalConfig(_Section):
     """Evaluation of the deterministic policy on fixed seeds, beside the baselines."""
 
@@ -297,6 +319,7 @@ class EvalConfig(_Section):
     seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
     baselines: list[str] = Field(default_factory=lambda: list(HEURISTICS),
                                  description="heuristics evaluated on the same seeds")
+    oracle: OracleConfig = Field(default_factory=OracleConfig, description="the oracle's search")
     cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the trajectory figure "
                                                            "(default: the largest)")
 

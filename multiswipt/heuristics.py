@@ -21,6 +21,13 @@ privileged information a learned policy with the ``paper`` observation does not 
 | hover    | :class:`HoverController`  | fly to the cluster centre (members' mean) and hover there     |
 | greedy   | :class:`GreedyController` | fly to the lowest-battery terminal, hover while it charges    |
 | tour     | :class:`TourController`   | TSP tour of the cluster's terminals, dwelling at low batteries|
+| triage   | :class:`TriageController` | the neediest terminal that can pay, one with a task first     |
+| oracle   | :class:`OracleController` | beam search over the simulator, knowing the task arrivals     |
+
+``triage`` reads only what the ``rich`` observation shows (positions, batteries, this slot's task
+flags) and the world's own affordability test. ``oracle`` is not a policy anyone could deploy: it
+plans each episode with the future task arrivals (``multiswipt.planner``), as an upper reference;
+tables label it ``oracle (knows arrivals)``.
 
 All targets lie inside the UAV's region (terminals, or their mean), so no controller but
 ``random`` ever pays the out-of-bound penalty. Per-UAV work is vectorised over UAVs; only the tour
@@ -29,10 +36,12 @@ construction (once per bind) loops over clusters.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
 
+from multiswipt import planner
 from multiswipt.actions import ActionMode, action_from_motion, motion_from_action
 
 
@@ -291,6 +300,124 @@ class TourController(_Controller):
         return self._towards(w.terminal_xy_m[rows, self.current_stop()], self.speed_cap_mps)
 
 
+def triage_targets(world: Any) -> np.ndarray:
+    """(N,) padded index of each UAV's ``triage`` target, -1 to hover.
+
+    The lowest-battery terminal that can pay for an offload (the world's own test, at the best
+    link) and has a task this slot within one slot's flight (v_max tau plus the service radius);
+    else the lowest-battery terminal that can pay; else none.
+    """
+    p = world.physics
+    diff = world.terminal_xy_m - world.position_m[:, None, :]
+    dist = np.hypot(diff[..., 0], diff[..., 1])
+    battery = world.battery_j
+    pay = world.mask & world.can_pay_offload(battery)
+    reach_m = p.max_speed_mps * p.slot_s + world.serve_radius_m
+    urgent = pay & world.tasks & (dist <= reach_m)
+    # One argmin over a key that ranks every urgent terminal before every other payer.
+    key = np.where(urgent, battery, np.where(pay, battery + 2.0 * p.battery_max_j, np.inf))
+    target = np.argmin(key, axis=1)
+    return np.where(np.isfinite(key[np.arange(world.n_uavs), target]), target, -1)
+
+
+def triage_actions(world: Any, mode: ActionMode) -> np.ndarray:
+    """(N, 2) actions of ``triage`` for every row of ``world``: straight at the target at up to
+    v_max (arriving exactly), or speed 0 with no target."""
+    target = triage_targets(world)
+    rows = np.arange(world.n_uavs)
+    goal = np.where((target >= 0)[:, None], world.terminal_xy_m[rows, np.maximum(target, 0)],
+                    world.position_m)
+    return move_towards(world.position_m, goal, world.physics.max_speed_mps, world.physics.slot_s,
+                        mode=mode)
+
+
+class TriageController(_Controller):
+    """The neediest terminal that can still pay for its offload, one with a task first.
+
+    Each slot: fly to the lowest-battery terminal that can pay for an offload and has a task this
+    slot within one slot's flight; else to the lowest-battery terminal that can pay; else hover.
+    No memory: the same state gives the same move (so ``oracle`` can roll it out).
+    """
+
+    name = "triage"
+
+    def _act(self) -> np.ndarray:
+        return triage_actions(self.world, self.core.action_mode)
+
+
+class OracleController(_Controller):
+    """A privileged upper reference: each episode planned with its task arrivals known.
+
+    At an episode's first slot (or whenever the world is not where the plan expects it) it plans
+    the rest of the episode with ``planner.plan_episode``: a beam search of ``beam_width`` states
+    per UAV over the move set (``triage``'s own move, hover, and "fly to terminal k" at each of
+    ``speeds``), each child finished by ``triage`` on a copy of the simulator. The plan is then
+    replayed. Deterministic, and never below ``triage`` on an episode.
+
+    Settings default to the bound core's ``scenario.eval.oracle``. ``plan_seconds`` holds the
+    wall time of each planning call (``plan_uavs`` the UAVs it planned for).
+    """
+
+    name = "oracle"
+    label = "oracle (knows arrivals)"
+
+    def __init__(self, core: Any, beam_width: int | None = None, hover: bool | None = None,
+                 speeds: list[float | str] | None = None) -> None:
+        cfg = getattr(getattr(getattr(core, "scenario", None), "eval", None), "oracle", None)
+        self.beam_width = int(beam_width if beam_width is not None
+                              else getattr(cfg, "beam_width", planner.DEFAULT_BEAM_WIDTH))
+        self.hover = bool(hover if hover is not None else getattr(cfg, "hover", True))
+        self.speed_names = list(speeds if speeds is not None
+                                else getattr(cfg, "speeds", planner.DEFAULT_SPEEDS))
+        if self.beam_width < 1:
+            raise ValueError(f"eval.oracle.beam_width: {self.beam_width} is below 1")
+        self.plan_seconds: list[float] = []
+        self.plan_uavs = 0
+        super().__init__(core)
+
+    def _build(self) -> None:
+        self.moves = planner.MoveSet(rule=True, hover=self.hover,
+                                     speeds_mps=planner.speeds_of(self.world.physics, self.speed_names))
+        self._plan: np.ndarray | None = None
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        super().reset(rows)
+        self._plan = None  # any row's new episode: plan again from the world as it is
+
+    def _rule(self, world: Any) -> np.ndarray:
+        return triage_actions(world, self.core.action_mode)
+
+    def _make_plan(self) -> None:
+        w = self.world
+        t0 = time.perf_counter()
+        actions, _ = planner.plan_episode(w, self._rule, self.core.slot_reward, self.core.action_mode,
+                                          self.beam_width, self.moves)
+        self.plan_seconds.append(time.perf_counter() - t0)
+        self.plan_uavs = self.n_uavs
+        # The states the plan passes through, to notice a world that left it.
+        copy = w.take(np.arange(self.n_uavs))
+        self._expect = [(copy.position_m.copy(), copy.battery_j.copy())]
+        for a in actions[:-1]:
+            copy.step(*copy.action_to_motion(a, self.core.action_mode))
+            self._expect.append((copy.position_m.copy(), copy.battery_j.copy()))
+        self._plan, self._plan_start = actions, int(w.slot)
+
+    def _on_plan(self) -> bool:
+        w = self.world
+        if self._plan is None:
+            return False
+        k = int(w.slot) - self._plan_start
+        if not 0 <= k < self._plan.shape[0]:
+            return False
+        pos, bat = self._expect[k]
+        return np.array_equal(pos, w.position_m) and np.array_equal(bat, w.battery_j)
+
+    def _act(self) -> np.ndarray:
+        if not self._on_plan():
+            self._make_plan()
+        return self._plan[int(self.world.slot) - self._plan_start].copy()
+
+
 def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
     """A short cycle through the points (indices, each once), by networkx's Christofides."""
     n = xy_m.shape[0]
@@ -315,8 +442,11 @@ def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
 
 #: Every heuristic, by its ``name`` (what ``agent.algorithm`` and ``eval.baselines`` accept).
 HEURISTICS: dict[str, type[_Controller]] = {
-    c.name: c for c in (RandomController, HoverController, GreedyController, TourController)}
+    c.name: c for c in (RandomController, HoverController, GreedyController, TourController,
+                        TriageController, OracleController)}
 HEURISTIC_NAMES: tuple[str, ...] = tuple(HEURISTICS)
+#: How tables name each heuristic (the privileged one says so).
+HEURISTIC_LABELS: dict[str, str] = {n: getattr(c, "label", n) for n, c in HEURISTICS.items()}
 
 
 def make_heuristic(name: str, core: Any, seed: int = 0, **kwargs: Any) -> _Controller:

@@ -8,6 +8,8 @@ only here; ``reward`` and ``metrics`` read the ``SlotOutcome`` it returns.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from multiswipt import links, slot_kernel, streams
@@ -16,6 +18,10 @@ from multiswipt.actions import ActionMode, motion_from_action
 from multiswipt.config import PhysicsConfig
 from multiswipt.links import L_OFFLOAD_J, LinkTable
 from multiswipt.outcome import UAV_FIELDS, SlotOutcome
+
+#: Arrays with a leading UAV axis (besides the task plan, whose UAV axis is the second).
+_ROW_ARRAYS = ("regions_m", "starts_m", "cluster_ids", "index", "mask", "terminal_xy_m", "weights",
+               "initial_battery_j", "position_m", "battery_j", "_region_lo", "_region_hi", "_txy")
 
 
 class World:
@@ -98,6 +104,8 @@ class World:
         # Offloading energy grows with distance, so its worst case inside the service radius
         # tells which terminals can afford to offload without evaluating every link.
         self.max_offload_j = float(self.link_table.values[L_OFFLOAD_J, -1])
+        #: offloading energy at the best link (straight below the UAV)
+        self.best_offload_j = float(self.link_figures(np.zeros(1))[L_OFFLOAD_J, 0])
         self._region_lo = self.regions_m[:, :2].copy()
         self._region_hi = self.regions_m[:, 2:].copy()
         self._flat_base = np.arange(self.n_uavs) * self.width
@@ -118,6 +126,43 @@ class World:
     def link_figures(self, dist_m: np.ndarray) -> np.ndarray:
         """``links.LINK_FIELDS`` at distances within the service radius (table or exact)."""
         return links.link_figures(self.physics, dist_m) if self.exact_links else self.link_table(dist_m)
+
+    def can_pay_offload(self, battery_j: np.ndarray, dist_m: np.ndarray | None = None) -> np.ndarray:
+        """Whether a terminal can pay for its offload (eq. (14) with the reserve delta_e):
+        E_i - (E_min + delta_e) above E_i_tran at ``dist_m`` (clipped to the service radius), or at
+        the best link (straight below the UAV) when ``dist_m`` is None. The slot's own test."""
+        p = self.physics
+        budget_j = np.asarray(battery_j, dtype=float) - (p.battery_min_j + p.reserve_j)
+        if dist_m is None:
+            return self.best_offload_j < budget_j
+        offload_j = self.link_figures(np.minimum(dist_m, self.serve_radius_m))[L_OFFLOAD_J]
+        return offload_j < budget_j
+
+    # -- copies for planning -----------------------------------------------------------------
+    def take(self, rows: np.ndarray) -> World:
+        """A world of the UAV rows ``rows`` of this one (repeats allowed), in its current state.
+
+        Row r of the copy is row ``rows[r]`` here: same terminals, region, cluster id (so the same
+        task arrivals) and state, and it steps exactly as that row would (rows never interact).
+        A planner steps such copies to try several moves of one UAV at once.
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        new = copy.copy(self)
+        for name in _ROW_ARRAYS:
+            setattr(new, name, np.ascontiguousarray(getattr(self, name)[rows]))
+        new._task_plan = np.ascontiguousarray(self._task_plan[:, rows])
+        new.tasks = new._task_plan[min(self.slot, self.physics.horizon_slots)]
+        new.n_uavs = rows.size
+        new._flat_base = np.arange(new.n_uavs) * self.width
+        return new
+
+    def set_state(self, slot: int, position_m: np.ndarray, battery_j: np.ndarray) -> None:
+        """Put every UAV at ``position_m`` (N, 2) with batteries ``battery_j`` (N, M) at ``slot``
+        of the current episode (its task arrivals are kept)."""
+        self.slot = int(slot)
+        self.position_m = np.array(position_m, dtype=float).reshape(self.n_uavs, 2)
+        self.battery_j = np.array(battery_j, dtype=float).reshape(self.n_uavs, self.width)
+        self.tasks = self._task_plan[min(self.slot, self.physics.horizon_slots)]
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, episode_key: int) -> None:
@@ -200,8 +245,7 @@ class World:
         tight = servable & (budget_j <= self.max_offload_j)
         if tight.any():
             # Rare: a terminal near its reserve; check its own offloading energy.
-            offload_all = self.link_figures(np.minimum(dist, self.serve_radius_m))[L_OFFLOAD_J]
-            servable &= ~tight | (offload_all < budget_j)
+            servable &= ~tight | self.can_pay_offload(battery, dist)
         pick = np.where(servable, dist, np.inf).argmin(axis=1)
         flat = self._flat_base + pick
         served = servable.ravel()[flat]

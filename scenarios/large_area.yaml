@@ -54,4 +54,4 @@ train:
 eval:
   episodes: 10               # fixed seeds 10000 .. 10009, the same for the policy and baselines
   seed: 10000
-  baselines: [random, hover, greedy, tour]
+  baselines: [random, hover, greedy, tour, triage, oracle]

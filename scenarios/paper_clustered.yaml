@@ -43,4 +43,4 @@ train:
 eval:
   episodes: 10
   seed: 10000
-  baselines: [random, hover, greedy, tour]
+  baselines: [random, hover, greedy, tour, triage, oracle]

@@ -70,3 +70,19 @@ def test_act_and_predict_per_agent(trained) -> None:
     else:
         with pytest.raises(KeyError, match="acts for every agent"):
             fleet.act(one)
+
+
+def test_a_loaded_fleet_acts_on_the_runs_torch_threads(trained) -> None:
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        multiswipt.load(trained.run_dir)  # the run's train.torch_threads: 1
+        assert torch.get_num_threads() == 1
+        multiswipt.load(trained.run_dir, torch_threads=2)
+        assert torch.get_num_threads() == 2
+        with pytest.raises(Exception, match="torch_threads: 0 is not a thread count"):
+            multiswipt.load(trained.run_dir, torch_threads=0)
+    finally:
+        torch.set_num_threads(before)

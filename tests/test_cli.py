@@ -165,6 +165,48 @@ def test_evaluate_cross_and_render(matrix) -> None:
     assert len(list((folder / "frames").iterdir())) == 6  # reset + 5 slots
 
 
+def test_a_run_reads_as_a_share_of_the_oracle(tiny_yaml, tmp_path) -> None:
+    proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--set", "agent.algorithm=greedy",
+                      "--set", "eval.baselines=[triage,oracle]", "--set", "eval.oracle.beam_width=2",
+                      check=True)
+    assert "share of oracle (knows arrivals): return" in proc.stdout
+    run = next(tmp_path.iterdir())
+    m = _metrics(run)
+    fleet, oracle = m["eval"]["policy"]["fleet"], m["eval"]["baselines"]["oracle"]["fleet"]
+    assert m["margins"]["oracle"]["return_share_pct"] == pytest.approx(
+        100 * fleet["return"] / oracle["return"])
+    assert m["margins"]["triage"]["return"] == pytest.approx(
+        fleet["return"] - m["eval"]["baselines"]["triage"]["fleet"]["return"])
+    assert "return_pct_of_oracle" in (run / "clusters.csv").read_text().splitlines()[0]
+    timing = json.loads((run / "timing.json").read_text())
+    assert timing["plan_s"]["oracle"]["n_uavs"] == 2
+    log = (run / "run.log").read_text()
+    assert "oracle (knows arrivals)" in log and "oracle planning:" in log
+
+
+def test_evaluate_adds_the_bounding_rules_to_an_old_run(reference) -> None:
+    # The tiny run evaluated only random and hover; --baselines adds triage and the oracle.
+    ev = multiswipt("evaluate", reference, "--episodes", "1", "--baselines", "triage,oracle",
+                    "--threads", "1", check=True)
+    assert "share of oracle (knows arrivals): return" in ev.stdout
+    assert "vs triage: return" in ev.stdout and "oracle planning:" in ev.stdout
+    folder = Path(ev.stdout.strip().splitlines()[-1].removeprefix("evaluation folder: "))
+    result = json.loads((folder / "evaluation.json").read_text())
+    assert list(result["baselines"]) == ["random", "hover", "triage", "oracle"]
+    policy, oracle = result["policy"]["fleet"], result["baselines"]["oracle"]["fleet"]
+    share = result["margins"]["oracle"]
+    assert share["return_share_pct"] == pytest.approx(100 * policy["return"] / oracle["return"])
+    assert share["mean_energy_uj_share_pct"] == pytest.approx(
+        100 * policy["mean_energy_uj"] / oracle["mean_energy_uj"])
+    assert oracle["return"] >= result["baselines"]["triage"]["fleet"]["return"]
+    header = (folder / "clusters.csv").read_text().splitlines()[0].split(",")
+    assert {"return_pct_of_oracle", "mean_energy_uj_pct_of_oracle", "return_vs_triage"} <= set(header)
+    timing = json.loads((folder / "timing.json").read_text())
+    assert timing["plan_s"]["oracle"]["episodes"] == 1 and "plan_s" not in result["baselines"]["oracle"]
+    _one_line_error(multiswipt("evaluate", reference, "--baselines", "triage,optimal"),
+                    "--baselines: unknown baseline 'optimal'")
+
+
 def _one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> None:
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     lines = proc.stderr.strip().splitlines()

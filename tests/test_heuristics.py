@@ -50,11 +50,12 @@ def run_episode(env, controller, seed):
 
 
 def test_registry_and_factory(fleet):
-    assert tuple(HEURISTICS) == HEURISTIC_NAMES == ("random", "hover", "greedy", "tour")
+    assert tuple(HEURISTICS) == HEURISTIC_NAMES == ("random", "hover", "greedy", "tour", "triage",
+                                                    "oracle")
     for name in HEURISTIC_NAMES:
         assert isinstance(make_heuristic(name, fleet.core, seed=1), HEURISTICS[name])
     with pytest.raises(ValueError, match=r"agent.algorithm: unknown heuristic 'x' "
-                                         r"\(choose from random, hover, greedy, tour\)"):
+                                         r"\(choose from random, hover, greedy, tour, triage, oracle\)"):
         make_heuristic("x", fleet.core)
 
 

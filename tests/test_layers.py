@@ -18,7 +18,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("core", ("multiswipt.yaml_safe", "multiswipt.config", "multiswipt.streams", "multiswipt.layout",
               "multiswipt.clustering", "multiswipt.network", "multiswipt.outcome", "multiswipt.links",
               "multiswipt.world", "multiswipt.slot_kernel", "multiswipt.reward", "multiswipt.metrics",
-              "multiswipt.heuristics")),
+              "multiswipt.heuristics", "multiswipt.planner")),
     ("envs", ("multiswipt.envs", "multiswipt.inspect")),
     ("orchestration", ("multiswipt.orchestration",)),
     ("entry", ("multiswipt.cli", "multiswipt.api", "multiswipt.__main__")),

@@ -23,7 +23,7 @@ layout: {{kind: poisson, area_m: [-15, -15, 15, 15], n_terminals: 8, min_spacing
 fleet: {{n_uavs: 2}}
 observation: {{mode: rich}}
 train: {{reset_seed: 0}}
-eval: {{episodes: 2, baselines: [random, hover]}}
+eval: {{episodes: 2, baselines: [random, hover, triage, oracle], oracle: {{beam_width: 2}}}}
 """
 
 STUDY = """\
@@ -274,7 +274,8 @@ def test_report_sets_the_learners_against_the_best_rule(study):
     out = study["out"]
     cells = read_csv(out / "cells.csv")
     rules = {r["algorithm"]: float(r["mean"]) for r in read_csv(out / "summary.csv")
-             if (r["scenario"], r["figure"], r["kind"]) == ("tiny_b", "return", "heuristic")}
+             if (r["scenario"], r["figure"], r["kind"]) == ("tiny_b", "return", "heuristic")
+             and r["algorithm"] != "oracle"}  # a bound, not a rule anyone could fly
     best = max(rules, key=rules.get)
     above = sum(float(r["return"]) > rules[best] for r in cells if r["scenario"] == "tiny_b")
     report = (out / "report.md").read_text()
@@ -282,6 +283,27 @@ def test_report_sets_the_learners_against_the_best_rule(study):
     line = next(x for x in report.splitlines() if x.startswith("| tiny_b | return | "))
     assert f"| {best} {rules[best]:.1f} |" in line or f"| {best} {rules[best]:.3f} |" in line
     assert line.endswith(f"| {above} of 4 |")
+
+
+def test_report_reads_every_configuration_against_triage_and_the_oracle(study):
+    from multiswipt.orchestration.run_dir import read_csv
+
+    out = study["out"]
+    refs = {(r["algorithm"], r["figure"]): float(r["mean"]) for r in read_csv(out / "summary.csv")
+            if r["scenario"] == "tiny_a" and r["kind"] == "heuristic"}
+    ret = [float(r["return"]) for r in read_csv(out / "cells.csv")
+           if (r["scenario"], r["algorithm"]) == ("tiny_a", "sac")]
+    mean = float(np.mean(ret))
+    report = (out / "report.md").read_text()
+    assert "## Learners against `triage` and the `oracle`" in report
+    line = next(x for x in report.splitlines() if x.startswith("| tiny_a | sac | "))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[3] == f"{mean:.1f}"
+    assert cells[4] == f"{100 * mean / refs[('oracle', 'return')]:.1f} %"
+    assert cells[5] == f"{mean - refs[('triage', 'return')]:+.1f}"
+    assert cells[6] == f"{sum(v > refs[('triage', 'return')] for v in ret)} of {len(ret)}"
+    assert refs[("oracle", "return")] >= refs[("triage", "return")]
+    assert "| tiny_a | *oracle (knows arrivals)* | - | " in report
 
 
 def test_floor_cells_count_emptied_networks_only():

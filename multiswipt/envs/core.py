@@ -12,7 +12,6 @@ import numpy as np
 from gymnasium import spaces
 
 from multiswipt.config import Scenario
-from multiswipt.links import L_OFFLOAD_J
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
 from multiswipt.outcome import ROW, UAV_FIELDS, SlotOutcome
@@ -82,9 +81,8 @@ class FleetCore:
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         p = scenario.physics
-        best_offload_j = float(self.world.link_figures(np.zeros(1))[L_OFFLOAD_J, 0])
         #: a terminal below this battery cannot pay for an offload even at the best link
-        self.alive_j = p.battery_min_j + p.reserve_j + best_offload_j
+        self.alive_j = p.battery_min_j + p.reserve_j + self.world.best_offload_j
         self.metrics = self._new_metrics()
         self._index_ext = np.concatenate([self.world.index, np.full((self.n_uavs, 1), -1)], axis=1).ravel()
         self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
@@ -157,6 +155,10 @@ class FleetCore:
         self.metrics = self._new_metrics()
         self.last_outcome = None
         return self.observations()
+
+    def slot_reward(self, outcome: SlotOutcome) -> np.ndarray:
+        """(N,) reward of each row of a slot's outcome (of this world or of a planning copy)."""
+        return reward_terms(outcome, self.scenario.reward).stacked[T_TOTAL]
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
         """Apply (N, 2) actions; returns (observations, rewards, truncated, info table (N, K))."""

@@ -20,8 +20,9 @@ from multiswipt.orchestration.evaluation import (
     evaluate_baselines,
     evaluate_controller,
     margins,
+    pop_plan_times,
 )
-from multiswipt.orchestration.policies import policy_factory
+from multiswipt.orchestration.policies import policy_factory, with_torch_threads
 from multiswipt.orchestration.run import make_jobs
 from multiswipt.orchestration.run_dir import (
     UserError,
@@ -97,28 +98,37 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
 
 
 def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool = False,
-                 render: bool = False, console=None, paper: bool = False) -> Path:
+                 render: bool = False, console=None, paper: bool = False,
+                 baselines: list[str] | None = None, torch_threads: int | None = None) -> Path:
     """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder.
 
     ``paper``: also write ``paper.csv`` (and print it): our figures beside the paper's Fig. 8
-    row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode."""
+    row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode.
+    ``baselines``: rules evaluated besides the run's own ``eval.baselines`` (e.g. ``triage`` and
+    ``oracle`` for a run made before they existed). ``torch_threads``: instead of the run's
+    ``train.torch_threads``."""
     from multiswipt.orchestration import report
 
     run_dir, scenario = open_run(run_dir)
+    scenario = with_evaluation(scenario, baselines, torch_threads)
     network = build_network(scenario)
     jobs = make_jobs(scenario, run_dir, network)
     _check_checkpoints(run_dir, jobs)
     seeds = (scenario.eval.seed_list if episodes is None
              else [scenario.eval.seed + k for k in range(episodes)])
     factory = policy_factory(scenario, network, run_dir, jobs)
+    t0 = time.perf_counter()
     policy = evaluate_controller(scenario, network, factory, seeds)
-    baselines = evaluate_baselines(scenario, network, seeds)
+    policy_s = time.perf_counter() - t0
+    found = evaluate_baselines(scenario, network, seeds)
+    timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
     result: dict[str, Any] = {"run": run_dir.name, "seeds": seeds, "policy": policy,
-                              "baselines": baselines, "margins": margins(policy["fleet"], baselines)}
-    write_csv(out / "clusters.csv", cluster_table(policy, baselines, {}))
+                              "baselines": found, "margins": margins(policy["fleet"], found)}
+    write_csv(out / "clusters.csv", cluster_table(policy, found, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
     if cross:
+        t_cross = time.perf_counter()
         mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)
         for key, mat in mats.items():
             rows = [{"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
@@ -127,6 +137,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
             report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png",
                            CROSS_UNITS[key])
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
+        timing["cross_s"] = time.perf_counter() - t_cross
     if render:
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
     paper_rows_ = None
@@ -141,8 +152,9 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
         write_csv(out / "paper.csv", paper_rows_)
         result["paper"] = paper_rows_
     write_json(out / "evaluation.json", result)
+    write_json(out / "timing.json", timing)
     if console is not None:
-        _print(console, scenario, policy, baselines, result.get("cross"), labels, out)
+        _print(console, scenario, policy, found, result, labels, out, timing)
         if paper_rows_ is not None:
             from multiswipt.orchestration.paper_table import print_paper_table
 
@@ -150,18 +162,40 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     return out
 
 
-def _print(console, scenario, policy, baselines, cross, labels, out: Path) -> None:
-    from multiswipt.orchestration.tables import fitted_table
+def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | None):
+    """The run's scenario with ``baselines`` added to its own (in order, each once) and torch on
+    ``torch_threads``; names are checked as the schema checks ``eval.baselines``."""
+    from multiswipt.config import HEURISTICS
+
+    ev = scenario.eval
+    if baselines:
+        bad = [b for b in baselines if b not in HEURISTICS]
+        if bad:
+            raise UserError(f"--baselines: unknown baseline {bad[0]!r} (choose from {', '.join(HEURISTICS)})")
+        ev = ev.model_copy(update={"baselines": list(dict.fromkeys([*ev.baselines, *baselines]))})
+    return with_torch_threads(scenario.model_copy(update={"eval": ev}), torch_threads)
+
+
+def _print(console, scenario, policy, baselines, result, labels, out: Path, timing) -> None:
+    from multiswipt.heuristics import HEURISTIC_LABELS
+    from multiswipt.orchestration.tables import fitted_table, margin_lines
+
+    def of(b, c):
+        return next(x for x in b["clusters"] if x["cluster"] == c["cluster"])
 
     rows = [(str(c["cluster"]), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
-             *[f"{next(x for x in b['clusters'] if x['cluster'] == c['cluster'])['return']:.1f}"
-               for b in baselines.values()]) for c in policy["clusters"]]
+             *[f"{of(b, c)['return']:.1f}" for b in baselines.values()]) for c in policy["clusters"]]
     console.print(fitted_table(console, f"{scenario.name}: {scenario.agent.algorithm} per cluster",
                                ("cluster", "terminals", "return", "mean uJ",
-                                *[f"{b} return" for b in baselines]), rows, keep=3))
+                                *[f"{HEURISTIC_LABELS.get(b, b)} return" for b in baselines]),
+                               rows, keep=3))
+    for line in margin_lines(result["margins"], timing):
+        console.print(line)
+    cross = result.get("cross")
     if cross is not None:
         rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]
         console.print(fitted_table(console, "cross evaluation: return (row: policy of cluster, "
                                    "column: cluster)", ("policy", *labels), rows))
+        console.print(f"cross evaluation: {timing['cross_s']:.1f} s on "
+                      f"{scenario.train.torch_threads} torch thread(s)")
     console.print(f"evaluation folder: {out}")
-

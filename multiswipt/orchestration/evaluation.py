@@ -102,7 +102,18 @@ def evaluate_controller(scenario: Scenario, network: Network, make_controller: C
     out = summarise(network, core.cluster_ids.tolist(), raw)
     if keep_trails:
         out["trails"], out["batteries"] = raw["trails"], raw["batteries"]
+    planned = getattr(ctrl, "plan_seconds", None)
+    if planned:
+        # Wall time, so kept apart (``pop_plan_times``) from the reproducible figures.
+        per_episode = float(np.sum(planned)) / len(seeds)
+        out["plan_s"] = {"per_episode": per_episode, "per_uav_episode": per_episode / core.n_uavs,
+                         "episodes": len(seeds), "n_uavs": int(core.n_uavs)}
     return out
+
+
+def pop_plan_times(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Take the planning times out of evaluation results (by name): what timing.json keeps."""
+    return {name: r.pop("plan_s") for name, r in results.items() if "plan_s" in r}
 
 
 def heuristic_factory(name: str, seed: int) -> Callable[[Any], Any]:
@@ -123,10 +134,21 @@ def evaluate_baselines(scenario: Scenario, network: Network, seeds: list[int],
 
 #: Figures compared against the baselines (summary, clusters.csv, margins).
 COMPARED = ("return", "mean_energy_uj", "final_energy_uj", "jain")
+#: Figures also given as a share of a baseline (of the upper reference, ``BOUND``, above all).
+SHARED = ("return", "mean_energy_uj")
+#: The upper reference every learner is read against, and the rule it must beat.
+BOUND = "oracle"
+RULE = "triage"
+
+
+def share_pct(value: float, of: float) -> float | None:
+    """``value`` as a percentage of ``of`` (None when ``of`` is 0)."""
+    return 100.0 * value / of if abs(of) > 1e-12 else None
 
 
 def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Policy minus baseline, fleet-wide, for each compared figure (and in percent)."""
+    """Policy minus baseline, fleet-wide, for each compared figure (and in percent of the
+    baseline), and the policy's return and mean battery as a share of the baseline's."""
     out: dict[str, Any] = {}
     for name, res in baselines.items():
         b = res["fleet"]
@@ -135,6 +157,8 @@ def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]
             diff = policy_fleet[k] - b[k]
             d[k] = diff
             d[f"{k}_pct"] = 100.0 * diff / abs(b[k]) if abs(b[k]) > 1e-12 else None
+        for k in SHARED:
+            d[f"{k}_share_pct"] = share_pct(policy_fleet[k], b[k])
         out[name] = d
     return out
 
@@ -167,5 +191,8 @@ def cluster_table(policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
                 row[f"{name}_{key}"] = b[key]
                 if c is not None:
                     row[f"{key}_vs_{name}"] = c[key] - b[key]
+            if name == BOUND and c is not None:
+                for key in SHARED:
+                    row[f"{key}_pct_of_{name}"] = share_pct(c[key], b[key])
         rows.append(row)
     return rows

@@ -101,6 +101,12 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
         "world": n * width * (horizon * 19.0 + 200.0),
         "evaluation": len(scenario.eval.seed_list) * horizon * n * 3 * 8.0 * (1 + len(scenario.eval.baselines)),
     }
+    if "oracle" in scenario.eval.baselines:
+        # Its planning world: a row per UAV, beam state and move, each with the episode's task
+        # arrivals and its terminals' state (``multiswipt.planner``), and the rollout's actions.
+        o = scenario.eval.oracle
+        rows = n * o.beam_width * (2 + width * len(o.speeds))
+        parts["oracle planning"] = rows * (width * (horizon + 1) * 1.0 + width * 56.0 + horizon * 8.0)
     if scenario.agent.learned and training:
         episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
         parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
@@ -117,6 +123,7 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
 
 #: The key a user changes to shrink each part.
 _PART_KEYS = {"world": "physics.horizon_slots", "evaluation": "eval.episodes",
+              "oracle planning": "eval.oracle.beam_width",
               "training curves": "train.steps", "replay buffer": "agent.hyperparameters.buffer_size",
               "rollout": "agent.hyperparameters.n_steps", "networks": "agent.hyperparameters"}
 

@@ -284,9 +284,32 @@ class _SubsetShared:
         pass
 
 
+def use_torch_threads(scenario: Scenario) -> None:
+    """Run torch on ``train.torch_threads`` threads in this process: every path that trains or
+    acts with a learned policy comes through here. (Left at torch's default, one thread per core,
+    an evaluation beside a training process can stall its OpenMP team several-fold.)"""
+    import torch
+
+    torch.set_num_threads(scenario.train.torch_threads)
+
+
+def with_torch_threads(scenario: Scenario, threads: int | None) -> Scenario:
+    """``scenario`` with ``train.torch_threads`` set to ``threads`` (checked as the schema does);
+    unchanged when ``threads`` is None."""
+    if threads is None:
+        return scenario
+    try:
+        train = type(scenario.train).model_validate({**scenario.train.model_dump(), "torch_threads": threads})
+    except ValueError:
+        raise UserError(f"torch_threads: {threads!r} is not a thread count in 1..1024") from None
+    return scenario.model_copy(update={"train": train})
+
+
 def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], obs_space,
                     action_space):
-    """A policy map restored from a checkpoint folder, with one-line errors."""
+    """A policy map restored from a checkpoint folder, with one-line errors; torch then runs on
+    the scenario's ``train.torch_threads``."""
+    use_torch_threads(scenario)
     pm = make_policy_map(scenario, agent_ids, obs_space, action_space, seed=0)
     return restore_policy_map(pm, directory)
 

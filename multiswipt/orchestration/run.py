@@ -39,6 +39,7 @@ from multiswipt.orchestration.evaluation import (
     evaluate_baselines,
     evaluate_controller,
     margins,
+    pop_plan_times,
 )
 from multiswipt.orchestration.policies import (
     check_agent,
@@ -165,7 +166,8 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
             for m in outcome.messages:
                 log.line(m)
             if outcome.metrics.get("eval"):
-                log.block(lambda c: summary_table(outcome.metrics, c, title="held-out evaluation"))
+                log.block(lambda c: summary_table(outcome.metrics, c, title="held-out evaluation",
+                                                  timing=outcome.timing))
                 log.block(lambda c: summary_table(outcome.metrics, c, key="eval_training_seed",
                                                   title="training episode (train.reset_seed)"))
             log.line(f"status: {outcome.status}; run folder: {run_dir}")
@@ -295,8 +297,10 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
                if not failed else {"clusters": [], "fleet": None})
         on_training_seed = {"seeds": train_seeds, "policy": own,
                             "baselines": evaluate_baselines(scenario, network, train_seeds)}
+        pop_plan_times(on_training_seed["baselines"])
     eval_s = time.perf_counter() - t_eval
     timing["eval_s"] = eval_s
+    timing["plan_s"] = pop_plan_times(baselines)
 
     metrics = dict(base)
     metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")

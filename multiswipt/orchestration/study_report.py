@@ -28,9 +28,12 @@ from typing import Any
 
 import numpy as np
 
+from multiswipt.heuristics import HEURISTIC_LABELS
 from multiswipt.metrics import FIGURES
+from multiswipt.orchestration.evaluation import BOUND
 from multiswipt.orchestration.paper_table import PAPER_FIG8
 from multiswipt.orchestration.run_dir import read_csv, read_json, write_csv
+from multiswipt.orchestration.study_bounds import bounds_section
 
 BOOTSTRAP_SEED = 2025
 BOOTSTRAP_RESAMPLES = 10_000
@@ -380,7 +383,7 @@ def _curves(out: Path, rows: list[dict[str, Any]], scenario: str, label: str
     return got
 
 
-_HEURISTIC_LINES = (":", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))
+_HEURISTIC_LINES = (":", "--", "-.", (0, (6, 2, 1, 2, 1, 2)), (0, (1, 4)), (0, (8, 3)))
 
 
 def _heuristic_style(j: int) -> dict[str, Any]:
@@ -416,7 +419,8 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
     ref = baselines.get("training_episode") or baselines
     where = "training episode" if baselines.get("training_episode") else "evaluation seeds"
     for j, (h, res) in enumerate(ref.get("baselines", {}).items()):
-        ax.axhline(res["fleet"]["return"], label=f"{h} ({where})", **_heuristic_style(j))
+        ax.axhline(res["fleet"]["return"], label=f"{HEURISTIC_LABELS.get(h, h)} ({where})",
+                   **_heuristic_style(j))
     ax.set_xlabel("training episode")
     ax.set_ylabel("fleet return per episode (reward units)")
     ax.set_title(f"{scenario}: training return, mean over seeds with 95 % t-band")
@@ -470,7 +474,7 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
                        and r["kind"] == "heuristic" and r["figure"] == ours})
         for j, h in enumerate(heur):
             v = look[(h, ours)]["mean"] * scale
-            ax.axhline(v, label=h, **_heuristic_style(j))
+            ax.axhline(v, label=HEURISTIC_LABELS.get(h, h), **_heuristic_style(j))
         ax.set_xticks(x)
         ax.set_xticklabels(labels, rotation=35, ha="right", fontsize=8)
         ax.set_ylabel(ylabel)
@@ -596,8 +600,10 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
     body = []
     for name in study.scenarios:
         for figure, label in (("return", "return"), ("final_energy_uj", "final energy (uJ)")):
+            # The deployable rules: the oracle knows the future, so it is a bound, not a rule.
             rules = {r["algorithm"]: float(r["mean"]) for r in summary if r["scenario"] == name
-                     and r["kind"] == "heuristic" and r["figure"] == figure}
+                     and r["kind"] == "heuristic" and r["figure"] == figure
+                     and r["algorithm"] != BOUND}
             learned = {a: look[(name, a, figure)] for a in study.spec.algorithms
                        if look.get((name, a, figure), {}).get("n")}
             if not rules or not learned:
@@ -688,6 +694,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
         lines.append("")
         lines += _floor_note(c, rows)
     lines += rules_section(study, rows, summary)
+    lines += bounds_section(study, rows, summary)
     lines += _agree_note(study, rows)
     if extras:
         lines += ["## Other comparisons (ablations and the study's own pairs)" if claims
@@ -736,7 +743,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
             g = {k: look.get((name, h, k), {}).get("mean") for k in
                  ("return", "final_energy_uj", "final_jain", "alive_share", "energy_total_j")}
             e = None if g["energy_total_j"] is None else g["energy_total_j"] / n_uavs
-            lines.append(f"| *{h}* (heuristic) | - | {_fmt(g['return'])} | {_fmt(g['final_energy_uj'])} | "
+            lines.append(f"| *{HEURISTIC_LABELS.get(h, h)}* (heuristic) | - | {_fmt(g['return'])} | {_fmt(g['final_energy_uj'])} | "
                          f"{_fmt(g['final_jain'])} | {_fmt(g['alive_share'])} | {_fmt(e)} |"
                          + (" - | - | - |" if extra else ""))
         lines.append("")

@@ -31,16 +31,19 @@ def fitted_table(console, title: str, headers: Sequence[str], rows: Sequence[Seq
 
 
 def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
-                  key: str = "eval") -> None:
+                  key: str = "eval", timing: dict[str, Any] | None = None) -> None:
     """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
-    for the held-out evaluation, the margins."""
+    for the held-out evaluation, the margins over every rule, the share of the upper reference
+    (``oracle``) and, from ``timing``, how long the oracle planned."""
+    from multiswipt.heuristics import HEURISTIC_LABELS
+
     ev = metrics.get(key)
     if not ev:
         return
     named = []
     if ev["policy"]["fleet"] is not None:
         named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
-    named += list((n, r["fleet"]) for n, r in ev["baselines"].items())
+    named += list((HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items())
     rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
              f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
              f"{f['tasks_dropped']:.0f}") for name, f in named]
@@ -50,13 +53,38 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
         ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
     if key != "eval":
         return
-    # Every baseline: the learned fleet's claim is to beat each rule on both figures.
-    for name, m in (metrics.get("margins") or {}).items():
+    for line in margin_lines(metrics.get("margins") or {}, timing):
+        console.print(line)
+
+
+def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) -> list[str]:
+    """The policy against every rule (the claim is to beat each on both figures), its share of
+    the upper reference (``oracle``) and, from ``timing``, how long the oracle planned."""
+    from multiswipt.heuristics import HEURISTIC_LABELS
+    from multiswipt.orchestration.evaluation import BOUND
+
+    lines = []
+    for name, m in margins.items():
+        if name == BOUND:
+            continue
         r, e = m["return"], m["mean_energy_uj"]
         rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
         ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
         verdict = "beats" if r > 0 and e > 0 else "does not beat"
-        console.print(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
+        lines.append(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
+    if BOUND in margins:
+        m = margins[BOUND]
+        lines.append(f"share of {HEURISTIC_LABELS[BOUND]}: return {_pct(m.get('return_share_pct'))}, "
+                     f"mean battery {_pct(m.get('mean_energy_uj_share_pct'))}")
+    planned = (timing or {}).get("plan_s", {}).get(BOUND)
+    if planned:
+        lines.append(f"{BOUND} planning: {planned['per_episode']:.2f} s per episode, "
+                     f"{planned['per_uav_episode']:.3f} s per UAV and episode")
+    return lines
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f} %"
 
 
 def _seed_range(seeds: list[int]) -> str:

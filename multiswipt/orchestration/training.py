@@ -138,12 +138,6 @@ class JobResult:
     traceback: str = ""             # a failed Ray task: Ray's report of it (for run.log)
 
 
-def _set_threads(scenario: Scenario) -> None:
-    import torch
-
-    torch.set_num_threads(scenario.train.torch_threads)
-
-
 def _seed_globals(seed: int) -> None:
     import torch
 
@@ -189,9 +183,9 @@ class Trainer:
                  stop: StopFlag | None = None, tb_dir: str | None = None,
                  on_rows: RowsCallback | None = None) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
-        from multiswipt.orchestration.policies import make_policy_map
+        from multiswipt.orchestration.policies import make_policy_map, use_torch_threads
 
-        _set_threads(scenario)
+        use_torch_threads(scenario)
         _seed_globals(job.seed)
         self.scenario = scenario
         self.network = network

@@ -1,3 +1,3 @@
-# expect: eval.baselines: unknown baseline 'oracle'
+# expect: eval.baselines: unknown baseline 'optimal'
 eval:
-  baselines: [greedy, oracle]
+  baselines: [greedy, optimal]
