@@ -51,6 +51,8 @@ def main() -> None:
     ap.add_argument("--scenarios", default=",".join(f"scenarios/{s}.yaml" for s in SCENARIOS))
     ap.add_argument("--layout-seeds", default="", help="large_area on these layout seeds too")
     ap.add_argument("--widths", default="1,2,4,8,16,32")
+    ap.add_argument("--speeds", default="", help="the width sweep's speeds, e.g. max or max,economy "
+                    "(default: the scenario's eval.oracle.speeds)")
     ap.add_argument("--moves", action="store_true", help="also compare the move sets")
     args = ap.parse_args()
     import torch
@@ -73,9 +75,11 @@ def main() -> None:
             print(f"| {rule} | {f['return']:.1f} | {f['mean_energy_uj']:.1f} | "
                   f"{f['final_energy_uj']:.1f} | - | - |", flush=True)
         cfg = sc.eval.oracle
+        speeds = [s if s in ("max", "economy") else float(s) for s in args.speeds.split(",") if s]
+        speeds = speeds or list(cfg.speeds)
         for w in widths:
-            r = oracle_row(sc, network, seeds, w, cfg.hover, list(cfg.speeds))
-            print(f"| oracle, beam {w} | {r['return']:.1f} | {r['mean_uj']:.1f} | {r['final_uj']:.1f} "
+            r = oracle_row(sc, network, seeds, w, cfg.hover, speeds)
+            print(f"| oracle, beam {w}, speeds {'+'.join(map(str, speeds))} | {r['return']:.1f} | {r['mean_uj']:.1f} | {r['final_uj']:.1f} "
                   f"| {r['plan_s']:.3f} | {r['plan_uav_s']:.3f} |", flush=True)
         if args.moves:
             for label, hover, speeds in MOVE_SETS:

@@ -34,9 +34,9 @@ from multiswipt.actions import ActionMode, action_from_motion
 # ``step``, ``action_to_motion``), so it sits below the schema that lists it.
 World = Any
 #: The search's defaults (``eval.oracle``), chosen by the beam-width table of docs/BASELINES.md.
-DEFAULT_BEAM_WIDTH = 8
+DEFAULT_BEAM_WIDTH = 16
 MAX_BEAM_WIDTH = 64
-DEFAULT_SPEEDS: tuple[str, ...] = ("max", "economy")
+DEFAULT_SPEEDS: tuple[str, ...] = ("max",)
 #: Return differences below this (reward units) are ties.
 SCORE_RESOLUTION = 1e-3
 #: A rule that acts for every row of a world: ``rollout(world) -> (N, 2)`` float32 actions.

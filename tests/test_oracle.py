@@ -109,10 +109,11 @@ def test_oracle_replays_its_plan_and_earns_its_planned_return():
     env = fleet_v0.parallel_env(scenario=FLEET)
     env.reset(seed=3)
     core = env.core
-    moves = planner.MoveSet(speeds_mps=planner.speeds_of(core.world.physics, ["max", "economy"]))
-    actions, planned = planner.plan_episode(core.world, lambda w: triage_actions(w, core.action_mode),
-                                            core.slot_reward, core.action_mode, 8, moves)
     ctrl = make_heuristic("oracle", core)
+    assert (ctrl.beam_width, ctrl.speed_names) == (16, ["max"])  # the defaults, eval.oracle's
+    actions, planned = planner.plan_episode(core.world, lambda w: triage_actions(w, core.action_mode),
+                                            core.slot_reward, core.action_mode, ctrl.beam_width,
+                                            ctrl.moves)
     total, _ = episode(env, ctrl, 3)
     assert len(ctrl.plan_seconds) == 1  # planned once, at the first slot, then replayed
     assert total == pytest.approx(float(planned.sum()), rel=1e-12)
@@ -129,14 +130,13 @@ def test_oracle_plans_again_when_the_world_leaves_its_plan():
     assert len(ctrl.plan_seconds) == 2
 
 
-def _best_of_every_sequence(env, seed: int) -> float:
-    """The best return over every sequence of the oracle's moves (6 moves, 5 slots: 7776
-    sequences, all stepped at once as rows of one world)."""
+def _best_of_every_sequence(env, seed: int, moves: planner.MoveSet) -> float:
+    """The best return over every sequence of the oracle's moves (with two speeds, 6 moves over 5
+    slots: 7776 sequences, all stepped at once as rows of one world)."""
     env.reset(seed=seed)
     core = env.core
     w = core.world
     mode = core.action_mode
-    moves = planner.MoveSet(speeds_mps=planner.speeds_of(w.physics, ["max", "economy"]))
     horizon = w.physics.horizon_slots
     seqs = np.array(list(itertools.product(range(moves.count(w.width)), repeat=horizon)))
     rows = np.arange(len(seqs))
@@ -152,8 +152,9 @@ def _best_of_every_sequence(env, seed: int) -> float:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_oracle_finds_the_best_sequence_of_a_two_terminal_toy(seed):
     env = fleet_v0.parallel_env(scenario=TOY)
-    best = _best_of_every_sequence(env, seed)
-    ret_o, _ = episode(env, make_heuristic("oracle", env.core), seed)
+    oracle = make_heuristic("oracle", env.core, speeds=["max", "economy"])
+    best = _best_of_every_sequence(env, seed, oracle.moves)
+    ret_o, _ = episode(env, oracle, seed)
     ret_t, _ = episode(env, make_heuristic("triage", env.core), seed)
     assert ret_t < best - 10.0  # the rule misses the best path: the search has work to do
     assert ret_o == pytest.approx(best, rel=1e-9)
