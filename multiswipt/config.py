@@ -298,7 +298,7 @@ class OracleConfig(_Section):
     beam_width: int = Field(planner.DEFAULT_BEAM_WIDTH, ge=1, le=planner.MAX_BEAM_WIDTH,
                             description="states kept per UAV and slot")
     hover: bool = Field(True, description="try hovering in place")
-    speeds: list[float | Literal["max", "economy"]] = Field(
+    speeds: list[float | str] = Field(
         default_factory=lambda: list(planner.DEFAULT_SPEEDS), min_length=0, max_length=4,
         description="cruise speeds of the fly-to-terminal moves: m/s, max (v_max) or economy "
                     "(the speed of least propulsion power)")
@@ -306,6 +306,9 @@ class OracleConfig(_Section):
     @model_validator(mode="after")
     def _check(self) -> OracleConfig:
         for v in self.speeds:
+            if isinstance(v, str) and v not in planner.SPEED_NAMES:
+                raise _field_error("speeds", f"{_shown(v)} is not a speed (a number of m/s, or one of "
+                                             f"{', '.join(planner.SPEED_NAMES)})")
             if not isinstance(v, str) and not 0 < v <= 1000:
                 raise _field_error("speeds", f"{v!r} m/s is not a speed in (0, 1000]")
         return self

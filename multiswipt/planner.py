@@ -37,6 +37,8 @@ World = Any
 DEFAULT_BEAM_WIDTH = 16
 MAX_BEAM_WIDTH = 64
 DEFAULT_SPEEDS: tuple[str, ...] = ("max",)
+#: Speeds by name: v_max, and the speed of least propulsion power.
+SPEED_NAMES = ("max", "economy")
 #: Return differences below this (reward units) are ties.
 SCORE_RESOLUTION = 1e-3
 #: A rule that acts for every row of a world: ``rollout(world) -> (N, 2)`` float32 actions.

@@ -306,6 +306,15 @@ OVERRIDES = {
                     ("eval.episodes: the run needs about", "evaluation")),
     "curves_memory": (Case(_run("train.steps=1000000000000", "physics.horizon_slots=1"), 2),
                       ("train.steps: the run needs about", "training curves")),
+    "oracle_memory": (Case(_run("eval.baselines=[oracle]", "eval.oracle.beam_width=64",
+                                "observation.max_terminals=100000"), 2),
+                      ("eval.oracle.beam_width: the run needs about", "oracle planning")),
+    "oracle_beam_0": (Case(_run("eval.oracle.beam_width=0"), 2), ("eval.oracle.beam_width",)),
+    "oracle_speed_text": (Case(_run("eval.oracle.speeds=[fast]"), 2),
+                          ("eval.oracle.speeds: 'fast' is not a speed (a number of m/s, or one of "
+                           "max, economy)",)),
+    "oracle_speed_negative": (Case(_run("eval.oracle.speeds=[-3]"), 2),
+                              ("eval.oracle.speeds: -3.0 m/s is not a speed in (0, 1000]",)),
 }
 
 PATHS = {
