@@ -122,6 +122,36 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
     assert (run / "metrics.json").read_text() == (reference / "metrics.json").read_text()
 
 
+def test_a_killed_run_reads_as_stopped_and_resumes(reference, tiny_yaml, tmp_path) -> None:
+    from multiswipt.orchestration.run_dir import STOPPED, RunLock, run_status
+
+    proc = popen("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "train.checkpoint_interval=10")
+    deadline = time.time() + 90
+    ckpt = None
+    while time.time() < deadline and proc.poll() is None:
+        found = list(tmp_path.glob("*/checkpoints/fleet/trainer.json"))
+        if found:
+            ckpt = found[0]
+            break
+        time.sleep(0.05)
+    assert ckpt is not None, "no checkpoint appeared"
+    run = ckpt.parents[2]
+    assert run_status(run) == "running"  # its process holds the lock
+    proc.kill()  # SIGKILL: no handler runs, run.json keeps saying "running"
+    proc.communicate(timeout=60)
+    assert json.loads((run / "run.json").read_text())["status"] == "running"
+    assert run_status(run) == STOPPED
+    lock = RunLock(run)  # a process working in it again: running
+    assert run_status(run) == "running"
+    lock.release()
+    ev = multiswipt("evaluate", run, "--episodes", "1", check=True)
+    assert f"run status: {STOPPED}" in ev.stdout
+    resumed = multiswipt("run", "--resume", run, check=True)
+    assert STOPPED in resumed.stderr + resumed.stdout
+    assert run_status(run) == "done"
+    assert (run / "metrics.json").read_text() == (reference / "metrics.json").read_text()
+
+
 def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
     # Both backends run the same jobs (train.jobs=2: one batched learner per cluster here); Ray
     # runs them in parallel. cluster_1's task fails on its first attempt: Ray retries it once,

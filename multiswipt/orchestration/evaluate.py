@@ -29,6 +29,7 @@ from multiswipt.orchestration.run_dir import (
     create_unique_dir,
     latest_dir,
     open_run,
+    run_status,
     write_csv,
     write_json,
 )
@@ -123,7 +124,8 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     found = evaluate_baselines(scenario, network, seeds)
     timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
-    result: dict[str, Any] = {"run": run_dir.name, "seeds": seeds, "policy": policy,
+    result: dict[str, Any] = {"run": run_dir.name, "run_status": run_status(run_dir),
+                              "seeds": seeds, "policy": policy,
                               "baselines": found, "margins": margins(policy["fleet"], found)}
     write_csv(out / "clusters.csv", cluster_table(policy, found, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
@@ -191,6 +193,8 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
                                rows, keep=3))
     for line in margin_lines(result["margins"], timing):
         console.print(line)
+    if result["run_status"] != "done":
+        console.print(f"run status: {result['run_status']} (its latest checkpoints were evaluated)")
     cross = result.get("cross")
     if cross is not None:
         rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]

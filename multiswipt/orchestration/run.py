@@ -48,6 +48,7 @@ from multiswipt.orchestration.policies import (
     policy_factory,
 )
 from multiswipt.orchestration.run_dir import (
+    STOPPED,
     RunLock,
     UserError,
     atomic_write_text,
@@ -58,6 +59,7 @@ from multiswipt.orchestration.run_dir import (
     read_json,
     reading_run,
     run_name,
+    run_status,
     set_active_run,
     write_csv,
     write_json,
@@ -382,7 +384,11 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     The folder is locked first (a second resume of it is refused), then what an interrupted
     write left behind is removed."""
     run_dir, scenario = open_run(run_dir)
+    before = run_status(run_dir)
     lock = RunLock(run_dir)
+    if before == STOPPED:
+        tell(f"{run_dir}: {STOPPED}: its process ended without recording it; resuming from its "
+             "last checkpoints", None, kwargs.get("console"), kwargs.get("quiet", False))
     try:
         info = read_json(run_dir / "run.json")
         if not isinstance(info, dict) or not isinstance(info.get("status"), str):

@@ -293,6 +293,39 @@ class RunLock:
             self.fd = -1
 
 
+#: What ``run_status`` calls a run whose ``run.json`` says running while no process holds its lock
+#: (its process was killed, e.g. ``kill -9``, before it could record its end).
+STOPPED = "stopped (no process holds it)"
+
+
+def run_status(run_dir: Path) -> str:
+    """A run folder's status: ``run.json``'s, read together with its lock, so that a run whose
+    process died without a word is ``STOPPED`` rather than "running"; "missing" without a
+    readable ``run.json``."""
+    import fcntl
+
+    try:
+        info = json.loads((Path(run_dir) / "run.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "missing"
+    status = info.get("status") if isinstance(info, dict) else None
+    if not isinstance(status, str):
+        return "missing"
+    if status != "running":
+        return status
+    try:
+        fd = os.open(Path(run_dir) / LOCK_FILE, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError:
+        return STOPPED  # never locked, or the lock file is gone: nobody is working in it
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return "running"  # a process holds the folder's lock
+    finally:
+        os.close(fd)
+    return STOPPED
+
+
 @contextlib.contextmanager
 def reading_run(run_dir: Path) -> Iterator[None]:
     """Hold a shared lock on ``run_dir`` while it is read (``continue_run`` copying it): refused

@@ -43,7 +43,13 @@ from multiswipt.config import (
     scenario_from_dict,
 )
 from multiswipt.orchestration import backends
-from multiswipt.orchestration.run_dir import UserError, atomic_write_text, read_json, write_json
+from multiswipt.orchestration.run_dir import (
+    UserError,
+    atomic_write_text,
+    read_json,
+    run_status,
+    write_json,
+)
 
 #: Where shipped scenarios live (a name in ``scenarios:`` is ``<name>.yaml`` here).
 SHIPPED_SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -320,11 +326,8 @@ def cell_run(root: Path) -> tuple[str, Path | None]:
     if not runs:
         return "missing", None
     run = runs[-1]
-    try:
-        status = str(read_json(run / "run.json").get("status", "running"))
-    except UserError:
-        status = "running"
-    return status, run
+    status = run_status(run)
+    return ("running" if status == "missing" else status), run
 
 
 def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
