@@ -306,6 +306,20 @@ def test_report_reads_every_configuration_against_triage_and_the_oracle(study):
     assert "| tiny_a | *oracle (knows arrivals)* | - | " in report
 
 
+def test_a_study_folder_takes_one_process_at_a_time(study):
+    from multiswipt.orchestration.run_dir import RunLock
+
+    lock = RunLock(study["out"], file=".lock", what="study folder")
+    try:
+        proc = multiswipt("study", study["where"] / "study.yaml", "--out", study["out"], "--report-only")
+    finally:
+        lock.release()
+    assert proc.returncode == 2
+    assert "another multiswipt process is using this study folder" in proc.stderr
+    # The lock goes with its process: the same command goes through once it is released.
+    multiswipt("study", study["where"] / "study.yaml", "--out", study["out"], "--report-only", check=True)
+
+
 def test_floor_cells_count_emptied_networks_only():
     from multiswipt.orchestration.study_report import floor_cells
 

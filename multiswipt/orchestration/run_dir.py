@@ -270,21 +270,23 @@ def mark_ended(run_dir: Path | None, status: str, reason: str) -> None:
 
 class RunLock:
     """An exclusive lock on a run folder (``run.lock``, ``flock``), so that two processes never
-    train into one folder; the kernel drops it when the process ends, however it ends."""
+    train into one folder; the kernel drops it when the process ends, however it ends. A study
+    folder takes the same lock on its own file (``file``, ``what``)."""
 
-    def __init__(self, run_dir: Path) -> None:
+    def __init__(self, run_dir: Path, file: str = LOCK_FILE, what: str = "run folder") -> None:
         import fcntl
 
-        self.path = Path(run_dir) / LOCK_FILE
+        self.path = Path(run_dir) / file
         try:
             self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as err:
-            raise UserError(f"{self.path}: cannot lock the run folder ({err.strerror or err})") from None
+            raise UserError(f"{self.path}: cannot lock the {what} ({err.strerror or err})") from None
         try:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             os.close(self.fd)
-            raise UserError(f"{run_dir}: another multiswipt process is using this run folder") from None
+            raise UserError(f"{run_dir}: another multiswipt process is using this {what}") from None
+        os.ftruncate(self.fd, 0)
         os.write(self.fd, f"{os.getpid()}\n".encode())
 
     def release(self) -> None:

@@ -551,25 +551,15 @@ def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
 
 @contextlib.contextmanager
 def _lock(out: Path):
-    """One study process per folder: ``.lock`` holds its pid (a dead process's lock is taken)."""
-    import os
+    """One study process per folder: an exclusive ``flock`` on ``.lock`` (the kernel drops it
+    when the process ends, however it ends; the file stays, ignored by git)."""
+    from multiswipt.orchestration.run_dir import RunLock
 
-    lock = out / ".lock"
-    if lock.exists():
-        try:
-            pid = int(lock.read_text().strip() or 0)
-            os.kill(pid, 0)
-        except PermissionError:
-            pass  # alive, another user's
-        except (ValueError, OSError):
-            pid = 0  # no such process: a stale lock
-        if pid and pid != os.getpid():
-            raise UserError(f"{out}: another study process (pid {pid}) is working on this folder")
-    lock.write_text(str(os.getpid()))
+    lock = RunLock(out, file=".lock", what="study folder")
     try:
         yield
     finally:
-        lock.unlink(missing_ok=True)
+        lock.release()
 
 
 def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: str,
