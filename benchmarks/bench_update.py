@@ -271,7 +271,8 @@ def bench_fleet(steps: int = 600) -> None:
 
     from multiswipt.config import load_scenario
     from multiswipt.network import build_network
-    from multiswipt.orchestration.training import Job, run_job
+    from multiswipt.orchestration.jobs import Job
+    from multiswipt.orchestration.training import run_job
 
     print(f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
           "per UAV, learning from step 60, wall seconds of training)")

@@ -67,7 +67,8 @@ class RunResults:
     def table(self, name: str) -> list[dict[str, str]]:
         """Rows of one of the run folder's CSV files (``curves``, ``clusters``, ``losses``,
         ``evals``, ``partition``) as dicts of strings, as ``csv.DictReader`` reads them."""
-        from multiswipt.orchestration.run_dir import UserError, read_csv
+        from multiswipt.orchestration.errors import UserError
+        from multiswipt.orchestration.run_dir import read_csv
 
         path = self.run_dir / f"{name}.csv"
         if not path.exists():
@@ -115,9 +116,10 @@ class Fleet:
     def __init__(self, run_dir: Path, torch_threads: int | None = None) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
         from multiswipt.network import build_network
+        from multiswipt.orchestration.errors import UserError
+        from multiswipt.orchestration.jobs import make_jobs
         from multiswipt.orchestration.policies import load_policy_map, with_torch_threads
-        from multiswipt.orchestration.run import make_jobs
-        from multiswipt.orchestration.run_dir import UserError, latest_dir, open_run
+        from multiswipt.orchestration.run_dir import latest_dir, open_run
 
         self.run_dir, scenario = open_run(run_dir)
         self.scenario = with_torch_threads(scenario, torch_threads)

@@ -79,8 +79,8 @@ def _os_error_line(err: OSError) -> str:
 def _guard(fn: Callable[[], int]) -> None:
     """Run a command body; every way it can end becomes one line and a documented exit status."""
     from multiswipt.config import ScenarioError
+    from multiswipt.orchestration.errors import UserError
     from multiswipt.orchestration.run_dir import (
-        UserError,
         active_run,
         log_traceback,
         mark_ended,
@@ -183,8 +183,8 @@ def run(
 
             check_root(out)
         from multiswipt.orchestration.run import continue_run, resume_run, start_run
+        from multiswipt.orchestration.stop import install_signal_handlers
         from multiswipt.orchestration.tables import summary_table
-        from multiswipt.orchestration.training import install_signal_handlers
 
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
@@ -250,7 +250,7 @@ def scale(
         from multiswipt.orchestration.run_dir import check_root
 
         check_root(out)
-        from multiswipt.orchestration.training import install_signal_handlers
+        from multiswipt.orchestration.stop import install_signal_handlers
 
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
@@ -301,8 +301,8 @@ def study(
         check_root(where)
         import shlex
 
+        from multiswipt.orchestration.stop import install_signal_handlers
         from multiswipt.orchestration.study import run_study
-        from multiswipt.orchestration.training import install_signal_handlers
 
         parts = ["multiswipt", "study", str(study_file), *(f"--set={s}" for s in set_ or []),
                  f"--out={where}", *([f"--only={only}"] if only else []),

@@ -10,7 +10,7 @@ import pytest
 
 from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, load_scenario
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.scale import parse_seeds
 from tests.conftest import cli
 

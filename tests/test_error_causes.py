@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from multiswipt.orchestration.errors import UserError, cause
 from multiswipt.orchestration.policies import restore_policy_map
-from multiswipt.orchestration.run_dir import UserError, cause
 from multiswipt.orchestration.run_log import RunLog, logging_to
 from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
@@ -62,7 +62,7 @@ def test_a_corrupt_random_state_names_its_cause(tmp_path: Path) -> None:
 
 def test_a_failed_ray_task_keeps_its_report(tmp_path: Path) -> None:
     from multiswipt.orchestration import backends
-    from multiswipt.orchestration.training import Job
+    from multiswipt.orchestration.jobs import Job
 
     class Ray:  # the two calls of Ray that gathering makes, for one task that failed twice
         def wait(self, refs, num_returns, timeout):

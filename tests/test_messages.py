@@ -10,8 +10,8 @@ import pytest
 from rich.console import Console
 
 from multiswipt.config import ScenarioError, scenario_from_dict
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.policies import check_agent
-from multiswipt.orchestration.run_dir import UserError
 from multiswipt.orchestration.tables import summary_table
 from tests.conftest import cli
 

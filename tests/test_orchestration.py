@@ -5,15 +5,15 @@ from __future__ import annotations
 import pytest
 
 from multiswipt.config import ScenarioError, load_scenario, scenario_from_dict
+from multiswipt.orchestration.errors import UserError
+from multiswipt.orchestration.jobs import episode_seed, episodes_for, interval_episodes
 from multiswipt.orchestration.run_dir import (
-    UserError,
     create_unique_dir,
     latest_dir,
     read_json,
     replace_dir,
     write_json,
 )
-from multiswipt.orchestration.training import episode_seed, episodes_for, interval_episodes
 
 
 def test_run_folders_are_never_reused(tmp_path) -> None:

@@ -12,9 +12,9 @@ import pytest
 from multiswipt import physics as ph
 from multiswipt.config import load_scenario
 from multiswipt.metrics import EpisodeMetrics
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.paper_table import PAPER_FIG8
 from multiswipt.orchestration.policies import check_budget
-from multiswipt.orchestration.run_dir import UserError
 from tests.conftest import multiswipt
 
 
@@ -83,7 +83,8 @@ def test_cli_refuses_a_budget_that_never_learns(tiny_yaml, tmp_path):
 
 def test_paper_reset_trains_on_one_episode(tiny_yaml):
     from multiswipt.network import build_network
-    from multiswipt.orchestration.training import Job, Trainer
+    from multiswipt.orchestration.jobs import Job
+    from multiswipt.orchestration.training import Trainer
 
     sc = load_scenario(tiny_yaml, ["train.reset_seed=4", "train.steps=15", "train.eval_interval=0"])
     trainer = Trainer(sc, build_network(sc), Job("fleet", None, 0))

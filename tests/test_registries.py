@@ -14,7 +14,7 @@ from agents.config import PROFILES, REGISTRY
 from multiswipt import cli, heuristics
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig, EvalConfig
 from multiswipt.orchestration import backends
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.errors import UserError
 
 
 def test_the_schema_and_the_cli_list_the_registries() -> None:

@@ -238,7 +238,7 @@ def test_the_shipped_studies_load_with_their_grids():
 
 
 def test_wall_time_and_versions_come_from_the_recorded_invocations():
-    from multiswipt.orchestration.study import stamp_epoch
+    from multiswipt.orchestration.study_cells import stamp_epoch
     from multiswipt.orchestration.study_report import cell_version, study_wall
 
     cmds = [{"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
@@ -255,7 +255,7 @@ def test_wall_time_and_versions_come_from_the_recorded_invocations():
 
 def test_report_states_the_wall_time_and_the_version_of_each_cell(study):
     from multiswipt.orchestration.run_dir import read_csv
-    from multiswipt.orchestration.study import _duration, code_version, stamp_epoch
+    from multiswipt.orchestration.study_cells import code_version, duration_text, stamp_epoch
 
     out = study["out"]
     cmds = json.loads((out / "study.json").read_text())["commands"]
@@ -264,7 +264,7 @@ def test_report_states_the_wall_time_and_the_version_of_each_cell(study):
     assert [c["cells_done"] for c in cmds] == [len(study["stopped"]), 8 - len(study["stopped"]), 1]
     wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in cmds)
     report = (out / "report.md").read_text()
-    assert f"- wall time: {_duration(wall)} over 3 part(s) (" in report
+    assert f"- wall time: {duration_text(wall)} over 3 part(s) (" in report
     assert {r["version"] for r in read_csv(out / "cells.csv")} == {code_version()}
 
 
@@ -392,7 +392,7 @@ def test_configurations_whose_seeds_agree_are_named():
 def test_code_version_is_dirty_for_code_and_not_for_results(tmp_path):
     import subprocess
 
-    from multiswipt.orchestration.study import code_version
+    from multiswipt.orchestration.study_cells import code_version
 
     def git(*args: str) -> None:
         subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,

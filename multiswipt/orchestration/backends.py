@@ -1,8 +1,8 @@
 """Where training jobs run: in this process (``local``) or as Ray tasks (``ray``).
 
 ``BACKENDS`` is the one table of them: each is an object with the methods the orchestrator calls
-(``run_jobs`` for a run's training jobs, ``run_points`` for scale points, ``run_configurations``
-for a study's configurations); ``backend(name, address)`` builds one. Both backends run the very
+(``run_jobs`` for a run's training jobs, ``run_points`` for scale points; a study's runner
+sends its configurations itself); ``backend(name, address)`` builds one. Both backends run the very
 same ``run_job`` on the very same ``Job``s (each independent cluster in its own
 ``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is retried
 once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only, and its
@@ -23,13 +23,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.errors import UserError
 
 if TYPE_CHECKING:
     from multiswipt.config import Scenario
     from multiswipt.network import Network
-    from multiswipt.orchestration.study import Cell, CellResult, StudyProgress
-    from multiswipt.orchestration.training import Job, JobResult, RowsCallback
+    from multiswipt.orchestration.jobs import Job, JobResult, RowsCallback
 
 #: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
 #: first attempt (``cluster_1:once``): tests of the retry and failure paths.
@@ -65,11 +64,6 @@ class Backend:
         """Run independent calls ``fn(*args, **kwargs)`` (scale points); exceptions are returned."""
         raise NotImplementedError
 
-    def run_configurations(self, groups: list[list[Cell]], out: Path,
-                           progress: StudyProgress) -> list[CellResult]:
-        """Train a study's configurations (the seeds of one scenario x algorithm each)."""
-        raise NotImplementedError
-
 
 def _stop_file(jobs: list[Job]) -> Path | None:
     return None if not jobs or jobs[0].ckpt_dir is None else Path(jobs[0].ckpt_dir) / STOP_FILE
@@ -80,7 +74,8 @@ def _attempts_file(job: Job) -> Path | None:
 
 
 def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: str) -> JobResult:
-    from multiswipt.orchestration.training import FileStop, run_job
+    from multiswipt.orchestration.stop import FileStop
+    from multiswipt.orchestration.training import run_job
 
     counter = _attempts_file(job)
     if counter is not None:  # one line per attempt, so the driver can report a retry
@@ -175,7 +170,8 @@ def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[Jo
     """Collect results as tasks end. On a signal the tasks are asked to stop (the stop file):
     each finishes its episode and checkpoints, as a local job does; a task that has not answered
     within ``STOP_GRACE_S`` is cancelled (a second signal stops the driver at once)."""
-    from multiswipt.orchestration.training import STOP, JobResult
+    from multiswipt.orchestration.jobs import JobResult
+    from multiswipt.orchestration.stop import STOP
 
     stop_file = _stop_file(jobs)
     deadline = None
@@ -246,7 +242,9 @@ class LocalBackend(Backend):
     def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
                  progress: Callable[[str, int, int, float], None] | None = None,
                  tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-        from multiswipt.orchestration.training import STOP, JobResult, run_job
+        from multiswipt.orchestration.jobs import JobResult
+        from multiswipt.orchestration.stop import STOP
+        from multiswipt.orchestration.training import run_job
 
         results = []
         for job in jobs:
@@ -261,7 +259,7 @@ class LocalBackend(Backend):
         return results
 
     def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
-        from multiswipt.orchestration.training import STOP
+        from multiswipt.orchestration.stop import STOP
 
         out = []
         for args, kwargs in calls:
@@ -275,12 +273,6 @@ class LocalBackend(Backend):
                 break
         return out
 
-    def run_configurations(self, groups: list[list[Cell]], out: Path,
-                           progress: StudyProgress) -> list[CellResult]:
-        from multiswipt.orchestration.study import run_configurations_here
-
-        return run_configurations_here(groups, out, progress)
-
 
 class RayBackend(Backend):
     """Each job (point, configuration) a Ray task, on a local Ray or the cluster at ``address``."""
@@ -292,7 +284,7 @@ class RayBackend(Backend):
     def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
                  progress: Callable[[str, int, int, float], None] | None = None,
                  tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-        from multiswipt.orchestration.training import STOP
+        from multiswipt.orchestration.stop import STOP
 
         if len(jobs) <= 1:  # nothing to run side by side: no Ray start-up for it
             return LocalBackend().run_jobs(scenario, network, jobs, resume=resume,
@@ -328,12 +320,6 @@ class RayBackend(Backend):
             except Exception as err:  # noqa: BLE001
                 out.append(err)
         return out
-
-    def run_configurations(self, groups: list[list[Cell]], out: Path,
-                           progress: StudyProgress) -> list[CellResult]:
-        from multiswipt.orchestration.study import run_configurations_on_ray
-
-        return run_configurations_on_ray(groups, out, progress, ray_init(self.address))
 
 
 #: Every backend, by the name ``--backend`` gives.

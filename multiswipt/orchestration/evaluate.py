@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from multiswipt.network import build_network
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.evaluation import (
     cluster_table,
     evaluate_baselines,
@@ -22,10 +23,9 @@ from multiswipt.orchestration.evaluation import (
     margins,
     pop_plan_times,
 )
+from multiswipt.orchestration.jobs import make_jobs
 from multiswipt.orchestration.policies import policy_factory, with_torch_threads
-from multiswipt.orchestration.run import make_jobs
 from multiswipt.orchestration.run_dir import (
-    UserError,
     create_unique_dir,
     latest_dir,
     open_run,

@@ -17,7 +17,7 @@ from typing import Any
 
 from multiswipt.config import Scenario
 from multiswipt.envs.core import rich_terminal_features
-from multiswipt.orchestration.run_dir import UserError
+from multiswipt.orchestration.errors import UserError
 
 #: Overrides the memory this machine has available (bytes): tests, or a deliberate limit.
 MEMORY_ENV = "MULTISWIPT_MEMORY_BYTES"

@@ -1,5 +1,6 @@
 """From a scenario's ``agent`` section to the thing that acts: a ``PolicyMap`` of learners, or a
-heuristic bound to an env's core. The only module of the orchestrator that touches ``agents``."""
+heuristic bound to an env's core; the checkpoints' restore and the torch thread count. (It builds
+every learner; ``memory``, ``seed_batch``, ``trainer_state`` and ``study`` read ``agents`` too.)"""
 
 from __future__ import annotations
 
@@ -11,11 +12,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from multiswipt.config import Scenario
-from multiswipt.orchestration.run_dir import UserError, cause, latest_dir
+from multiswipt.orchestration.errors import UserError, cause
+from multiswipt.orchestration.jobs import agent_seed
+from multiswipt.orchestration.run_dir import latest_dir
 
 if TYPE_CHECKING:
     from multiswipt.network import Network
-    from multiswipt.orchestration.training import Job
+    from multiswipt.orchestration.jobs import Job
 
 
 def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
@@ -33,12 +36,6 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
         hp["buffer_size"] = int(min(cap, need))
     return hp
-
-
-def agent_seed(scenario: Scenario, agent: str) -> int:
-    """The seed of an independent learner: that of its cluster (``uav_<k>``), whatever job or
-    batch it trains in, so any grouping of clusters into jobs trains the same policies."""
-    return learner_seed(scenario, int(agent.rsplit("_", 1)[1]) + 1)
 
 
 def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_space, seed: int):
@@ -172,7 +169,7 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
     if not a.learned:
         return
     from agents import has_buffer, preset
-    from multiswipt.orchestration.training import episodes_for
+    from multiswipt.orchestration.jobs import episodes_for
 
     horizon = scenario.physics.horizon_slots
     steps = episodes_for(scenario.train.steps, horizon) * horizon
@@ -193,11 +190,6 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
                         f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
                         f"so no gradient step would be taken; set train.steps to at least {need} "
                         "or lower learning_starts")
-
-
-def learner_seed(scenario: Scenario, job_index: int) -> int:
-    """Seed of a training job's learner: the train seed, and the cluster for independent jobs."""
-    return int(np.random.SeedSequence([scenario.train.seed, 17, job_index]).generate_state(1)[0])
 
 
 class PolicyController:

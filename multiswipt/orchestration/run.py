@@ -34,6 +34,7 @@ import numpy as np
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration import backends
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.evaluation import (
     cluster_table,
     evaluate_baselines,
@@ -41,16 +42,11 @@ from multiswipt.orchestration.evaluation import (
     margins,
     pop_plan_times,
 )
-from multiswipt.orchestration.policies import (
-    check_agent,
-    check_budget,
-    learner_seed,
-    policy_factory,
-)
+from multiswipt.orchestration.jobs import JobResult, make_jobs
+from multiswipt.orchestration.policies import check_agent, check_budget, policy_factory
 from multiswipt.orchestration.run_dir import (
     STOPPED,
     RunLock,
-    UserError,
     atomic_write_text,
     clean_temporaries,
     create_unique_dir,
@@ -65,9 +61,10 @@ from multiswipt.orchestration.run_dir import (
     write_json,
 )
 from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
+from multiswipt.orchestration.stop import STOP
 from multiswipt.orchestration.tables import summary_table
 from multiswipt.orchestration.trainer_state import read_trainer_state
-from multiswipt.orchestration.training import CURVE_FIGURES, STOP, Job, JobResult
+from multiswipt.orchestration.training import CURVE_FIGURES
 
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
@@ -83,21 +80,6 @@ class RunOutcome:
     metrics: dict[str, Any] = field(default_factory=dict)
     messages: list[str] = field(default_factory=list)
     timing: dict[str, float] = field(default_factory=dict)
-
-
-def make_jobs(scenario: Scenario, run_dir: Path, network: Network) -> list[Job]:
-    """Shared: one job over the fleet. Independent: ``train.jobs`` jobs over consecutive groups of
-    clusters, each one batched learner (a member per cluster, seeded by its cluster) in an env of
-    its clusters; cluster streams are keyed by cluster id, so the grouping changes no episode."""
-    if not scenario.agent.learned:
-        return []
-    ckpt = str(run_dir / "checkpoints")
-    if scenario.agent.sharing == "shared":
-        return [Job("fleet", None, learner_seed(scenario, 0), ckpt)]
-    n = network.n_uavs
-    groups = [g.tolist() for g in np.array_split(np.arange(n), min(scenario.train.jobs, n))]
-    return [Job(f"clusters_{g[0]}-{g[-1]}" if len(g) > 1 else f"cluster_{g[0]}", g,
-                learner_seed(scenario, g[0] + 1), ckpt) for g in groups]
 
 
 def write_partition(network: Network, path: Path) -> None:
@@ -200,7 +182,7 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
 
     # -- train ------------------------------------------------------------------------------
     horizon = scenario.physics.horizon_slots
-    from multiswipt.orchestration.training import episodes_for
+    from multiswipt.orchestration.jobs import episodes_for
 
     n_episodes = episodes_for(scenario.train.steps, horizon)
     if jobs and n_episodes * horizon != scenario.train.steps:
@@ -415,7 +397,7 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
     import shutil
 
     from multiswipt.config import load_scenario, parse_override
-    from multiswipt.orchestration.training import episodes_for
+    from multiswipt.orchestration.jobs import episodes_for
 
     parent, old = open_run(parent)
     keys = {".".join(parse_override(o)[0]) for o in overrides}

@@ -21,13 +21,9 @@ import numpy as np
 
 from multiswipt.config import MAX_SEED, Scenario, scenario_from_dict, scenario_to_yaml
 from multiswipt.orchestration import backends
-from multiswipt.orchestration.run_dir import (
-    UserError,
-    atomic_write_text,
-    create_unique_dir,
-    write_csv,
-)
-from multiswipt.orchestration.training import STOP
+from multiswipt.orchestration.errors import UserError
+from multiswipt.orchestration.run_dir import atomic_write_text, create_unique_dir, write_csv
+from multiswipt.orchestration.stop import STOP
 
 _ANY = (-np.inf, np.inf)
 _POSITIVE = (0.0, np.inf)

@@ -21,6 +21,7 @@ import numpy as np
 
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
+from multiswipt.orchestration.jobs import Job
 from multiswipt.orchestration.memory import check_memory
 from multiswipt.orchestration.policies import check_agent, check_budget, learner_configs
 from multiswipt.orchestration.run_dir import (
@@ -30,7 +31,8 @@ from multiswipt.orchestration.run_dir import (
     run_name,
     write_json,
 )
-from multiswipt.orchestration.training import STOP, Job, Trainer, accumulate, finite
+from multiswipt.orchestration.stop import STOP
+from multiswipt.orchestration.training import Trainer, accumulate, finite
 
 
 def batchable(scenarios: list[Scenario]) -> bool:
@@ -164,9 +166,9 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
     one after another, and evaluate each as its own run folder (in ``out_root``, or in
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
     from multiswipt import __version__
-    from multiswipt.orchestration.run import make_jobs, resume_run, start_run
+    from multiswipt.orchestration.jobs import episodes_for, make_jobs
+    from multiswipt.orchestration.run import resume_run, start_run
     from multiswipt.orchestration.run_log import RunLog, TrainProgress
-    from multiswipt.orchestration.training import episodes_for
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):

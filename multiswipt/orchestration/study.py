@@ -43,18 +43,20 @@ from multiswipt.config import (
     scenario_from_dict,
 )
 from multiswipt.orchestration import backends
-from multiswipt.orchestration.run_dir import (
-    UserError,
-    atomic_write_text,
-    read_json,
-    run_status,
-    write_json,
+from multiswipt.orchestration.errors import UserError
+from multiswipt.orchestration.run_dir import atomic_write_text, read_json, write_json
+from multiswipt.orchestration.study_cells import (
+    FINISHED,
+    cell_root,
+    cell_run,
+    code_version,
+    duration_text,
+    now_stamp,
 )
 
 #: Where shipped scenarios live (a name in ``scenarios:`` is ``<name>.yaml`` here).
 SHIPPED_SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 #: Cell states that are finished: never run again unless ``--only`` chooses them.
-FINISHED = ("done", "failed", "partial")
 ONLY_KEYS = ("scenario", "algorithm", "seed")
 
 
@@ -314,22 +316,6 @@ def parse_only(text: str | None, study: Study) -> list[Cell] | None:
 
 # -- cells on disk ------------------------------------------------------------------------------
 
-def cell_root(out: Path, cell: Cell) -> Path:
-    return out / "cells" / cell.scenario / cell.algorithm / f"s{cell.seed}"
-
-
-def cell_run(root: Path) -> tuple[str, Path | None]:
-    """The state of a cell and its run folder: ``missing`` when it has none."""
-    if not root.is_dir():
-        return "missing", None
-    runs = sorted(d for d in root.iterdir() if d.is_dir() and (d / "run.json").exists())
-    if not runs:
-        return "missing", None
-    run = runs[-1]
-    status = run_status(run)
-    return ("running" if status == "missing" else status), run
-
-
 def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
@@ -364,7 +350,7 @@ def _train_configuration(scenarios: list[Scenario], roots: list[Path],
     batch (``seed_batch``) when the configuration allows; the others one after another."""
     from multiswipt.orchestration.run import resume_run, start_run
     from multiswipt.orchestration.seed_batch import batchable, run_seed_batch
-    from multiswipt.orchestration.training import STOP
+    from multiswipt.orchestration.stop import STOP
 
     out: list[SeedOutcome | None] = []
     # seeds with no run yet train together, as one batched learner over one env per seed
@@ -445,44 +431,6 @@ def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any
     return found
 
 
-#: How study.json writes a moment (local time, its zone's name after).
-STAMP_FORMAT = "%Y-%m-%d %H:%M:%S"
-
-
-def _now() -> str:
-    return time.strftime(STAMP_FORMAT + " %Z")
-
-
-def stamp_epoch(stamp: str) -> float:
-    """Epoch seconds of a study.json or run.log stamp (local time; a zone name after is read
-    as the local zone, the one the stamps were written in)."""
-    return time.mktime(time.strptime(stamp[:19], STAMP_FORMAT))
-
-
-def code_version(where: Path | None = None) -> str:
-    """``git describe --always`` of the source tree (or of the checkout holding ``where``),
-    ``-dirty`` when a tracked file outside ``results/`` differs (a study writing its results
-    does not make the code dirty), or the package version outside a checkout."""
-    import subprocess
-
-    from multiswipt import __version__
-
-    def git(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10,
-                              cwd=where or Path(__file__).resolve().parent)
-
-    try:
-        out = git("describe", "--always")
-        if out.returncode == 0 and out.stdout.strip():
-            changed = git("status", "--porcelain", "--untracked-files=no", "--", ":/",
-                          ":(exclude,top)results")
-            dirty = "-dirty" if changed.returncode == 0 and changed.stdout.strip() else ""
-            return f"{out.stdout.strip()}{dirty} (multiswipt {__version__})"
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return f"multiswipt {__version__}"
-
-
 class StudyProgress:
     """Plain lines: cells done of the total, the running cell, an ETA from this session's cells."""
 
@@ -495,7 +443,7 @@ class StudyProgress:
         if not self.walls:
             return "ETA after the first cell"
         left = (self.total - self.done) * (sum(self.walls) / len(self.walls)) / self.parallel
-        return f"ETA {_duration(left)}"
+        return f"ETA {duration_text(left)}"
 
     def start(self, key: str) -> None:
         self.emit(f"[{self.done}/{self.total}] running {key} ({self.eta()})")
@@ -503,16 +451,7 @@ class StudyProgress:
     def finish(self, key: str, status: str, wall_s: float) -> None:
         self.done += 1
         self.walls.append(wall_s)
-        self.emit(f"[{self.done}/{self.total}] {key}: {status} in {_duration(wall_s)} ({self.eta()})")
-
-
-def _duration(s: float) -> str:
-    s = int(round(s))
-    if s < 60:
-        return f"{s} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60:02d} s"
-    return f"{s // 3600} h {(s % 3600) // 60:02d} min"
+        self.emit(f"[{self.done}/{self.total}] {key}: {status} in {duration_text(wall_s)} ({self.eta()})")
 
 
 @dataclass
@@ -540,7 +479,7 @@ def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
               command: str | None = None, emit=None) -> StudyOutcome:
     """Train the cells still to do (or the ``only`` ones, anew), then write the report."""
     from multiswipt.orchestration.run_dir import check_root
-    from multiswipt.orchestration.training import STOP
+    from multiswipt.orchestration.stop import STOP
 
     out = check_root(out)
     STOP.clear()
@@ -566,7 +505,7 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
                 address: str | None, report_only: bool, command: str | None, emit
                 ) -> StudyOutcome:
     from multiswipt.orchestration import study_report
-    from multiswipt.orchestration.training import STOP
+    from multiswipt.orchestration.stop import STOP
 
     runs = {c.key: cell_run(cell_root(out, c)) for c in study.cells}
     states = {key: status for key, (status, _) in runs.items()}
@@ -580,7 +519,7 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     done_at_start = sum(v == "done" for k, v in states.items() if k not in remade)
     entry: dict[str, Any] | None = None
     if not report_only:
-        entry = {"command": command or "", "version": code_version(), "started": _now()}
+        entry = {"command": command or "", "version": code_version(), "started": now_stamp()}
         info["commands"].append(entry)
     info.update(name=study.spec.name, cells=len(study.cells))
     write_json(info_path, info)
@@ -604,12 +543,14 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
             progress = StudyProgress(len(study.cells), done_before, where.parallel, emit)
             emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
                  f"({backend} backend) into {out}")
-            results = where.run_configurations(_configurations(todo), out, progress)
+            groups = _configurations(todo)
+            results = (run_configurations_here(groups, out, progress) if where.in_process else
+                       run_configurations_on_ray(groups, out, progress, backends.ray_init(address)))
             for r in results:
                 states[r.cell.key] = r.outcome.status
     finally:
         if entry is not None:  # the part's end, for the study's wall time (also when stopped)
-            entry.update(ended=_now(), cells_done=_cells_done(study, out) - done_at_start)
+            entry.update(ended=now_stamp(), cells_done=_cells_done(study, out) - done_at_start)
             write_json(info_path, info)
     study_report.write_report(study, out, emit=emit)
     code = 1 if any(s in ("failed", "partial") for s in states.values()) else 0
@@ -621,7 +562,7 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
 def run_configurations_here(groups: list[list[Cell]], out: Path,
                             progress: StudyProgress) -> list[CellResult]:
     """Each configuration in turn in this process (the local backend)."""
-    from multiswipt.orchestration.training import STOP
+    from multiswipt.orchestration.stop import STOP
 
     results: list[CellResult] = []
     for group in groups:
@@ -642,7 +583,7 @@ def run_configurations_on_ray(groups: list[list[Cell]], out: Path, progress: Stu
                               ray: Any) -> list[CellResult]:
     """Each configuration one Ray task (its seeds in turn); results as tasks finish (the Ray
     backend, ``ray`` started)."""
-    from multiswipt.orchestration.training import STOP
+    from multiswipt.orchestration.stop import STOP
 
     task = ray.remote(max_retries=0, num_cpus=1)(_configuration_task)
     refs = {task.remote([c.spec for c in g], [str(cell_root(out, c)) for c in g]): g
@@ -678,4 +619,4 @@ def _yaml(data: dict[str, Any]) -> str:
 
 
 __all__ = ["Cell", "CellResult", "SeedOutcome", "Study", "StudySpec", "VariantSpec", "load_study",
-           "parse_only", "run_study", "cell_root", "cell_run"]
+           "parse_only", "run_study"]

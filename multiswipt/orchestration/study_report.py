@@ -65,7 +65,7 @@ def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
     """One row per cell: its state and, when done, the code version that finished it (from
     ``commands``, study.json's) and every evaluation figure (held-out seeds, and the training
     episode under ``train.reset_seed`` with the ``train_episode_`` prefix)."""
-    from multiswipt.orchestration.study import cell_root, cell_run
+    from multiswipt.orchestration.study_cells import cell_root, cell_run
 
     rows = []
     for c in study.cells:
@@ -140,7 +140,7 @@ _DONE_LINE = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)  status: done")
 
 def finished_at(log: Path) -> float | None:
     """Epoch seconds of a cell's last ``status: done`` line in its run.log, if any."""
-    from multiswipt.orchestration.study import stamp_epoch
+    from multiswipt.orchestration.study_cells import stamp_epoch
 
     if not log.exists():
         return None
@@ -154,7 +154,7 @@ def finished_at(log: Path) -> float | None:
 
 def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
     """The code version of the invocation under way when a cell finished ("" if unknown)."""
-    from multiswipt.orchestration.study import stamp_epoch
+    from multiswipt.orchestration.study_cells import stamp_epoch
 
     if done_s is None:
         return ""
@@ -168,7 +168,7 @@ def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
 def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
     """``(seconds, parts, parts without an end)`` over the invocations that trained: each from
     its start to its recorded end, so the time between parts does not count."""
-    from multiswipt.orchestration.study import stamp_epoch
+    from multiswipt.orchestration.study_cells import stamp_epoch
 
     timed = [c for c in commands if c.get("ended")]
     wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in timed)
@@ -620,13 +620,13 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
 
 def render_report(study, rows, summary, claims, extras, plots: list[str],
                   info: dict[str, Any]) -> str:
-    from multiswipt.orchestration.study import FINISHED
+    from multiswipt.orchestration.study_cells import FINISHED
 
     total = len(rows)
     done = sum(r["status"] == "done" for r in rows)
     missing = [r for r in rows if r["status"] != "done"]
     seeds = study.scenarios[next(iter(study.scenarios))].eval.seed_list
-    from multiswipt.orchestration.study import _duration, code_version
+    from multiswipt.orchestration.study_cells import code_version, duration_text
 
     cmds = info.get("commands") or []
     last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
@@ -645,7 +645,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
              f"- training seeds: {', '.join(map(str, study.spec.seed_list))}; evaluation seeds "
              f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
              f"- cells: {done} of {total} done",
-             f"- wall time: {_duration(wall)} over {parts} part(s) (each invocation from its "
+             f"- wall time: {duration_text(wall)} over {parts} part(s) (each invocation from its "
              "start to its end in `study.json`; the time between parts is not counted)"
              + (f"; {open_parts} invocation(s) without a recorded end left out"
                 if open_parts else ""),

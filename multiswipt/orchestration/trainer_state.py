@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.orchestration.run_dir import UserError, atomic_write_bytes, atomic_write_text, cause
+from multiswipt.orchestration.errors import UserError, cause
+from multiswipt.orchestration.run_dir import atomic_write_bytes, atomic_write_text
 
 STATE_FILE = "trainer_state.json"
 RNG_FILE = "trainer_rng.npz"

@@ -16,10 +16,8 @@ from __future__ import annotations
 
 import math
 import random
-import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +26,17 @@ import numpy as np
 from multiswipt.config import Scenario
 from multiswipt.metrics import FIGURES
 from multiswipt.network import Network
-from multiswipt.orchestration.run_dir import UserError, cause, latest_dir, replace_dir, write_json
+from multiswipt.orchestration.errors import UserError, cause
+from multiswipt.orchestration.jobs import (
+    Job,
+    JobResult,
+    RowsCallback,
+    episode_seed,
+    episodes_for,
+    interval_episodes,
+)
+from multiswipt.orchestration.run_dir import latest_dir, replace_dir, write_json
+from multiswipt.orchestration.stop import STOP, StopFlag
 from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
@@ -37,105 +45,8 @@ CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "me
                  "out_of_bound_slots", "tasks_dropped")
 
 
-#: ``on_rows(job, curve_rows, loss_rows)``: called with each finished episode's new rows.
-RowsCallback = Callable[[str, list[dict[str, Any]], list[dict[str, Any]]], None]
 
 
-class StopFlag:
-    """Set by a signal handler; checked by the training loop every step.
-
-    Only a training loop defers a signal (``deferring``: it finishes the episode and
-    checkpoints); anywhere else (set-up, k-means, evaluation) a signal stops the process at once,
-    since there is nothing to save."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-        self.deferring = False
-
-    def __bool__(self) -> bool:
-        return self.signum is not None
-
-    def clear(self) -> None:
-        self.signum = None
-
-
-class FileStop(StopFlag):
-    """A Ray task's stop flag: set when the driver's stop file appears (the folder is shared on one
-    machine; elsewhere the driver cancels the task after ``backends.STOP_GRACE_S``)."""
-
-    def __init__(self, path: Path) -> None:
-        super().__init__()
-        self.path = path
-
-    def __bool__(self) -> bool:
-        return self.signum is not None or self.path.exists()
-
-
-STOP = StopFlag()
-
-
-def install_signal_handlers() -> Callable[[], None]:
-    """SIGINT/SIGTERM set ``STOP`` (a second one aborts at once); returns a function restoring."""
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def handler(signum, frame):
-        if STOP or not STOP.deferring:
-            raise KeyboardInterrupt
-        STOP.signum = signum
-
-    for s in previous:
-        signal.signal(s, handler)
-
-    def restore() -> None:
-        for s, h in previous.items():
-            signal.signal(s, h)
-
-    return restore
-
-
-def episode_seed(train_seed: int, episode: int) -> int:
-    """The reset seed of training episode ``episode``."""
-    return int(np.random.SeedSequence([train_seed, 1, episode]).generate_state(1)[0])
-
-
-def episodes_for(steps: int, horizon: int) -> int:
-    """Whole episodes covering ``steps`` env steps."""
-    return math.ceil(steps / horizon) if steps > 0 else 0
-
-
-def interval_episodes(interval_steps: int, horizon: int) -> int:
-    """An interval in env steps as whole episodes (0 stays 0: only at the end)."""
-    return max(1, math.ceil(interval_steps / horizon)) if interval_steps > 0 else 0
-
-
-@dataclass
-class Job:
-    """One training job: a policy over the whole fleet (``clusters=None``) or over one cluster."""
-
-    name: str
-    clusters: list[int] | None
-    seed: int
-    ckpt_dir: str | None = None  # checkpoints go to <ckpt_dir>/<name>/
-    without_buffer: bool = False  # resume even when a replay buffer is missing (no longer exact)
-
-
-@dataclass
-class JobResult:
-    """What a job returns (picklable, so Ray can carry it)."""
-
-    name: str
-    clusters: list[int] | None
-    status: str = "done"            # done | interrupted | failed
-    message: str = ""
-    episodes: int = 0
-    steps: int = 0
-    wall_s: float = 0.0
-    curves: list[dict[str, Any]] = field(default_factory=list)
-    losses: list[dict[str, Any]] = field(default_factory=list)
-    evals: list[dict[str, Any]] = field(default_factory=list)
-    checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
-    attempts: int = 1               # Ray: how many times the task ran (a retry makes 2)
-    traceback: str = ""             # a failed Ray task: Ray's report of it (for run.log)
 
 
 def _seed_globals(seed: int) -> None:

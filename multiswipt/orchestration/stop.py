@@ -1,0 +1,60 @@
+"""Stopping on a signal: ``STOP``, the flag a training loop checks every step, the handlers
+that set it (SIGINT, SIGTERM), and a Ray task's flag that follows the driver's stop file."""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Callable
+from pathlib import Path
+
+
+class StopFlag:
+    """Set by a signal handler; checked by the training loop every step.
+
+    Only a training loop defers a signal (``deferring``: it finishes the episode and
+    checkpoints); anywhere else (set-up, k-means, evaluation) a signal stops the process at once,
+    since there is nothing to save."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.deferring = False
+
+    def __bool__(self) -> bool:
+        return self.signum is not None
+
+    def clear(self) -> None:
+        self.signum = None
+
+
+class FileStop(StopFlag):
+    """A Ray task's stop flag: set when the driver's stop file appears (the folder is shared on one
+    machine; elsewhere the driver cancels the task after ``backends.STOP_GRACE_S``)."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def __bool__(self) -> bool:
+        return self.signum is not None or self.path.exists()
+
+
+STOP = StopFlag()
+
+
+def install_signal_handlers() -> Callable[[], None]:
+    """SIGINT/SIGTERM set ``STOP`` (a second one aborts at once); returns a function restoring."""
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum, frame):
+        if STOP or not STOP.deferring:
+            raise KeyboardInterrupt
+        STOP.signum = signum
+
+    for s in previous:
+        signal.signal(s, handler)
+
+    def restore() -> None:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+    return restore
