@@ -3,7 +3,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install lint bench clean
+.PHONY: run test test-fast install lint bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
@@ -17,9 +17,13 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/multiswipt run scenarios/large_area.yaml
 
-test: $(STAMP)
+# What CI runs: the lint first (seconds), then every test.
+test: lint
 	$(BIN)/python -m pytest tests
-	$(BIN)/ruff check multiswipt agents tests benchmarks
+
+# The developer loop: the lint, then the tests not marked slow (the end-to-end ones are).
+test-fast: lint
+	$(BIN)/python -m pytest tests -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check multiswipt agents tests benchmarks

@@ -22,7 +22,7 @@ from agents import PolicyMap, make_learner
 from agents.nets.kan import KANLayer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "agents"))
-from spline_reference import cox_de_boor  # noqa: E402  (the KAN test's reference)
+from spline_reference import cox_de_boor  # the KAN test's reference
 
 # -- KAN layer ----------------------------------------------------------------------------
 

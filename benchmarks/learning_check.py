@@ -31,7 +31,7 @@ import torch
 from agents import make_learner
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "agents"))
-from toy_envs import Cue, episode_return, run  # noqa: E402  (the memory task of the tests)
+from toy_envs import Cue, episode_return, run  # the memory task of the tests
 
 STEPS = {"sac_sk": 20_000, "sac": 20_000, "td3": 20_000, "ddpg": 20_000, "ppo": 100_000}
 THRESHOLD = {"sac_sk": -250.0, "sac": -250.0, "td3": -250.0, "ddpg": -250.0, "ppo": -400.0}

@@ -98,7 +98,7 @@ def _guard(fn: Callable[[], int]) -> None:
                                                 "(checkpoints already written are kept)")
         print("error: interrupted", file=sys.stderr)
         raise typer.Exit(EXIT_INTERRUPTED) from None
-    except Exception as err:  # noqa: BLE001 - the one place where every error becomes a line
+    except Exception as err:  # the one place where every error becomes a line
         if debug:
             raise
         if isinstance(err, (ScenarioError, UserError)):

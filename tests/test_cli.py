@@ -13,6 +13,8 @@ import pytest
 
 from tests.conftest import TINY_HP, cli_env, multiswipt, popen
 
+pytestmark = pytest.mark.slow  # the CLI end to end, in subprocesses
+
 ALGORITHMS = ("sac_sk", "sac", "td3", "ddpg", "ppo")
 
 

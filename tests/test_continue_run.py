@@ -6,8 +6,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import cli
 
+pytestmark = pytest.mark.slow  # runs trained and continued end to end
 FAST = ("--quiet", "--no-plots")
 
 

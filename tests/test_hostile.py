@@ -645,6 +645,8 @@ from hypothesis import strategies as st  # noqa: E402
 from multiswipt.config import Scenario, ScenarioError, parse_override, scenario_from_dict  # noqa: E402
 from multiswipt.yaml_safe import YamlInputError, load_text  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every hostile input through the whole CLI
+
 _SECTIONS = {name: list(f.annotation.model_fields) for name, f in Scenario.model_fields.items()
              if isinstance(f.annotation, type) and hasattr(f.annotation, "model_fields")}
 _scalars = st.one_of(st.none(), st.booleans(), st.integers(min_value=-2**70, max_value=2**70),

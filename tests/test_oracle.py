@@ -160,6 +160,7 @@ def test_oracle_finds_the_best_sequence_of_a_two_terminal_toy(seed):
     assert ret_o == pytest.approx(best, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_oracle_is_at_least_triage_on_every_shipped_scenario(path):
     sc = load_scenario(path)

@@ -17,6 +17,8 @@ from multiswipt.orchestration.paper_table import PAPER_FIG8
 from multiswipt.orchestration.policies import check_budget
 from tests.conftest import multiswipt
 
+pytestmark = pytest.mark.slow  # the paper's set-up trained end to end
+
 
 def test_jain_above_the_floor_is_zero_for_a_drained_network():
     floor = 5e-6

@@ -15,6 +15,8 @@ import pytest
 from conftest import cli, multiswipt, popen
 from scipy import stats
 
+pytestmark = pytest.mark.slow  # studies trained end to end
+
 TINY = """\
 name: {name}
 seed: 1

@@ -194,7 +194,7 @@ def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[Jo
             i = pending.pop(ref)
             try:
                 res = ray.get(ref)
-            except Exception as err:  # noqa: BLE001 - one job's failure, reported with its cause
+            except Exception as err:  # one job's failure, reported with its cause
                 res = JobResult(jobs[i].name, jobs[i].clusters, status="failed",
                                 message=f"{jobs[i].name}: Ray task failed twice ({task_error(err)})",
                                 traceback=str(err))
@@ -267,7 +267,7 @@ class LocalBackend(Backend):
                 out.append(fn(*args, **kwargs))
             except UserError:
                 raise
-            except Exception as err:  # noqa: BLE001 - reported per point
+            except Exception as err:  # reported per point
                 out.append(err)
             if STOP:
                 break
@@ -317,7 +317,7 @@ class RayBackend(Backend):
         for ref in refs:
             try:
                 out.append(ray.get(ref))
-            except Exception as err:  # noqa: BLE001
+            except Exception as err:
                 out.append(err)
         return out
 

@@ -326,7 +326,7 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
         raise UserError(f"{directory}: missing checkpoint (no policy_map.json)")
     try:
         meta = json.loads((directory / "policy_map.json").read_text(encoding="utf-8"))
-    except Exception:  # noqa: BLE001 - damaged JSON: reported as corrupt below by pm.load
+    except Exception:  # damaged JSON: reported as corrupt below by pm.load
         meta = None
     ids = meta.get("agent_ids") if isinstance(meta, dict) else None
     if (isinstance(meta, dict) and isinstance(meta.get("sharing"), str) and isinstance(ids, list)

@@ -601,7 +601,7 @@ def run_configurations_on_ray(groups: list[list[Cell]], out: Path, progress: Stu
             group = refs.pop(ref)
             try:
                 res = ray.get(ref)
-            except Exception as err:  # noqa: BLE001 - one configuration's failure, reported
+            except Exception as err:  # one configuration's failure, reported
                 progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed "
                               f"({backends.task_error(err)})")
                 res = [SeedOutcome(*cell_run(cell_root(out, c))) for c in group]
