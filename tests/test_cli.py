@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import TINY_HP, cli_env, multiswipt, popen
+from tests.helpers import TINY_HP, cli_env, multiswipt, popen
 
 pytestmark = pytest.mark.slow  # the CLI end to end, in subprocesses
 

@@ -12,7 +12,7 @@ from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, load_scenario
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.scale import parse_seeds
-from tests.conftest import cli
+from tests.helpers import cli
 
 
 def test_version() -> None:

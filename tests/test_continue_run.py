@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import cli
+from tests.helpers import cli
 
 pytestmark = pytest.mark.slow  # runs trained and continued end to end
 FAST = ("--quiet", "--no-plots")

@@ -25,13 +25,7 @@ from multiswipt.envs import ENV_ID, fleet_v0
 from multiswipt.envs.swipt_mec import SwiptMecEnv
 from multiswipt.metrics import ENERGY_PARTS
 from multiswipt.reward import TERMS
-
-SMALL_FLEET = {
-    "name": "small_fleet",
-    "layout": {"kind": "poisson", "area_m": [-25, -25, 25, 25], "n_terminals": 9, "min_spacing_m": 4.0,
-               "seed": 4},
-    "fleet": {"n_uavs": 3},
-}
+from tests.helpers import SMALL_FLEET
 
 
 # ------------------------------------------------------------------------------ helpers
@@ -414,7 +408,16 @@ def test_supersuit_stable_baselines3_ppo_without_monitor():
     vec = supersuit.pettingzoo_env_to_vec_env_v1(fleet_v0.parallel_env(scenario=SMALL_FLEET))
     vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
     model = sb3.PPO("MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, device="cpu", verbose=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=32)  # one rollout spans a whole 30-slot episode, then logs
+    # Without SB3's Monitor the episode's end (the infos of its last slot) passes through, and
+    # the update ran: 32 steps of each of the 3 UAVs, parameters moved.
+    assert model.num_timesteps == 32 * 3
+    assert not model.ep_info_buffer  # no Monitor, no episode statistics: nothing broke for it
+    assert any(not np.array_equal(a, b.detach()) for a, b in zip(before, model.policy.parameters()))
+    actions, _ = model.predict(vec.reset(), deterministic=True)
+    assert actions.shape == (3, 2) and np.all(np.abs(actions) <= 1.0)
+    vec.close()
 
 
 def test_gymnasium_record_episode_statistics():

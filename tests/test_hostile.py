@@ -27,7 +27,7 @@ import pytest
 import torch
 
 from multiswipt.cli import main
-from tests.conftest import TINY, cli_env
+from tests.helpers import TINY, cli_env
 
 #: Peak memory (max RSS) the test process may reach while running the catalogue.
 MAX_RSS_BYTES = 3 * 2**30
@@ -611,7 +611,7 @@ def test_signal_stops_a_long_setup_promptly(signum, tmp_path) -> None:
 
 
 def test_sigint_on_ray_stops_tasks_cooperatively(tiny, tmp_path) -> None:
-    from tests.conftest import TINY_HP
+    from tests.helpers import TINY_HP
 
     proc = subprocess.Popen(
         [sys.executable, "-m", "multiswipt.cli", "run", str(tiny), "--out", str(tmp_path), "--quiet",

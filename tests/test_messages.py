@@ -13,7 +13,7 @@ from multiswipt.config import ScenarioError, scenario_from_dict
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.policies import check_agent
 from multiswipt.orchestration.tables import summary_table
-from tests.conftest import cli
+from tests.helpers import cli
 
 
 @pytest.mark.parametrize(("data", "expected"), [

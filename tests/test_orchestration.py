@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from multiswipt.config import ScenarioError, load_scenario, scenario_from_dict
@@ -69,3 +70,26 @@ def test_shipped_scenarios_load(name) -> None:
         assert sc.agent.algorithm == "sac_sk" and sc.agent.sharing == "shared"
     else:
         assert sc.fleet.n_uavs == 1 and sc.layout.kind == "paper"
+
+
+@pytest.mark.parametrize("algo, hp", [
+    ("sac_sk", {}),
+    ("sac_sk", {"critic_sru_layers": 2}),
+    ("sac", {"network": "sru_mlp", "window": None, "actor_kan": [64, 64], "critic_kan": [64]}),
+    ("sac", {"network": "kan", "window": 1, "actor_kan": [64, 64], "critic_kan": [64],
+             "critic_head": "kan"}),
+    ("sac", {}),
+    ("td3", {}),
+], ids=["sac_sk", "sac_sk_2_sru", "sru_mlp", "kan_only", "sac", "td3"])
+def test_memory_sizes_every_network_kind_by_its_own_shape(algo, hp):
+    import gymnasium as gym
+
+    from agents import make_learner
+    from multiswipt.orchestration.memory import network_parameters
+
+    obs = gym.spaces.Box(-1.0, 1.0, (83,), np.float32)
+    act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    learner = make_learner(algo, obs, act, overrides={**hp, "buffer_size": 100}, horizon=30)
+    real = sum(p.numel() for net in (learner.actor, learner.critic) for p in net.parameters())
+    # Weights as the config builds them; the heads' biases are the difference.
+    assert network_parameters(learner.config, 83) == pytest.approx(real, rel=0.02)

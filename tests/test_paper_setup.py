@@ -15,7 +15,7 @@ from multiswipt.metrics import EpisodeMetrics
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.paper_table import PAPER_FIG8
 from multiswipt.orchestration.policies import check_budget
-from tests.conftest import multiswipt
+from tests.helpers import multiswipt
 
 pytestmark = pytest.mark.slow  # the paper's set-up trained end to end
 

@@ -13,8 +13,16 @@ ROOT = Path(__file__).resolve().parents[1]
 BLOCKS = re.findall(r"^```python\n(.*?)^```", (ROOT / "README.md").read_text(), re.S | re.M)
 
 
-def test_the_readme_has_python_blocks() -> None:
-    assert len(BLOCKS) >= 1
+def test_each_python_section_of_the_readme_holds_its_block() -> None:
+    # A section that shows Python must keep a block this file runs (a block whose fence lost its
+    # language would silently drop out of the runs below).
+    text = (ROOT / "README.md").read_text()
+    for heading in ("### Python API", "### stable-baselines3 through SuperSuit"):
+        assert heading in text, heading
+        section = re.split(r"\n#{2,3} ", text.split(heading, 1)[1], maxsplit=1)[0]
+        assert "```python\n" in section, heading
+    fences = re.findall(r"^```(\S*)$", text, re.M)
+    assert len(BLOCKS) == fences.count("python") >= 2
 
 
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])

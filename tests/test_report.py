@@ -9,7 +9,7 @@ from multiswipt.config import scenario_from_dict
 from multiswipt.network import build_network
 from multiswipt.orchestration import report
 from multiswipt.orchestration.scale import PLOTTED
-from tests.test_envs import SMALL_FLEET
+from tests.helpers import SMALL_FLEET
 
 
 def test_mean_interval_is_clipped_to_the_range() -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from multiswipt.orchestration import run_log
-from tests.conftest import cli
+from tests.helpers import cli
 
 
 def _rows(path: Path) -> list[dict[str, str]]:

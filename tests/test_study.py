@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cli, multiswipt, popen
 from scipy import stats
+
+from tests.helpers import cli, multiswipt, popen
 
 pytestmark = pytest.mark.slow  # studies trained end to end
 

@@ -69,24 +69,48 @@ def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, horizon: in
         return {"rollout": store, "networks": params * 16.0 + acts}
     store = cfg.buffer_size * (2 * obs_dim + act_dim + 1) * 4.0 + cfg.buffer_size * 2.0
     batch = cfg.batch_size * window * (2 * obs_dim + act_dim) * 4.0 * 4
-    if cfg.network == "sru_kan":
-        edge = cfg.kan_grid_size + 4
-        actor = (cfg.actor_sru_layers * 4 * (obs_dim + cfg.actor_sru_hidden) * cfg.actor_sru_hidden
-                 + _layers_params(cfg.actor_sru_hidden, tuple(cfg.actor_kan), 2 * act_dim, edge))
-        critic = (cfg.critic_sru_layers * 4 * (obs_dim + act_dim + cfg.critic_sru_hidden)
-                  * cfg.critic_sru_hidden
-                  + _layers_params(cfg.critic_sru_hidden, tuple(cfg.critic_kan), 1, edge))
-        widest = max((*cfg.actor_kan, *cfg.critic_kan, cfg.actor_sru_hidden, cfg.critic_sru_hidden))
-        acts = cfg.batch_size * window * widest * edge * 4.0 * 8
-    else:
-        actor = _layers_params(obs_dim, tuple(cfg.actor_hidden), 2 * act_dim)
-        critic = _layers_params(obs_dim + act_dim, tuple(cfg.critic_hidden), 1)
-        widest = max((*cfg.actor_hidden, *cfg.critic_hidden, 1))
-        acts = cfg.batch_size * widest * 4.0 * 8
+    actor, critic, widest, per_step = _network_shape(cfg, obs_dim, act_dim)
+    acts = cfg.batch_size * (window if per_step else 1) * widest * 4.0 * 8
     n_critics = getattr(cfg, "n_critics", 1)
     # parameters, gradients and two Adam moments; target copies of the actor and critics
     params = (actor + n_critics * critic) * 16.0 + (actor + n_critics * critic) * 4.0
     return {"replay buffer": store + batch, "networks": params + acts}
+
+
+def _sru_params(in_dim: int, hidden: int, layers: int) -> int:
+    """An SRU stack's weights: U = x W with 3 parts per unit (4 with the skip projection when the
+    input size differs), and v_f, v_r and both biases per unit (``agents.nets.sru``)."""
+    total, size = 0, in_dim
+    for _ in range(layers):
+        total += size * hidden * (3 if size == hidden else 4) + 4 * hidden
+        size = hidden
+    return total
+
+
+def network_parameters(cfg: Any, obs_dim: int, act_dim: int = 2) -> int:
+    """The parameters of an off-policy learner's actor and critics, as its config builds them."""
+    actor, critic, _, _ = _network_shape(cfg, obs_dim, act_dim)
+    return actor + getattr(cfg, "n_critics", 1) * critic
+
+
+def _network_shape(cfg: Any, obs_dim: int, act_dim: int) -> tuple[int, int, float, bool]:
+    """(actor weights, one critic's weights, widest activation per sample and step, whether the
+    network runs over the window's steps) of an off-policy learner's torso."""
+    if cfg.network not in ("sru_kan", "sru_mlp", "kan"):
+        actor = _layers_params(obs_dim, tuple(cfg.actor_hidden), 2 * act_dim)
+        critic = _layers_params(obs_dim + act_dim, tuple(cfg.critic_hidden), 1)
+        return actor, critic, float(max((*cfg.actor_hidden, *cfg.critic_hidden, 1))), False
+    # SRU -> KAN (SAC-SK), SRU -> ReLU layers of the KAN widths, or KAN layers on the newest
+    # observation; a KAN edge holds a base weight and G + k + 1 spline weights.
+    edge = 1 if cfg.network == "sru_mlp" else cfg.kan_grid_size + 4
+    sru = cfg.network != "kan"
+    a_h, c_h = cfg.actor_sru_hidden, cfg.critic_sru_hidden
+    actor = (sru * _sru_params(obs_dim, a_h, cfg.actor_sru_layers)
+             + _layers_params(a_h if sru else obs_dim, tuple(cfg.actor_kan), 2 * act_dim, edge))
+    critic = (sru * _sru_params(obs_dim + act_dim, c_h, cfg.critic_sru_layers)
+              + _layers_params(c_h if sru else obs_dim + act_dim, tuple(cfg.critic_kan), 1, edge))
+    widest = max((*cfg.actor_kan, *cfg.critic_kan, *((a_h, c_h) if sru else ())))
+    return actor, critic, float(widest * edge), sru
 
 
 def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
