@@ -61,7 +61,7 @@ def _field_error(field: str, message: str) -> ValueError:
 
 
 class PhysicsConfig(_Section):
-    """The system model's parameters (MODEL_NOTES; paper Table II)."""
+    """The system model's parameters (docs/MODEL.md, section 2; paper Table II)."""
 
     altitude_m: float = Field(5.0, gt=0, le=1e4, description="UAV altitude H (table: 5 m; text: 10 m)")
     slot_s: float = Field(1.0, ge=1e-6, le=3600, description="slot length tau")

@@ -1,4 +1,4 @@
-"""Episode figures per cluster and fleet-wide (MODEL_NOTES, "Objectives and metrics").
+"""Episode figures per cluster and fleet-wide (docs/MODEL.md, section 1).
 
 A slot is recorded as two array references (its per-UAV table and its batteries); the figures are
 computed from the stacked episode when asked for, so recording costs nothing per slot.

@@ -72,7 +72,7 @@ def test_service_distance_shrinks_with_rate_floor():
     sc = preset("paper")
     p = sc.physics.model_copy(update={"min_rate_bps": 29.4e6})
     d = max_service_distance_m(p)
-    assert 1.5 < d < 2.0  # R_up at 2 m is 29.38 Mbit/s (MODEL_NOTES table)
+    assert 1.5 < d < 2.0  # R_up at 2 m is 29.38 Mbit/s (docs/MODEL.md, section 7)
     assert max_service_distance_m(sc.physics.model_copy(update={"min_rate_bps": 30e6})) is None
 
 

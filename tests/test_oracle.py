@@ -180,5 +180,5 @@ def test_tables_say_the_oracle_knows_the_arrivals():
 
 def test_economy_speed_is_the_rotor_minimum():
     sc = load_scenario(ROOT / "scenarios" / "paper_uniform.yaml")
-    # MODEL_NOTES: P(v) has its minimum, about 126 W, near 10.2 m/s.
+    # docs/MODEL.md, section 7: P(v) has its minimum, about 126 W, near 10.2 m/s.
     assert planner.economy_speed_mps(sc.physics) == pytest.approx(10.2, abs=0.05)

@@ -1,8 +1,8 @@
-"""Tests for multiswipt.physics: the MODEL_NOTES sanity figures, the beam edge, and properties.
+"""Tests for multiswipt.physics: the sanity figures of docs/MODEL.md, the beam edge, and properties.
 
 Reference values are recomputed here from the formulas with the ``math`` module (scalar, written
 independently of the vectorised code); the functions must match them to 1e-6 relative, and the
-rounded table of MODEL_NOTES must match the reference to its printed precision.
+rounded table of docs/MODEL.md must match the reference to its printed precision.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def propulsion(v) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ sanity figures
-# MODEL_NOTES table: distance (m), path loss (dB), R_down (Mbit/s), R_up (Mbit/s), harvest (uW).
+# docs/MODEL.md, section 7: distance (m), path loss (dB), R_down (Mbit/s), R_up (Mbit/s), harvest (uW).
 TABLE = [
     (0.0, 54.125, 35.91, 29.59, 429.32),
     (1.0, 54.296, 35.86, 29.53, 411.86),

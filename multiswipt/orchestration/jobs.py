@@ -35,7 +35,9 @@ def interval_episodes(interval_steps: int, horizon: int) -> int:
 
 @dataclass
 class Job:
-    """One training job: a policy over the whole fleet (``clusters=None``) or over one cluster."""
+    """One training job: one policy map in one env, a shared policy over the whole fleet
+    (``clusters=None``) or the independent policies of the clusters it names (one batched
+    learner, a member per cluster)."""
 
     name: str
     clusters: list[int] | None

@@ -167,10 +167,9 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     points_dir.mkdir()
     by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
     calls = [((group, str(points_dir)), {}) for group in by_count]
-    progress = None
-    if not quiet and console is not None:
-        console.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
-        progress = console
+    shown = console if not quiet else None  # the console the points are reported on, if any
+    if shown is not None:
+        shown.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
     where = backends.backend(backend, address)
     if where.in_process:
         warm_up(points[0])
@@ -189,9 +188,9 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
             rows.append(r)
             if r["status"] != "done":
                 code = 1
-        if progress is not None:
+        if shown is not None:
             last = rows[-1]
-            progress.print(f"  n={last['n_uavs']} seed={last['seed']}: {last['status']}"
+            shown.print(f"  n={last['n_uavs']} seed={last['seed']}: {last['status']}"
                            + (f", fleet return {last['fleet_return']:.1f}" if last.get("fleet_return") is not None else ""))
     if STOP:
         code = 130
@@ -200,6 +199,6 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     if ok and plots:
         (root / "plots").mkdir()
         report.scaling_plots(ok, PLOTTED, root / "plots")
-    if progress is not None:
-        progress.print(f"scale folder: {root}")
+    if shown is not None:
+        shown.print(f"scale folder: {root}")
     return ScaleOutcome(root, code, rows)

@@ -279,7 +279,7 @@ def _paper_rel(a: str, b: str, key: str) -> float:
 
 
 def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
-    """The paper's headline claims (MODEL_NOTES), each over every scenario of the study that
+    """The paper's headline claims (docs/STUDIES.md), each over every scenario of the study that
     holds the algorithms it names (by their plain names: ``sac_sk``, ``sac``, ...)."""
     labels = set(study.spec.algorithms)
     names = list(study.scenarios)
