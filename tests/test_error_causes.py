@@ -63,6 +63,7 @@ def test_a_corrupt_random_state_names_its_cause(tmp_path: Path) -> None:
 def test_a_failed_ray_task_keeps_its_report(tmp_path: Path) -> None:
     from multiswipt.orchestration import backends
     from multiswipt.orchestration.jobs import Job
+    from multiswipt.orchestration.training import _job_result
 
     class Ray:  # the two calls of Ray that gathering makes, for one task that failed twice
         def wait(self, refs, num_returns, timeout):
@@ -72,10 +73,10 @@ def test_a_failed_ray_task_keeps_its_report(tmp_path: Path) -> None:
             raise RuntimeError("Traceback (most recent call last):\n  File \"task.py\", line 3\n"
                                "ValueError: cluster_1: injected failure")
 
-    jobs = [Job("cluster_1", [1], 0, None)]
-    results: list = [None]
-    backends._gather(Ray(), jobs, {"ref": 0}, results, None)
-    res = results[0]
+    outcomes: list = [None]
+    backends._gather(Ray(), {"ref": 0}, outcomes, None, None)
+    assert outcomes[0].status == "failed"
+    res = _job_result(Job("cluster_1", [1], 0, None), outcomes[0])
     assert res.status == "failed"
     assert res.message == ("cluster_1: Ray task failed twice (ValueError: cluster_1: injected "
                            "failure)")

@@ -29,6 +29,8 @@ import torch
 from multiswipt.cli import main
 from tests.helpers import TINY, cli_env
 
+pytestmark = pytest.mark.slow  # every hostile input through the whole CLI
+
 #: Peak memory (max RSS) the test process may reach while running the catalogue.
 MAX_RSS_BYTES = 3 * 2**30
 
@@ -644,8 +646,6 @@ from hypothesis import strategies as st  # noqa: E402
 
 from multiswipt.config import Scenario, ScenarioError, parse_override, scenario_from_dict  # noqa: E402
 from multiswipt.yaml_safe import YamlInputError, load_text  # noqa: E402
-
-pytestmark = pytest.mark.slow  # every hostile input through the whole CLI
 
 _SECTIONS = {name: list(f.annotation.model_fields) for name, f in Scenario.model_fields.items()
              if isinstance(f.annotation, type) and hasattr(f.annotation, "model_fields")}

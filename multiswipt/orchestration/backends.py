@@ -1,16 +1,19 @@
-"""Where training jobs run: in this process (``local``) or as Ray tasks (``ray``).
+"""Where independent work runs: in this process (``local``) or as Ray tasks (``ray``).
 
-``BACKENDS`` is the one table of them: each is an object with the methods the orchestrator calls
-(``run_jobs`` for a run's training jobs, ``run_points`` for scale points; a study's runner
-sends its configurations itself); ``backend(name, address)`` builds one. Both backends run the very
-same ``run_job`` on the very same ``Job``s (each independent cluster in its own
-``FleetEnv(clusters=[k])``), so they give the same results. On Ray a task that fails is retried
-once (``max_retries=1``); a lasting failure becomes a ``failed`` result for its job only, and its
-traceback goes to the run's ``run.log``. Each attempt leaves a line in
-``checkpoints/.<job>.attempts``, so a retry is recorded (``JobResult.attempts``, then
-``run.json``'s ``retries``) rather than passing unseen. A signal to the driver writes
-``checkpoints/.stop``: every task finishes its episode and checkpoints, exactly as a local job
-does, and a resume continues from there.
+``BACKENDS`` is the one table of them; ``backend(name, address)`` builds one. Each has one verb,
+``map(fn, tasks)``, as ``concurrent.futures.Executor`` has: a run's training jobs, a scaling
+experiment's UAV counts and a study's configurations all go through it, under one policy:
+
+- **Results** come back as one ``Outcome`` per task, in the order of the tasks; ``on_result``
+  sees each as it ends (in completion order on Ray).
+- **Errors**: in this process an exception propagates, as in any code. On Ray a task that raises
+  runs once more (``RETRIES``); a lasting failure is a ``failed`` outcome holding Ray's report,
+  and the other tasks go on. Each attempt leaves a line in ``<stop_dir>/.<label>.attempts``, so
+  a retry is counted (``Outcome.attempts``) rather than passing unseen.
+- **Stop**: after a signal (``STOP``) no further task starts (``not started``). A running task is
+  asked to stop the way it stops in this process: on Ray the driver writes ``<stop_dir>/.stop``,
+  which a watcher in each task turns into that process's own ``STOP`` (a training finishes its
+  episode and checkpoints); a task that has not ended within ``STOP_GRACE_S`` is cancelled.
 
 This module imports nothing heavy at import time (the command line reads ``BACKENDS``).
 """
@@ -18,95 +21,186 @@ This module imports nothing heavy at import time (the command line reads ``BACKE
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 from multiswipt.orchestration.errors import UserError
+from multiswipt.orchestration.stop import STOP
 
-if TYPE_CHECKING:
-    from multiswipt.config import Scenario
-    from multiswipt.network import Network
-    from multiswipt.orchestration.jobs import Job, JobResult, RowsCallback
-
-#: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
-#: first attempt (``cluster_1:once``): tests of the retry and failure paths.
-FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
-
-
-#: The driver's request to its Ray tasks to stop after their episode (``checkpoints/.stop``).
+#: The driver's request to its Ray tasks to stop after their episode (``<stop_dir>/.stop``).
 STOP_FILE = ".stop"
-#: Seconds the driver waits for stopping tasks to checkpoint before it cancels them.
+#: Seconds the driver waits for stopping tasks to end before it cancels them.
 STOP_GRACE_S = 120.0
+#: Further attempts of a Ray task that raised.
+RETRIES = 1
+
+
+@dataclass
+class Outcome:
+    """What one task of ``Backend.map`` came to."""
+
+    status: str = "done"  # done | failed | not started | cancelled
+    value: Any = None     # fn(task), when done
+    error: str = ""       # failed: the line naming the error
+    report: str = ""      # failed on Ray: Ray's whole report of it (its traceback)
+    attempts: int = 1     # how many times the task ran
+
+
+OnResult = Callable[[int, Outcome], None]
 
 
 class Backend:
-    """Where independent work runs. Every method returns its results in the order of its input."""
+    """Where independent work runs (``map``)."""
 
     name: ClassVar[str]
-    #: Whether the work runs in this process (so a warm-up here, e.g. numba's compilation, helps).
+    #: Whether the work runs in this process (so a warm-up here, e.g. numba's compilation, helps,
+    #: and a task may report to the driver while it runs).
     in_process: ClassVar[bool]
-    #: How many study cells are under way at once (for the study's progress estimate).
+    #: How many tasks are under way at once (for progress estimates).
     parallel: ClassVar[int]
 
     def __init__(self, address: str | None = None) -> None:
         self.address = address
 
-    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
-                 progress: Callable[[str, int, int, float], None] | None = None,
-                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-        """Run every training job; ``on_rows`` gets each episode's rows as it ends (local) or
-        each job's rows when its task returns (Ray)."""
-        raise NotImplementedError
-
-    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
-        """Run independent calls ``fn(*args, **kwargs)`` (scale points); exceptions are returned."""
+    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
+            on_result: OnResult | None = None, stop_dir: Path | None = None,
+            labels: Sequence[str] | None = None) -> list[Outcome]:
+        """``fn(task)`` for every task, under the module's policy; ``stop_dir`` is a folder the
+        tasks can read (for the stop request and the attempt counts), ``labels`` name the tasks
+        there (default ``task-<i>``)."""
         raise NotImplementedError
 
 
-def _stop_file(jobs: list[Job]) -> Path | None:
-    return None if not jobs or jobs[0].ckpt_dir is None else Path(jobs[0].ckpt_dir) / STOP_FILE
+class LocalBackend(Backend):
+    """Every task in this process, one after the other."""
+
+    name = "local"
+    in_process = True
+    parallel = 1
+
+    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
+            on_result: OnResult | None = None, stop_dir: Path | None = None,
+            labels: Sequence[str] | None = None) -> list[Outcome]:
+        outcomes = []
+        for i, task in enumerate(tasks):
+            if STOP:
+                outcomes.append(Outcome("not started", error="not started"))
+                continue
+            outcome = Outcome(value=fn(task))
+            outcomes.append(outcome)
+            if on_result is not None:
+                on_result(i, outcome)
+        return outcomes
 
 
-def _attempts_file(job: Job) -> Path | None:
-    return None if job.ckpt_dir is None else Path(job.ckpt_dir) / f".{job.name}.attempts"
+class RayBackend(Backend):
+    """Each task a Ray task, on a local Ray or the cluster at ``address``."""
+
+    name = "ray"
+    in_process = False
+    parallel = 2
+
+    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
+            on_result: OnResult | None = None, stop_dir: Path | None = None,
+            labels: Sequence[str] | None = None) -> list[Outcome]:
+        if STOP:
+            return [Outcome("not started", error="not started") for _ in tasks]
+        ray = ray_init(self.address)
+        labels = list(labels) if labels is not None else [f"task-{i}" for i in range(len(tasks))]
+        stop_file = None if stop_dir is None else Path(stop_dir) / STOP_FILE
+        counters = [None if stop_dir is None else Path(stop_dir) / f".{name}.attempts"
+                    for name in labels]
+        if stop_file is not None:
+            stop_file.parent.mkdir(parents=True, exist_ok=True)
+            stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted driver
+        for c in counters:  # and attempt counts that driver never collected
+            if c is not None:
+                c.unlink(missing_ok=True)
+        remote = ray.remote(max_retries=RETRIES, retry_exceptions=True, num_cpus=1)(_task)
+        refs = [remote.remote(fn, task, None if stop_file is None else str(stop_file),
+                              None if c is None else str(c)) for task, c in zip(tasks, counters)]
+        outcomes: list[Outcome | None] = [None] * len(tasks)
+        STOP.deferring = True  # the loop below answers a signal itself
+        try:
+            _gather(ray, dict(zip(refs, range(len(tasks)))), outcomes, on_result, stop_file)
+        finally:
+            STOP.deferring = False
+        for i, c in enumerate(counters):
+            outcomes[i].attempts = _count_attempts(c)
+        return outcomes
 
 
-def _job_task(scenario: Scenario, network: Network, job: Job, resume: bool, fail: str) -> JobResult:
-    from multiswipt.orchestration.stop import FileStop
-    from multiswipt.orchestration.training import run_job
-
-    counter = _attempts_file(job)
-    if counter is not None:  # one line per attempt, so the driver can report a retry
-        counter.parent.mkdir(parents=True, exist_ok=True)
-        with open(counter, "a") as fh:
-            fh.write("1\n")
-    if fail == "always":
-        raise RuntimeError(f"{job.name}: injected failure ({FAIL_ENV})")
-    if fail == "once" and job.ckpt_dir is not None:
-        marker = Path(job.ckpt_dir) / f".{job.name}.failed-once"
-        if not marker.exists():
-            marker.parent.mkdir(parents=True, exist_ok=True)
-            marker.write_text("1")
-            raise RuntimeError(f"{job.name}: injected transient failure ({FAIL_ENV})")
-    stop = None if job.ckpt_dir is None else FileStop(Path(job.ckpt_dir) / STOP_FILE)
-    return run_job(scenario, network, job, resume=resume, carry_checkpoint=True, stop=stop)
-
-
-def _failures() -> dict[str, str]:
-    out = {}
-    for item in filter(None, os.environ.get(FAIL_ENV, "").split(",")):
-        name, _, mode = item.partition(":")
-        out[name] = "once" if mode == "once" else "always"
-    return out
-
-
-def _point_task(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+def _task(fn: Callable[[Any], Any], task: Any, stop_file: str | None, counter: str | None) -> Any:
+    """One Ray task: count the attempt, watch for the driver's stop request, run ``fn``."""
     import torch
 
-    torch.set_num_threads(1)
-    return fn(*args, **kwargs)
+    torch.set_num_threads(1)  # a Ray task holds one CPU
+    if counter is not None:  # one line per attempt, so the driver can report a retry
+        Path(counter).parent.mkdir(parents=True, exist_ok=True)
+        with open(counter, "a") as fh:
+            fh.write("1\n")
+    STOP.clear()  # a worker process runs task after task
+    done = threading.Event()
+    if stop_file is not None:
+        threading.Thread(target=_watch, args=(Path(stop_file), done), daemon=True).start()
+    try:
+        return fn(task)
+    finally:
+        done.set()
+
+
+def _watch(stop_file: Path, done: threading.Event) -> None:
+    """Hold this process's ``STOP`` set while the driver's stop file is there and the task runs
+    (set again after a run in the task clears it at its start)."""
+    while not done.wait(0.2):
+        if stop_file.exists():
+            STOP.signum = signal.SIGTERM
+
+
+def _gather(ray: Any, pending: dict[Any, int], outcomes: list[Outcome | None],
+            on_result: OnResult | None, stop_file: Path | None) -> None:
+    """Collect outcomes as tasks end; on a signal, ask the tasks to stop (the stop file) and
+    cancel those that have not ended within ``STOP_GRACE_S`` (a second signal stops the driver
+    at once)."""
+    deadline = None
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+        if STOP and deadline is None:
+            deadline = time.monotonic() + STOP_GRACE_S
+            if stop_file is not None:
+                stop_file.write_text("stop\n")
+        if deadline is not None and not done and time.monotonic() > deadline:
+            for ref, i in pending.items():
+                ray.cancel(ref, force=True)
+                outcomes[i] = Outcome("cancelled", error=f"cancelled after {STOP_GRACE_S:.0f} s "
+                                                         "without answering the stop")
+            break
+        for ref in done:
+            i = pending.pop(ref)
+            try:
+                outcome = Outcome(value=ray.get(ref))
+            except Exception as err:  # one task's failure, reported with its cause
+                outcome = Outcome("failed", error=task_error(err), report=str(err))
+            outcomes[i] = outcome
+            if on_result is not None:
+                on_result(i, outcome)
+
+
+def _count_attempts(counter: Path | None) -> int:
+    """Attempts a task recorded (1 when the folder is not shared with the workers)."""
+    if counter is None or not counter.is_file():
+        return 1
+    try:
+        n = len(counter.read_text().split())
+        counter.unlink()
+    except OSError:
+        return 1
+    return max(n, 1)
 
 
 def task_error(err: BaseException) -> str:
@@ -164,164 +258,6 @@ def check_address(address: str) -> None:
         raise UserError(f"--address: no Ray head answers at {hostport} ({str(why).lower()})") from None
 
 
-def _gather(ray: Any, jobs: list[Job], pending: dict[Any, int], results: list[JobResult | None],
-            progress: Callable[[str, int, int, float], None] | None,
-            on_rows: RowsCallback | None = None) -> None:
-    """Collect results as tasks end. On a signal the tasks are asked to stop (the stop file):
-    each finishes its episode and checkpoints, as a local job does; a task that has not answered
-    within ``STOP_GRACE_S`` is cancelled (a second signal stops the driver at once)."""
-    from multiswipt.orchestration.jobs import JobResult
-    from multiswipt.orchestration.stop import STOP
-
-    stop_file = _stop_file(jobs)
-    deadline = None
-    while pending:
-        done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
-        if STOP and deadline is None:
-            deadline = time.monotonic() + STOP_GRACE_S
-            if stop_file is not None:
-                stop_file.parent.mkdir(parents=True, exist_ok=True)
-                stop_file.write_text("stop\n")
-        if deadline is not None and not done and time.monotonic() > deadline:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            for i in pending.values():
-                results[i] = JobResult(jobs[i].name, jobs[i].clusters, status="interrupted",
-                                       message=f"{jobs[i].name}: cancelled after {STOP_GRACE_S:.0f} s "
-                                               "without answering the stop (its last checkpoint is kept)")
-            break
-        for ref in done:
-            i = pending.pop(ref)
-            try:
-                res = ray.get(ref)
-            except Exception as err:  # one job's failure, reported with its cause
-                res = JobResult(jobs[i].name, jobs[i].clusters, status="failed",
-                                message=f"{jobs[i].name}: Ray task failed twice ({task_error(err)})",
-                                traceback=str(err))
-            _materialise(res, jobs[i])
-            res.attempts = _count_attempts(jobs[i])
-            results[i] = res
-            if on_rows is not None:
-                on_rows(res.name, res.curves, res.losses)
-            if progress is not None and res.curves:
-                progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
-
-
-def _count_attempts(job: Job) -> int:
-    """Attempts the task of ``job`` recorded (1 when the folder is not shared with the workers)."""
-    counter = _attempts_file(job)
-    if counter is None or not counter.is_file():
-        return 1
-    try:
-        n = len(counter.read_text().split())
-        counter.unlink()
-    except OSError:
-        return 1
-    return max(n, 1)
-
-
-def _materialise(res: JobResult, job: Job) -> None:
-    """Write a remote job's final checkpoint where the driver expects it, if it is not there."""
-    if not res.checkpoint or job.ckpt_dir is None:
-        return
-    where = Path(job.ckpt_dir) / job.name
-    if not where.is_dir():
-        where.mkdir(parents=True)
-        for name, data in res.checkpoint.items():
-            (where / name).write_bytes(data)
-    res.checkpoint = {}
-
-
-class LocalBackend(Backend):
-    """Everything in this process, one job (or point, or configuration) after the other."""
-
-    name = "local"
-    in_process = True
-    parallel = 1
-
-    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
-                 progress: Callable[[str, int, int, float], None] | None = None,
-                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-        from multiswipt.orchestration.jobs import JobResult
-        from multiswipt.orchestration.stop import STOP
-        from multiswipt.orchestration.training import run_job
-
-        results = []
-        for job in jobs:
-            results.append(run_job(scenario, network, job, resume=resume, progress=progress,
-                                   tb_dir=tb_dir, on_rows=on_rows))
-            if STOP:
-                # Jobs not yet started are left as they are; a resume starts them.
-                results.extend(JobResult(j.name, j.clusters, status="interrupted",
-                                         message=f"{j.name}: not started")
-                               for j in jobs[len(results):])
-                break
-        return results
-
-    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
-        from multiswipt.orchestration.stop import STOP
-
-        out = []
-        for args, kwargs in calls:
-            try:
-                out.append(fn(*args, **kwargs))
-            except UserError:
-                raise
-            except Exception as err:  # reported per point
-                out.append(err)
-            if STOP:
-                break
-        return out
-
-
-class RayBackend(Backend):
-    """Each job (point, configuration) a Ray task, on a local Ray or the cluster at ``address``."""
-
-    name = "ray"
-    in_process = False
-    parallel = 2
-
-    def run_jobs(self, scenario: Scenario, network: Network, jobs: list[Job], resume: bool = False,
-                 progress: Callable[[str, int, int, float], None] | None = None,
-                 tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
-        from multiswipt.orchestration.stop import STOP
-
-        if len(jobs) <= 1:  # nothing to run side by side: no Ray start-up for it
-            return LocalBackend().run_jobs(scenario, network, jobs, resume=resume,
-                                           progress=progress, tb_dir=tb_dir, on_rows=on_rows)
-        ray = ray_init(self.address)
-        stop_file = _stop_file(jobs)
-        if stop_file is not None:
-            stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted run
-        for job in jobs:  # and attempt counts of tasks that driver never collected
-            counter = _attempts_file(job)
-            if counter is not None:
-                counter.unlink(missing_ok=True)
-        task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_job_task)
-        failing = _failures()
-        refs = [task.remote(scenario, network, job, resume, failing.get(job.name, "")) for job in jobs]
-        results: list[JobResult | None] = [None] * len(jobs)
-        pending = dict(zip(refs, range(len(jobs))))
-        STOP.deferring = True  # the loop below answers a signal itself
-        try:
-            _gather(ray, jobs, pending, results, progress, on_rows)
-        finally:
-            STOP.deferring = False
-        return [r for r in results if r is not None]
-
-    def run_points(self, fn: Callable[..., Any], calls: list[tuple[tuple, dict]]) -> list[Any]:
-        ray = ray_init(self.address)
-        task = ray.remote(max_retries=1, retry_exceptions=True, num_cpus=1)(_point_task)
-        refs = [task.remote(fn, *args, **kwargs) for args, kwargs in calls]
-        out = []
-        for ref in refs:
-            try:
-                out.append(ray.get(ref))
-            except Exception as err:
-                out.append(err)
-        return out
-
-
 #: Every backend, by the name ``--backend`` gives.
 BACKENDS: dict[str, type[Backend]] = {b.name: b for b in (LocalBackend, RayBackend)}
 
@@ -331,5 +267,3 @@ def backend(name: str, address: str | None = None) -> Backend:
     if name not in BACKENDS:
         raise UserError(f"--backend: unknown backend {name!r} (choose from {', '.join(BACKENDS)})")
     return BACKENDS[name](address)
-
-

@@ -64,7 +64,7 @@ from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, log
 from multiswipt.orchestration.stop import STOP
 from multiswipt.orchestration.tables import summary_table
 from multiswipt.orchestration.trainer_state import read_trainer_state
-from multiswipt.orchestration.training import CURVE_FIGURES
+from multiswipt.orchestration.training import CURVE_FIGURES, train_jobs
 
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
@@ -202,9 +202,8 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
 
     progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
     try:
-        results = backends.backend(backend, address).run_jobs(
-            scenario, network, jobs, resume=resume, progress=progress, tb_dir=tb_dir,
-            on_rows=on_rows)
+        results = train_jobs(backends.backend(backend, address), scenario, network, jobs,
+                             resume=resume, progress=progress, tb_dir=tb_dir, on_rows=on_rows)
     finally:
         train_s = progress.stop()
     curves, losses, evals = _merge_results(results)

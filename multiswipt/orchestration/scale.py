@@ -95,6 +95,22 @@ def scale_seeds(scenarios: list[Scenario], points_dir: str) -> list[dict[str, An
     return [point_row(sc, o) for sc, o in zip(scenarios, outcomes, strict=True)]
 
 
+class _ScalePoint:
+    """One UAV count's points as a task (``scale_seeds``): an error of the points, other than
+    the user's, is its result, so one count's failure leaves the others' rows."""
+
+    def __init__(self, points_dir: str) -> None:
+        self.points_dir = points_dir
+
+    def __call__(self, scenarios: list[Scenario]) -> list[dict[str, Any]] | Exception:
+        try:
+            return scale_seeds(scenarios, self.points_dir)
+        except UserError:
+            raise
+        except Exception as err:  # reported per point
+            return err
+
+
 def point_row(scenario: Scenario, outcome: Any) -> dict[str, Any]:
     """A point's row of scaling.csv from its run outcome."""
     m = outcome.metrics
@@ -166,16 +182,17 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     points_dir = root / "points"
     points_dir.mkdir()
     by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
-    calls = [((group, str(points_dir)), {}) for group in by_count]
     shown = console if not quiet else None  # the console the points are reported on, if any
     if shown is not None:
         shown.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
     where = backends.backend(backend, address)
     if where.in_process:
         warm_up(points[0])
-    per_count = where.run_points(scale_seeds, calls)
+    outcomes = where.map(_ScalePoint(str(points_dir)), by_count, stop_dir=points_dir,
+                         labels=[f"n{n}" for n in counts])
     results: list[Any] = []
-    for group, res in zip(by_count, per_count):
+    for group, o in zip(by_count, outcomes):
+        res = o.value if o.status == "done" else RuntimeError(o.error or o.status)
         results += res if isinstance(res, list) else [res] * len(group)
     rows = []
     code = 0

@@ -1,11 +1,10 @@
-"""Stopping on a signal: ``STOP``, the flag a training loop checks every step, the handlers
-that set it (SIGINT, SIGTERM), and a Ray task's flag that follows the driver's stop file."""
+"""Stopping on a signal: ``STOP``, the flag a training loop checks every step, and the handlers
+that set it (SIGINT, SIGTERM). In a Ray task the driver's stop file sets it (``backends``)."""
 
 from __future__ import annotations
 
 import signal
 from collections.abc import Callable
-from pathlib import Path
 
 
 class StopFlag:
@@ -24,18 +23,6 @@ class StopFlag:
 
     def clear(self) -> None:
         self.signum = None
-
-
-class FileStop(StopFlag):
-    """A Ray task's stop flag: set when the driver's stop file appears (the folder is shared on one
-    machine; elsewhere the driver cancels the task after ``backends.STOP_GRACE_S``)."""
-
-    def __init__(self, path: Path) -> None:
-        super().__init__()
-        self.path = path
-
-    def __bool__(self) -> bool:
-        return self.signum is not None or self.path.exists()
 
 
 STOP = StopFlag()

@@ -391,13 +391,6 @@ def _train_configuration(scenarios: list[Scenario], roots: list[Path],
     return out
 
 
-def _configuration_task(scenarios: list[Scenario], roots: list[str]) -> list[SeedOutcome | None]:
-    import torch
-
-    torch.set_num_threads(1)
-    return _train_configuration(scenarios, [Path(r) for r in roots])
-
-
 def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any]]:
     """Each scenario's heuristics on the cells' evaluation seeds (and on the training episode
     with ``train.reset_seed``), computed once and kept in ``baselines/<scenario>.json``."""
@@ -544,8 +537,7 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
             emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
                  f"({backend} backend) into {out}")
             groups = _configurations(todo)
-            results = (run_configurations_here(groups, out, progress) if where.in_process else
-                       run_configurations_on_ray(groups, out, progress, backends.ray_init(address)))
+            results = run_configurations(where, groups, out, progress)
             for r in results:
                 states[r.cell.key] = r.outcome.status
     finally:
@@ -559,57 +551,56 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     return StudyOutcome(out, code, results, states)
 
 
-def run_configurations_here(groups: list[list[Cell]], out: Path,
-                            progress: StudyProgress) -> list[CellResult]:
-    """Each configuration in turn in this process (the local backend)."""
-    from multiswipt.orchestration.stop import STOP
-
+def run_configurations(where: Any, groups: list[list[Cell]], out: Path,
+                       progress: StudyProgress) -> list[CellResult]:
+    """Each configuration (the seeds of one scenario x algorithm) one task of the backend
+    ``where`` (``Backend.map``: its stop and retry policy). In this process each cell is reported
+    as it starts and ends; on Ray as its configuration's task returns (a configuration that failed
+    is read from its cells' folders)."""
     results: list[CellResult] = []
-    for group in groups:
-        def on_cell(i: int, r: SeedOutcome | None, group=group) -> None:
-            if r is None:
-                progress.start(group[i].key)
-            else:
-                results.append(CellResult(group[i], r))
-                progress.finish(group[i].key, r.status, r.wall_s)
+    if where.in_process:
+        def one(group: list[Cell]) -> None:
+            def on_cell(i: int, r: SeedOutcome | None) -> None:
+                if r is None:
+                    progress.start(group[i].key)
+                else:
+                    results.append(CellResult(group[i], r))
+                    progress.finish(group[i].key, r.status, r.wall_s)
 
-        _train_configuration([c.spec for c in group], [cell_root(out, c) for c in group], on_cell)
-        if STOP:
-            break
-    return results
+            _train_configuration([c.spec for c in group], [cell_root(out, c) for c in group], on_cell)
 
+        where.map(one, groups)
+        return results
 
-def run_configurations_on_ray(groups: list[list[Cell]], out: Path, progress: StudyProgress,
-                              ray: Any) -> list[CellResult]:
-    """Each configuration one Ray task (its seeds in turn); results as tasks finish (the Ray
-    backend, ``ray`` started)."""
-    from multiswipt.orchestration.stop import STOP
+    def on_result(i: int, outcome: Any) -> None:
+        group = groups[i]
+        if outcome.status == "done":
+            res = outcome.value
+        else:
+            progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed "
+                          f"({outcome.error})")
+            res = [SeedOutcome(*cell_run(cell_root(out, c))) for c in group]
+        for c, r in zip(group, res, strict=True):
+            if r is not None:
+                results.append(CellResult(c, r))
+                progress.finish(c.key, r.status, r.wall_s)
 
-    task = ray.remote(max_retries=0, num_cpus=1)(_configuration_task)
-    refs = {task.remote([c.spec for c in g], [str(cell_root(out, c)) for c in g]): g
-            for g in groups}
     for g in groups:
         progress.emit(f"queued {g[0].scenario}/{g[0].algorithm} ({len(g)} seeds)")
-    results: list[CellResult] = []
-    while refs:
-        done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
-        if STOP and not done:
-            for ref in refs:
-                ray.cancel(ref, force=True)  # each cell resumes from its last checkpoint
-            break
-        for ref in done:
-            group = refs.pop(ref)
-            try:
-                res = ray.get(ref)
-            except Exception as err:  # one configuration's failure, reported
-                progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed "
-                              f"({backends.task_error(err)})")
-                res = [SeedOutcome(*cell_run(cell_root(out, c))) for c in group]
-            for c, r in zip(group, res, strict=True):
-                if r is not None:
-                    results.append(CellResult(c, r))
-                    progress.finish(c.key, r.status, r.wall_s)
+    where.map(_ConfigurationTask(), [([c.spec for c in g], [str(cell_root(out, c)) for c in g])
+                                     for g in groups],
+              on_result=on_result, stop_dir=out, labels=[f"{g[0].scenario}-{g[0].algorithm}"
+                                                         for g in groups])
     return results
+
+
+class _ConfigurationTask:
+    """A configuration as a Ray task: its seeds' scenarios and cell folders in, their outcomes
+    out."""
+
+    def __call__(self, task: tuple[list[Scenario], list[str]]) -> list[SeedOutcome | None]:
+        scenarios, roots = task
+        return _train_configuration(scenarios, [Path(r) for r in roots])
 
 
 def _yaml(data: dict[str, Any]) -> str:

@@ -15,6 +15,7 @@ cluster simulated alone), in whole episodes of T slots.
 from __future__ import annotations
 
 import math
+import os
 import random
 import time
 from collections.abc import Callable
@@ -341,3 +342,101 @@ def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False
             result.checkpoint = {p.name: p.read_bytes() for p in where.iterdir()
                                  if p.is_file() and not p.name.endswith(".buffer.npz")}
     return result
+
+
+#: Comma-separated job names whose Ray task raises, every time (``cluster_1``) or only on its
+#: first attempt (``cluster_1:once``): tests of the retry and failure paths.
+FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
+
+
+def train_jobs(where: Any, scenario: Scenario, network: Network, jobs: list[Job],
+               resume: bool = False, progress: Callable[[str, int, int, float], None] | None = None,
+               tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+    """Every training job of a run through the backend ``where`` (``Backend.map``), one result
+    each in the order of ``jobs``. In this process (or a single job) each episode's rows and
+    progress reach the driver as the episode ends; on Ray, each job's as its task returns, with
+    its final checkpoint, written where the driver expects it."""
+    from multiswipt.orchestration import backends
+
+    if where.in_process or len(jobs) <= 1:  # nothing to run side by side: no Ray start-up for it
+        outcomes = backends.LocalBackend().map(
+            lambda job: run_job(scenario, network, job, resume=resume, progress=progress,
+                                tb_dir=tb_dir, on_rows=on_rows), jobs)
+        return [_job_result(job, o) for job, o in zip(jobs, outcomes)]
+
+    def on_result(i: int, outcome: Any) -> None:
+        res = outcome.value
+        if outcome.status != "done":
+            return
+        _materialise(res, jobs[i])
+        if on_rows is not None:
+            on_rows(res.name, res.curves, res.losses)
+        if progress is not None and res.curves:
+            progress(res.name, res.steps, res.steps, res.curves[-1]["return"])
+
+    failing = _failures()
+    task = _RemoteJob(scenario, network, resume, failing)
+    stop_dir = None if jobs[0].ckpt_dir is None else Path(jobs[0].ckpt_dir)
+    outcomes = where.map(task, jobs, on_result=on_result, stop_dir=stop_dir,
+                         labels=[j.name for j in jobs])
+    return [_job_result(job, o) for job, o in zip(jobs, outcomes)]
+
+
+def _job_result(job: Job, outcome: Any) -> JobResult:
+    """A job's result from its task's outcome (``backends.Outcome``)."""
+    from multiswipt.orchestration.backends import RETRIES, STOP_GRACE_S
+
+    if outcome.status == "done":
+        outcome.value.attempts = outcome.attempts
+        return outcome.value
+    if outcome.status == "failed":
+        return JobResult(job.name, job.clusters, status="failed", attempts=outcome.attempts,
+                         message=f"{job.name}: Ray task failed "
+                                 f"{'twice' if RETRIES == 1 else f'{RETRIES + 1} times'} ({outcome.error})",
+                         traceback=outcome.report)
+    if outcome.status == "cancelled":
+        return JobResult(job.name, job.clusters, status="interrupted",
+                         message=f"{job.name}: cancelled after {STOP_GRACE_S:.0f} s without "
+                                 "answering the stop (its last checkpoint is kept)")
+    return JobResult(job.name, job.clusters, status="interrupted", message=f"{job.name}: not started")
+
+
+class _RemoteJob:
+    """A run's job as a Ray task: ``run_job`` with its final checkpoint carried back, and the
+    failures ``FAIL_ENV`` injects for the tests."""
+
+    def __init__(self, scenario: Scenario, network: Network, resume: bool,
+                 failing: dict[str, str]) -> None:
+        self.scenario, self.network, self.resume, self.failing = scenario, network, resume, failing
+
+    def __call__(self, job: Job) -> JobResult:
+        fail = self.failing.get(job.name, "")
+        if fail == "always":
+            raise RuntimeError(f"{job.name}: injected failure ({FAIL_ENV})")
+        if fail == "once" and job.ckpt_dir is not None:
+            marker = Path(job.ckpt_dir) / f".{job.name}.failed-once"
+            if not marker.exists():
+                marker.parent.mkdir(parents=True, exist_ok=True)
+                marker.write_text("1")
+                raise RuntimeError(f"{job.name}: injected transient failure ({FAIL_ENV})")
+        return run_job(self.scenario, self.network, job, resume=self.resume, carry_checkpoint=True)
+
+
+def _failures() -> dict[str, str]:
+    out = {}
+    for item in filter(None, os.environ.get(FAIL_ENV, "").split(",")):
+        name, _, mode = item.partition(":")
+        out[name] = "once" if mode == "once" else "always"
+    return out
+
+
+def _materialise(res: JobResult, job: Job) -> None:
+    """Write a remote job's final checkpoint where the driver expects it, if it is not there."""
+    if not res.checkpoint or job.ckpt_dir is None:
+        return
+    where = Path(job.ckpt_dir) / job.name
+    if not where.is_dir():
+        where.mkdir(parents=True)
+        for name, data in res.checkpoint.items():
+            (where / name).write_bytes(data)
+    res.checkpoint = {}
