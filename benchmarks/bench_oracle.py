@@ -19,7 +19,7 @@ import numpy as np
 from multiswipt.config import load_scenario
 from multiswipt.heuristics import OracleController
 from multiswipt.network import build_network
-from multiswipt.orchestration.evaluation import evaluate_baselines, evaluate_controller
+from multiswipt.orchestration.run.evaluation import evaluate_baselines, evaluate_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ["large_area", "paper_uniform", "paper_clustered", "paper_asymmetric"]

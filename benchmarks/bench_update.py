@@ -272,7 +272,7 @@ def bench_fleet(steps: int = 600) -> None:
     from multiswipt.config import load_scenario
     from multiswipt.network import build_network
     from multiswipt.orchestration.jobs import Job
-    from multiswipt.orchestration.training import run_job
+    from multiswipt.orchestration.run.training import run_job
 
     print(f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
           "per UAV, learning from step 60, wall seconds of training)")
@@ -301,9 +301,9 @@ def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
     import tempfile
 
     from multiswipt.config import load_scenario
-    from multiswipt.orchestration.run import start_run
-    from multiswipt.orchestration.scale import point_scenario
-    from multiswipt.orchestration.seed_batch import run_seed_batch
+    from multiswipt.orchestration.experiments.scale import point_scenario
+    from multiswipt.orchestration.run.runner import start_run
+    from multiswipt.orchestration.run.seed_batch import run_seed_batch
 
     sc = load_scenario(ROOT / "scenarios" / "paper_uniform.yaml", [
         "agent.profile=cpu", f"train.steps={steps}", "train.eval_interval=0",

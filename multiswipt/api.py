@@ -68,7 +68,7 @@ class RunResults:
         """Rows of one of the run folder's CSV files (``curves``, ``clusters``, ``losses``,
         ``evals``, ``partition``) as dicts of strings, as ``csv.DictReader`` reads them."""
         from multiswipt.orchestration.errors import UserError
-        from multiswipt.orchestration.run_dir import read_csv
+        from multiswipt.orchestration.run.folder import read_csv
 
         path = self.run_dir / f"{name}.csv"
         if not path.exists():
@@ -81,9 +81,9 @@ def run(scenario: ScenarioLike, overrides: Mapping[str, Any] | list[str] | None 
         quiet: bool = True) -> RunResults:
     """``multiswipt run``: partition, train, evaluate and report into a new run folder under
     ``out``; ``overrides`` are ``{"train.steps": 300}`` or ``["train.steps=300"]``."""
-    from multiswipt.orchestration.policies import check_agent
-    from multiswipt.orchestration.run import start_run
-    from multiswipt.orchestration.run_dir import check_root
+    from multiswipt.orchestration.run.folder import check_root
+    from multiswipt.orchestration.run.policies import check_agent
+    from multiswipt.orchestration.run.runner import start_run
 
     sc = _scenario(scenario, overrides)
     check_agent(sc)
@@ -99,7 +99,7 @@ def run(scenario: ScenarioLike, overrides: Mapping[str, Any] | list[str] | None 
 
 def results(run_dir: str | os.PathLike[str]) -> RunResults:
     """The results of an existing run folder."""
-    from multiswipt.orchestration.run_dir import open_run, read_json
+    from multiswipt.orchestration.run.folder import open_run, read_json
 
     run_dir, _ = open_run(run_dir)
     return RunResults(run_dir, read_json(run_dir / "metrics.json"))
@@ -118,8 +118,8 @@ class Fleet:
         from multiswipt.network import build_network
         from multiswipt.orchestration.errors import UserError
         from multiswipt.orchestration.jobs import make_jobs
-        from multiswipt.orchestration.policies import load_policy_map, with_torch_threads
-        from multiswipt.orchestration.run_dir import latest_dir, open_run
+        from multiswipt.orchestration.run.folder import latest_dir, open_run
+        from multiswipt.orchestration.run.policies import load_policy_map, with_torch_threads
 
         self.run_dir, scenario = open_run(run_dir)
         self.scenario = with_torch_threads(scenario, torch_threads)

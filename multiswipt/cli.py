@@ -80,7 +80,7 @@ def _guard(fn: Callable[[], int]) -> None:
     """Run a command body; every way it can end becomes one line and a documented exit status."""
     from multiswipt.config import ScenarioError
     from multiswipt.orchestration.errors import UserError
-    from multiswipt.orchestration.run_dir import (
+    from multiswipt.orchestration.run.folder import (
         active_run,
         log_traceback,
         mark_ended,
@@ -164,7 +164,7 @@ def run(
     """Partition, train, evaluate and report into a new run folder."""
 
     def body() -> int:
-        from multiswipt.orchestration.run_dir import open_run
+        from multiswipt.orchestration.run.folder import open_run
 
         b = _backend(backend, address)
         if resume is not None:
@@ -179,12 +179,12 @@ def run(
         # errors come at once.
         sc = None if resume is not None else _load(scenario, set_)
         if sc is not None:
-            from multiswipt.orchestration.run_dir import check_root
+            from multiswipt.orchestration.run.folder import check_root
 
             check_root(out)
-        from multiswipt.orchestration.run import continue_run, resume_run, start_run
+        from multiswipt.orchestration.run.runner import continue_run, resume_run, start_run
+        from multiswipt.orchestration.run.tables import summary_table
         from multiswipt.orchestration.stop import install_signal_handlers
-        from multiswipt.orchestration.tables import summary_table
 
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
@@ -243,11 +243,11 @@ def scale(
     def body() -> int:
         b = _backend(backend, address)
         sc = _load(scenario, set_)
-        from multiswipt.orchestration.scale import parse_counts, parse_seeds, run_scale
+        from multiswipt.orchestration.experiments.scale import parse_counts, parse_seeds, run_scale
 
         counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
         seed_list = parse_seeds(seeds, sc.train.seed)
-        from multiswipt.orchestration.run_dir import check_root
+        from multiswipt.orchestration.run.folder import check_root
 
         check_root(out)
         from multiswipt.orchestration.stop import install_signal_handlers
@@ -289,20 +289,20 @@ def study(
 
     def body() -> int:
         b = _backend(backend)
-        from multiswipt.orchestration.study import load_study, parse_only
+        from multiswipt.orchestration.experiments.study import load_study, parse_only
 
         st = load_study(study_file, set_ or [])
         chosen = parse_only(only, st)
         if chosen is not None and report_only:
             _fail("--only and --report-only: choose one")
         where = out if out is not None else Path("studies_out") / st.spec.name
-        from multiswipt.orchestration.run_dir import check_root
+        from multiswipt.orchestration.run.folder import check_root
 
         check_root(where)
         import shlex
 
+        from multiswipt.orchestration.experiments.study import run_study
         from multiswipt.orchestration.stop import install_signal_handlers
-        from multiswipt.orchestration.study import run_study
 
         parts = ["multiswipt", "study", str(study_file), *(f"--set={s}" for s in set_ or []),
                  f"--out={where}", *([f"--only={only}"] if only else []),
@@ -339,10 +339,10 @@ def evaluate(
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
 
     def body() -> int:
-        from multiswipt.orchestration.run_dir import open_run
+        from multiswipt.orchestration.run.folder import open_run
 
         _, sc = open_run(run_dir)
-        from multiswipt.orchestration.memory import check_memory
+        from multiswipt.orchestration.run.memory import check_memory
 
         if episodes is not None:
             sc = sc.model_copy(update={"eval": sc.eval.model_copy(update={"episodes": episodes,
@@ -351,7 +351,7 @@ def evaluate(
         if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
             _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
                   f"(at most {MAX_RENDER_FRAMES})")
-        from multiswipt.orchestration.evaluate import evaluate_run
+        from multiswipt.orchestration.run.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
         extra = [b.strip() for b in baselines.split(",") if b.strip()] if baselines else None
@@ -402,7 +402,7 @@ def main(argv: list[str] | None = None) -> Any:
 
     Python warnings (numpy overflow, scikit-learn convergence) are not printed: a figure they
     concern is checked where it is made, and the promise of one line holds. A run still copies
-    them into its ``run.log`` (``orchestration.run_log.logging_to``)."""
+    them into its ``run.log`` (``orchestration.run.log.logging_to``)."""
     import warnings
 
     warnings.showwarning = _unprinted_warning

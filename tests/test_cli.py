@@ -125,7 +125,7 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
 
 
 def test_a_killed_run_reads_as_stopped_and_resumes(reference, tiny_yaml, tmp_path) -> None:
-    from multiswipt.orchestration.run_dir import STOPPED, RunLock, run_status
+    from multiswipt.orchestration.run.folder import STOPPED, RunLock, run_status
 
     proc = popen("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "train.checkpoint_interval=10")
     deadline = time.time() + 90

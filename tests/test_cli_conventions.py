@@ -11,7 +11,7 @@ import pytest
 from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, load_scenario
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.scale import parse_seeds
+from multiswipt.orchestration.experiments.scale import parse_seeds
 from tests.helpers import cli
 
 

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from multiswipt.orchestration.errors import UserError, cause
-from multiswipt.orchestration.policies import restore_policy_map
-from multiswipt.orchestration.run_log import RunLog, logging_to
-from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
+from multiswipt.orchestration.run.log import RunLog, logging_to
+from multiswipt.orchestration.run.policies import restore_policy_map
+from multiswipt.orchestration.run.state import read_trainer_state, write_trainer_state
 
 
 class _DamagedMap:
@@ -63,7 +63,7 @@ def test_a_corrupt_random_state_names_its_cause(tmp_path: Path) -> None:
 def test_a_failed_ray_task_keeps_its_report(tmp_path: Path) -> None:
     from multiswipt.orchestration import backends
     from multiswipt.orchestration.jobs import Job
-    from multiswipt.orchestration.training import _job_result
+    from multiswipt.orchestration.run.training import _job_result
 
     class Ray:  # the two calls of Ray that gathering makes, for one task that failed twice
         def wait(self, refs, num_returns, timeout):

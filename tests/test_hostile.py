@@ -484,7 +484,7 @@ def test_run_folder_catalogue(name, done_run, tmp_path) -> None:
 
 
 def test_second_resume_of_one_folder_is_refused(done_run, tmp_path) -> None:
-    from multiswipt.orchestration.run_dir import RunLock
+    from multiswipt.orchestration.run.folder import RunLock
 
     run = copy_run(done_run, tmp_path, status="interrupted")
     lock = RunLock(run)  # as a first resume holds it, in another process
@@ -519,7 +519,7 @@ def test_resume_without_buffer_says_it_is_not_exact(done_run, tmp_path) -> None:
 
 
 def test_internal_error_is_one_line_and_logged(tiny, tmp_path, monkeypatch) -> None:
-    import multiswipt.orchestration.run as run_mod
+    import multiswipt.orchestration.run.runner as run_mod
 
     def broken(*args, **kwargs):
         raise TypeError("an injected bug")
@@ -569,7 +569,7 @@ def test_nan_loss_says_what_was_kept(tiny, tmp_path, monkeypatch) -> None:
 
 def test_read_only_run_folder_on_resume(done_run, tmp_path, monkeypatch) -> None:
     run = copy_run(done_run, tmp_path, status="interrupted")
-    import multiswipt.orchestration.run_dir as run_dir
+    import multiswipt.orchestration.run.folder as run_dir
 
     real_open = os.open
 

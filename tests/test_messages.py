@@ -11,8 +11,8 @@ from rich.console import Console
 
 from multiswipt.config import ScenarioError, scenario_from_dict
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.policies import check_agent
-from multiswipt.orchestration.tables import summary_table
+from multiswipt.orchestration.run.policies import check_agent
+from multiswipt.orchestration.run.tables import summary_table
 from tests.helpers import cli
 
 

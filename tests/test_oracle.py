@@ -14,7 +14,7 @@ from multiswipt.config import load_scenario
 from multiswipt.envs import fleet_v0
 from multiswipt.heuristics import HEURISTIC_LABELS, make_heuristic, triage_actions, triage_targets
 from multiswipt.network import build_network
-from multiswipt.orchestration.evaluation import evaluate_baselines
+from multiswipt.orchestration.run.evaluation import evaluate_baselines
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))

@@ -8,7 +8,7 @@ import pytest
 from multiswipt.config import ScenarioError, load_scenario, scenario_from_dict
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import episode_seed, episodes_for, interval_episodes
-from multiswipt.orchestration.run_dir import (
+from multiswipt.orchestration.run.folder import (
     create_unique_dir,
     latest_dir,
     read_json,
@@ -85,7 +85,7 @@ def test_memory_sizes_every_network_kind_by_its_own_shape(algo, hp):
     import gymnasium as gym
 
     from agents import make_learner
-    from multiswipt.orchestration.memory import network_parameters
+    from multiswipt.orchestration.run.memory import network_parameters
 
     obs = gym.spaces.Box(-1.0, 1.0, (83,), np.float32)
     act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)

@@ -13,8 +13,8 @@ from multiswipt import physics as ph
 from multiswipt.config import load_scenario
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.paper_table import PAPER_FIG8
-from multiswipt.orchestration.policies import check_budget
+from multiswipt.orchestration.run.paper_table import PAPER_FIG8
+from multiswipt.orchestration.run.policies import check_budget
 from tests.helpers import multiswipt
 
 pytestmark = pytest.mark.slow  # the paper's set-up trained end to end
@@ -86,7 +86,7 @@ def test_cli_refuses_a_budget_that_never_learns(tiny_yaml, tmp_path):
 def test_paper_reset_trains_on_one_episode(tiny_yaml):
     from multiswipt.network import build_network
     from multiswipt.orchestration.jobs import Job
-    from multiswipt.orchestration.training import Trainer
+    from multiswipt.orchestration.run.training import Trainer
 
     sc = load_scenario(tiny_yaml, ["train.reset_seed=4", "train.steps=15", "train.eval_interval=0"])
     trainer = Trainer(sc, build_network(sc), Job("fleet", None, 0))

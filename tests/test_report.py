@@ -7,8 +7,8 @@ import pytest
 
 from multiswipt.config import scenario_from_dict
 from multiswipt.network import build_network
-from multiswipt.orchestration import report
-from multiswipt.orchestration.scale import PLOTTED
+from multiswipt.orchestration.experiments.scale import PLOTTED
+from multiswipt.orchestration.run import report
 from tests.helpers import SMALL_FLEET
 
 

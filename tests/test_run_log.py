@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from multiswipt.orchestration import run_log
+from multiswipt.orchestration.run import log as run_log
 from tests.helpers import cli
 
 

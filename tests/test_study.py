@@ -111,7 +111,7 @@ def test_report_files_and_every_cell_done(study):
     for name in ("report.md", "cells.csv", "summary.csv", "study.json", "study.yaml",
                  "baselines/tiny_a.json", "plots/learning_tiny_a.png", "plots/fig8_tiny_b.png"):
         assert (out / name).stat().st_size > 0, name
-    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(out / "cells.csv")
     assert sorted(f"{r['scenario']}/{r['algorithm']}/s{r['seed']}" for r in cells) == sorted(CELLS)
@@ -129,7 +129,7 @@ def test_report_files_and_every_cell_done(study):
 
 
 def test_summary_intervals_equal_a_direct_t_interval(study):
-    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(study["out"] / "cells.csv")
     summary = {(r["scenario"], r["algorithm"], r["figure"]): r
@@ -149,7 +149,7 @@ def test_summary_intervals_equal_a_direct_t_interval(study):
 
 
 def test_claim_interval_equals_a_direct_paired_bootstrap(study):
-    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(study["out"] / "cells.csv")
 
@@ -219,7 +219,9 @@ def test_bad_only_gets_one_line(tmp_path):
 
 
 def test_the_shipped_studies_load_with_their_grids():
-    from multiswipt.orchestration.study import load_study  # builds each configuration's learner
+    from multiswipt.orchestration.experiments.study import (
+        load_study,  # builds each configuration's learner
+    )
 
     root = Path(__file__).resolve().parents[1] / "studies"
     paper = load_study(root / "paper_fig8.yaml")
@@ -241,8 +243,8 @@ def test_the_shipped_studies_load_with_their_grids():
 
 
 def test_wall_time_and_versions_come_from_the_recorded_invocations():
-    from multiswipt.orchestration.study_cells import stamp_epoch
-    from multiswipt.orchestration.study_report import cell_version, study_wall
+    from multiswipt.orchestration.experiments.cells import stamp_epoch
+    from multiswipt.orchestration.experiments.report import cell_version, study_wall
 
     cmds = [{"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
             {"version": "v2", "started": "2026-01-01 12:00:00 UTC", "ended": "2026-01-01 12:05:30 UTC"},
@@ -257,8 +259,8 @@ def test_wall_time_and_versions_come_from_the_recorded_invocations():
 
 
 def test_report_states_the_wall_time_and_the_version_of_each_cell(study):
-    from multiswipt.orchestration.run_dir import read_csv
-    from multiswipt.orchestration.study_cells import code_version, duration_text, stamp_epoch
+    from multiswipt.orchestration.experiments.cells import code_version, duration_text, stamp_epoch
+    from multiswipt.orchestration.run.folder import read_csv
 
     out = study["out"]
     cmds = json.loads((out / "study.json").read_text())["commands"]
@@ -272,7 +274,7 @@ def test_report_states_the_wall_time_and_the_version_of_each_cell(study):
 
 
 def test_report_sets_the_learners_against_the_best_rule(study):
-    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.run.folder import read_csv
 
     out = study["out"]
     cells = read_csv(out / "cells.csv")
@@ -289,7 +291,7 @@ def test_report_sets_the_learners_against_the_best_rule(study):
 
 
 def test_report_reads_every_configuration_against_triage_and_the_oracle(study):
-    from multiswipt.orchestration.run_dir import read_csv
+    from multiswipt.orchestration.run.folder import read_csv
 
     out = study["out"]
     refs = {(r["algorithm"], r["figure"]): float(r["mean"]) for r in read_csv(out / "summary.csv")
@@ -310,7 +312,7 @@ def test_report_reads_every_configuration_against_triage_and_the_oracle(study):
 
 
 def test_a_study_folder_takes_one_process_at_a_time(study):
-    from multiswipt.orchestration.run_dir import RunLock
+    from multiswipt.orchestration.run.folder import RunLock
 
     lock = RunLock(study["out"], file=".lock", what="study folder")
     try:
@@ -324,7 +326,7 @@ def test_a_study_folder_takes_one_process_at_a_time(study):
 
 
 def test_floor_cells_count_emptied_networks_only():
-    from multiswipt.orchestration.study_report import floor_cells
+    from multiswipt.orchestration.experiments.report import floor_cells
 
     def row(jain: float, alive: float, status: str = "done") -> dict:
         return {"scenario": "s", "algorithm": "a", "status": status, "final_jain": jain,
@@ -344,8 +346,8 @@ def test_a_batch_logs_its_training_in_each_seeds_run_log(study):
 
 
 def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
-    from multiswipt.orchestration.study import load_study
-    from multiswipt.orchestration.study_report import ablation_pairs
+    from multiswipt.orchestration.experiments.report import ablation_pairs
+    from multiswipt.orchestration.experiments.study import load_study
 
     root = Path(__file__).resolve().parents[1] / "studies"
     assert ablation_pairs(load_study(root / "paper_fig8.yaml")) == [
@@ -356,7 +358,7 @@ def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
 
 
 def test_the_floor_note_names_the_cells_and_the_ties():
-    from multiswipt.orchestration.study_report import Claim, Comparison, _floor_note
+    from multiswipt.orchestration.experiments.report import Claim, Comparison, _floor_note
 
     def rows(label: str, alive: list[float]) -> list[dict]:
         return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k,
@@ -378,7 +380,7 @@ def test_the_floor_note_names_the_cells_and_the_ties():
 def test_configurations_whose_seeds_agree_are_named():
     from types import SimpleNamespace
 
-    from multiswipt.orchestration.study_report import _agree_note, agreeing_configurations
+    from multiswipt.orchestration.experiments.report import _agree_note, agreeing_configurations
 
     def rows(label: str, returns: list[float]) -> list[dict]:
         return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k, "return": v}
@@ -395,7 +397,7 @@ def test_configurations_whose_seeds_agree_are_named():
 def test_code_version_is_dirty_for_code_and_not_for_results(tmp_path):
     import subprocess
 
-    from multiswipt.orchestration.study_cells import code_version
+    from multiswipt.orchestration.experiments.cells import code_version
 
     def git(*args: str) -> None:
         subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from multiswipt.orchestration.errors import UserError, cause
-from multiswipt.orchestration.run_dir import atomic_write_bytes, atomic_write_text
+from multiswipt.orchestration.run.folder import atomic_write_bytes, atomic_write_text
 
 STATE_FILE = "trainer_state.json"
 RNG_FILE = "trainer_rng.npz"

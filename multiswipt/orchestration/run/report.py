@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.orchestration.run_dir import atomic_write_bytes
+from multiswipt.orchestration.run.folder import atomic_write_bytes
 
 
 def _figure(figsize=(7, 4)):

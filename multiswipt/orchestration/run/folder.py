@@ -228,7 +228,7 @@ def log_traceback(run_dir: Path | None) -> Path | None:
         return None
     path = Path(run_dir) / LOG_FILE
     if getattr(sys.exc_info()[1], "multiswipt_logged", False):
-        return path  # the run's own log has it already (``run_log.logging_to``)
+        return path  # the run's own log has it already (``log.logging_to``)
     try:
         with open(path, "a", encoding="utf-8") as fh:
             fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} internal error\n{traceback.format_exc()}\n")

@@ -22,7 +22,7 @@ import numpy as np
 from multiswipt.config import MAX_SEED, Scenario, scenario_from_dict, scenario_to_yaml
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.run_dir import atomic_write_text, create_unique_dir, write_csv
+from multiswipt.orchestration.run.folder import atomic_write_text, create_unique_dir, write_csv
 from multiswipt.orchestration.stop import STOP
 
 _ANY = (-np.inf, np.inf)
@@ -89,7 +89,7 @@ def scale_seeds(scenarios: list[Scenario], points_dir: str) -> list[dict[str, An
     """The points of one UAV count, one per training seed, trained together as one batched
     learner over one env per seed where the algorithm allows (``seed_batch``), each evaluated
     as its own run; their rows of scaling.csv."""
-    from multiswipt.orchestration.seed_batch import run_seed_batch
+    from multiswipt.orchestration.run.seed_batch import run_seed_batch
 
     outcomes = run_seed_batch(scenarios, points_dir, quiet=True, plots=False)
     return [point_row(sc, o) for sc, o in zip(scenarios, outcomes, strict=True)]
@@ -141,8 +141,8 @@ def warm_up(scenario: Scenario) -> None:
     forward and backward passes) the later points do not pay."""
     import tempfile
 
-    from multiswipt.orchestration.policies import hyperparameter_names
-    from multiswipt.orchestration.run import start_run
+    from multiswipt.orchestration.run.policies import hyperparameter_names
+    from multiswipt.orchestration.run.runner import start_run
 
     horizon = scenario.physics.horizon_slots
     data = scenario.model_dump(mode="json")
@@ -163,8 +163,8 @@ def warm_up(scenario: Scenario) -> None:
 def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
               backend: str = "local", address: str | None = None, quiet: bool = False,
               console=None, plots: bool = True) -> ScaleOutcome:
-    from multiswipt.orchestration import report
-    from multiswipt.orchestration.policies import check_agent, check_budget
+    from multiswipt.orchestration.run import report
+    from multiswipt.orchestration.run.policies import check_agent, check_budget
 
     n_terminals = scenario.layout.terminal_count
     too_many = [n for n in counts if n > n_terminals]

@@ -61,7 +61,7 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
     """The policy against every rule (the claim is to beat each on both figures), its share of
     the upper reference (``oracle``) and, from ``timing``, how long the oracle planned."""
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.evaluation import BOUND
+    from multiswipt.orchestration.run.evaluation import BOUND
 
     lines = []
     for name, m in margins.items():

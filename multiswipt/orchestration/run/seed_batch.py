@@ -22,17 +22,17 @@ import numpy as np
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration.jobs import Job
-from multiswipt.orchestration.memory import check_memory
-from multiswipt.orchestration.policies import check_agent, check_budget, learner_configs
-from multiswipt.orchestration.run_dir import (
+from multiswipt.orchestration.run.folder import (
     RunLock,
     atomic_write_text,
     create_unique_dir,
     run_name,
     write_json,
 )
+from multiswipt.orchestration.run.memory import check_memory
+from multiswipt.orchestration.run.policies import check_agent, check_budget, learner_configs
+from multiswipt.orchestration.run.training import Trainer, accumulate, finite
 from multiswipt.orchestration.stop import STOP
-from multiswipt.orchestration.training import Trainer, accumulate, finite
 
 
 def batchable(scenarios: list[Scenario]) -> bool:
@@ -167,8 +167,8 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
     from multiswipt import __version__
     from multiswipt.orchestration.jobs import episodes_for, make_jobs
-    from multiswipt.orchestration.run import resume_run, start_run
-    from multiswipt.orchestration.run_log import RunLog, TrainProgress
+    from multiswipt.orchestration.run.log import RunLog, TrainProgress
+    from multiswipt.orchestration.run.runner import resume_run, start_run
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):
@@ -226,7 +226,7 @@ def _both(first: Progress, second: Progress | None) -> Progress:
 
 
 def _unfinished(run_dir: Path, result: Any) -> Any:
-    from multiswipt.orchestration.run import EXIT_FAILED, EXIT_INTERRUPTED, RunOutcome
+    from multiswipt.orchestration.run.runner import EXIT_FAILED, EXIT_INTERRUPTED, RunOutcome
 
     status = result.status
     write_json(run_dir / "run.json", {"status": status, "reason": result.message,

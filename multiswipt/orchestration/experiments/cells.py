@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from multiswipt.orchestration.run_dir import run_status
+from multiswipt.orchestration.run.folder import run_status
 
 #: Cell states that a later ``multiswipt study`` does not train again.
 FINISHED = ("done", "failed", "partial")

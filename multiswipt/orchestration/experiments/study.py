@@ -7,7 +7,7 @@ Study folder::
     study.json                  the commands that worked on it, code versions, cell count
     baselines/<scenario>.json   the heuristics, evaluated once per scenario on the cells' seeds
     cells/<scenario>/<algorithm>/s<seed>/<run folder>/   one ``run`` folder per cell
-    report.md, cells.csv, summary.csv, plots/            written by ``study_report``
+    report.md, cells.csv, summary.csv, plots/            written by ``experiments.report``
 
 A cell's state is read off its run folder (``run.json``): ``done`` / ``failed`` / ``partial``
 cells are finished and never run again (``--only`` re-makes chosen ones); a cell left
@@ -44,8 +44,7 @@ from multiswipt.config import (
 )
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.run_dir import atomic_write_text, read_json, write_json
-from multiswipt.orchestration.study_cells import (
+from multiswipt.orchestration.experiments.cells import (
     FINISHED,
     cell_root,
     cell_run,
@@ -53,9 +52,10 @@ from multiswipt.orchestration.study_cells import (
     duration_text,
     now_stamp,
 )
+from multiswipt.orchestration.run.folder import atomic_write_text, read_json, write_json
 
 #: Where shipped scenarios live (a name in ``scenarios:`` is ``<name>.yaml`` here).
-SHIPPED_SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SHIPPED_SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 #: Cell states that are finished: never run again unless ``--only`` chooses them.
 ONLY_KEYS = ("scenario", "algorithm", "seed")
 
@@ -281,7 +281,7 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
 def _check_cells(cells: list[Cell], source: Path) -> None:
     """Hyperparameter names and budgets of every configuration (the seed changes neither),
     before anything trains."""
-    from multiswipt.orchestration.policies import check_agent, check_budget
+    from multiswipt.orchestration.run.policies import check_agent, check_budget
 
     for c in {(c.scenario, c.algorithm): c for c in cells}.values():
         try:
@@ -348,8 +348,8 @@ def _train_configuration(scenarios: list[Scenario], roots: list[Path],
     left unfinished in its folder, else starts one. ``on_cell(i, None)`` is called as seed i
     starts and ``on_cell(i, outcome)`` as it ends. Seeds with no run yet train together as one
     batch (``seed_batch``) when the configuration allows; the others one after another."""
-    from multiswipt.orchestration.run import resume_run, start_run
-    from multiswipt.orchestration.seed_batch import batchable, run_seed_batch
+    from multiswipt.orchestration.run.runner import resume_run, start_run
+    from multiswipt.orchestration.run.seed_batch import batchable, run_seed_batch
     from multiswipt.orchestration.stop import STOP
 
     out: list[SeedOutcome | None] = []
@@ -395,7 +395,7 @@ def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any
     """Each scenario's heuristics on the cells' evaluation seeds (and on the training episode
     with ``train.reset_seed``), computed once and kept in ``baselines/<scenario>.json``."""
     from multiswipt.network import build_network
-    from multiswipt.orchestration.evaluation import evaluate_baselines
+    from multiswipt.orchestration.run.evaluation import evaluate_baselines
 
     found = {}
     (out / "baselines").mkdir(parents=True, exist_ok=True)
@@ -471,7 +471,7 @@ def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
               backend: str = "local", address: str | None = None, report_only: bool = False,
               command: str | None = None, emit=None) -> StudyOutcome:
     """Train the cells still to do (or the ``only`` ones, anew), then write the report."""
-    from multiswipt.orchestration.run_dir import check_root
+    from multiswipt.orchestration.run.folder import check_root
     from multiswipt.orchestration.stop import STOP
 
     out = check_root(out)
@@ -485,7 +485,7 @@ def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
 def _lock(out: Path):
     """One study process per folder: an exclusive ``flock`` on ``.lock`` (the kernel drops it
     when the process ends, however it ends; the file stays, ignored by git)."""
-    from multiswipt.orchestration.run_dir import RunLock
+    from multiswipt.orchestration.run.folder import RunLock
 
     lock = RunLock(out, file=".lock", what="study folder")
     try:
@@ -497,7 +497,7 @@ def _lock(out: Path):
 def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: str,
                 address: str | None, report_only: bool, command: str | None, emit
                 ) -> StudyOutcome:
-    from multiswipt.orchestration import study_report
+    from multiswipt.orchestration.experiments import report as study_report
     from multiswipt.orchestration.stop import STOP
 
     runs = {c.key: cell_run(cell_root(out, c)) for c in study.cells}

@@ -35,16 +35,15 @@ from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.evaluation import (
+from multiswipt.orchestration.jobs import JobResult, make_jobs
+from multiswipt.orchestration.run.evaluation import (
     cluster_table,
     evaluate_baselines,
     evaluate_controller,
     margins,
     pop_plan_times,
 )
-from multiswipt.orchestration.jobs import JobResult, make_jobs
-from multiswipt.orchestration.policies import check_agent, check_budget, policy_factory
-from multiswipt.orchestration.run_dir import (
+from multiswipt.orchestration.run.folder import (
     STOPPED,
     RunLock,
     atomic_write_text,
@@ -60,11 +59,12 @@ from multiswipt.orchestration.run_dir import (
     write_csv,
     write_json,
 )
-from multiswipt.orchestration.run_log import LiveCsv, RunLog, TrainProgress, logging_to, tell
+from multiswipt.orchestration.run.log import LiveCsv, RunLog, TrainProgress, logging_to, tell
+from multiswipt.orchestration.run.policies import check_agent, check_budget, policy_factory
+from multiswipt.orchestration.run.state import read_trainer_state
+from multiswipt.orchestration.run.tables import summary_table
+from multiswipt.orchestration.run.training import CURVE_FIGURES, train_jobs
 from multiswipt.orchestration.stop import STOP
-from multiswipt.orchestration.tables import summary_table
-from multiswipt.orchestration.trainer_state import read_trainer_state
-from multiswipt.orchestration.training import CURVE_FIGURES, train_jobs
 
 EXIT_INTERRUPTED = 130
 EXIT_FAILED = 1
@@ -163,7 +163,7 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
              quiet: bool, console, plots: bool, log: RunLog, parent: Path | None,
              network: Network | None, without_buffer: bool) -> RunOutcome:
-    from multiswipt.orchestration import report
+    from multiswipt.orchestration.run import report
 
     STOP.clear()
     network = build_network(scenario) if network is None else network
@@ -323,7 +323,7 @@ def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
 
 def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
            where: Path) -> None:
-    from multiswipt.orchestration import report
+    from multiswipt.orchestration.run import report
 
     if policy["clusters"]:
         report.cluster_bars(policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png")

@@ -1,6 +1,6 @@
 """From a scenario's ``agent`` section to the thing that acts: a ``PolicyMap`` of learners, or a
 heuristic bound to an env's core; the checkpoints' restore and the torch thread count. (It builds
-every learner; ``memory``, ``seed_batch``, ``trainer_state`` and ``study`` read ``agents`` too.)"""
+every learner; ``memory``, ``seed_batch``, ``state`` and ``experiments.study`` read ``agents`` too.)"""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 from multiswipt.config import Scenario
 from multiswipt.orchestration.errors import UserError, cause
 from multiswipt.orchestration.jobs import agent_seed
-from multiswipt.orchestration.run_dir import latest_dir
+from multiswipt.orchestration.run.folder import latest_dir
 
 if TYPE_CHECKING:
     from multiswipt.network import Network
@@ -141,7 +141,7 @@ def check_agent(scenario: Scenario) -> None:
     """Check the scenario's hyperparameters and its memory estimate, then build its learner once
     on a dummy space, so that bad settings fail before any work; check that TensorBoard is
     importable when the scenario asks for it."""
-    from multiswipt.orchestration.memory import check_memory
+    from multiswipt.orchestration.run.memory import check_memory
 
     if scenario.train.tensorboard:
         try:
@@ -215,7 +215,7 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
     """``core -> controller`` of the run's policy over the core's clusters: the trained one (from
     the checkpoints in ``run_dir`` of ``jobs``), or the heuristic the scenario names."""
     from multiswipt.envs.fleet_v0 import FleetEnv
-    from multiswipt.orchestration.evaluation import RowsController, heuristic_factory
+    from multiswipt.orchestration.run.evaluation import RowsController, heuristic_factory
 
     if not scenario.agent.learned:
         return heuristic_factory(scenario.agent.algorithm, scenario.eval.seed_list[0])

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from multiswipt.heuristics import HEURISTIC_LABELS
-from multiswipt.orchestration.evaluation import BOUND, RULE, share_pct
+from multiswipt.orchestration.run.evaluation import BOUND, RULE, share_pct
 
 #: The figures read against the bounds, and how the section names them.
 BOUND_FIGURES = (("return", "return"), ("mean_energy_uj", "mean battery (uJ)"))

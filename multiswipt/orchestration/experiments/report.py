@@ -30,10 +30,10 @@ import numpy as np
 
 from multiswipt.heuristics import HEURISTIC_LABELS
 from multiswipt.metrics import FIGURES
-from multiswipt.orchestration.evaluation import BOUND
-from multiswipt.orchestration.paper_table import PAPER_FIG8
-from multiswipt.orchestration.run_dir import read_csv, read_json, write_csv
-from multiswipt.orchestration.study_bounds import bounds_section
+from multiswipt.orchestration.experiments.bounds import bounds_section
+from multiswipt.orchestration.run.evaluation import BOUND
+from multiswipt.orchestration.run.folder import read_csv, read_json, write_csv
+from multiswipt.orchestration.run.paper_table import PAPER_FIG8
 
 BOOTSTRAP_SEED = 2025
 BOOTSTRAP_RESAMPLES = 10_000
@@ -65,7 +65,7 @@ def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
     """One row per cell: its state and, when done, the code version that finished it (from
     ``commands``, study.json's) and every evaluation figure (held-out seeds, and the training
     episode under ``train.reset_seed`` with the ``train_episode_`` prefix)."""
-    from multiswipt.orchestration.study_cells import cell_root, cell_run
+    from multiswipt.orchestration.experiments.cells import cell_root, cell_run
 
     rows = []
     for c in study.cells:
@@ -107,7 +107,7 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
                  ) -> list[dict[str, Any]]:
     """Long format: per scenario, algorithm and figure the mean over seeds, its 95 % t-interval
     and n; the heuristics as references (their mean over the evaluation episodes, n blank)."""
-    from multiswipt.orchestration.report import mean_interval
+    from multiswipt.orchestration.run.report import mean_interval
 
     figures = [k for k in cell_columns(rows) if k in FIGURES or k.startswith(TRAIN_EP)]
     out = []
@@ -140,7 +140,7 @@ _DONE_LINE = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d)  status: done")
 
 def finished_at(log: Path) -> float | None:
     """Epoch seconds of a cell's last ``status: done`` line in its run.log, if any."""
-    from multiswipt.orchestration.study_cells import stamp_epoch
+    from multiswipt.orchestration.experiments.cells import stamp_epoch
 
     if not log.exists():
         return None
@@ -154,7 +154,7 @@ def finished_at(log: Path) -> float | None:
 
 def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
     """The code version of the invocation under way when a cell finished ("" if unknown)."""
-    from multiswipt.orchestration.study_cells import stamp_epoch
+    from multiswipt.orchestration.experiments.cells import stamp_epoch
 
     if done_s is None:
         return ""
@@ -168,7 +168,7 @@ def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
 def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
     """``(seconds, parts, parts without an end)`` over the invocations that trained: each from
     its start to its recorded end, so the time between parts does not count."""
-    from multiswipt.orchestration.study_cells import stamp_epoch
+    from multiswipt.orchestration.experiments.cells import stamp_epoch
 
     timed = [c for c in commands if c.get("ended")]
     wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in timed)
@@ -395,7 +395,7 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
                   baselines: dict[str, Any], path: Path) -> bool:
     """Mean training return per episode over seeds with a 95 % t-band, per algorithm, and the
     heuristics on the training episode (or the evaluation seeds) as dashed lines."""
-    from multiswipt.orchestration.report import _colour, _figure, _save, _smooth, t_half_width
+    from multiswipt.orchestration.run.report import _colour, _figure, _save, _smooth, t_half_width
 
     fig = _figure((9.5, 4.5))
     ax = fig.add_subplot(111)
@@ -447,7 +447,7 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
               ) -> bool:
     """The Fig. 8 figures per algorithm: our mean over seeds with its 95 % t-interval, the
     paper's value beside it (black cross), the heuristics as dashed lines."""
-    from multiswipt.orchestration.report import _colour, _figure, _save
+    from multiswipt.orchestration.run.report import _colour, _figure, _save
 
     labels = study.spec.algorithms
     look = {(r["algorithm"], r["figure"]): r for r in summary if r["scenario"] == scenario}
@@ -620,13 +620,13 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
 
 def render_report(study, rows, summary, claims, extras, plots: list[str],
                   info: dict[str, Any]) -> str:
-    from multiswipt.orchestration.study_cells import FINISHED
+    from multiswipt.orchestration.experiments.cells import FINISHED
 
     total = len(rows)
     done = sum(r["status"] == "done" for r in rows)
     missing = [r for r in rows if r["status"] != "done"]
     seeds = study.scenarios[next(iter(study.scenarios))].eval.seed_list
-    from multiswipt.orchestration.study_cells import code_version, duration_text
+    from multiswipt.orchestration.experiments.cells import code_version, duration_text
 
     cmds = info.get("commands") or []
     last = cmds[-1] if cmds else {"command": "(no cells trained yet)", "version": code_version()}
@@ -762,7 +762,7 @@ def render_report(study, rows, summary, claims, extras, plots: list[str],
 
 def write_report(study, out: Path, emit=None) -> Path:
     """Write cells.csv, summary.csv, the plots and report.md into the study folder ``out``."""
-    from multiswipt.orchestration.run_dir import atomic_write_text
+    from multiswipt.orchestration.run.folder import atomic_write_text
 
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
     rows = cell_rows(study, out, info.get("commands"))

@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
-from multiswipt.orchestration.run_dir import append_csv, write_csv
+from multiswipt.orchestration.run.folder import append_csv, write_csv
 
 #: Seconds between two plain progress lines (off a terminal, and in run.log).
 PROGRESS_INTERVAL_S = float(os.environ.get("MULTISWIPT_PROGRESS_S", "30"))

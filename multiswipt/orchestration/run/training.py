@@ -36,9 +36,9 @@ from multiswipt.orchestration.jobs import (
     episodes_for,
     interval_episodes,
 )
-from multiswipt.orchestration.run_dir import latest_dir, replace_dir, write_json
+from multiswipt.orchestration.run.folder import latest_dir, replace_dir, write_json
+from multiswipt.orchestration.run.state import read_trainer_state, write_trainer_state
 from multiswipt.orchestration.stop import STOP, StopFlag
-from multiswipt.orchestration.trainer_state import read_trainer_state, write_trainer_state
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
 CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "mean_energy_uj",
@@ -95,7 +95,7 @@ class Trainer:
                  stop: StopFlag | None = None, tb_dir: str | None = None,
                  on_rows: RowsCallback | None = None) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
-        from multiswipt.orchestration.policies import make_policy_map, use_torch_threads
+        from multiswipt.orchestration.run.policies import make_policy_map, use_torch_threads
 
         use_torch_threads(scenario)
         _seed_globals(job.seed)
@@ -156,7 +156,7 @@ class Trainer:
         if where is None:
             return False
         state = read_trainer_state(where)
-        from multiswipt.orchestration.policies import missing_buffers, restore_policy_map
+        from multiswipt.orchestration.run.policies import missing_buffers, restore_policy_map
 
         lost = missing_buffers(self.pm, where)
         restore_policy_map(self.pm, where, need_buffers=not self.job.without_buffer)
@@ -297,8 +297,8 @@ class Trainer:
                 self.tb.add_scalar(k, sums[k] / counts[k], step)
 
     def _evaluate(self) -> None:
-        from multiswipt.orchestration.evaluation import evaluate_controller
-        from multiswipt.orchestration.policies import PolicyController
+        from multiswipt.orchestration.run.evaluation import evaluate_controller
+        from multiswipt.orchestration.run.policies import PolicyController
 
         sc = self.scenario
         seeds = [sc.eval.seed_list[0] + k for k in range(sc.train.eval_episodes)]

@@ -16,16 +16,15 @@ import numpy as np
 
 from multiswipt.network import build_network
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.evaluation import (
+from multiswipt.orchestration.jobs import make_jobs
+from multiswipt.orchestration.run.evaluation import (
     cluster_table,
     evaluate_baselines,
     evaluate_controller,
     margins,
     pop_plan_times,
 )
-from multiswipt.orchestration.jobs import make_jobs
-from multiswipt.orchestration.policies import policy_factory, with_torch_threads
-from multiswipt.orchestration.run_dir import (
+from multiswipt.orchestration.run.folder import (
     create_unique_dir,
     latest_dir,
     open_run,
@@ -33,6 +32,7 @@ from multiswipt.orchestration.run_dir import (
     write_csv,
     write_json,
 )
+from multiswipt.orchestration.run.policies import policy_factory, with_torch_threads
 
 #: The colour-bar label of each cross-evaluation heatmap.
 CROSS_UNITS = {"return": "return per episode (reward units)", "mean_energy_uj": "mean battery (uJ)"}
@@ -86,7 +86,7 @@ class _OneCore:
 def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
     """Frames (PNG) and an animated GIF of one deterministic fleet episode."""
     from multiswipt.envs.render import top_view_rgb
-    from multiswipt.orchestration import report
+    from multiswipt.orchestration.run import report
 
     frames: list[np.ndarray] = []
     evaluate_controller(scenario, network, factory, [seed], frames=lambda core: frames.append(top_view_rgb(core)))
@@ -108,7 +108,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     ``baselines``: rules evaluated besides the run's own ``eval.baselines`` (e.g. ``triage`` and
     ``oracle`` for a run made before they existed). ``torch_threads``: instead of the run's
     ``train.torch_threads``."""
-    from multiswipt.orchestration import report
+    from multiswipt.orchestration.run import report
 
     run_dir, scenario = open_run(run_dir)
     scenario = with_evaluation(scenario, baselines, torch_threads)
@@ -144,7 +144,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
     paper_rows_ = None
     if paper:
-        from multiswipt.orchestration.paper_table import paper_rows
+        from multiswipt.orchestration.run.paper_table import paper_rows
 
         columns = {f"ours, held-out seeds {seeds[0]}..{seeds[-1]}": policy["fleet"]}
         if scenario.train.reset_seed is not None:
@@ -158,7 +158,7 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     if console is not None:
         _print(console, scenario, policy, found, result, labels, out, timing)
         if paper_rows_ is not None:
-            from multiswipt.orchestration.paper_table import print_paper_table
+            from multiswipt.orchestration.run.paper_table import print_paper_table
 
             print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
@@ -180,7 +180,7 @@ def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | 
 
 def _print(console, scenario, policy, baselines, result, labels, out: Path, timing) -> None:
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.tables import fitted_table, margin_lines
+    from multiswipt.orchestration.run.tables import fitted_table, margin_lines
 
     def of(b, c):
         return next(x for x in b["clusters"] if x["cluster"] == c["cluster"])
