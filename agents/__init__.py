@@ -16,7 +16,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from agents.checks import checked, checked_horizon, checked_members
-from agents.config import ALGORITHMS, PROFILES, REGISTRY, preset
+from agents.config import ALGORITHMS, PROFILES, REGISTRY, SEQUENCES, preset
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -55,7 +55,9 @@ def make_learner(
     or out of bounds ``ValueError("agent.hyperparameters.<key>: ...")`` (``agents.checks``).
     ``horizon`` is the episode length: SAC-SK's default window (``window=None``, the whole
     episode so far) becomes ``horizon + 1`` observations, so that even the bootstrap window of an
-    episode's last transition still starts at the episode's first observation.
+    episode's last transition still starts at the episode's first observation, and replay then
+    samples whole episodes (``sequences``, default ``SEQUENCES``; a shorter window keeps the
+    per-transition windows).
 
     ``members`` > 1 builds K learners of this algorithm and config updated in one batched pass
     (off-policy algorithms), member m seeded ``seeds[m]`` and equal to a lone learner with that
@@ -70,7 +72,12 @@ def make_learner(
         if horizon is None:
             raise ValueError("agent.window: the whole-episode window needs the episode length "
                              "(make_learner(..., horizon=T)) or an explicit window")
-        cfg = checked(dataclasses.replace(cfg, window=checked_horizon(horizon) + 1))
+        whole = {"window": checked_horizon(horizon) + 1}
+        if getattr(cfg, "sequences", 0) is None:
+            whole["sequences"] = SEQUENCES  # exact for the whole-episode window
+        cfg = checked(dataclasses.replace(cfg, **whole))
+    if getattr(cfg, "sequences", 0) is None:
+        cfg = dataclasses.replace(cfg, sequences=0)  # a shorter window: per-transition windows
     learner = spec.learner_class()(observation_space, action_space, num_envs, cfg, seed, device,
                                    profile, members, seeds)
     learner.algo = algo

@@ -121,6 +121,79 @@ class ReplayBuffer:
         members = len(rngs)
         return {k: v.reshape(members, batch_size, *v.shape[1:]) for k, v in batch.items()}
 
+    def _ages_to_rows(self, ages: np.ndarray) -> np.ndarray:
+        """Rows of ring positions counted from the oldest stored row (age 0)."""
+        return (ages + self.pos) % self.rows if self.full else ages % self.rows
+
+    def sample_sequence_members(self, sequences: int, batch_size: int | None,
+                                rngs: list[np.random.Generator], streams: int, where: bool = False
+                                ) -> dict[str, np.ndarray]:
+        """Sequence replay: per member ``sequences`` sequences of up to ``L = window - 1``
+        transitions, each the stored episode (from its first stored step) holding a transition
+        drawn uniformly from the member's streams, so an episode is drawn in proportion to its
+        length; and the evaluated steps on them: ``batch_size`` steps, sequence ``i % S`` for the
+        i-th, uniform over its steps (so every stored transition is evaluated with the same
+        probability, as ``sample`` gives), or with ``batch_size`` None every step of every
+        sequence, with ``weight`` (1 / valid steps, 0 at padding). An episode longer than L
+        transitions (one that outruns the horizon the window was made for) is read from the L
+        transitions ending at the drawn one.
+
+        Arrays ``(M, ...)``: ``seq_obs``, ``seq_actions`` ``(M, L, S, ·)`` time-major, zeros
+        after a sequence's end; ``index`` ``(M, B)`` the state before each evaluated step
+        (``t * S + s``); the evaluated steps' ``obs``, ``actions``, ``rewards``, ``next_obs``,
+        ``terminated``. ``where``: also the evaluated steps' ``(rows, envs)`` ``(M * B,)``."""
+        n = self.rows if self.full else self.pos
+        length, s = max(1, self.window - 1), sequences
+        rows, envs, draws = [], [], []
+        for m, rng in enumerate(rngs):
+            rows.append(rng.integers(0, n, size=s))
+            envs.append(m * streams + rng.integers(0, streams, size=s))
+            if batch_size is not None:
+                draws.append(rng.random(batch_size))
+        row, env = np.concatenate(rows), np.concatenate(envs)
+        age = (row - self.pos) % self.rows if self.full else row
+        # back to the episode's first stored step (an episode start, or the oldest row)
+        back = age[:, None] - np.arange(length)[None, :]
+        started = self.episode_start[self._ages_to_rows(back), env[:, None]] & (back >= 0)
+        first = np.where(started.any(1), started.argmax(1), np.minimum(age, length - 1))
+        fwd = (age - first)[:, None] + np.arange(length)[None, :]      # (M S, L) ages
+        fwd_rows = self._ages_to_rows(fwd)
+        new_start = self.episode_start[fwd_rows, env[:, None]]
+        new_start[:, 0] = False
+        valid = (fwd < n) & ~np.logical_or.accumulate(new_start, axis=1)
+        members = len(rngs)
+
+        def seq(a: np.ndarray) -> np.ndarray:  # (M S, L, ·) -> (M, L, S, ·), padding zeroed
+            x = a[fwd_rows, env[:, None]]
+            x[~valid] = 0.0
+            return np.ascontiguousarray(x.reshape(members, s, length, -1).transpose(0, 2, 1, 3))
+
+        counts = valid.sum(1).reshape(members, s)
+        out: dict[str, np.ndarray] = {"seq_obs": seq(self.obs), "seq_actions": seq(self.actions)}
+        if batch_size is None:
+            pos = np.broadcast_to(np.arange(length)[:, None], (length, s)).reshape(-1)
+            which = np.tile(np.arange(s), length)
+            pos, which = np.tile(pos, (members, 1)), np.tile(which, (members, 1))
+            weight = valid.reshape(members, s, length).transpose(0, 2, 1).reshape(members, -1)
+            out["weight"] = (weight / counts.sum(1, keepdims=True)).astype(np.float32)
+        else:
+            which = np.tile(np.arange(batch_size) % s, (members, 1))           # (M, B)
+            cnt = np.take_along_axis(counts, which, 1)
+            pos = np.minimum((np.stack(draws) * cnt).astype(np.int64), cnt - 1)
+        out["index"] = (pos * s + which).astype(np.int64)
+        flat = (np.arange(members)[:, None] * s + which).reshape(-1)
+        step_rows = fwd_rows[flat, pos.reshape(-1)]
+        step_envs = env[flat]
+        b = pos.shape[1]
+        for key, arr in (("obs", self.obs), ("actions", self.actions),
+                         ("next_obs", self.next_obs), ("rewards", self.rewards)):
+            out[key] = arr[step_rows, step_envs].reshape(members, b, *arr.shape[2:])
+        out["terminated"] = self.terminated[step_rows, step_envs].astype(np.float32).reshape(
+            members, b)
+        if where:
+            out["rows"], out["envs"] = step_rows, step_envs
+        return out
+
     _ARRAYS = ("obs", "next_obs", "actions", "rewards", "terminated", "episode_start")
 
     def state_dict(self) -> dict[str, Any]:

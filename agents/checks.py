@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from agents.config import NETWORKS
+from agents.config import NETWORKS, SEQUENCE_STEPS
 
 #: name -> (low, high, low is open): the value must lie in [low, high] (or (low, high]).
 BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -27,6 +27,7 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "target_network_frequency": (1, 10**6, False),
     "n_critics": (1, 64, False),
     "window": (1, 10**4, False),
+    "sequences": (0, 2**20, False),
     "kan_grid_size": (1, 1000, False),
     "actor_sru_hidden": (1, 2**16, False),
     "critic_sru_hidden": (1, 2**16, False),
@@ -147,6 +148,9 @@ def checked(cfg: Any) -> Any:
         raise ValueError(f"agent.hyperparameters.network: expected one of {', '.join(NETWORKS)}")
     if getattr(cfg, "critic_head", "linear") not in CRITIC_HEADS:
         raise ValueError(f"agent.hyperparameters.critic_head: expected one of {', '.join(CRITIC_HEADS)}")
+    if getattr(cfg, "sequence_steps", "sample") not in SEQUENCE_STEPS:
+        raise ValueError("agent.hyperparameters.sequence_steps: expected one of "
+                         f"{', '.join(SEQUENCE_STEPS)}")
     return dataclasses.replace(cfg, **changes) if changes else cfg
 
 

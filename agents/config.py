@@ -99,6 +99,19 @@ class OffPolicyConfig(NetArch):
     """rewards are stored times this factor, so Q-values (and the temperature's balance against
     them) live near unit scale; returns of tens of thousands otherwise leave the entropy term,
     the critic's initial outputs and Adam's step sizes orders of magnitude apart"""
+    sequences: int | None = None
+    """sequence replay (SRU torsos): sequences per minibatch, each a stored episode of up to
+    window - 1 transitions that the SRU runs over once; 0 = per-transition windows; None = the
+    default, SEQUENCES when the window is the whole episode (exact there), 0 otherwise"""
+    sequence_steps: str = "sample"
+    """where sequence replay takes the losses: "sample" = batch_size steps drawn uniformly on the
+    sequences, "all" = every step of every sequence (batch_size unused)"""
+
+
+#: Sequences per minibatch of sequence replay by default (docs/AGENTS.md: measured).
+SEQUENCES = 64
+#: Where sequence replay takes its losses (``OffPolicyConfig.sequence_steps``).
+SEQUENCE_STEPS: tuple[str, ...] = ("sample", "all")
 
 
 @dataclass
@@ -266,6 +279,6 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 
 __all__ = [
-    "ALGORITHMS", "PROFILES", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
+    "ALGORITHMS", "PROFILES", "SEQUENCES", "SEQUENCE_STEPS", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
     "PPOConfig", "REGISTRY", "Algorithm", "preset", "apply_overrides", "config_to_dict",
 ]

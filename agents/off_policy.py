@@ -8,11 +8,16 @@ M numpy and torch random streams. One update samples every member's minibatch wi
 generator, runs one forward and backward pass over all of them and sums their losses, so each
 member's gradient is its own; Adam is element-wise, so its state stays each member's own. A
 member's numbers are those of a lone learner built with its seed (tested).
+
+Replay. A minibatch is either transitions with their windows (``ReplayBuffer.sample``) or, with
+sequence replay (``sequences`` > 0 and an SRU torso), sequences with the steps evaluated on them
+(``ReplayBuffer.sample_sequence_members``, ``agents.nets.sequences``). The algorithms read both
+through ``_views``: the evaluated states and the states that follow them.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -21,6 +26,16 @@ from torch import nn
 from agents.base import Learner, clip_member_grads
 from agents.buffers import ObsWindow, ReplayBuffer, to_tensors
 from agents.config import OffPolicyConfig, config_to_dict
+from agents.nets.sequences import Sequences
+
+
+class States(NamedTuple):
+    """What a network reads of a minibatch's states: windows ``(M, B, W, ·)`` with their masks
+    and past actions, or ``Sequences`` (``mask`` and ``past_actions`` None)."""
+
+    obs: torch.Tensor | Sequences
+    mask: torch.Tensor | None
+    past_actions: torch.Tensor | None
 
 
 class OffPolicyLearner(Learner):
@@ -40,6 +55,8 @@ class OffPolicyLearner(Learner):
         self.buffer = ReplayBuffer(cfg.buffer_size * self.members, self.streams, self.obs_dim,
                                    self.act_dim, cfg.window)
         self.obs_window = ObsWindow(cfg.window)
+        self.sequence_replay = bool(cfg.sequences) and cfg.window > 1 and cfg.network in (
+            "sru_kan", "sru_mlp")
         self.pending_steps = 0
         self.n_policy_updates = 0
         nets = self._stacked_networks()
@@ -133,8 +150,7 @@ class OffPolicyLearner(Learner):
             return {}
         losses: dict[str, torch.Tensor] = {}
         while self.pending_steps > 0:
-            sample = self.buffer.sample_members(self.config.batch_size, self.rngs, self.num_envs)
-            losses = self._train_step(to_tensors(sample, self.device))
+            losses = self._train_step(to_tensors(self._sample(), self.device))
             self.pending_steps -= 1
             self.n_updates += 1
         keys = list(losses)
@@ -145,11 +161,40 @@ class OffPolicyLearner(Learner):
         return {f"{m}/{k}": v[m] for k, v in zip(keys, values, strict=True)
                 for m in range(self.members)}
 
-    def _critic_step(self, b: dict[str, torch.Tensor], target: torch.Tensor) -> dict[str, torch.Tensor]:
-        """One gradient step of every critic towards ``target`` (M, B); the critic losses (M,)."""
+    def _sample(self) -> dict[str, np.ndarray]:
+        """Every member's minibatch, drawn with its own generator."""
         cfg = self.config
-        q = self.critic(b["obs"], b["mask"], b["actions"], b["past_actions"])  # (M, E, B)
-        per_critic = (q - target.unsqueeze(1)).square().mean(-1)             # (M, E)
+        if self.sequence_replay:
+            steps = None if cfg.sequence_steps == "all" else cfg.batch_size
+            return self.buffer.sample_sequence_members(cfg.sequences, steps, self.rngs,
+                                                       self.num_envs)
+        return self.buffer.sample_members(cfg.batch_size, self.rngs, self.num_envs)
+
+    @staticmethod
+    def _views(b: dict[str, torch.Tensor]) -> tuple[States, States]:
+        """The evaluated states of a minibatch and the states that follow them."""
+        if "seq_obs" in b:
+            cur = Sequences(b["seq_obs"], b["seq_actions"], b["index"], b["obs"])
+            return States(cur, None, None), States(cur.following(b["next_obs"]), None, None)
+        return (States(b["obs"], b["mask"], b["past_actions"]),
+                States(b["next_obs"], b["next_mask"], b["next_past_actions"]))
+
+    @staticmethod
+    def _mean(x: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Mean over a minibatch's evaluated steps (the last axis of ``(M, ..., B)``), weighted
+        where the minibatch gives weights ``(M, B)`` (every step of padded sequences)."""
+        if "weight" not in b:
+            return x.mean(-1)
+        w = b["weight"]
+        return (x * w.view(w.shape[0], *([1] * (x.dim() - 2)), w.shape[1])).sum(-1)
+
+    def _critic_step(self, b: dict[str, torch.Tensor], cur: States, target: torch.Tensor
+                     ) -> dict[str, torch.Tensor]:
+        """One gradient step of every critic towards ``target`` (M, B) at the states ``cur``;
+        the critic losses (M,)."""
+        cfg = self.config
+        q = self.critic(cur.obs, cur.mask, b["actions"], cur.past_actions)  # (M, E, B)
+        per_critic = self._mean((q - target.unsqueeze(1)).square(), b)  # (M, E)
         qf_loss = per_critic.sum()
         self.critic_opt.zero_grad(set_to_none=True)
         qf_loss.backward()
@@ -157,7 +202,7 @@ class OffPolicyLearner(Learner):
         self.critic_opt.step()
         losses = {f"losses/qf{i + 1}_loss": per_critic[:, i] for i in range(cfg.n_critics)}
         losses["losses/qf_loss"] = per_critic.sum(1) / cfg.n_critics
-        losses["losses/qf1_values"] = q[:, 0].mean(-1)
+        losses["losses/qf1_values"] = self._mean(q[:, 0], b)
         return losses
 
     def _clip(self, params: list[torch.Tensor]) -> None:

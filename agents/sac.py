@@ -49,23 +49,24 @@ class SAC(OffPolicyLearner):
     def _train_step(self, b):
         cfg = self.config
         alpha = self.log_alpha.detach().exp().unsqueeze(1)  # (M, 1)
+        cur, nxt = self._views(b)
 
         # ---- critics: soft Bellman targets from the target twins --------------------------
         with torch.no_grad():
-            next_a, next_logp = self.actor.sample(b["next_obs"], b["next_mask"], self.generators)
-            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
-                                        b["next_past_actions"]).min(1).values
+            next_a, next_logp = self.actor.sample(nxt.obs, nxt.mask, self.generators)
+            q_next = self.critic_target(nxt.obs, nxt.mask, next_a,
+                                        nxt.past_actions).min(1).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
                 q_next - alpha * next_logp
             )
-        losses = self._critic_step(b, target)
+        losses = self._critic_step(b, cur, target)
 
         # ---- policy and temperature: policy_frequency steps every policy_frequency critic
         # steps, on this minibatch (CleanRL's delayed schedule: as many policy as critic steps)
         if self.n_updates % cfg.policy_frequency == 0:
             self.critic.requires_grad_(False)
             for _ in range(cfg.policy_frequency):
-                self._policy_step(b)
+                self._policy_step(b, cur)
             self.critic.requires_grad_(True)
 
         # ---- targets ----------------------------------------------------------------------
@@ -76,23 +77,23 @@ class SAC(OffPolicyLearner):
         losses["losses/alpha"] = self.log_alpha.detach().exp()
         return losses
 
-    def _policy_step(self, b) -> None:
+    def _policy_step(self, b, cur) -> None:
         """One actor step through the frozen critics, then one temperature step on its sample
         (every member's losses summed: each member's gradient is its own)."""
         alpha = self.log_alpha.detach().exp().unsqueeze(1)
-        pi, logp = self.actor.sample(b["obs"], b["mask"], self.generators)
-        q_pi = self.critic(b["obs"], b["mask"], pi, b["past_actions"], frozen_prefix=True)
-        actor_loss = (alpha * logp - q_pi.min(1).values).mean(-1)  # (M,)
+        pi, logp = self.actor.sample(cur.obs, cur.mask, self.generators)
+        q_pi = self.critic(cur.obs, cur.mask, pi, cur.past_actions, frozen_prefix=True)
+        actor_loss = self._mean(alpha * logp - q_pi.min(1).values, b)  # (M,)
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.sum().backward()
         self._clip(list(self.actor.parameters()))
         self.actor_opt.step()
         self.n_policy_updates += 1
         self._last_losses["losses/actor_loss"] = actor_loss.detach()
-        self._last_losses["losses/entropy"] = -logp.detach().mean(-1)
+        self._last_losses["losses/entropy"] = -self._mean(logp.detach(), b)
         if self.alpha_opt is not None:
-            alpha_loss = (-self.log_alpha.exp().unsqueeze(1)
-                          * (logp.detach() + self.target_entropy)).mean(-1)
+            alpha_loss = self._mean(-self.log_alpha.exp().unsqueeze(1)
+                                    * (logp.detach() + self.target_entropy), b)
             self.alpha_opt.zero_grad(set_to_none=True)
             alpha_loss.sum().backward()
             self.alpha_opt.step()

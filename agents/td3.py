@@ -42,24 +42,24 @@ class TD3(OffPolicyLearner):
 
     def _train_step(self, b):
         cfg = self.config
+        cur, nxt = self._views(b)
 
         # ---- critics: targets from the smoothed target policy -----------------------------
         with torch.no_grad():
-            next_a = self.actor_target(b["next_obs"], b["next_mask"])
+            next_a = self.actor_target(nxt.obs, nxt.mask)
             if cfg.policy_noise > 0:
                 noise = cfg.policy_noise * member_noise(next_a, self.generators)
                 next_a = (next_a + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1.0, 1.0)
-            q_next = self.critic_target(b["next_obs"], b["next_mask"], next_a,
-                                        b["next_past_actions"]).min(1).values
+            q_next = self.critic_target(nxt.obs, nxt.mask, next_a, nxt.past_actions).min(1).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * q_next
-        losses = self._critic_step(b, target)
+        losses = self._critic_step(b, cur, target)
 
         # ---- delayed policy update and target updates ------------------------------------
         if self.n_updates % cfg.policy_frequency == 0:
             self.critic.requires_grad_(False)
-            pi = self.actor(b["obs"], b["mask"])
-            q_pi = self.critic(b["obs"], b["mask"], pi, b["past_actions"], frozen_prefix=True)
-            actor_loss = -q_pi[:, 0].mean(-1)  # (M,)
+            pi = self.actor(cur.obs, cur.mask)
+            q_pi = self.critic(cur.obs, cur.mask, pi, cur.past_actions, frozen_prefix=True)
+            actor_loss = -self._mean(q_pi[:, 0], b)  # (M,)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.sum().backward()
             self._clip(list(self.actor.parameters()))

@@ -22,6 +22,7 @@ batched matrix product per layer evaluates all of them, and ``forward`` returns 
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 
 import torch
 from torch import Tensor, nn
@@ -30,6 +31,7 @@ from torch.nn import functional as F
 from agents.config import NETWORKS, NetArch
 from agents.nets.kan import KANLayer
 from agents.nets.mlp import MLP, EnsembleLinear
+from agents.nets.sequences import Sequences, gather_states, newest
 from agents.nets.sru import SRU
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
@@ -54,7 +56,7 @@ class MLPTorso(nn.Module):
 
     def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
-        x = obs[:, :, -1]
+        x = newest(obs)
         if action is not None:
             x = torch.cat([x, action], dim=-1)
         return self.mlp(_members_input(x, self.repeat))
@@ -83,7 +85,7 @@ class KANTorso(nn.Module):
 
     def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
-        x = obs[:, :, -1]
+        x = newest(obs)
         if action is not None:
             x = torch.cat([x, action], dim=-1)
         return self.kan(_members_input(x, self.repeat))
@@ -118,7 +120,10 @@ class SRUKANTorso(nn.Module):
                 past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
         """``frozen_prefix``: the steps before the newest are run without a graph and only the
         newest step is differentiated (exact when nothing before the newest step needs a
-        gradient, as in the policy loss through a frozen critic)."""
+        gradient, as in the policy loss through a frozen critic). ``obs`` may be
+        ``Sequences`` (sequence replay; ``mask`` and ``past_actions`` are then unused)."""
+        if isinstance(obs, Sequences):
+            return self.kan(self._sequence_step(obs, action, frozen_prefix))
         if action is not None:
             if past_actions is None or past_actions.shape[2] != obs.shape[2] - 1:
                 raise ValueError("a critic's SRU needs past_actions (M, B, W - 1, A)")
@@ -135,6 +140,24 @@ class SRUKANTorso(nn.Module):
             x, pad = x[:, -1:], None
         h, _ = self.sru(x, c0, pad, last_only=True)
         return self.kan(h)
+
+    def _sequence_step(self, seq: Sequences, action: Tensor | None, frozen_prefix: bool
+                       ) -> Tensor:
+        """SRU output at every evaluated step: one pass over the sequences' prefix, then one
+        step from the state before each evaluated step, all at once."""
+        x, step = seq.obs, seq.step_obs
+        if action is not None:
+            x = torch.cat([x, seq.actions], dim=-1)
+            step = torch.cat([step, action], dim=-1)
+        states = seq.frozen.get(id(self)) if frozen_prefix else None
+        if states is None:
+            with torch.no_grad() if frozen_prefix else nullcontext():
+                states = self.sru.states(_members_input(x, self.repeat))
+            if frozen_prefix:
+                seq.frozen[id(self)] = states
+        c0 = gather_states(states, seq.index, self.repeat)
+        h, _ = self.sru(_members_input(step, self.repeat).unsqueeze(1), c0, None, last_only=True)
+        return h
 
 
 def build_torso(arch: NetArch, in_features: int, role: str, members: int = 1,

@@ -169,6 +169,25 @@ class SRULayer(nn.Module):
             return h.squeeze(0), c.squeeze(0)
         return h, c
 
+    def states(self, x: Tensor, need_h: bool) -> tuple[Tensor | None, Tensor]:
+        """The cell states ``c_0 = 0, c_1 .. c_L`` ``(E, L + 1, B, H)`` of a run over ``x``
+        ``(E, L, B, in)`` from a zero state without padding (sequence replay: padding comes
+        after a sequence's end, where no state is read), and with ``need_h`` the outputs ``h``
+        ``(E, L, B, H)``; without it only the two gate products of the recurrence are made."""
+        e, length, batch, _ = x.shape
+        hsz, k = self.hidden_size, self.k
+        flat = x.reshape(e, length * batch, self.input_size)
+        w = self.weight.view(e, self.input_size, hsz, k)
+        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
+        vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
+        bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
+        cs = CellRecurrence.apply(u0, u1 + bf, vf, x.new_zeros(e, batch, hsz), None, length + 1)
+        if not need_h:
+            return None, cs
+        u2, *u3 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in range(2, k))
+        r = torch.sigmoid(torch.addcmul(u2 + br, vr.unsqueeze(1), cs[:, :-1]))
+        return torch.lerp(x if k == 3 else u3[0], cs[:, 1:], r), cs
+
 
 class SRU(nn.Module):
     """A stack of ``num_layers`` SRU layers (no dropout, no layer norm, no rescaling)."""
@@ -201,3 +220,16 @@ class SRU(nn.Module):
             x, c = layer(x, None if c0 is None else c0[i], mask_pad, last_only and i == top)
             cs.append(c)
         return x, torch.stack(cs)
+
+    def states(self, x: Tensor) -> list[Tensor]:
+        """Every layer's cell states ``(E, L + 1, B, H)`` (``c_0 = 0`` first) over ``x``
+        ``(E, L, B, in)`` from a zero state; the top layer's outputs are never computed. One
+        more step from any of these states (``forward`` with ``c0``) is the SRU over the prefix
+        and that step: what sequence replay evaluates at every sampled step at once."""
+        out = []
+        top = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            h, cs = layer.states(x, need_h=i < top)
+            out.append(cs)
+            x = h
+        return out
