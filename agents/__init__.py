@@ -16,7 +16,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from agents.checks import checked, checked_horizon, checked_members
-from agents.config import ALGORITHMS, PROFILES, REGISTRY, SEQUENCES, preset
+from agents.config import ALGORITHMS, PROFILES, REGISTRY, STEPS_PER_SEQUENCE, preset
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -56,8 +56,8 @@ def make_learner(
     ``horizon`` is the episode length: SAC-SK's default window (``window=None``, the whole
     episode so far) becomes ``horizon + 1`` observations, so that even the bootstrap window of an
     episode's last transition still starts at the episode's first observation, and replay then
-    samples whole episodes (``sequences``, default ``SEQUENCES``; a shorter window keeps the
-    per-transition windows).
+    samples whole episodes (``sequences``, default ``batch_size / STEPS_PER_SEQUENCE``; a shorter
+    window keeps the per-transition windows).
 
     ``members`` > 1 builds K learners of this algorithm and config updated in one batched pass
     (off-policy algorithms), member m seeded ``seeds[m]`` and equal to a lone learner with that
@@ -74,7 +74,8 @@ def make_learner(
                              "(make_learner(..., horizon=T)) or an explicit window")
         whole = {"window": checked_horizon(horizon) + 1}
         if getattr(cfg, "sequences", 0) is None:
-            whole["sequences"] = SEQUENCES  # exact for the whole-episode window
+            # exact for the whole-episode window
+            whole["sequences"] = -(-cfg.batch_size // STEPS_PER_SEQUENCE)
         cfg = checked(dataclasses.replace(cfg, **whole))
     if getattr(cfg, "sequences", 0) is None:
         cfg = dataclasses.replace(cfg, sequences=0)  # a shorter window: per-transition windows

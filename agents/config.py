@@ -102,14 +102,16 @@ class OffPolicyConfig(NetArch):
     sequences: int | None = None
     """sequence replay (SRU torsos): sequences per minibatch, each a stored episode of up to
     window - 1 transitions that the SRU runs over once; 0 = per-transition windows; None = the
-    default, SEQUENCES when the window is the whole episode (exact there), 0 otherwise"""
+    default: batch_size / STEPS_PER_SEQUENCE (rounded up) when the window is the whole episode
+    (where it is exact), 0 otherwise"""
     sequence_steps: str = "sample"
     """where sequence replay takes the losses: "sample" = batch_size steps drawn uniformly on the
     sequences, "all" = every step of every sequence (batch_size unused)"""
 
 
-#: Sequences per minibatch of sequence replay by default (docs/AGENTS.md: measured).
-SEQUENCES = 64
+#: Evaluated steps per sampled sequence by default: sequence replay's default ``sequences`` is
+#: ``batch_size / STEPS_PER_SEQUENCE`` (16 episodes for a batch of 256; docs/AGENTS.md: measured).
+STEPS_PER_SEQUENCE = 16
 #: Where sequence replay takes its losses (``OffPolicyConfig.sequence_steps``).
 SEQUENCE_STEPS: tuple[str, ...] = ("sample", "all")
 
@@ -279,6 +281,6 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 
 __all__ = [
-    "ALGORITHMS", "PROFILES", "SEQUENCES", "SEQUENCE_STEPS", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
+    "ALGORITHMS", "PROFILES", "SEQUENCE_STEPS", "STEPS_PER_SEQUENCE", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
     "PPOConfig", "REGISTRY", "Algorithm", "preset", "apply_overrides", "config_to_dict",
 ]

@@ -1,7 +1,8 @@
 """Speed of the agents: KAN layer, SAC against stable-baselines3, milliseconds per update.
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
-    python benchmarks/bench_update.py --only kan,sb3,updates,shared,window,profiles,members,fleet,seeds
+    python benchmarks/bench_update.py --only memory,kan,sb3,updates,shared,window,profiles,members,fleet,seeds
+    python benchmarks/bench_update.py --only memory --device cuda   # the memory cost on a GPU
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
 process CPU time (medians), which other work on a shared machine disturbs less than wall time.
@@ -147,12 +148,15 @@ ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 30  # the paper's T: SAC-SK's default window is the whole episode (T + 1 steps)
 
 
-def _filled(algo: str, profile: str, overrides: dict, num_envs: int = 1, fill: int = 2048):
-    learner = make_learner(algo, OBS, ACT, num_envs=num_envs, profile=profile,
-                           overrides={"learning_starts": 0, **overrides}, horizon=HORIZON)
+def _filled(algo: str, profile: str, overrides: dict, num_envs: int = 1, fill: int = 2048,
+            obs_dim: int = 8, device: str = "cpu"):
+    space = OBS if obs_dim == 8 else gym.spaces.Box(-1.0, 1.0, (obs_dim,), np.float32)
+    learner = make_learner(algo, space, ACT, num_envs=num_envs, profile=profile,
+                           overrides={"learning_starts": 0, **overrides}, horizon=HORIZON,
+                           device=device)
     rng = np.random.default_rng(0)
     for i in range(fill // num_envs):
-        o = rng.uniform(-1, 1, (num_envs, 8)).astype(np.float32)
+        o = rng.uniform(-1, 1, (num_envs, obs_dim)).astype(np.float32)
         learner.observe(o, rng.uniform(-1, 1, (num_envs, 2)), rng.normal(size=num_envs), o,
                         np.zeros(num_envs, bool), np.full(num_envs, i % HORIZON == HORIZON - 1))
     learner.pending_steps = 0
@@ -176,6 +180,49 @@ def bench_updates() -> None:
                                 ("TD3 (MLP 256, 256)", "td3", "cpu")]:
         row = [ms_per_update(_filled(algo, profile, {"batch_size": b})) for b in (256, 1024)]
         print(f"| {name} | {row[0]:.2f} | {row[1]:.2f} |")
+
+
+def cycle_ms(learners: dict, rounds: int = 4, cycles: int = 2) -> dict[str, float]:
+    """Mean ms of process CPU time per update of each learner over whole cycles of its update
+    schedule (``policy_frequency`` critic steps and the policy steps that come with them),
+    blocks of ``cycles`` cycles taken in turn, ``rounds`` times, after one cycle of warm-up."""
+    total = dict.fromkeys(learners, 0.0)
+    count = dict.fromkeys(learners, 0)
+    for r in range(rounds + 1):
+        for name, learner in learners.items():
+            n = learner.config.policy_frequency * (1 if r == 0 else cycles)
+            t0 = time.process_time()
+            for _ in range(n):
+                learner.pending_steps = 1
+                learner.update()
+            if r:
+                total[name] += time.process_time() - t0
+                count[name] += n
+    return {k: 1e3 * total[k] / count[k] for k in learners}
+
+
+#: The two sizes of the memory cost: the main job's learner and the paper's.
+MEMORY_SIZES = (("main job: obs 83, batch 256, `cpu` profile", 83, 256, "cpu"),
+                ("paper: obs 2, batch 1024, `paper` profile", 2, 1024, "paper"))
+
+
+def bench_memory(device: str = "cpu") -> None:
+    """SAC-SK's whole-episode window (sequence replay, the default; and per-transition windows)
+    against window 1, side by side in one process, ms per update over whole update cycles."""
+    print(f"\n## SAC-SK memory cost: ms per update over whole update cycles (episodes of T = "
+          f"{HORIZON}, act 2, device {device})")
+    print("| sizes | default (whole episode, sequences) | per-transition windows | window 1 | "
+          "default / window 1 | windows / window 1 |")
+    print("|---|---|---|---|---|---|")
+    for label, obs_dim, batch, profile in MEMORY_SIZES:
+        fill = max(4096, 4 * batch)
+        learners = {name: _filled("sac_sk", profile, {"batch_size": batch, **ov}, fill=fill,
+                                  obs_dim=obs_dim, device=device)
+                    for name, ov in (("default", {}), ("windows", {"sequences": 0}),
+                                     ("w1", {"window": 1}))}
+        ms = cycle_ms(learners)
+        print(f"| {label} | {ms['default']:.1f} | {ms['windows']:.1f} | {ms['w1']:.1f} | "
+              f"{ms['default'] / ms['w1']:.2f}x | {ms['windows'] / ms['w1']:.2f}x |", flush=True)
 
 
 def bench_profiles() -> None:
@@ -322,7 +369,7 @@ def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
     print(f"| {n_seeds} seeds, one after another | {lone:.1f} | {lone / one:.2f}x |")
 
 
-SECTIONS = {"kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
+SECTIONS = {"memory": bench_memory, "kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
             "profiles": bench_profiles, "window": bench_window, "shared": bench_shared, "members": bench_members,
             "fleet": bench_fleet, "seeds": bench_seeds}
 
@@ -331,10 +378,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--only", default=",".join(SECTIONS))
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--device", default="cpu", help="device of the memory section")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     for name in args.only.split(","):
-        SECTIONS[name]()
+        SECTIONS[name](**({"device": args.device} if name == "memory" else {}))
 
 
 if __name__ == "__main__":

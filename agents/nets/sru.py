@@ -21,7 +21,7 @@ with left padding and ``c0 = 0`` the last output equals the SRU run over the val
 Cost. The parallel form does every matrix product of all L steps at once; only the element-wise
 cell recurrence ``c_t = f_t c_{t-1} + (1 - f_t) U0_t`` is sequential. That recurrence is one
 autograd function (``CellRecurrence``) with a hand-written backward loop, so a window of L steps
-adds about 3 small tensor operations per step forward and 4 backward, and no autograd graph per
+adds about 3 small tensor operations per step forward and 2 backward, and no autograd graph per
 step; the reset gate and the output ``h`` are then computed for all steps at once.
 """
 
@@ -51,13 +51,16 @@ class CellRecurrence(torch.autograd.Function):
         cs = u0.new_empty((e, length + 1, b, h))
         fs = torch.empty_like(u0)
         cs[:, 0] = c0
+        # per-step views made once (slicing in the loop costs as much as a step's arithmetic)
+        c_t, f_t, u0_t, u1_t = cs.unbind(1), fs.unbind(1), u0.unbind(1), u1.unbind(1)
+        k_t = None if keep is None else keep.unbind(1)
         for t in range(length):
-            c = cs[:, t]
-            f = torch.sigmoid(torch.addcmul(u1[:, t], vf, c), out=fs[:, t])
-            if keep is None:
-                torch.lerp(u0[:, t], c, f, out=cs[:, t + 1])
+            c = c_t[t]
+            f = torch.sigmoid(torch.addcmul(u1_t[t], vf, c), out=f_t[t])
+            if k_t is None:
+                torch.lerp(u0_t[t], c, f, out=c_t[t + 1])
             else:
-                torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[:, t], out=cs[:, t + 1])
+                torch.lerp(torch.lerp(u0_t[t], c, f), c, k_t[t], out=c_t[t + 1])
         ctx.save_for_backward(u0, cs, fs, vf, keep)
         ctx.start = length + 1 - tail
         return cs[:, ctx.start:]
@@ -70,20 +73,24 @@ class CellRecurrence(torch.autograd.Function):
         length = u0.shape[1]
         prev = cs[:, :-1]
         d = (prev - u0) * fs * (1.0 - fs)  # d c~_t / d u1_t (c~: the update before the mask)
-        g_ct = torch.empty_like(u0)         # gradient at c~_t
+        # d c_{t+1} / d c_t for all steps at once, so a step of the loop is two operations:
+        # f_t + d_t v_f (through the gate and the carried state), blended with the mask
+        carry = torch.addcmul(fs, d, vf.unsqueeze(1))
+        if keep is not None:
+            carry = torch.lerp(carry, torch.ones_like(carry), keep)
+        g_all = torch.empty_like(u0)  # gradient at c_{t+1}
         gc = torch.zeros_like(cs[:, 0])
+        g_t, a_t, o_t = g_all.unbind(1), carry.unbind(1), grad_out.unbind(1)
         for t in range(length - 1, -1, -1):
             j = t + 1 - start  # position of c_{t+1} among the outputs
-            g_total = gc + grad_out[:, j] if j >= 0 else gc
-            if keep is None:
-                g_ct[:, t] = g_total
-                gc = g_total * fs[:, t]
+            if j >= 0:
+                torch.add(gc, o_t[j], out=g_t[t])
             else:
-                torch.mul(g_total, 1.0 - keep[:, t], out=g_ct[:, t])
-                gc = torch.addcmul(g_total * keep[:, t], g_ct[:, t], fs[:, t])
-            gc = torch.addcmul(gc, g_ct[:, t] * d[:, t], vf)
+                g_t[t].copy_(gc)
+            gc = g_t[t] * a_t[t]
         if start == 0:
             gc = gc + grad_out[:, 0]
+        g_ct = g_all if keep is None else g_all * (1.0 - keep)  # gradient at c~_t
         g_u1 = g_ct * d
         g_u0 = g_ct * (1.0 - fs)
         g_vf = (g_u1 * prev).sum(dim=(1, 2)).unsqueeze(1)

@@ -11,6 +11,10 @@ CASES = {
     "sac_sk": {"window": 3, "actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
                "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 16,
                "learning_starts": 40, "gradient_steps": 2},
+    # the whole-episode window: sequence replay (Chain's episodes have at most 6 steps)
+    "sac_sk:sequences": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
+                         "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 16,
+                         "sequences": 4, "learning_starts": 40, "gradient_steps": 2},
     "sac": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16, "learning_starts": 40},
     "td3": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16, "learning_starts": 40},
     "ddpg": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16,
@@ -47,9 +51,9 @@ def assert_same(a, b):
             assert fa[k] == fb[k], k
 
 
-def make(algo, seed=3):
-    return make_learner(algo, Chain.observation_space, Chain.action_space, num_envs=4,
-                        overrides=CASES[algo], seed=seed)
+def make(case, seed=3):
+    return make_learner(case.split(":")[0], Chain.observation_space, Chain.action_space,
+                        num_envs=4, overrides=CASES[case], seed=seed, horizon=6)
 
 
 @pytest.mark.parametrize("algo", list(CASES))
@@ -66,6 +70,7 @@ def test_resume_equals_uninterrupted_run(algo, tmp_path):
     del first
     resumed = Learner.load(tmp_path / "ckpt.pt")
     assert resumed.num_timesteps == 28 * 4
+    assert getattr(resumed, "sequence_replay", False) == algo.endswith(":sequences")
     losses = run(resumed, env, 36)
     assert losses and losses == ref_losses
     assert_same(resumed.state_dict(), ref.state_dict())

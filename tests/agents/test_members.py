@@ -10,6 +10,8 @@ from agents import Learner, make_learner
 SMALL = {
     "sac_sk": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
                "critic_kan": (8,), "window": 4},
+    "sac_sk:sequences": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
+                         "critic_kan": (8,), "sequences": 4},  # whole-episode window
     "sac": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
     "td3": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
     "ddpg": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
@@ -20,7 +22,7 @@ K, STREAMS = 3, 2
 
 
 def _make(algo, members=1, seeds=None, seed=0):
-    return make_learner(algo, Chain.observation_space, Chain.action_space, num_envs=STREAMS,
+    return make_learner(algo.split(":")[0], Chain.observation_space, Chain.action_space, num_envs=STREAMS,
                         overrides={**SMALL[algo], **COMMON}, seed=seed, members=members,
                         seeds=seeds, horizon=6)
 
