@@ -91,7 +91,7 @@ def test_evaluated_steps_are_uniform_over_transitions():
 def _learner(**extra):
     over = {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
             "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 48, "sequences": 5,
-            "learning_starts": 0, "policy_frequency": 1, **extra}
+            "learning_starts": 0, "policy_frequency": 1, "buffer_size": 200, **extra}
     return make_learner("sac_sk", Chain.observation_space, Chain.action_space, num_envs=2,
                         overrides=over, members=2, seeds=[3, 4], horizon=T)
 
@@ -127,7 +127,7 @@ def test_sequences_equal_per_transition_windows_in_double():
     update agree with the per-transition windows of the same transitions (float64)."""
     torch.set_num_threads(1)
     seq = _double(_filled(_learner()))
-    assert seq.sequence_replay and seq.config.window == T + 1
+    assert seq.sequence_replay and seq.config.window == T + 1 and seq.buffer.full  # wrapped
     win = copy.deepcopy(seq)
     b = seq.buffer.sample_sequence_members(5, 48, seq.rngs, seq.num_envs, where=True)
     rows, envs = b.pop("rows"), b.pop("envs")
