@@ -21,7 +21,7 @@ with left padding and ``c0 = 0`` the last output equals the SRU run over the val
 Cost. The parallel form does every matrix product of all L steps at once; only the element-wise
 cell recurrence ``c_t = f_t c_{t-1} + (1 - f_t) U0_t`` is sequential. That recurrence is one
 autograd function (``CellRecurrence``) with a hand-written backward loop, so a window of L steps
-adds about 3 small tensor operations per step forward and 4 backward, and no autograd graph per
+adds about 3 small tensor operations per step forward and 2 backward, and no autograd graph per
 step; the reset gate and the output ``h`` are then computed for all steps at once.
 """
 
@@ -51,13 +51,16 @@ class CellRecurrence(torch.autograd.Function):
         cs = u0.new_empty((e, length + 1, b, h))
         fs = torch.empty_like(u0)
         cs[:, 0] = c0
+        # per-step views made once (slicing in the loop costs as much as a step's arithmetic)
+        c_t, f_t, u0_t, u1_t = cs.unbind(1), fs.unbind(1), u0.unbind(1), u1.unbind(1)
+        k_t = None if keep is None else keep.unbind(1)
         for t in range(length):
-            c = cs[:, t]
-            f = torch.sigmoid(torch.addcmul(u1[:, t], vf, c), out=fs[:, t])
-            if keep is None:
-                torch.lerp(u0[:, t], c, f, out=cs[:, t + 1])
+            c = c_t[t]
+            f = torch.sigmoid(torch.addcmul(u1_t[t], vf, c), out=f_t[t])
+            if k_t is None:
+                torch.lerp(u0_t[t], c, f, out=c_t[t + 1])
             else:
-                torch.lerp(torch.lerp(u0[:, t], c, f), c, keep[:, t], out=cs[:, t + 1])
+                torch.lerp(torch.lerp(u0_t[t], c, f), c, k_t[t], out=c_t[t + 1])
         ctx.save_for_backward(u0, cs, fs, vf, keep)
         ctx.start = length + 1 - tail
         return cs[:, ctx.start:]
@@ -70,20 +73,24 @@ class CellRecurrence(torch.autograd.Function):
         length = u0.shape[1]
         prev = cs[:, :-1]
         d = (prev - u0) * fs * (1.0 - fs)  # d c~_t / d u1_t (c~: the update before the mask)
-        g_ct = torch.empty_like(u0)         # gradient at c~_t
+        # d c_{t+1} / d c_t for all steps at once, so a step of the loop is two operations:
+        # f_t + d_t v_f (through the gate and the carried state), blended with the mask
+        carry = torch.addcmul(fs, d, vf.unsqueeze(1))
+        if keep is not None:
+            carry = torch.lerp(carry, torch.ones_like(carry), keep)
+        g_all = torch.empty_like(u0)  # gradient at c_{t+1}
         gc = torch.zeros_like(cs[:, 0])
+        g_t, a_t, o_t = g_all.unbind(1), carry.unbind(1), grad_out.unbind(1)
         for t in range(length - 1, -1, -1):
             j = t + 1 - start  # position of c_{t+1} among the outputs
-            g_total = gc + grad_out[:, j] if j >= 0 else gc
-            if keep is None:
-                g_ct[:, t] = g_total
-                gc = g_total * fs[:, t]
+            if j >= 0:
+                torch.add(gc, o_t[j], out=g_t[t])
             else:
-                torch.mul(g_total, 1.0 - keep[:, t], out=g_ct[:, t])
-                gc = torch.addcmul(g_total * keep[:, t], g_ct[:, t], fs[:, t])
-            gc = torch.addcmul(gc, g_ct[:, t] * d[:, t], vf)
+                g_t[t].copy_(gc)
+            gc = g_t[t] * a_t[t]
         if start == 0:
             gc = gc + grad_out[:, 0]
+        g_ct = g_all if keep is None else g_all * (1.0 - keep)  # gradient at c~_t
         g_u1 = g_ct * d
         g_u0 = g_ct * (1.0 - fs)
         g_vf = (g_u1 * prev).sum(dim=(1, 2)).unsqueeze(1)
@@ -169,6 +176,25 @@ class SRULayer(nn.Module):
             return h.squeeze(0), c.squeeze(0)
         return h, c
 
+    def states(self, x: Tensor, need_h: bool) -> tuple[Tensor | None, Tensor]:
+        """The cell states ``c_0 = 0, c_1 .. c_L`` ``(E, L + 1, B, H)`` of a run over ``x``
+        ``(E, L, B, in)`` from a zero state without padding (sequence replay: padding comes
+        after a sequence's end, where no state is read), and with ``need_h`` the outputs ``h``
+        ``(E, L, B, H)``; without it only the two gate products of the recurrence are made."""
+        e, length, batch, _ = x.shape
+        hsz, k = self.hidden_size, self.k
+        flat = x.reshape(e, length * batch, self.input_size)
+        w = self.weight.view(e, self.input_size, hsz, k)
+        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
+        vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
+        bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
+        cs = CellRecurrence.apply(u0, u1 + bf, vf, x.new_zeros(e, batch, hsz), None, length + 1)
+        if not need_h:
+            return None, cs
+        u2, *u3 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in range(2, k))
+        r = torch.sigmoid(torch.addcmul(u2 + br, vr.unsqueeze(1), cs[:, :-1]))
+        return torch.lerp(x if k == 3 else u3[0], cs[:, 1:], r), cs
+
 
 class SRU(nn.Module):
     """A stack of ``num_layers`` SRU layers (no dropout, no layer norm, no rescaling)."""
@@ -201,3 +227,16 @@ class SRU(nn.Module):
             x, c = layer(x, None if c0 is None else c0[i], mask_pad, last_only and i == top)
             cs.append(c)
         return x, torch.stack(cs)
+
+    def states(self, x: Tensor) -> list[Tensor]:
+        """Every layer's cell states ``(E, L + 1, B, H)`` (``c_0 = 0`` first) over ``x``
+        ``(E, L, B, in)`` from a zero state; the top layer's outputs are never computed. One
+        more step from any of these states (``forward`` with ``c0``) is the SRU over the prefix
+        and that step: what sequence replay evaluates at every sampled step at once."""
+        out = []
+        top = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            h, cs = layer.states(x, need_h=i < top)
+            out.append(cs)
+            x = h
+        return out
