@@ -139,7 +139,7 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
     if not isinstance(ckpt, dict) or not {"meta", "state"} <= set(ckpt):
         raise CheckpointError(f"{path}: not a learner checkpoint (no meta and state)")
     if isinstance(target, type):
-        from agents import make_learner
+        from agents.factory import make_learner
 
         meta = ckpt["meta"]
         target = make_learner(

@@ -27,7 +27,9 @@ import numpy as np
 from agents.base import CheckpointError, Learner
 
 SHARED = "shared"
-BATCHED = "independent"  # key of the one batched learner of an independent map
+#: The name (learners key, checkpoint file) of the one batched learner of an independent map,
+#: whose members are its agents' policies.
+INDEPENDENT = "independent"
 
 
 def with_agent_id(observation_space: gym.spaces.Box, n_agents: int) -> gym.spaces.Box:
@@ -64,7 +66,7 @@ class PolicyMap:
             if learner.members != n or learner.num_envs != 1:
                 raise ValueError(f"make_members: {learner.members} members of {learner.num_envs} "
                                  f"streams for {n} agents (expected {n} of 1)")
-            self._learners = {BATCHED: learner}
+            self._learners = {INDEPENDENT: learner}
         else:
             self._learners = {a: make(1) for a in self.agent_ids}
         self._eye = np.eye(n, dtype=np.float32)
@@ -79,13 +81,13 @@ class PolicyMap:
         """The learner acting for ``agent`` (a batched learner: the one holding its member)."""
         if self.sharing == SHARED:
             return self._learners[SHARED]
-        return self._learners[BATCHED] if self.batched else self._learners[agent]
+        return self._learners[INDEPENDENT] if self.batched else self._learners[agent]
 
     def set_learner(self, learner: Learner) -> None:
         """Replace the one learner of a shared or batched map (same shape of members)."""
         if not self.stacked:
             raise ValueError("set_learner: the map holds one learner per agent")
-        key = SHARED if self.sharing == SHARED else BATCHED
+        key = SHARED if self.sharing == SHARED else INDEPENDENT
         old = self._learners[key]
         if (learner.members, learner.num_envs) != (old.members, old.num_envs):
             raise ValueError(f"set_learner: {learner.members} x {learner.num_envs} for "
@@ -182,7 +184,7 @@ class PolicyMap:
         if self.sharing == SHARED:
             return self._learners[SHARED].update()
         if self.batched:
-            learner = self._learners[BATCHED]
+            learner = self._learners[INDEPENDENT]
             losses = learner.update()
             if learner.members == 1:
                 return {f"{self.agent_ids[0]}/{k}": v for k, v in losses.items()}

@@ -238,7 +238,7 @@ class OffPolicyLearner(Learner):
         """A learner holding only ``members`` (in that order), with their exact state:
         parameters, targets, optimizer moments, temperatures, random streams, windows, counters
         and (``include_buffer``) replay buffers. It continues as those members would here."""
-        from agents import make_learner
+        from agents.factory import make_learner
 
         out = make_learner(self.algo, self.observation_space, self.action_space,
                            num_envs=self.num_envs, profile=self.profile, seed=self.seeds[members[0]],

@@ -5,7 +5,7 @@
 # learning_starts 3000 for both learners, fresh training episodes).
 #
 # Budget: the main job's, train.steps = 36000 per UAV (1200 episodes of 30 slots), with the
-# scenario's learner settings (velocity actions, reward scale 0.01, SAC-SK window 1); learning
+# scenario's learner settings (velocity actions, reward scale 0.01) and SAC-SK at window 1; learning
 # starts after the scenario's 3000 transitions: 500 steps for a shared learner (six UAVs'
 # transitions), 3000 for each independent one (its own cluster's).
 #   MULTISWIPT_RAY_CPUS=2 multiswipt study studies/large_area.yaml --out results/large_area --backend ray
@@ -35,6 +35,10 @@ variants:
   sac_shared: {algorithm: sac, sharing: shared}
   sac_independent: {algorithm: sac, sharing: independent}
 seeds: 3
+# The shipped cells were trained with SAC-SK at window 1, the main job's setting then (the
+# scenario now runs SAC-SK's default window, with sequence replay): pinned here, so the study
+# and its shipped cells stay one.
+agent: {hyperparameters: {window: 1}}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 report:
   comparisons:

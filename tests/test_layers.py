@@ -20,8 +20,14 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
               "multiswipt.world", "multiswipt.slot_kernel", "multiswipt.reward", "multiswipt.metrics",
               "multiswipt.heuristics", "multiswipt.planner")),
     ("envs", ("multiswipt.envs", "multiswipt.inspect")),
-    ("orchestration", ("multiswipt.orchestration",)),
-    ("entry", ("multiswipt.cli", "multiswipt.api", "multiswipt.__main__")),
+    # the orchestrator's own layers: its bottom (errors, the stop flag, jobs, the backends' map),
+    # a run, and the experiments over many runs
+    ("orchestration", ("multiswipt.orchestration", "multiswipt.orchestration.errors",
+                       "multiswipt.orchestration.stop", "multiswipt.orchestration.jobs",
+                       "multiswipt.orchestration.backends")),
+    ("run", ("multiswipt.orchestration.run",)),
+    ("experiments", ("multiswipt.orchestration.experiments",)),
+    ("entry", ("multiswipt.cli", "multiswipt.api")),
 ]
 #: What a module below orchestration may import of ``agents``: the registry's names (no torch).
 REGISTRY_ONLY = {"agents.config"}
@@ -38,10 +44,24 @@ def _modules(package: str) -> dict[str, Path]:
 MODULES = {**_modules("multiswipt"), **_modules("agents")}
 
 
-def _imports(path: Path) -> set[str]:
-    """The project modules ``path`` imports, anywhere in it."""
+def _nodes(tree: ast.AST, runtime: bool):
+    """Every node of ``tree``; with ``runtime``, not those under ``if TYPE_CHECKING:`` (imports
+    for annotations only, which never run)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if runtime and isinstance(child, ast.If) and getattr(child.test, "id", None) == "TYPE_CHECKING":
+                stack.extend(child.orelse)
+                continue
+            stack.append(child)
+
+
+def _imports(path: Path, runtime: bool = False) -> set[str]:
+    """The project modules ``path`` imports, anywhere in it (``runtime``: those that can run)."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in _nodes(ast.parse(path.read_text(encoding="utf-8")), runtime):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -52,9 +72,14 @@ def _imports(path: Path) -> set[str]:
 
 
 def _layer(module: str) -> int:
+    """The layer of ``module``: that of its longest entry (a package holds its submodules)."""
+    best, rank_of = -1, None
     for rank, (_, names) in enumerate(LAYERS):
-        if any(module == n or (n != "multiswipt" and module.startswith(n + ".")) for n in names):
-            return rank
+        for n in names:
+            if (module == n or (n != "multiswipt" and module.startswith(n + "."))) and len(n) > best:
+                best, rank_of = len(n), rank
+    if rank_of is not None:
+        return rank_of
     raise AssertionError(f"{module}: in no layer of tests/test_layers.py (place it, and in "
                          "docs/ARCHITECTURE.md)")
 
@@ -77,7 +102,7 @@ def test_physics_imports_nothing_of_the_project() -> None:
 
 
 def test_no_module_imports_a_layer_above_it() -> None:
-    orchestration = _layer("multiswipt.orchestration")
+    orchestration = _layer("multiswipt.orchestration.errors")
     for module, path in MODULES.items():
         if not module.startswith("multiswipt"):
             continue
@@ -90,3 +115,46 @@ def test_no_module_imports_a_layer_above_it() -> None:
             assert _layer(imported) <= rank, (
                 f"{module} ({LAYERS[rank][0]}) imports {imported} "
                 f"({LAYERS[_layer(imported)][0]}), a layer above it")
+
+
+def _graph() -> dict[str, set[str]]:
+    """Each project module and the project modules it imports when it runs (lazy imports too;
+    not those for annotations only)."""
+    return {m: {i for i in _imports(p, runtime=True) if i in MODULES and i != m}
+            for m, p in MODULES.items()}
+
+
+def _a_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` as the path that closes it, or None (a depth-first search)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: finished
+    path: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        path.append(m)
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                return path[path.index(n):] + [n]
+            if n not in state and (found := visit(n)):
+                return found
+        path.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (found := visit(m)):
+            return found
+    return None
+
+
+def test_no_import_cycle() -> None:
+    cycle = _a_cycle(_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_check_finds_a_planted_cycle() -> None:
+    graph = _graph()
+    graph["multiswipt.physics"].add("multiswipt.orchestration.run.runner")  # run reaches physics
+    cycle = _a_cycle(graph)
+    assert cycle is not None and cycle[0] == cycle[-1]
+    assert {"multiswipt.physics", "multiswipt.orchestration.run.runner"} <= set(cycle)

@@ -11,6 +11,8 @@ from toy_envs import Bandit, run
 
 from agents import make_learner
 
+pytestmark = pytest.mark.slow  # short learning runs of every algorithm
+
 SMALL_MLP = {"actor_hidden": (32, 32), "critic_hidden": (32, 32)}
 SMALL_SK = {"actor_sru_hidden": 16, "actor_kan": (16,), "critic_sru_hidden": 16,
             "critic_kan": (16,)}

@@ -7,6 +7,8 @@ from toy_envs import Chain
 
 from agents import Learner, make_learner
 
+pytestmark = pytest.mark.slow  # batched learners trained against lone ones
+
 SMALL = {
     "sac_sk": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
                "critic_kan": (8,), "window": 4},

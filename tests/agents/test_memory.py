@@ -10,6 +10,8 @@ from toy_envs import Cue, episode_return, run
 
 from agents import make_learner
 
+pytestmark = pytest.mark.slow  # the memory task, trained
+
 SMALL_SK = {"actor_sru_hidden": 16, "actor_kan": (16,), "critic_sru_hidden": 16,
             "critic_kan": (16,), "batch_size": 64, "learning_starts": 256, "actor_lr": 3e-3,
             "critic_lr": 3e-3, "alpha_lr": 3e-3, "policy_frequency": 1, "gamma": 0.9}
@@ -43,7 +45,6 @@ def test_recurrent_weights_get_gradients_only_with_memory(window, nonzero):
         assert norms == {"actor": 0.0, "critic": 0.0}
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_memory_task_needs_the_default_history(seed):
     torch.set_num_threads(1)
