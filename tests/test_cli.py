@@ -100,17 +100,20 @@ def test_same_seed_same_metrics(matrix) -> None:
         assert (again / name).read_text() == (first / name).read_text(), name
 
 
-def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path) -> None:
-    proc = popen("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "train.checkpoint_interval=10")
+def _run_until_a_checkpoint(tiny_yaml, out: Path) -> tuple[subprocess.Popen, Path]:
+    """A run of the tiny scenario in a subprocess, once its first checkpoint is on disk."""
+    proc = popen("run", tiny_yaml, "--out", out, "--quiet", "--set", "train.checkpoint_interval=10")
     deadline = time.time() + 90
-    ckpt = None
     while time.time() < deadline and proc.poll() is None:
-        found = list(tmp_path.glob("*/checkpoints/fleet/trainer.json"))
+        found = list(out.glob("*/checkpoints/fleet/trainer.json"))
         if found:
-            ckpt = found[0]
-            break
+            return proc, found[0]
         time.sleep(0.05)
-    assert ckpt is not None, "no checkpoint appeared"
+    raise AssertionError("no checkpoint appeared")
+
+
+def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path) -> None:
+    proc, ckpt = _run_until_a_checkpoint(tiny_yaml, tmp_path)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -127,16 +130,7 @@ def test_resume_after_sigint_equals_uninterrupted(reference, tiny_yaml, tmp_path
 def test_a_killed_run_reads_as_stopped_and_resumes(reference, tiny_yaml, tmp_path) -> None:
     from multiswipt.orchestration.run.folder import STOPPED, RunLock, run_status
 
-    proc = popen("run", tiny_yaml, "--out", tmp_path, "--quiet", "--set", "train.checkpoint_interval=10")
-    deadline = time.time() + 90
-    ckpt = None
-    while time.time() < deadline and proc.poll() is None:
-        found = list(tmp_path.glob("*/checkpoints/fleet/trainer.json"))
-        if found:
-            ckpt = found[0]
-            break
-        time.sleep(0.05)
-    assert ckpt is not None, "no checkpoint appeared"
+    proc, ckpt = _run_until_a_checkpoint(tiny_yaml, tmp_path)
     run = ckpt.parents[2]
     assert run_status(run) == "running"  # its process holds the lock
     proc.kill()  # SIGKILL: no handler runs, run.json keeps saying "running"

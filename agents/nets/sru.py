@@ -145,12 +145,7 @@ class SRULayer(nn.Module):
             c0 = None if c0 is None else c0.unsqueeze(0)
         e, length, batch, _ = x.shape
         hsz, k = self.hidden_size, self.k
-        flat = x.reshape(e, length * batch, self.input_size)
-        w = self.weight.view(e, self.input_size, hsz, k)
-        # one product per component: each lands contiguous, nothing of size (L, B, H k) is permuted
-        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
-        vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
-        bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
+        flat, w, u0, u1, vf, vr, bf, br = self._recurrence_inputs(x)
         c0 = x.new_zeros(e, batch, hsz) if c0 is None else c0
         keep = None
         if mask_pad is not None:
@@ -176,6 +171,20 @@ class SRULayer(nn.Module):
             return h.squeeze(0), c.squeeze(0)
         return h, c
 
+    def _recurrence_inputs(self, x: Tensor) -> tuple[Tensor, ...]:
+        """What every run over ``x`` ``(E, L, B, in)`` needs: the flattened input, the weights by
+        component, the candidate and forget products ``U0``, ``U1``, and ``v_f``, ``v_r``,
+        ``b_f``, ``b_r``."""
+        e, length, batch, _ = x.shape
+        hsz = self.hidden_size
+        flat = x.reshape(e, length * batch, self.input_size)
+        w = self.weight.view(e, self.input_size, hsz, self.k)
+        # one product per component: each lands contiguous, nothing of size (L, B, H k) is permuted
+        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
+        vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
+        bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
+        return flat, w, u0, u1, vf, vr, bf, br
+
     def states(self, x: Tensor, need_h: bool) -> tuple[Tensor | None, Tensor]:
         """The cell states ``c_0 = 0, c_1 .. c_L`` ``(E, L + 1, B, H)`` of a run over ``x``
         ``(E, L, B, in)`` from a zero state without padding (sequence replay: padding comes
@@ -183,11 +192,7 @@ class SRULayer(nn.Module):
         ``(E, L, B, H)``; without it only the two gate products of the recurrence are made."""
         e, length, batch, _ = x.shape
         hsz, k = self.hidden_size, self.k
-        flat = x.reshape(e, length * batch, self.input_size)
-        w = self.weight.view(e, self.input_size, hsz, k)
-        u0, u1 = (torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in (0, 1))
-        vf, vr = self.weight_c.view(e, 1, 2, hsz).unbind(2)
-        bf, br = self.bias.view(e, 1, 1, 2, hsz).unbind(3)
+        flat, w, u0, u1, vf, vr, bf, br = self._recurrence_inputs(x)
         cs = CellRecurrence.apply(u0, u1 + bf, vf, x.new_zeros(e, batch, hsz), None, length + 1)
         if not need_h:
             return None, cs
