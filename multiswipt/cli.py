@@ -289,7 +289,7 @@ def study(
 
     def body() -> int:
         b = _backend(backend)
-        from multiswipt.orchestration.experiments.study import load_study, parse_only
+        from multiswipt.orchestration.experiments.spec import load_study, parse_only
 
         st = load_study(study_file, set_ or [])
         chosen = parse_only(only, st)

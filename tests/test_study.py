@@ -219,9 +219,8 @@ def test_bad_only_gets_one_line(tmp_path):
 
 
 def test_the_shipped_studies_load_with_their_grids():
-    from multiswipt.orchestration.experiments.study import (
-        load_study,  # builds each configuration's learner
-    )
+    # load_study builds each configuration's learner
+    from multiswipt.orchestration.experiments.spec import load_study
 
     root = Path(__file__).resolve().parents[1] / "studies"
     paper = load_study(root / "paper_fig8.yaml")
@@ -244,7 +243,7 @@ def test_the_shipped_studies_load_with_their_grids():
 
 def test_wall_time_and_versions_come_from_the_recorded_invocations():
     from multiswipt.orchestration.experiments.cells import stamp_epoch
-    from multiswipt.orchestration.experiments.report import cell_version, study_wall
+    from multiswipt.orchestration.experiments.report.tables import cell_version, study_wall
 
     cmds = [{"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
             {"version": "v2", "started": "2026-01-01 12:00:00 UTC", "ended": "2026-01-01 12:05:30 UTC"},
@@ -326,7 +325,7 @@ def test_a_study_folder_takes_one_process_at_a_time(study):
 
 
 def test_floor_cells_count_emptied_networks_only():
-    from multiswipt.orchestration.experiments.report import floor_cells
+    from multiswipt.orchestration.experiments.report.markdown import floor_cells
 
     def row(jain: float, alive: float, status: str = "done") -> dict:
         return {"scenario": "s", "algorithm": "a", "status": status, "final_jain": jain,
@@ -346,8 +345,8 @@ def test_a_batch_logs_its_training_in_each_seeds_run_log(study):
 
 
 def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
-    from multiswipt.orchestration.experiments.report import ablation_pairs
-    from multiswipt.orchestration.experiments.study import load_study
+    from multiswipt.orchestration.experiments.report.claims import ablation_pairs
+    from multiswipt.orchestration.experiments.spec import load_study
 
     root = Path(__file__).resolve().parents[1] / "studies"
     assert ablation_pairs(load_study(root / "paper_fig8.yaml")) == [
@@ -358,7 +357,8 @@ def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
 
 
 def test_the_floor_note_names_the_cells_and_the_ties():
-    from multiswipt.orchestration.experiments.report import Claim, Comparison, _floor_note
+    from multiswipt.orchestration.experiments.report.claims import Claim, Comparison
+    from multiswipt.orchestration.experiments.report.markdown import _floor_note
 
     def rows(label: str, alive: list[float]) -> list[dict]:
         return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k,
@@ -380,7 +380,10 @@ def test_the_floor_note_names_the_cells_and_the_ties():
 def test_configurations_whose_seeds_agree_are_named():
     from types import SimpleNamespace
 
-    from multiswipt.orchestration.experiments.report import _agree_note, agreeing_configurations
+    from multiswipt.orchestration.experiments.report.markdown import (
+        _agree_note,
+        agreeing_configurations,
+    )
 
     def rows(label: str, returns: list[float]) -> list[dict]:
         return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k, "return": v}

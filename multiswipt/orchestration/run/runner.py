@@ -35,7 +35,7 @@ from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.jobs import JobResult, make_jobs
+from multiswipt.orchestration.jobs import Job, JobResult, make_jobs
 from multiswipt.orchestration.run.evaluation import (
     cluster_table,
     evaluate_baselines,
@@ -163,8 +163,7 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
 def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
              quiet: bool, console, plots: bool, log: RunLog, parent: Path | None,
              network: Network | None, without_buffer: bool) -> RunOutcome:
-    from multiswipt.orchestration.run import report
-
+    """Train, evaluate and record one run in ``run_dir`` (the folder is locked)."""
     STOP.clear()
     network = build_network(scenario) if network is None else network
     jobs = make_jobs(scenario, run_dir, network)
@@ -180,10 +179,70 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         write_partition(network, run_dir / "partition.csv")
     (run_dir / "plots").mkdir(exist_ok=True)
 
-    # -- train ------------------------------------------------------------------------------
-    horizon = scenario.physics.horizon_slots
-    from multiswipt.orchestration.jobs import episodes_for
+    results, curves, train_s = _train(scenario, network, jobs, run_dir, resume=resume,
+                                      backend=backend, address=address, quiet=quiet,
+                                      console=console, plots=plots, log=log)
+    statuses, messages, notes = _job_reports(results, network, log, run_info)
+    base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
+            "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
+            "n_terminals": int(network.layout.n_terminals), "train_seed": scenario.train.seed,
+            "train": {r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps}
+                      for r in results}}
+    timing: dict[str, Any] = {"train_wall_s": sum(r.wall_s for r in results), "train_elapsed_s": train_s}
 
+    if any(r.status == "interrupted" for r in results) or STOP:
+        base["status"] = "interrupted"
+        base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
+        base["checkpoints"] = [j.name for j in jobs
+                               if latest_dir(run_dir / "checkpoints" / j.name) is not None]
+        write_json(run_dir / "metrics.json", base)
+        write_json(run_dir / "timing.json", timing)
+        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages + notes})
+        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
+
+    t_eval = time.perf_counter()
+    ev = _evaluate(scenario, network, run_dir, jobs, results)
+    timing["eval_s"] = time.perf_counter() - t_eval
+    timing["plan_s"] = pop_plan_times(ev["baselines"])
+
+    policy, baselines = ev["policy"], ev["baselines"]
+    metrics = dict(base)
+    ok = sum(r.status == "done" for r in results)
+    metrics["status"] = "done" if ok == len(results) else ("failed" if not ok else "partial")
+    bad = _non_finite({"policy": policy["fleet"] or {},
+                       **{name: res["fleet"] for name, res in baselines.items()}})
+    if bad:
+        # A figure that overflowed is never reported as a result.
+        metrics["status"] = "failed"
+        messages.append(f"evaluation: {bad} is not finite (the scenario's values overflow a figure)")
+    metrics["eval"] = {"seeds": scenario.eval.seed_list, "policy": policy, "baselines": baselines}
+    if ev["training_seed"] is not None:
+        metrics["eval_training_seed"] = ev["training_seed"]
+    if policy["fleet"] is not None:
+        metrics["margins"] = margins(policy["fleet"], baselines)
+    if messages:
+        metrics["messages"] = messages
+    write_json(run_dir / "metrics.json", metrics)
+    write_json(run_dir / "timing.json", timing)
+    write_csv(run_dir / "clusters.csv", cluster_table(policy, baselines, statuses))
+
+    if plots:
+        _plots(scenario, network, policy, baselines, ev["trails"], ev["batteries"], run_dir / "plots")
+    status = metrics["status"]
+    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
+    code = 0 if status == "done" else EXIT_FAILED
+    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
+
+
+def _train(scenario: Scenario, network: Network, jobs: list[Job], run_dir: Path, *, resume: bool,
+           backend: str, address: str | None, quiet: bool, console, plots: bool, log: RunLog
+           ) -> tuple[list[JobResult], list[dict[str, Any]], float]:
+    """Every job trained (rows appended to curves.csv and losses.csv as episodes end), then the
+    sorted tables and the learning curves written; (results, curve rows, elapsed seconds)."""
+    from multiswipt.orchestration.jobs import episodes_for
+    from multiswipt.orchestration.run import report
+
+    horizon = scenario.physics.horizon_slots
     n_episodes = episodes_for(scenario.train.steps, horizon)
     if jobs and n_episodes * horizon != scenario.train.steps:
         tell(f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole episodes "
@@ -216,7 +275,13 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     if plots:
         report.learning_curves(curves + _fleet_curves(curves, network),
                                run_dir / "plots" / "learning_curves.png", evals)
+    return results, curves, train_s
 
+
+def _job_reports(results: list[JobResult], network: Network, log: RunLog,
+                 run_info: dict[str, Any]) -> tuple[dict[int, str], list[str], list[str]]:
+    """Each cluster's job status, the jobs' messages (their Ray reports go to the log) and the
+    notes on retried Ray tasks (recorded in ``run_info``)."""
     statuses = {}
     messages = []
     for r in results:
@@ -231,35 +296,22 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         run_info["retries"] = retries
     notes = [f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
              for name, k in retries.items()]
-    train_wall = sum(r.wall_s for r in results)
-    base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
-            "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
-            "n_terminals": int(network.layout.n_terminals), "train_seed": scenario.train.seed,
-            "train": {r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps}
-                      for r in results}}
-    timing = {"train_wall_s": train_wall, "train_elapsed_s": train_s}
+    return statuses, messages, notes
 
-    if any(r.status == "interrupted" for r in results) or STOP:
-        base["status"] = "interrupted"
-        base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
-        base["checkpoints"] = [j.name for j in jobs
-                               if latest_dir(run_dir / "checkpoints" / j.name) is not None]
-        write_json(run_dir / "metrics.json", base)
-        write_json(run_dir / "timing.json", timing)
-        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages + notes})
-        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
 
-    # -- evaluate ---------------------------------------------------------------------------
-    t_eval = time.perf_counter()
+def _evaluate(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
+              results: list[JobResult]) -> dict[str, Any]:
+    """The trained policy and the baselines on the evaluation seeds (and on the training episode
+    with ``train.reset_seed``): ``policy``, ``baselines``, ``training_seed``, and the first
+    episode's ``trails`` and ``batteries`` for the plots."""
     seeds = scenario.eval.seed_list
     ok_jobs = [j for j, r in zip(jobs, results) if r.status == "done"]
-    failed = [r for r in results if r.status != "done"]
+    failed = len(ok_jobs) < len(jobs)
     trails = batteries = None
     if not failed:
-        res = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
-                                  seeds, keep_trails=True)
-        trails, batteries = res.pop("trails"), res.pop("batteries")
-        policy = res
+        policy = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
+                                     seeds, keep_trails=True)
+        trails, batteries = policy.pop("trails"), policy.pop("batteries")
     else:
         # Some clusters have no policy: evaluate the others, each on its own cluster.
         rows = []
@@ -281,35 +333,8 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         on_training_seed = {"seeds": train_seeds, "policy": own,
                             "baselines": evaluate_baselines(scenario, network, train_seeds)}
         pop_plan_times(on_training_seed["baselines"])
-    eval_s = time.perf_counter() - t_eval
-    timing["eval_s"] = eval_s
-    timing["plan_s"] = pop_plan_times(baselines)
-
-    metrics = dict(base)
-    metrics["status"] = "done" if not failed else ("failed" if not ok_jobs else "partial")
-    bad = _non_finite({"policy": policy["fleet"] or {},
-                       **{name: res["fleet"] for name, res in baselines.items()}})
-    if bad:
-        # A figure that overflowed is never reported as a result.
-        metrics["status"] = "failed"
-        messages.append(f"evaluation: {bad} is not finite (the scenario's values overflow a figure)")
-    metrics["eval"] = {"seeds": seeds, "policy": policy, "baselines": baselines}
-    if on_training_seed is not None:
-        metrics["eval_training_seed"] = on_training_seed
-    if policy["fleet"] is not None:
-        metrics["margins"] = margins(policy["fleet"], baselines)
-    if messages:
-        metrics["messages"] = messages
-    write_json(run_dir / "metrics.json", metrics)
-    write_json(run_dir / "timing.json", timing)
-    write_csv(run_dir / "clusters.csv", cluster_table(policy, baselines, statuses))
-
-    if plots:
-        _plots(scenario, network, policy, baselines, trails, batteries, run_dir / "plots")
-    status = metrics["status"]
-    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
-    code = 0 if status == "done" else EXIT_FAILED
-    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
+    return {"policy": policy, "baselines": baselines, "training_seed": on_training_seed,
+            "trails": trails, "batteries": batteries}
 
 
 def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
