@@ -3,7 +3,7 @@
 # flown by ONE shared SAC-SK policy (SRU + KAN networks, the "cpu" profile) that sees its own
 # cluster through the padded "rich" observation. Sized to install, train, evaluate and report
 # within 15 minutes on two CPU cores. The learner's settings below (velocity actions, reward
-# scale, the budget) are the levers measured in docs/AGENTS.md ("Beating the rules").
+# scale, window 1, the budget) are the levers measured in docs/AGENTS.md ("Beating the rules").
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -39,9 +39,11 @@ agent:
   hyperparameters:
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
-                             # SAC-SK's default window: the SRU reads the episode so far (sequence
-                             # replay, 1.2x the cost of a window-1 update; it learnt at least as
-                             # much per second as window 1, docs/AGENTS.md "Beating the rules")
+    window: 1                # the SRU reads the newest observation (the rich observation shows
+                             # batteries and tasks). The whole-episode window, with sequence
+                             # replay at 1.2x the cost of an update, gave no clear gain: ahead at
+                             # equal training time early (9000 steps), behind at the full budget
+                             # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
   steps: 36000               # env steps per UAV (1200 episodes; 216000 transitions in all), about

@@ -35,9 +35,8 @@ variants:
   sac_shared: {algorithm: sac, sharing: shared}
   sac_independent: {algorithm: sac, sharing: independent}
 seeds: 3
-# The shipped cells were trained with SAC-SK at window 1, the main job's setting then (the
-# scenario now runs SAC-SK's default window, with sequence replay): pinned here, so the study
-# and its shipped cells stay one.
+# SAC-SK at window 1, the main job's setting and that of the shipped cells, pinned here so the
+# study and its shipped cells stay one whatever the scenario's default becomes.
 agent: {hyperparameters: {window: 1}}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 report:
