@@ -27,6 +27,7 @@ test-fast: lint
 
 lint: $(STAMP)
 	$(BIN)/ruff check multiswipt agents tests benchmarks
+	$(BIN)/ruff format --check multiswipt agents tests benchmarks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_env.py

@@ -22,8 +22,12 @@ if TYPE_CHECKING:
     from agents.multi import PolicyMap, with_agent_id
 
 #: Names re-exported from the modules that import torch, loaded when first asked for.
-_LAZY = {"CheckpointError": "agents.base", "Learner": "agents.base", "PolicyMap": "agents.multi",
-         "with_agent_id": "agents.multi"}
+_LAZY = {
+    "CheckpointError": "agents.base",
+    "Learner": "agents.base",
+    "PolicyMap": "agents.multi",
+    "with_agent_id": "agents.multi",
+}
 
 
 def __getattr__(name: str) -> Any:
@@ -32,5 +36,16 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'agents' has no attribute {name!r}")
 
 
-__all__ = ["ALGORITHMS", "PROFILES", "REGISTRY", "CheckpointError", "Learner", "PolicyMap",
-           "has_buffer", "make_learner", "preset", "supports_members", "with_agent_id"]
+__all__ = [
+    "ALGORITHMS",
+    "PROFILES",
+    "REGISTRY",
+    "CheckpointError",
+    "Learner",
+    "PolicyMap",
+    "has_buffer",
+    "make_learner",
+    "preset",
+    "supports_members",
+    "with_agent_id",
+]

@@ -72,9 +72,12 @@ def load_plain(path: str | os.PathLike, map_location: str | None = None) -> Any:
         raise CheckpointError(f"{path}: missing") from None
     except Exception as err:  # the unpickler, zip and storage readers raise many types
         # The weights-only unpickler names the global it would have had to import.
-        what = ("refused: it holds objects other than tensors and plain data (a file from an older "
-                "version, or one whose loading could run code)" if "Unsupported global" in str(err) else
-                "corrupt checkpoint (not a file of tensors and plain data)")
+        what = (
+            "refused: it holds objects other than tensors and plain data (a file from an older "
+            "version, or one whose loading could run code)"
+            if "Unsupported global" in str(err)
+            else "corrupt checkpoint (not a file of tensors and plain data)"
+        )
         raise CheckpointError(f"{path}: {what}") from None
 
 
@@ -86,8 +89,11 @@ def load_arrays(path: str | os.PathLike) -> dict[str, np.ndarray]:
                 raise ValueError("not an npz archive")
             return {k: data[k] for k in data.files}
     except Exception as err:  # zip, npy-header and pickle refusals raise many types
-        what = ("refused: it holds pickled objects (loading them could run code)" if "pickle" in str(err)
-                else "corrupt array file (not an npz archive of plain arrays)")
+        what = (
+            "refused: it holds pickled objects (loading them could run code)"
+            if "pickle" in str(err)
+            else "corrupt array file (not an npz archive of plain arrays)"
+        )
         raise CheckpointError(f"{path}: {what}") from None
 
 
@@ -146,9 +152,13 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
             meta["algo"],
             gym.spaces.Box(meta["obs_low"], meta["obs_high"], dtype=np.float32),
             gym.spaces.Box(meta["act_low"], meta["act_high"], dtype=np.float32),
-            num_envs=meta["num_envs"], overrides=meta["config"], seed=meta["seed"],
-            profile=meta.get("profile", "cpu"), device=map_location or meta.get("device", "cpu"),
-            members=meta.get("members", 1), seeds=meta.get("seeds"),
+            num_envs=meta["num_envs"],
+            overrides=meta["config"],
+            seed=meta["seed"],
+            profile=meta.get("profile", "cpu"),
+            device=map_location or meta.get("device", "cpu"),
+            members=meta.get("members", 1),
+            seeds=meta.get("seeds"),
         )
     target.load_state_dict(ckpt["state"])
     bpath = buffer_path(path)
@@ -180,10 +190,14 @@ class Learner(abc.ABC):
         seeds: list[int] | None = None,
     ):
         if members > 1 and not self.supports_members:
-            raise ValueError(f"{self.algo or type(self).__name__}: no batched members "
-                             "(build one learner per member)")
+            raise ValueError(
+                f"{self.algo or type(self).__name__}: no batched members "
+                "(build one learner per member)"
+            )
         self.members = int(members)
-        self.seeds = [int(seed)] if seeds is None and members == 1 else [int(x) for x in seeds or []]
+        self.seeds = (
+            [int(seed)] if seeds is None and members == 1 else [int(x) for x in seeds or []]
+        )
         if len(self.seeds) != self.members:
             raise ValueError(f"learner: {self.members} members need {self.members} seeds")
         self.observation_space = observation_space
@@ -260,13 +274,18 @@ class Learner(abc.ABC):
     def save(self, path: str | os.PathLike, include_buffer: bool = False) -> None:
         """Write a checkpoint (and the replay buffer beside it when ``include_buffer``)."""
         meta = {
-            "algo": self.algo, "num_envs": self.num_envs, "seed": self.seed,
-            "members": self.members, "seeds": list(self.seeds),
-            "profile": self.profile, "device": str(self.device),
+            "algo": self.algo,
+            "num_envs": self.num_envs,
+            "seed": self.seed,
+            "members": self.members,
+            "seeds": list(self.seeds),
+            "profile": self.profile,
+            "device": str(self.device),
             "config": config_to_dict(self.config),
             "obs_low": np.asarray(self.observation_space.low, np.float32),
             "obs_high": np.asarray(self.observation_space.high, np.float32),
-            "act_low": self.act_low, "act_high": self.act_high,
+            "act_low": self.act_low,
+            "act_high": self.act_high,
         }
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         atomic_torch_save(to_plain({"meta": meta, "state": self.state_dict()}), path)
@@ -290,8 +309,11 @@ def clip_member_grads(params: list[torch.Tensor], members: int, max_norm: float)
     sq = torch.stack([g.reshape(members, -1).square().sum(1) for g in grads]).sum(0)
     scale = (max_norm / (sq.sqrt() + 1e-6)).clamp(max=1.0)
     for g in grads:
-        g.mul_(scale.view(members, *([1] * (g.dim() - 1))).repeat_interleave(
-            g.shape[0] // members, dim=0))
+        g.mul_(
+            scale.view(members, *([1] * (g.dim() - 1))).repeat_interleave(
+                g.shape[0] // members, dim=0
+            )
+        )
 
 
 def soft_update(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:

@@ -68,14 +68,18 @@ class ReplayBuffer:
         self.pos = (p + 1) % self.rows
         self.full = self.full or self.pos == 0
 
-    def windows(self, rows: np.ndarray, envs: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def windows(
+        self, rows: np.ndarray, envs: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Windows of transitions (rows, envs): observations ``(B, W, D)``, masks ``(B, W)`` and
         the actions taken at those steps ``(B, W, A)`` (zeros where the mask is False)."""
         w = self.window
         if w == 1:
-            return (self.obs[rows, envs][:, None], np.ones((len(rows), 1), dtype=bool),
-                    self.actions[rows, envs][:, None])
+            return (
+                self.obs[rows, envs][:, None],
+                np.ones((len(rows), 1), dtype=bool),
+                self.actions[rows, envs][:, None],
+            )
         back = np.arange(w - 1, -1, -1)  # offsets of the window steps, oldest first
         idx = (rows[:, None] - back[None, :]) % self.rows
         starts = self.episode_start[idx[:, ::-1][:, : w - 1], envs[:, None]]  # steps t, t-1, ...
@@ -102,14 +106,20 @@ class ReplayBuffer:
         next_obs = np.concatenate([obs[:, 1:], nxt], axis=1)
         next_mask = np.concatenate([mask[:, 1:], np.ones((batch_size, 1), dtype=bool)], axis=1)
         return {
-            "obs": obs, "mask": mask, "actions": acts[:, -1], "past_actions": acts[:, :-1],
-            "rewards": self.rewards[rows, envs], "next_obs": next_obs, "next_mask": next_mask,
+            "obs": obs,
+            "mask": mask,
+            "actions": acts[:, -1],
+            "past_actions": acts[:, :-1],
+            "rewards": self.rewards[rows, envs],
+            "next_obs": next_obs,
+            "next_mask": next_mask,
             "next_past_actions": acts[:, 1:],
             "terminated": self.terminated[rows, envs].astype(np.float32),
         }
 
-    def sample_members(self, batch_size: int, rngs: list[np.random.Generator], streams: int
-                       ) -> dict[str, np.ndarray]:
+    def sample_members(
+        self, batch_size: int, rngs: list[np.random.Generator], streams: int
+    ) -> dict[str, np.ndarray]:
         """One minibatch per member, member m drawing from its own ``streams`` streams with
         ``rngs[m]`` exactly as ``sample`` would on a lone buffer; arrays ``(M, batch, ...)``."""
         n_rows = self.rows if self.full else self.pos
@@ -125,9 +135,14 @@ class ReplayBuffer:
         """Rows of ring positions counted from the oldest stored row (age 0)."""
         return (ages + self.pos) % self.rows if self.full else ages % self.rows
 
-    def sample_sequence_members(self, sequences: int, batch_size: int | None,
-                                rngs: list[np.random.Generator], streams: int, where: bool = False
-                                ) -> dict[str, np.ndarray]:
+    def sample_sequence_members(
+        self,
+        sequences: int,
+        batch_size: int | None,
+        rngs: list[np.random.Generator],
+        streams: int,
+        where: bool = False,
+    ) -> dict[str, np.ndarray]:
         """Sequence replay: per member ``sequences`` sequences of up to ``L = window - 1``
         transitions, each the stored episode (from its first stored step) holding a transition
         drawn uniformly from the member's streams, so an episode is drawn in proportion to its
@@ -156,7 +171,7 @@ class ReplayBuffer:
         back = age[:, None] - np.arange(length)[None, :]
         started = self.episode_start[self._ages_to_rows(back), env[:, None]] & (back >= 0)
         first = np.where(started.any(1), started.argmax(1), np.minimum(age, length - 1))
-        fwd = (age - first)[:, None] + np.arange(length)[None, :]      # (M S, L) ages
+        fwd = (age - first)[:, None] + np.arange(length)[None, :]  # (M S, L) ages
         fwd_rows = self._ages_to_rows(fwd)
         new_start = self.episode_start[fwd_rows, env[:, None]]
         new_start[:, 0] = False
@@ -177,7 +192,7 @@ class ReplayBuffer:
             weight = valid.reshape(members, s, length).transpose(0, 2, 1).reshape(members, -1)
             out["weight"] = (weight / counts.sum(1, keepdims=True)).astype(np.float32)
         else:
-            which = np.tile(np.arange(batch_size) % s, (members, 1))           # (M, B)
+            which = np.tile(np.arange(batch_size) % s, (members, 1))  # (M, B)
             cnt = np.take_along_axis(counts, which, 1)
             pos = np.minimum((np.stack(draws) * cnt).astype(np.int64), cnt - 1)
         out["index"] = (pos * s + which).astype(np.int64)
@@ -185,11 +200,16 @@ class ReplayBuffer:
         step_rows = fwd_rows[flat, pos.reshape(-1)]
         step_envs = env[flat]
         b = pos.shape[1]
-        for key, arr in (("obs", self.obs), ("actions", self.actions),
-                         ("next_obs", self.next_obs), ("rewards", self.rewards)):
+        for key, arr in (
+            ("obs", self.obs),
+            ("actions", self.actions),
+            ("next_obs", self.next_obs),
+            ("rewards", self.rewards),
+        ):
             out[key] = arr[step_rows, step_envs].reshape(members, b, *arr.shape[2:])
-        out["terminated"] = self.terminated[step_rows, step_envs].astype(np.float32).reshape(
-            members, b)
+        out["terminated"] = (
+            self.terminated[step_rows, step_envs].astype(np.float32).reshape(members, b)
+        )
         if where:
             out["rows"], out["envs"] = step_rows, step_envs
         return out
@@ -222,7 +242,9 @@ class ObsWindow:
         self.mask: np.ndarray | None = None
         self.pending_reset: np.ndarray | None = None
 
-    def push(self, obs: np.ndarray, episode_start: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def push(
+        self, obs: np.ndarray, episode_start: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Append ``obs (B, D)``; streams with ``episode_start`` (or pending resets) start afresh.
         A change of B resets every stream. Returns the windows ``(B, W, D)`` and masks."""
         b, d = obs.shape

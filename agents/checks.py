@@ -86,14 +86,17 @@ def _integer(name: str, value: Any) -> int:
     if isinstance(value, float) and math.isfinite(value) and value.is_integer():
         return int(value)
     if not isinstance(value, int) or isinstance(value, bool):
-        raise ValueError(f"agent.hyperparameters.{name}: expected an integer, got "
-                         f"{type(value).__name__}")
+        raise ValueError(
+            f"agent.hyperparameters.{name}: expected an integer, got {type(value).__name__}"
+        )
     return value
 
 
 def _number(name: str, value: Any) -> float:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ValueError(f"agent.hyperparameters.{name}: expected a number, got {type(value).__name__}")
+        raise ValueError(
+            f"agent.hyperparameters.{name}: expected a number, got {type(value).__name__}"
+        )
     if not math.isfinite(value):
         raise ValueError(f"agent.hyperparameters.{name}: must be finite, got {value!r}")
     return float(value)
@@ -101,8 +104,10 @@ def _number(name: str, value: Any) -> float:
 
 def _widths(name: str, value: Any) -> tuple[int, ...]:
     if not isinstance(value, (list, tuple)):
-        raise ValueError(f"agent.hyperparameters.{name}: expected a list of layer widths, got "
-                         f"{type(value).__name__}")
+        raise ValueError(
+            f"agent.hyperparameters.{name}: expected a list of layer widths, got "
+            f"{type(value).__name__}"
+        )
     if len(value) > LAYERS_MAX:
         raise ValueError(f"agent.hyperparameters.{name}: {len(value)} layers, at most {LAYERS_MAX}")
     out = tuple(_integer(name, w) for w in value)
@@ -123,8 +128,10 @@ def checked(cfg: Any) -> Any:
             continue
         if kind == "bool":
             if not isinstance(value, bool):
-                raise ValueError(f"agent.hyperparameters.{name}: expected true or false, got "
-                                 f"{type(value).__name__}")
+                raise ValueError(
+                    f"agent.hyperparameters.{name}: expected true or false, got "
+                    f"{type(value).__name__}"
+                )
         elif kind == "int":
             value = _integer(name, value)
             _in(name, value, _bounds(name, _DEFAULT_INT))
@@ -138,19 +145,26 @@ def checked(cfg: Any) -> Any:
                 raise ValueError(f"agent.hyperparameters.{name}: expected [low, high]")
             lo, hi = (_number(name, v) for v in value)
             if not lo < hi:
-                raise ValueError(f"agent.hyperparameters.{name}: needs low < high, got [{lo:g}, {hi:g}]")
+                raise ValueError(
+                    f"agent.hyperparameters.{name}: needs low < high, got [{lo:g}, {hi:g}]"
+                )
             value = (lo, hi)
         elif kind == "str" and not isinstance(value, str):
-            raise ValueError(f"agent.hyperparameters.{name}: expected a name, got {type(value).__name__}")
+            raise ValueError(
+                f"agent.hyperparameters.{name}: expected a name, got {type(value).__name__}"
+            )
         if value is not getattr(cfg, name):
             changes[name] = value
     if getattr(cfg, "network", "mlp") not in NETWORKS:
         raise ValueError(f"agent.hyperparameters.network: expected one of {', '.join(NETWORKS)}")
     if getattr(cfg, "critic_head", "linear") not in CRITIC_HEADS:
-        raise ValueError(f"agent.hyperparameters.critic_head: expected one of {', '.join(CRITIC_HEADS)}")
+        raise ValueError(
+            f"agent.hyperparameters.critic_head: expected one of {', '.join(CRITIC_HEADS)}"
+        )
     if getattr(cfg, "sequence_steps", "sample") not in SEQUENCE_STEPS:
-        raise ValueError("agent.hyperparameters.sequence_steps: expected one of "
-                         f"{', '.join(SEQUENCE_STEPS)}")
+        raise ValueError(
+            f"agent.hyperparameters.sequence_steps: expected one of {', '.join(SEQUENCE_STEPS)}"
+        )
     return dataclasses.replace(cfg, **changes) if changes else cfg
 
 
@@ -162,12 +176,16 @@ def checked_members(members: Any, seeds: Any) -> tuple[int, list[int] | None]:
     if seeds is None:
         return members, None
     if not isinstance(seeds, (list, tuple)):
-        raise ValueError(f"agent.hyperparameters.seeds: expected a list of seeds, got {type(seeds).__name__}")
+        raise ValueError(
+            f"agent.hyperparameters.seeds: expected a list of seeds, got {type(seeds).__name__}"
+        )
     out = [_integer("seeds", s) for s in seeds]
     for s in out:
         _in("seeds", s, (0, SEED_MAX, False))
     if len(out) != members:
-        raise ValueError(f"agent.hyperparameters.seeds: {members} members need {members} seeds, got {len(out)}")
+        raise ValueError(
+            f"agent.hyperparameters.seeds: {members} members need {members} seeds, got {len(out)}"
+        )
     return members, out
 
 
@@ -179,6 +197,8 @@ def checked_horizon(horizon: Any) -> int:
     if horizon < 1:
         raise ValueError(f"agent.hyperparameters.horizon: {horizon!r} is outside [1, {high - 1}]")
     if horizon + 1 > high:
-        raise ValueError(f"agent.hyperparameters.window: the whole episode ({horizon} slots) needs a "
-                         f"window of {horizon + 1} observations, at most {high}; set an explicit window")
+        raise ValueError(
+            f"agent.hyperparameters.window: the whole episode ({horizon} slots) needs a "
+            f"window of {horizon + 1} observations, at most {high}; set an explicit window"
+        )
     return horizon

@@ -58,7 +58,8 @@ class NetArch:
     kan_grid_range: tuple[float, float] = (-1.0, 1.0)
     """range of the KAN grid (extended by 3 knots each side; bases vanish outside)"""
     kan_fused: bool = False
-    """evaluate the KAN bases through torch.compile (faster at large batch, compiles on first use)"""
+    """evaluate the KAN bases through torch.compile (faster at large batch; compiles on first
+    use)"""
     critic_head: str = "linear"
     """last layer of an SRU -> KAN critic: "linear" (a linear layer to Q) or "kan" (the last KAN
     layer outputs Q directly, the paper's text)"""
@@ -187,19 +188,37 @@ class PPOConfig:
 
 
 _PAPER_TRAINING: dict[str, Any] = dict(
-    gamma=0.92, actor_lr=3e-4, critic_lr=1e-3, batch_size=1024, tau=5e-3,
-    buffer_size=1_000_000, policy_frequency=2, target_network_frequency=1,
+    gamma=0.92,
+    actor_lr=3e-4,
+    critic_lr=1e-3,
+    batch_size=1024,
+    tau=5e-3,
+    buffer_size=1_000_000,
+    policy_frequency=2,
+    target_network_frequency=1,
 )
 # SAC-SK: the SRU reads the whole episode so far (window None), and the critic's second KAN
 # layer outputs Q (the text: "modified KAN (2 layers, 128) ... directly outputs").
 _PAPER_SRU_KAN: dict[str, Any] = dict(
-    network="sru_kan", actor_sru_hidden=128, actor_sru_layers=1, actor_kan=(256, 256),
-    critic_sru_hidden=128, critic_sru_layers=2, critic_kan=(128,), critic_head="kan",
+    network="sru_kan",
+    actor_sru_hidden=128,
+    actor_sru_layers=1,
+    actor_kan=(256, 256),
+    critic_sru_hidden=128,
+    critic_sru_layers=2,
+    critic_kan=(128,),
+    critic_head="kan",
     window=None,
 )
 _CPU_SRU_KAN: dict[str, Any] = dict(
-    network="sru_kan", actor_sru_hidden=64, actor_sru_layers=1, actor_kan=(64, 64),
-    critic_sru_hidden=64, critic_sru_layers=1, critic_kan=(64,), critic_head="kan",
+    network="sru_kan",
+    actor_sru_hidden=64,
+    actor_sru_layers=1,
+    actor_kan=(64, 64),
+    critic_sru_hidden=64,
+    critic_sru_layers=1,
+    critic_kan=(64,),
+    critic_head="kan",
     window=None,
 )
 _DDPG: dict[str, Any] = dict(n_critics=1, policy_noise=0.0, policy_frequency=1)
@@ -227,21 +246,36 @@ class Algorithm:
 
 #: Every learning algorithm, by the name a scenario's ``agent.algorithm`` gives.
 REGISTRY: dict[str, Algorithm] = {
-    "sac_sk": Algorithm(SACConfig, "agents.sac:SAC", network="sru_kan", presets={
-        "paper": {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
-        "cpu": {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256}}),
-    "sac": Algorithm(SACConfig, "agents.sac:SAC", presets={
-        "paper": {**_PAPER_TRAINING},
-        "cpu": {**_PAPER_TRAINING, "batch_size": 256}}),
-    "td3": Algorithm(TD3Config, "agents.td3:TD3", presets={
-        "paper": {**_PAPER_TRAINING},
-        "cpu": {**_PAPER_TRAINING, "batch_size": 256}}),
-    "ddpg": Algorithm(TD3Config, "agents.td3:TD3", presets={
-        "paper": {**_PAPER_TRAINING, **_DDPG},
-        "cpu": {**_PAPER_TRAINING, "batch_size": 256, **_DDPG}}),
-    "ppo": Algorithm(PPOConfig, "agents.ppo:PPO", presets={
-        "paper": {"gamma": 0.92},
-        "cpu": {"gamma": 0.92}}),
+    "sac_sk": Algorithm(
+        SACConfig,
+        "agents.sac:SAC",
+        network="sru_kan",
+        presets={
+            "paper": {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
+            "cpu": {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256},
+        },
+    ),
+    "sac": Algorithm(
+        SACConfig,
+        "agents.sac:SAC",
+        presets={"paper": {**_PAPER_TRAINING}, "cpu": {**_PAPER_TRAINING, "batch_size": 256}},
+    ),
+    "td3": Algorithm(
+        TD3Config,
+        "agents.td3:TD3",
+        presets={"paper": {**_PAPER_TRAINING}, "cpu": {**_PAPER_TRAINING, "batch_size": 256}},
+    ),
+    "ddpg": Algorithm(
+        TD3Config,
+        "agents.td3:TD3",
+        presets={
+            "paper": {**_PAPER_TRAINING, **_DDPG},
+            "cpu": {**_PAPER_TRAINING, "batch_size": 256, **_DDPG},
+        },
+    ),
+    "ppo": Algorithm(
+        PPOConfig, "agents.ppo:PPO", presets={"paper": {"gamma": 0.92}, "cpu": {"gamma": 0.92}}
+    ),
 }
 ALGORITHMS: tuple[str, ...] = tuple(REGISTRY)
 
@@ -281,6 +315,18 @@ def config_to_dict(cfg: Any) -> dict[str, Any]:
 
 
 __all__ = [
-    "ALGORITHMS", "PROFILES", "SEQUENCE_STEPS", "STEPS_PER_SEQUENCE", "NetArch", "OffPolicyConfig", "SACConfig", "TD3Config",
-    "PPOConfig", "REGISTRY", "Algorithm", "preset", "apply_overrides", "config_to_dict",
+    "ALGORITHMS",
+    "PROFILES",
+    "SEQUENCE_STEPS",
+    "STEPS_PER_SEQUENCE",
+    "NetArch",
+    "OffPolicyConfig",
+    "SACConfig",
+    "TD3Config",
+    "PPOConfig",
+    "REGISTRY",
+    "Algorithm",
+    "preset",
+    "apply_overrides",
+    "config_to_dict",
 ]

@@ -46,12 +46,15 @@ def make_learner(
     members, seeds = checked_members(members, seeds)
     spec = REGISTRY[algo]
     if spec.network is not None and cfg.network != spec.network:
-        raise ValueError(f"agent.network: {algo} uses the {spec.network!r} network "
-                         "(use sac for an MLP)")
+        raise ValueError(
+            f"agent.network: {algo} uses the {spec.network!r} network (use sac for an MLP)"
+        )
     if getattr(cfg, "window", 1) is None:
         if horizon is None:
-            raise ValueError("agent.window: the whole-episode window needs the episode length "
-                             "(make_learner(..., horizon=T)) or an explicit window")
+            raise ValueError(
+                "agent.window: the whole-episode window needs the episode length "
+                "(make_learner(..., horizon=T)) or an explicit window"
+            )
         whole = {"window": checked_horizon(horizon) + 1}
         if getattr(cfg, "sequences", 0) is None:
             # exact for the whole-episode window
@@ -59,8 +62,9 @@ def make_learner(
         cfg = checked(dataclasses.replace(cfg, **whole))
     if getattr(cfg, "sequences", 0) is None:
         cfg = dataclasses.replace(cfg, sequences=0)  # a shorter window: per-transition windows
-    learner = spec.learner_class()(observation_space, action_space, num_envs, cfg, seed, device,
-                                   profile, members, seeds)
+    learner = spec.learner_class()(
+        observation_space, action_space, num_envs, cfg, seed, device, profile, members, seeds
+    )
     learner.algo = algo
     return learner
 

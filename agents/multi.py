@@ -34,10 +34,12 @@ INDEPENDENT = "independent"
 
 def with_agent_id(observation_space: gym.spaces.Box, n_agents: int) -> gym.spaces.Box:
     """``observation_space`` widened by a one-hot agent index of ``n_agents`` entries."""
-    low = np.concatenate([np.asarray(observation_space.low, np.float32).reshape(-1),
-                          np.zeros(n_agents, np.float32)])
-    high = np.concatenate([np.asarray(observation_space.high, np.float32).reshape(-1),
-                           np.ones(n_agents, np.float32)])
+    low = np.concatenate(
+        [np.asarray(observation_space.low, np.float32).reshape(-1), np.zeros(n_agents, np.float32)]
+    )
+    high = np.concatenate(
+        [np.asarray(observation_space.high, np.float32).reshape(-1), np.ones(n_agents, np.float32)]
+    )
     return gym.spaces.Box(low, high, dtype=np.float32)
 
 
@@ -64,8 +66,10 @@ class PolicyMap:
         elif self.batched:
             learner = make_members(self.agent_ids)
             if learner.members != n or learner.num_envs != 1:
-                raise ValueError(f"make_members: {learner.members} members of {learner.num_envs} "
-                                 f"streams for {n} agents (expected {n} of 1)")
+                raise ValueError(
+                    f"make_members: {learner.members} members of {learner.num_envs} "
+                    f"streams for {n} agents (expected {n} of 1)"
+                )
             self._learners = {INDEPENDENT: learner}
         else:
             self._learners = {a: make(1) for a in self.agent_ids}
@@ -90,8 +94,10 @@ class PolicyMap:
         key = SHARED if self.sharing == SHARED else INDEPENDENT
         old = self._learners[key]
         if (learner.members, learner.num_envs) != (old.members, old.num_envs):
-            raise ValueError(f"set_learner: {learner.members} x {learner.num_envs} for "
-                             f"{old.members} x {old.num_envs}")
+            raise ValueError(
+                f"set_learner: {learner.members} x {learner.num_envs} for "
+                f"{old.members} x {old.num_envs}"
+            )
         self._learners[key] = learner
 
     def stack_obs(self, obs: dict[str, Any]) -> np.ndarray:
@@ -115,8 +121,10 @@ class PolicyMap:
         learner = self.learner_for(agent)
         if o.shape[0] != learner.obs_dim:
             hint = " (build learners over with_agent_id(space, n))" if self.id_in_obs else ""
-            raise ValueError(f"agent {agent}: observation of {o.shape[0]} values, learner expects "
-                             f"{learner.obs_dim}{hint}")
+            raise ValueError(
+                f"agent {agent}: observation of {o.shape[0]} values, learner expects "
+                f"{learner.obs_dim}{hint}"
+            )
         return o
 
     def _stack(self, d: dict[str, Any], what: str) -> np.ndarray:
@@ -147,8 +155,9 @@ class PolicyMap:
                 batch = np.zeros((len(self.agent_ids), learner.obs_dim), np.float32)
                 for a in present:
                     batch[self._index[a]] = self._obs(a, obs[a])
-            starts = np.array([self._flag(episode_start, a) or a not in obs
-                               for a in self.agent_ids])
+            starts = np.array(
+                [self._flag(episode_start, a) or a not in obs for a in self.agent_ids]
+            )
             actions = learner.act(batch, deterministic, starts)
             return {a: actions[self._index[a]] for a in present}
         out = {}
@@ -174,9 +183,12 @@ class PolicyMap:
             if a not in actions:
                 continue
             self._learners[a].observe(
-                self._obs(a, obs[a])[None], np.asarray(actions[a])[None],
-                np.array([rewards[a]], np.float32), self._obs(a, next_obs[a])[None],
-                np.array([terminations[a]], bool), np.array([truncations[a]], bool),
+                self._obs(a, obs[a])[None],
+                np.asarray(actions[a])[None],
+                np.array([rewards[a]], np.float32),
+                self._obs(a, next_obs[a])[None],
+                np.array([terminations[a]], bool),
+                np.array([truncations[a]], bool),
             )
 
     def update(self) -> dict[str, float]:
@@ -204,7 +216,9 @@ class PolicyMap:
 
     def state_dict(self) -> dict[str, Any]:
         return {
-            "sharing": self.sharing, "agent_ids": self.agent_ids, "id_in_obs": self.id_in_obs,
+            "sharing": self.sharing,
+            "agent_ids": self.agent_ids,
+            "id_in_obs": self.id_in_obs,
             "learners": {k: lr.state_dict() for k, lr in self._learners.items()},
         }
 

@@ -46,17 +46,30 @@ class OffPolicyLearner(Learner):
     supports_members = True
     config: OffPolicyConfig
 
-    def __init__(self, observation_space, action_space, num_envs, config, seed, device,
-                 profile="cpu", members=1, seeds=None):
-        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile,
-                         members, seeds)
+    def __init__(
+        self,
+        observation_space,
+        action_space,
+        num_envs,
+        config,
+        seed,
+        device,
+        profile="cpu",
+        members=1,
+        seeds=None,
+    ):
+        super().__init__(
+            observation_space, action_space, num_envs, config, seed, device, profile, members, seeds
+        )
         cfg = config
         # capacity per member: the ring's rows are those of a lone learner's buffer
-        self.buffer = ReplayBuffer(cfg.buffer_size * self.members, self.streams, self.obs_dim,
-                                   self.act_dim, cfg.window)
+        self.buffer = ReplayBuffer(
+            cfg.buffer_size * self.members, self.streams, self.obs_dim, self.act_dim, cfg.window
+        )
         self.obs_window = ObsWindow(cfg.window)
-        self.sequence_replay = bool(cfg.sequences) and cfg.window > 1 and cfg.network in (
-            "sru_kan", "sru_mlp")
+        self.sequence_replay = (
+            bool(cfg.sequences) and cfg.window > 1 and cfg.network in ("sru_kan", "sru_mlp")
+        )
         self.pending_steps = 0
         self.n_policy_updates = 0
         nets = self._stacked_networks()
@@ -120,11 +133,16 @@ class OffPolicyLearner(Learner):
             a = a.astype(np.float32)
         else:
             with torch.no_grad():
-                a = self._policy(
-                    torch.from_numpy(self._member_view(win)).to(self.device),
-                    torch.from_numpy(self._member_view(mask)).to(self.device),
-                    deterministic,
-                ).reshape(obs.shape[0], self.act_dim).cpu().numpy()
+                a = (
+                    self._policy(
+                        torch.from_numpy(self._member_view(win)).to(self.device),
+                        torch.from_numpy(self._member_view(mask)).to(self.device),
+                        deterministic,
+                    )
+                    .reshape(obs.shape[0], self.act_dim)
+                    .cpu()
+                    .numpy()
+                )
         return self.to_env_action(a)
 
     def observe(self, obs, action, reward, next_obs, terminated, truncated):
@@ -136,7 +154,8 @@ class OffPolicyLearner(Learner):
             self.from_env_action(np.asarray(action).reshape(n, self.act_dim)),
             np.asarray(reward, np.float32).reshape(n) * np.float32(self.config.reward_scale),
             np.asarray(next_obs, np.float32).reshape(n, self.obs_dim),
-            terminated, truncated,
+            terminated,
+            truncated,
         )
         self.num_timesteps += self.num_envs
         self.obs_window.mark_done(terminated | truncated)
@@ -154,20 +173,23 @@ class OffPolicyLearner(Learner):
             self.pending_steps -= 1
             self.n_updates += 1
         keys = list(losses)
-        values = torch.stack([losses[k].detach().float().reshape(self.members)
-                              for k in keys]).tolist()
+        values = torch.stack(
+            [losses[k].detach().float().reshape(self.members) for k in keys]
+        ).tolist()
         if self.members == 1:
             return {k: v[0] for k, v in zip(keys, values, strict=True)}
-        return {f"{m}/{k}": v[m] for k, v in zip(keys, values, strict=True)
-                for m in range(self.members)}
+        return {
+            f"{m}/{k}": v[m] for k, v in zip(keys, values, strict=True) for m in range(self.members)
+        }
 
     def _sample(self) -> dict[str, np.ndarray]:
         """Every member's minibatch, drawn with its own generator."""
         cfg = self.config
         if self.sequence_replay:
             steps = None if cfg.sequence_steps == "all" else cfg.batch_size
-            return self.buffer.sample_sequence_members(cfg.sequences, steps, self.rngs,
-                                                       self.num_envs)
+            return self.buffer.sample_sequence_members(
+                cfg.sequences, steps, self.rngs, self.num_envs
+            )
         return self.buffer.sample_members(cfg.batch_size, self.rngs, self.num_envs)
 
     @staticmethod
@@ -176,8 +198,10 @@ class OffPolicyLearner(Learner):
         if "seq_obs" in b:
             cur = Sequences(b["seq_obs"], b["seq_actions"], b["index"], b["obs"])
             return States(cur, None, None), States(cur.following(b["next_obs"]), None, None)
-        return (States(b["obs"], b["mask"], b["past_actions"]),
-                States(b["next_obs"], b["next_mask"], b["next_past_actions"]))
+        return (
+            States(b["obs"], b["mask"], b["past_actions"]),
+            States(b["next_obs"], b["next_mask"], b["next_past_actions"]),
+        )
 
     @staticmethod
     def _mean(x: torch.Tensor, b: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -188,8 +212,9 @@ class OffPolicyLearner(Learner):
         w = b["weight"]
         return (x * w.view(w.shape[0], *([1] * (x.dim() - 2)), w.shape[1])).sum(-1)
 
-    def _critic_step(self, b: dict[str, torch.Tensor], cur: States, target: torch.Tensor
-                     ) -> dict[str, torch.Tensor]:
+    def _critic_step(
+        self, b: dict[str, torch.Tensor], cur: States, target: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         """One gradient step of every critic towards ``target`` (M, B) at the states ``cur``;
         the critic losses (M,)."""
         cfg = self.config
@@ -231,8 +256,9 @@ class OffPolicyLearner(Learner):
     # -- members ---------------------------------------------------------------------------
     def member_streams(self, members: list[int]) -> np.ndarray:
         """The stream (row) indices of ``members``, in order."""
-        return np.concatenate([np.arange(m * self.num_envs, (m + 1) * self.num_envs)
-                               for m in members])
+        return np.concatenate(
+            [np.arange(m * self.num_envs, (m + 1) * self.num_envs) for m in members]
+        )
 
     def select(self, members: list[int], include_buffer: bool = True) -> OffPolicyLearner:
         """A learner holding only ``members`` (in that order), with their exact state:
@@ -240,25 +266,42 @@ class OffPolicyLearner(Learner):
         and (``include_buffer``) replay buffers. It continues as those members would here."""
         from agents.factory import make_learner
 
-        out = make_learner(self.algo, self.observation_space, self.action_space,
-                           num_envs=self.num_envs, profile=self.profile, seed=self.seeds[members[0]],
-                           overrides=config_to_dict(self.config),
-                           device=str(self.device), members=len(members),
-                           seeds=[self.seeds[m] for m in members])
+        out = make_learner(
+            self.algo,
+            self.observation_space,
+            self.action_space,
+            num_envs=self.num_envs,
+            profile=self.profile,
+            seed=self.seeds[members[0]],
+            overrides=config_to_dict(self.config),
+            device=str(self.device),
+            members=len(members),
+            seeds=[self.seeds[m] for m in members],
+        )
         d = self.state_dict()
         streams = self.member_streams(members)
         d["nets"] = _slice_members(d["nets"], self.members, members)
         d["last_losses"] = _slice_members(d["last_losses"], self.members, members)
         d["np_rng"] = [d["np_rng"][m] for m in members]
         d["torch_rng"] = [d["torch_rng"][m] for m in members]
-        d["obs_window"] = {k: None if v is None else np.asarray(v)[streams]
-                           for k, v in d["obs_window"].items()}
+        d["obs_window"] = {
+            k: None if v is None else np.asarray(v)[streams] for k, v in d["obs_window"].items()
+        }
         out.load_state_dict(d)
         if include_buffer:
             b = self.buffer.state_dict()
-            out.buffer_load_state_dict({k: (v[:, streams] if k in ReplayBuffer._ARRAYS
-                                            else v[streams] if k == "last_done" else v)
-                                        for k, v in b.items()})
+            out.buffer_load_state_dict(
+                {
+                    k: (
+                        v[:, streams]
+                        if k in ReplayBuffer._ARRAYS
+                        else v[streams]
+                        if k == "last_done"
+                        else v
+                    )
+                    for k, v in b.items()
+                }
+            )
         return out
 
     def buffer_state_dict(self):
@@ -278,6 +321,9 @@ def _slice_members(obj: Any, members: int, keep: list[int]) -> Any:
     if isinstance(obj, torch.Tensor) and obj.dim() >= 1 and obj.shape[0] % members == 0:
         per = obj.shape[0] // members
         idx = torch.tensor(keep, device=obj.device)
-        return obj.reshape(members, per, *obj.shape[1:])[idx].reshape(len(keep) * per,
-                                                                      *obj.shape[1:]).clone()
+        return (
+            obj.reshape(members, per, *obj.shape[1:])[idx]
+            .reshape(len(keep) * per, *obj.shape[1:])
+            .clone()
+        )
     return obj

@@ -56,15 +56,27 @@ class PPO(Learner):
 
     config: PPOConfig
 
-    def __init__(self, observation_space, action_space, num_envs, config, seed, device,
-                 profile="cpu", members=1, seeds=None):
-        super().__init__(observation_space, action_space, num_envs, config, seed, device, profile,
-                         members, seeds)
+    def __init__(
+        self,
+        observation_space,
+        action_space,
+        num_envs,
+        config,
+        seed,
+        device,
+        profile="cpu",
+        members=1,
+        seeds=None,
+    ):
+        super().__init__(
+            observation_space, action_space, num_envs, config, seed, device, profile, members, seeds
+        )
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             self.policy = PPOPolicy(self.obs_dim, self.act_dim, config).to(self.device)
-        self.opt = torch.optim.Adam(self.policy.parameters(), lr=config.learning_rate, eps=1e-5,
-                                    fused=True)
+        self.opt = torch.optim.Adam(
+            self.policy.parameters(), lr=config.learning_rate, eps=1e-5, fused=True
+        )
         self.rollout = RolloutBuffer(config.n_steps, num_envs, self.obs_dim, self.act_dim)
         self.last_next_obs = np.zeros((num_envs, self.obs_dim), dtype=np.float32)
         self.last_done = np.zeros(num_envs, dtype=np.float32)
@@ -85,7 +97,8 @@ class PPO(Learner):
                 raw = dist.mean + dist.stddev * eps
             if not deterministic:
                 self._cache = {
-                    "obs": obs, "raw": raw.numpy(),
+                    "obs": obs,
+                    "raw": raw.numpy(),
                     "logp": dist.log_prob(raw).sum(-1).numpy(),
                     "value": self.policy.value(o).numpy(),
                 }
@@ -93,7 +106,9 @@ class PPO(Learner):
 
     def observe(self, obs, action, reward, next_obs, terminated, truncated):
         if self._cache is None:
-            raise RuntimeError("PPO.observe must follow a stochastic act() on the same observations")
+            raise RuntimeError(
+                "PPO.observe must follow a stochastic act() on the same observations"
+            )
         cfg, n = self.config, self.num_envs
         terminated = np.asarray(terminated, dtype=bool).reshape(n)
         truncated = np.asarray(truncated, dtype=bool).reshape(n)
@@ -132,7 +147,7 @@ class PPO(Learner):
             perm = torch.randperm(total, generator=self.generator)
             kls = []
             for start in range(0, total, cfg.batch_size):
-                mb = perm[start:start + cfg.batch_size]
+                mb = perm[start : start + cfg.batch_size]
                 dist = self.policy.dist(b_obs[mb])
                 logp = dist.log_prob(b_act[mb]).sum(-1)
                 log_ratio = logp - b_logp[mb]
@@ -149,8 +164,10 @@ class PPO(Learner):
                 v = self.policy.value(b_obs[mb])
                 if cfg.clip_vloss:
                     v_clip = b_val[mb] + (v - b_val[mb]).clamp(-cfg.clip_coef, cfg.clip_coef)
-                    v_loss = 0.5 * torch.max((v - b_ret[mb]).square(),
-                                             (v_clip - b_ret[mb]).square()).mean()
+                    v_loss = (
+                        0.5
+                        * torch.max((v - b_ret[mb]).square(), (v_clip - b_ret[mb]).square()).mean()
+                    )
                 else:
                     v_loss = 0.5 * (v - b_ret[mb]).square().mean()
                 entropy = dist.entropy().sum(-1).mean()
@@ -160,9 +177,13 @@ class PPO(Learner):
                 nn.utils.clip_grad_norm_(self.policy.parameters(), cfg.max_grad_norm, foreach=True)
                 self.opt.step()
                 self.n_updates += 1
-                for k, val in (("policy_loss", pg_loss), ("value_loss", v_loss),
-                               ("entropy", entropy), ("approx_kl", approx_kl),
-                               ("clipfrac", clipfrac)):
+                for k, val in (
+                    ("policy_loss", pg_loss),
+                    ("value_loss", v_loss),
+                    ("entropy", entropy),
+                    ("approx_kl", approx_kl),
+                    ("clipfrac", clipfrac),
+                ):
                     stats.setdefault(k, []).append(val.detach())
                 kls.append(approx_kl)
             if cfg.target_kl is not None and float(torch.stack(kls).mean()) > cfg.target_kl:
@@ -181,8 +202,10 @@ class PPO(Learner):
     def state_dict(self) -> dict[str, Any]:
         d = super().state_dict()
         d.update(
-            policy=self.policy.state_dict(), opt=self.opt.state_dict(),
-            rollout=self.rollout.state_dict(), last_next_obs=self.last_next_obs.copy(),
+            policy=self.policy.state_dict(),
+            opt=self.opt.state_dict(),
+            rollout=self.rollout.state_dict(),
+            last_next_obs=self.last_next_obs.copy(),
             last_done=self.last_done.copy(),
             cache=None if self._cache is None else {k: v.copy() for k, v in self._cache.items()},
         )
@@ -195,4 +218,6 @@ class PPO(Learner):
         self.rollout.load_state_dict(d["rollout"])
         self.last_next_obs = np.array(d["last_next_obs"])
         self.last_done = np.array(d["last_done"])
-        self._cache = None if d["cache"] is None else {k: np.array(v) for k, v in d["cache"].items()}
+        self._cache = (
+            None if d["cache"] is None else {k: np.array(v) for k, v in d["cache"].items()}
+        )

@@ -27,8 +27,11 @@ class SAC(OffPolicyLearner):
         cfg = self.config
         actor = GaussianActor(cfg, self.obs_dim, self.act_dim, members)
         critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
-        return {"actor": actor, "critic": critic,
-                "critic_target": copy.deepcopy(critic).requires_grad_(False)}
+        return {
+            "actor": actor,
+            "critic": critic,
+            "critic_target": copy.deepcopy(critic).requires_grad_(False),
+        }
 
     def _build_optimizers(self) -> None:
         cfg, dev = self.config, self.device
@@ -37,8 +40,11 @@ class SAC(OffPolicyLearner):
         self.target_entropy = (
             -float(self.act_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         )
-        self.log_alpha = torch.full((self.members,), float(cfg.alpha), device=dev,
-                                    dtype=torch.float32).log().requires_grad_(cfg.autotune)
+        self.log_alpha = (
+            torch.full((self.members,), float(cfg.alpha), device=dev, dtype=torch.float32)
+            .log()
+            .requires_grad_(cfg.autotune)
+        )
         self.alpha_opt = optimizer([self.log_alpha], cfg.alpha_lr) if cfg.autotune else None
 
     def _policy(self, obs, mask, deterministic):
@@ -54,8 +60,7 @@ class SAC(OffPolicyLearner):
         # ---- critics: soft Bellman targets from the target twins --------------------------
         with torch.no_grad():
             next_a, next_logp = self.actor.sample(nxt.obs, nxt.mask, self.generators)
-            q_next = self.critic_target(nxt.obs, nxt.mask, next_a,
-                                        nxt.past_actions).min(1).values
+            q_next = self.critic_target(nxt.obs, nxt.mask, next_a, nxt.past_actions).min(1).values
             target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
                 q_next - alpha * next_logp
             )
@@ -92,8 +97,9 @@ class SAC(OffPolicyLearner):
         self._last_losses["losses/actor_loss"] = actor_loss.detach()
         self._last_losses["losses/entropy"] = -self._mean(logp.detach(), b)
         if self.alpha_opt is not None:
-            alpha_loss = self._mean(-self.log_alpha.exp().unsqueeze(1)
-                                    * (logp.detach() + self.target_entropy), b)
+            alpha_loss = self._mean(
+                -self.log_alpha.exp().unsqueeze(1) * (logp.detach() + self.target_entropy), b
+            )
             self.alpha_opt.zero_grad(set_to_none=True)
             alpha_loss.sum().backward()
             self.alpha_opt.step()

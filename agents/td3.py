@@ -25,8 +25,12 @@ class TD3(OffPolicyLearner):
         cfg = self.config
         actor = DeterministicActor(cfg, self.obs_dim, self.act_dim, members)
         critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
-        return {"actor": actor, "actor_target": copy.deepcopy(actor).requires_grad_(False),
-                "critic": critic, "critic_target": copy.deepcopy(critic).requires_grad_(False)}
+        return {
+            "actor": actor,
+            "actor_target": copy.deepcopy(actor).requires_grad_(False),
+            "critic": critic,
+            "critic_target": copy.deepcopy(critic).requires_grad_(False),
+        }
 
     def _build_optimizers(self) -> None:
         cfg = self.config

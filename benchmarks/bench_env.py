@@ -28,24 +28,37 @@ UAV_COUNTS = (1, 4, 16, 64)
 def fleet_scenario(n_uavs: int) -> dict:
     """n_uavs clusters of 10 terminals over an area that grows with the fleet."""
     side = 40.0 * np.sqrt(n_uavs)
-    return {"name": f"bench_{n_uavs}", "layout": {"kind": "poisson", "area_m": [0, 0, side, side],
-                                                  "n_terminals": 10 * n_uavs, "min_spacing_m": 2.0},
-            "fleet": {"n_uavs": n_uavs, "clustering": "balanced" if n_uavs <= 16 else "kmeans",
-                      "kmeans_inits": 2},
-            "observation": {"mode": "rich"}}
+    return {
+        "name": f"bench_{n_uavs}",
+        "layout": {
+            "kind": "poisson",
+            "area_m": [0, 0, side, side],
+            "n_terminals": 10 * n_uavs,
+            "min_spacing_m": 2.0,
+        },
+        "fleet": {
+            "n_uavs": n_uavs,
+            "clustering": "balanced" if n_uavs <= 16 else "kmeans",
+            "kmeans_inits": 2,
+        },
+        "observation": {"mode": "rich"},
+    }
 
 
 def fleet_stepper(n_uavs: int):
     env = fleet_v0.parallel_env(scenario_from_dict(fleet_scenario(n_uavs)))
     env.reset(seed=0)
     rng = np.random.default_rng(0)
-    actions = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
-               for _ in range(64)]
+    actions = [
+        {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
+        for _ in range(64)
+    ]
 
     def step(k: int) -> None:
         env.step(actions[k % 64])
         if not env.agents:
             env.reset()
+
     return step
 
 
@@ -59,6 +72,7 @@ def gym_stepper(env_id: str):
         _, _, term, trunc, _ = env.step(actions[k % 64])
         if term or trunc:
             env.reset()
+
     return step
 
 
@@ -91,10 +105,14 @@ def main() -> None:
         print(f"{name:24s} {sps:10.0f} {1e6 / sps:9.1f}")
     fleet_ratio = best["fleet n=1"] / best["fleet n=64"]
     pend_ratio = best["Pendulum-v1"] / best["single SwiptMec-v0"]
-    print(f"fleet 64 UAVs / 1 UAV step cost: {fleet_ratio:.2f}x (target <= 4x): "
-          f"{'PASS' if fleet_ratio <= 4 else 'FAIL'}")
-    print(f"single env / Pendulum-v1 step cost: {pend_ratio:.2f}x (target <= 5x): "
-          f"{'PASS' if pend_ratio <= 5 else 'FAIL'}")
+    print(
+        f"fleet 64 UAVs / 1 UAV step cost: {fleet_ratio:.2f}x (target <= 4x): "
+        f"{'PASS' if fleet_ratio <= 4 else 'FAIL'}"
+    )
+    print(
+        f"single env / Pendulum-v1 step cost: {pend_ratio:.2f}x (target <= 5x): "
+        f"{'PASS' if pend_ratio <= 5 else 'FAIL'}"
+    )
 
 
 if __name__ == "__main__":

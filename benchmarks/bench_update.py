@@ -1,7 +1,8 @@
 """Speed of the agents: KAN layer, SAC against stable-baselines3, milliseconds per update.
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
-    python benchmarks/bench_update.py --only memory,kan,sb3,updates,shared,window,profiles,members,fleet,seeds
+    python benchmarks/bench_update.py \
+        --only memory,kan,sb3,updates,shared,window,profiles,members,fleet,seeds
     python benchmarks/bench_update.py --only memory --device cuda   # the memory cost on a GPU
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
@@ -70,8 +71,12 @@ def bench_kan(batch: int = 1024, width: int = 256, grid: int = 5) -> None:
     print(f"\n## KAN layer forward+backward, batch {batch}, {width} -> {width}, grid {grid}")
     print("| variant | ms | vs Cox-de Boor | vs bare spline matmul |")
     print("|---|---|---|---|")
-    for name, t in [("Cox-de Boor reference", t_ref), ("bare spline matmul", t_bare),
-                    ("KANLayer (eager)", t_eager), ("KANLayer (fused=True)", t_fused)]:
+    for name, t in [
+        ("Cox-de Boor reference", t_ref),
+        ("bare spline matmul", t_bare),
+        ("KANLayer (eager)", t_eager),
+        ("KANLayer (fused=True)", t_fused),
+    ]:
         print(f"| {name} | {t:.2f} | {t_ref / t:.2f}x faster | {t / t_bare:.2f}x |")
 
 
@@ -85,10 +90,23 @@ class _OurLoop:
     def __init__(self, starts: int):
         self.env = gym.make("Pendulum-v1")
         self.learner = make_learner(
-            "sac", self.env.observation_space, self.env.action_space, overrides={
-                "actor_hidden": (256, 256), "critic_hidden": (256, 256), "batch_size": 256,
-                "learning_starts": starts, "policy_frequency": 1, "gradient_steps": 1,
-                "gamma": 0.99, "actor_lr": 3e-4, "critic_lr": 3e-4, "alpha": 1.0}, seed=0)
+            "sac",
+            self.env.observation_space,
+            self.env.action_space,
+            overrides={
+                "actor_hidden": (256, 256),
+                "critic_hidden": (256, 256),
+                "batch_size": 256,
+                "learning_starts": starts,
+                "policy_frequency": 1,
+                "gradient_steps": 1,
+                "gamma": 0.99,
+                "actor_lr": 3e-4,
+                "critic_lr": 3e-4,
+                "alpha": 1.0,
+            },
+            seed=0,
+        )
         self.obs, _ = self.env.reset(seed=0)
         self.start = True
 
@@ -97,8 +115,7 @@ class _OurLoop:
         for _ in range(steps):
             a = learner.act(obs[None], episode_start=np.array([self.start]))
             nxt, r, te, tr, _ = env.step(a[0])
-            learner.observe(obs[None], a, np.array([r]), nxt[None], np.array([te]),
-                            np.array([tr]))
+            learner.observe(obs[None], a, np.array([r]), nxt[None], np.array([te]), np.array([tr]))
             learner.update()
             self.start = te or tr
             obs = env.reset()[0] if self.start else nxt
@@ -111,31 +128,49 @@ def bench_sb3(chunk: int = 250, rounds: int = 6, starts: int = 500) -> None:
     from stable_baselines3 import SAC
 
     ours = _OurLoop(starts)
-    sb3 = SAC("MlpPolicy", gym.make("Pendulum-v1"), batch_size=256, learning_starts=starts,
-              train_freq=1, gradient_steps=1, policy_kwargs={"net_arch": [256, 256]},
-              device="cpu", seed=0, verbose=0)
+    sb3 = SAC(
+        "MlpPolicy",
+        gym.make("Pendulum-v1"),
+        batch_size=256,
+        learning_starts=starts,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
     ours.learn(starts + 100)
     sb3.learn(total_timesteps=starts + 100)
     rates: dict[str, list[tuple[float, float]]] = {"ours": [], "sb3": []}
     for _ in range(rounds):
-        for name, fn in (("ours", lambda: ours.learn(chunk)),
-                         ("sb3", lambda: sb3.learn(chunk, reset_num_timesteps=False))):
+        for name, fn in (
+            ("ours", lambda: ours.learn(chunk)),
+            ("sb3", lambda: sb3.learn(chunk, reset_num_timesteps=False)),
+        ):
             c0, w0 = time.process_time(), time.perf_counter()
             fn()
-            rates[name].append((chunk / (time.process_time() - c0),
-                                chunk / (time.perf_counter() - w0)))
+            rates[name].append(
+                (chunk / (time.process_time() - c0), chunk / (time.perf_counter() - w0))
+            )
     cpu = {k: float(np.median([r[0] for r in v])) for k, v in rates.items()}
     wall = {k: float(np.median([r[1] for r in v])) for k, v in rates.items()}
     pair = [o[0] / s[0] for o, s in zip(rates["ours"], rates["sb3"], strict=True)]
-    print(f"\n## SAC on Pendulum-v1, MLP (256, 256), batch 256, 1 gradient step per env step "
-          f"({rounds} alternating chunks of {chunk} steps after {starts + 100} warm-up steps)")
+    print(
+        f"\n## SAC on Pendulum-v1, MLP (256, 256), batch 256, 1 gradient step per env step "
+        f"({rounds} alternating chunks of {chunk} steps after {starts + 100} warm-up steps)"
+    )
     print("| implementation | env steps / CPU s (median) | env steps / wall s (median) |")
     print("|---|---|---|")
     for k in ("ours", "sb3"):
-        print(f"| {'ours' if k == 'ours' else 'stable-baselines3'} | {cpu[k]:.0f} | {wall[k]:.0f} |")
-    print(f"ratio ours / sb3: {cpu['ours'] / cpu['sb3']:.2f}x by CPU time, "
-          f"{wall['ours'] / wall['sb3']:.2f}x by wall time; per chunk pair (CPU): "
-          + ", ".join(f"{p:.2f}" for p in pair))
+        print(
+            f"| {'ours' if k == 'ours' else 'stable-baselines3'} | {cpu[k]:.0f} | {wall[k]:.0f} |"
+        )
+    print(
+        f"ratio ours / sb3: {cpu['ours'] / cpu['sb3']:.2f}x by CPU time, "
+        f"{wall['ours'] / wall['sb3']:.2f}x by wall time; per chunk pair (CPU): "
+        + ", ".join(f"{p:.2f}" for p in pair)
+    )
 
 
 # -- milliseconds per update ------------------------------------------------------------------
@@ -148,17 +183,37 @@ ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 30  # the paper's T: SAC-SK's default window is the whole episode (T + 1 steps)
 
 
-def _filled(algo: str, profile: str, overrides: dict, num_envs: int = 1, fill: int = 2048,
-            obs_dim: int = 8, device: str = "cpu"):
+def _filled(
+    algo: str,
+    profile: str,
+    overrides: dict,
+    num_envs: int = 1,
+    fill: int = 2048,
+    obs_dim: int = 8,
+    device: str = "cpu",
+):
     space = OBS if obs_dim == 8 else gym.spaces.Box(-1.0, 1.0, (obs_dim,), np.float32)
-    learner = make_learner(algo, space, ACT, num_envs=num_envs, profile=profile,
-                           overrides={"learning_starts": 0, **overrides}, horizon=HORIZON,
-                           device=device)
+    learner = make_learner(
+        algo,
+        space,
+        ACT,
+        num_envs=num_envs,
+        profile=profile,
+        overrides={"learning_starts": 0, **overrides},
+        horizon=HORIZON,
+        device=device,
+    )
     rng = np.random.default_rng(0)
     for i in range(fill // num_envs):
         o = rng.uniform(-1, 1, (num_envs, obs_dim)).astype(np.float32)
-        learner.observe(o, rng.uniform(-1, 1, (num_envs, 2)), rng.normal(size=num_envs), o,
-                        np.zeros(num_envs, bool), np.full(num_envs, i % HORIZON == HORIZON - 1))
+        learner.observe(
+            o,
+            rng.uniform(-1, 1, (num_envs, 2)),
+            rng.normal(size=num_envs),
+            o,
+            np.zeros(num_envs, bool),
+            np.full(num_envs, i % HORIZON == HORIZON - 1),
+        )
     learner.pending_steps = 0
     return learner
 
@@ -167,6 +222,7 @@ def ms_per_update(learner, n: int = 20) -> float:
     def step():
         learner.pending_steps = 1
         learner.update()
+
     return timeit(step, repeat=n, warmup=3)
 
 
@@ -174,10 +230,12 @@ def bench_updates() -> None:
     print("\n## Milliseconds per update (one critic + one policy step on average, obs 8, act 2)")
     print("| learner | batch 256 | batch 1024 |")
     print("|---|---|---|")
-    for name, algo, profile in [("SAC (MLP 256, 256)", "sac", "cpu"),
-                                ("SAC-SK cpu profile", "sac_sk", "cpu"),
-                                ("SAC-SK paper profile", "sac_sk", "paper"),
-                                ("TD3 (MLP 256, 256)", "td3", "cpu")]:
+    for name, algo, profile in [
+        ("SAC (MLP 256, 256)", "sac", "cpu"),
+        ("SAC-SK cpu profile", "sac_sk", "cpu"),
+        ("SAC-SK paper profile", "sac_sk", "paper"),
+        ("TD3 (MLP 256, 256)", "td3", "cpu"),
+    ]:
         row = [ms_per_update(_filled(algo, profile, {"batch_size": b})) for b in (256, 1024)]
         print(f"| {name} | {row[0]:.2f} | {row[1]:.2f} |")
 
@@ -202,27 +260,43 @@ def cycle_ms(learners: dict, rounds: int = 4, cycles: int = 2) -> dict[str, floa
 
 
 #: The two sizes of the memory cost: the main job's learner and the paper's.
-MEMORY_SIZES = (("main job: obs 83, batch 256, `cpu` profile", 83, 256, "cpu"),
-                ("paper: obs 2, batch 1024, `paper` profile", 2, 1024, "paper"))
+MEMORY_SIZES = (
+    ("main job: obs 83, batch 256, `cpu` profile", 83, 256, "cpu"),
+    ("paper: obs 2, batch 1024, `paper` profile", 2, 1024, "paper"),
+)
 
 
 def bench_memory(device: str = "cpu") -> None:
     """SAC-SK's whole-episode window (sequence replay, the default; and per-transition windows)
     against window 1, side by side in one process, ms per update over whole update cycles."""
-    print(f"\n## SAC-SK memory cost: ms per update over whole update cycles (episodes of T = "
-          f"{HORIZON}, act 2, device {device})")
-    print("| sizes | default (whole episode, sequences) | per-transition windows | window 1 | "
-          "default / window 1 | windows / window 1 |")
+    print(
+        f"\n## SAC-SK memory cost: ms per update over whole update cycles (episodes of T = "
+        f"{HORIZON}, act 2, device {device})"
+    )
+    print(
+        "| sizes | default (whole episode, sequences) | per-transition windows | window 1 | "
+        "default / window 1 | windows / window 1 |"
+    )
     print("|---|---|---|---|---|---|")
     for label, obs_dim, batch, profile in MEMORY_SIZES:
         fill = max(4096, 4 * batch)
-        learners = {name: _filled("sac_sk", profile, {"batch_size": batch, **ov}, fill=fill,
-                                  obs_dim=obs_dim, device=device)
-                    for name, ov in (("default", {}), ("windows", {"sequences": 0}),
-                                     ("w1", {"window": 1}))}
+        learners = {
+            name: _filled(
+                "sac_sk",
+                profile,
+                {"batch_size": batch, **ov},
+                fill=fill,
+                obs_dim=obs_dim,
+                device=device,
+            )
+            for name, ov in (("default", {}), ("windows", {"sequences": 0}), ("w1", {"window": 1}))
+        }
         ms = cycle_ms(learners)
-        print(f"| {label} | {ms['default']:.1f} | {ms['windows']:.1f} | {ms['w1']:.1f} | "
-              f"{ms['default'] / ms['w1']:.2f}x | {ms['windows'] / ms['w1']:.2f}x |", flush=True)
+        print(
+            f"| {label} | {ms['default']:.1f} | {ms['windows']:.1f} | {ms['w1']:.1f} | "
+            f"{ms['default'] / ms['w1']:.2f}x | {ms['windows'] / ms['w1']:.2f}x |",
+            flush=True,
+        )
 
 
 def bench_profiles() -> None:
@@ -230,13 +304,21 @@ def bench_profiles() -> None:
     print("| SRU hidden | KAN widths (actor = critic) | ms per update |")
     print("|---|---|---|")
     for w in (32, 64, 128):
-        ov = {"batch_size": 256, "actor_sru_hidden": w, "actor_kan": (w, w),
-              "critic_sru_hidden": w, "critic_sru_layers": 1, "critic_kan": (w, w)}
+        ov = {
+            "batch_size": 256,
+            "actor_sru_hidden": w,
+            "actor_kan": (w, w),
+            "critic_sru_hidden": w,
+            "critic_sru_layers": 1,
+            "critic_kan": (w, w),
+        }
         print(f"| {w} | ({w}, {w}) | {ms_per_update(_filled('sac_sk', 'cpu', ov)):.2f} |")
 
 
 def bench_window() -> None:
-    print(f"\n## SAC-SK cpu profile: window W (batch 256, episodes of T = {HORIZON}, ms per update)")
+    print(
+        f"\n## SAC-SK cpu profile: window W (batch 256, episodes of T = {HORIZON}, ms per update)"
+    )
     print("| W | ms per update | vs W = 1 |")
     print("|---|---|---|")
     base = None
@@ -255,9 +337,18 @@ def bench_shared() -> None:
         ids = [f"uav_{i}" for i in range(n)]
         row = []
         for sharing in ("shared", "independent"):
-            pm = PolicyMap(ids, sharing, lambda k: make_learner(
-                "sac_sk", OBS, ACT, num_envs=k, overrides={"learning_starts": 64},
-                horizon=HORIZON))
+            pm = PolicyMap(
+                ids,
+                sharing,
+                lambda k: make_learner(
+                    "sac_sk",
+                    OBS,
+                    ACT,
+                    num_envs=k,
+                    overrides={"learning_starts": 64},
+                    horizon=HORIZON,
+                ),
+            )
             obs = {a: rng.uniform(-1, 1, 8).astype(np.float32) for a in ids}
             rew = {a: 0.0 for a in ids}
             false = {a: False for a in ids}
@@ -266,6 +357,7 @@ def bench_shared() -> None:
                 act = pm.act(obs)
                 pm.observe(obs, act, rew, obs, false, false)
                 pm.update()
+
             for _ in range(66):  # past learning_starts for every learner
                 step()
             row.append(timeit(step, repeat=10, warmup=2))
@@ -275,14 +367,27 @@ def bench_shared() -> None:
 def _filled_members(algo: str, members: int, fill: int = 1024, window: int | None = None):
     """A batched learner of ``members`` members (cpu profile, batch 256), each buffer filled."""
     extra = {} if window is None else {"window": window}
-    learner = make_learner(algo, OBS, ACT, num_envs=1, members=members,
-                           seeds=list(range(members)), overrides={"learning_starts": 0, **extra},
-                           horizon=HORIZON)
+    learner = make_learner(
+        algo,
+        OBS,
+        ACT,
+        num_envs=1,
+        members=members,
+        seeds=list(range(members)),
+        overrides={"learning_starts": 0, **extra},
+        horizon=HORIZON,
+    )
     rng = np.random.default_rng(0)
     for i in range(fill):
         o = rng.uniform(-1, 1, (members, 8)).astype(np.float32)
-        learner.observe(o, rng.uniform(-1, 1, (members, 2)), rng.normal(size=members), o,
-                        np.zeros(members, bool), np.full(members, i % HORIZON == HORIZON - 1))
+        learner.observe(
+            o,
+            rng.uniform(-1, 1, (members, 2)),
+            rng.normal(size=members),
+            o,
+            np.zeros(members, bool),
+            np.full(members, i % HORIZON == HORIZON - 1),
+        )
     learner.pending_steps = 0
     return learner
 
@@ -290,19 +395,28 @@ def _filled_members(algo: str, members: int, fill: int = 1024, window: int | Non
 def bench_members(ks: tuple[int, ...] = (1, 4, 16, 64)) -> None:
     """ms per update of K learners in one batched update against K lone learners' updates
     (K times one lone learner's update, measured on one lone learner), side by side."""
-    print("\n## K learners: one batched update against K lone updates (cpu profile, batch 256, "
-          "obs 8, act 2; SAC-SK with its whole-episode window, T = 30)")
-    print("| learner | K | batched ms per update | K lone updates ms | batched / one lone | "
-          "speed-up |")
+    print(
+        "\n## K learners: one batched update against K lone updates (cpu profile, batch 256, "
+        "obs 8, act 2; SAC-SK with its whole-episode window, T = 30)"
+    )
+    print(
+        "| learner | K | batched ms per update | K lone updates ms | batched / one lone | "
+        "speed-up |"
+    )
     print("|---|---|---|---|---|---|")
-    for algo, label, window in (("sac", "SAC", None), ("sac_sk", "SAC-SK, window 1", 1),
-                                ("sac_sk", "SAC-SK (default window)", None)):
+    for algo, label, window in (
+        ("sac", "SAC", None),
+        ("sac_sk", "SAC-SK, window 1", 1),
+        ("sac_sk", "SAC-SK (default window)", None),
+    ):
         one = ms_per_update(_filled_members(algo, 1, window=window), n=10)
         for k in ks:
-            batched = one if k == 1 else ms_per_update(_filled_members(algo, k, window=window),
-                                                       n=5)
-            print(f"| {label} | {k} | {batched:.1f} | {k * one:.1f} | {batched / one:.2f}x | "
-                  f"{k * one / batched:.1f}x |", flush=True)
+            batched = one if k == 1 else ms_per_update(_filled_members(algo, k, window=window), n=5)
+            print(
+                f"| {label} | {k} | {batched:.1f} | {k * one:.1f} | {batched / one:.2f}x | "
+                f"{k * one / batched:.1f}x |",
+                flush=True,
+            )
 
 
 def _wall(fn) -> float:
@@ -321,22 +435,32 @@ def bench_fleet(steps: int = 600) -> None:
     from multiswipt.orchestration.jobs import Job
     from multiswipt.orchestration.run.training import run_job
 
-    print(f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
-          "per UAV, learning from step 60, wall seconds of training)")
+    print(
+        f"\n## large_area: six independent SAC-SK learners against one shared ({steps} steps "
+        "per UAV, learning from step 60, wall seconds of training)"
+    )
     print("| sharing | wall s | vs shared |")
     print("|---|---|---|")
     times = {}
     for sharing in ("shared", "independent", "shared", "independent"):
-        sc = load_scenario(ROOT / "scenarios" / "large_area.yaml", [
-            f"train.steps={steps}", "train.eval_interval=0", "train.checkpoint_interval=0",
-            f"agent.sharing={sharing}",
-            "agent.hyperparameters={learning_starts: 360}" if sharing == "shared"
-            else "agent.hyperparameters={learning_starts: 60}"])
+        sc = load_scenario(
+            ROOT / "scenarios" / "large_area.yaml",
+            [
+                f"train.steps={steps}",
+                "train.eval_interval=0",
+                "train.checkpoint_interval=0",
+                f"agent.sharing={sharing}",
+                "agent.hyperparameters={learning_starts: 360}"
+                if sharing == "shared"
+                else "agent.hyperparameters={learning_starts: 60}",
+            ],
+        )
         net = build_network(sc)
         with tempfile.TemporaryDirectory() as tmp:
             job = Job("fleet", None if sharing == "shared" else list(range(net.n_uavs)), 0, tmp)
-            times.setdefault(sharing, []).append(_wall(lambda sc=sc, net=net, job=job: run_job(
-                sc, net, job)))
+            times.setdefault(sharing, []).append(
+                _wall(lambda sc=sc, net=net, job=job: run_job(sc, net, job))
+            )
     shared = min(times["shared"])
     for k, v in times.items():
         print(f"| {k} | {min(v):.1f} | {min(v) / shared:.2f}x |")
@@ -352,15 +476,25 @@ def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
     from multiswipt.orchestration.run.runner import start_run
     from multiswipt.orchestration.run.seed_batch import run_seed_batch
 
-    sc = load_scenario(ROOT / "scenarios" / "paper_uniform.yaml", [
-        "agent.profile=cpu", f"train.steps={steps}", "train.eval_interval=0",
-        "train.checkpoint_interval=0", "agent.hyperparameters={learning_starts: 300}"])
+    sc = load_scenario(
+        ROOT / "scenarios" / "paper_uniform.yaml",
+        [
+            "agent.profile=cpu",
+            f"train.steps={steps}",
+            "train.eval_interval=0",
+            "train.checkpoint_interval=0",
+            "agent.hyperparameters={learning_starts: 300}",
+        ],
+    )
     seeds = [point_scenario(sc, 1, s) for s in range(n_seeds)]
-    print(f"\n## {n_seeds} seeds of SAC-SK (cpu) on paper_uniform, {steps} steps each: one batch "
-          "against one seed (wall seconds, training and evaluation)")
+    print(
+        f"\n## {n_seeds} seeds of SAC-SK (cpu) on paper_uniform, {steps} steps each: one batch "
+        "against one seed (wall seconds, training and evaluation)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
-        one = min(_wall(lambda: start_run(seeds[0], tmp, quiet=True, plots=False))
-                  for _ in range(2))
+        one = min(
+            _wall(lambda: start_run(seeds[0], tmp, quiet=True, plots=False)) for _ in range(2)
+        )
         batch = _wall(lambda: run_seed_batch(seeds, tmp, quiet=True, plots=False))
         lone = _wall(lambda: [start_run(s, tmp, quiet=True, plots=False) for s in seeds])
     print("| what | wall s | vs one seed |")
@@ -370,9 +504,18 @@ def bench_seeds(n_seeds: int = 5, steps: int = 900) -> None:
     print(f"| {n_seeds} seeds, one after another | {lone:.1f} | {lone / one:.2f}x |")
 
 
-SECTIONS = {"memory": bench_memory, "kan": bench_kan, "sb3": bench_sb3, "updates": bench_updates,
-            "profiles": bench_profiles, "window": bench_window, "shared": bench_shared, "members": bench_members,
-            "fleet": bench_fleet, "seeds": bench_seeds}
+SECTIONS = {
+    "memory": bench_memory,
+    "kan": bench_kan,
+    "sb3": bench_sb3,
+    "updates": bench_updates,
+    "profiles": bench_profiles,
+    "window": bench_window,
+    "shared": bench_shared,
+    "members": bench_members,
+    "fleet": bench_fleet,
+    "seeds": bench_seeds,
+}
 
 
 def main() -> None:

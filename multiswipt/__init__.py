@@ -13,8 +13,13 @@ from typing import Any
 __version__ = "0.1.0"
 
 #: Public names and the module that holds each (imported when first asked for).
-_LAZY = {"run": "multiswipt.api", "results": "multiswipt.api", "load": "multiswipt.api",
-         "RunResults": "multiswipt.api", "Fleet": "multiswipt.api"}
+_LAZY = {
+    "run": "multiswipt.api",
+    "results": "multiswipt.api",
+    "load": "multiswipt.api",
+    "RunResults": "multiswipt.api",
+    "Fleet": "multiswipt.api",
+}
 __all__ = ["__version__", *_LAZY]
 
 

@@ -20,8 +20,9 @@ ActionMode = Literal["polar", "velocity"]
 ACTION_MODES: tuple[str, ...] = ("polar", "velocity")
 
 
-def motion_from_action(action: np.ndarray, mode: ActionMode,
-                       max_speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
+def motion_from_action(
+    action: np.ndarray, mode: ActionMode, max_speed_mps: float
+) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) actions (clipped to [-1, 1]) -> speeds (m/s) and headings (rad, in [0, 2 pi])."""
     a = np.minimum(np.maximum(np.asarray(action, dtype=float).reshape(-1, 2), -1.0), 1.0)
     if mode == "polar":
@@ -32,8 +33,9 @@ def motion_from_action(action: np.ndarray, mode: ActionMode,
     raise ValueError(f"action.mode: unknown coding {mode!r} (expected one of {ACTION_MODES})")
 
 
-def action_from_motion(speed_mps: np.ndarray, heading_rad: np.ndarray, mode: ActionMode,
-                       max_speed_mps: float) -> np.ndarray:
+def action_from_motion(
+    speed_mps: np.ndarray, heading_rad: np.ndarray, mode: ActionMode, max_speed_mps: float
+) -> np.ndarray:
     """Speeds in [0, v_max] and headings in [0, 2 pi) -> (N, 2) float32 actions in [-1, 1]."""
     v = np.asarray(speed_mps, dtype=float).reshape(-1) / max_speed_mps
     theta = np.asarray(heading_rad, dtype=float).reshape(-1)

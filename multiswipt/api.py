@@ -76,9 +76,15 @@ class RunResults:
         return read_csv(path)
 
 
-def run(scenario: ScenarioLike, overrides: Mapping[str, Any] | list[str] | None = None, *,
-        out: str | os.PathLike[str] = "runs", backend: str = "local", plots: bool = True,
-        quiet: bool = True) -> RunResults:
+def run(
+    scenario: ScenarioLike,
+    overrides: Mapping[str, Any] | list[str] | None = None,
+    *,
+    out: str | os.PathLike[str] = "runs",
+    backend: str = "local",
+    plots: bool = True,
+    quiet: bool = True,
+) -> RunResults:
     """``multiswipt run``: partition, train, evaluate and report into a new run folder under
     ``out``; ``overrides`` are ``{"train.steps": 300}`` or ``["train.steps=300"]``."""
     from multiswipt.orchestration.run.folder import check_root
@@ -124,12 +130,17 @@ class Fleet:
         self.run_dir, scenario = open_run(run_dir)
         self.scenario = with_torch_threads(scenario, torch_threads)
         if not self.scenario.agent.learned:
-            raise UserError(f"{self.run_dir}: the run flew the heuristic "
-                            f"{self.scenario.agent.algorithm!r}; there is no trained policy to load")
+            raise UserError(
+                f"{self.run_dir}: the run flew the heuristic "
+                f"{self.scenario.agent.algorithm!r}; there is no trained policy to load"
+            )
         self.network = build_network(self.scenario)
         env = FleetEnv(self.scenario, network=self.network)
         self.agents: list[str] = list(env.possible_agents)
-        obs_space, act_space = env.observation_space(self.agents[0]), env.action_space(self.agents[0])
+        obs_space, act_space = (
+            env.observation_space(self.agents[0]),
+            env.action_space(self.agents[0]),
+        )
         self._maps: dict[str, Any] = {}  # agent -> its policy map
         for job in make_jobs(self.scenario, self.run_dir, self.network):
             where = latest_dir(Path(job.ckpt_dir) / job.name)
@@ -150,7 +161,9 @@ class Fleet:
         """The next ``act`` starts an episode for every agent."""
         self._fresh = set(self.agents)
 
-    def act(self, obs: Mapping[str, np.ndarray], deterministic: bool = True) -> dict[str, np.ndarray]:
+    def act(
+        self, obs: Mapping[str, np.ndarray], deterministic: bool = True
+    ) -> dict[str, np.ndarray]:
         """Actions ``{agent: (2,) float32}`` for the agents in ``obs``; ``deterministic=False``
         samples from the policy. A shared policy acts for every agent at once."""
         unknown = sorted(set(obs) - set(self.agents))
@@ -162,10 +175,14 @@ class Fleet:
             if not mine:
                 continue
             if pm.sharing == "shared" and len(mine) < len(pm.agent_ids):
-                raise KeyError(f"a shared policy acts for every agent at once: give observations of "
-                               f"{', '.join(pm.agent_ids)}")
+                raise KeyError(
+                    f"a shared policy acts for every agent at once: give observations of "
+                    f"{', '.join(pm.agent_ids)}"
+                )
             starts = {a: a in self._fresh for a in mine}
-            acts = pm.act({a: obs[a] for a in mine}, deterministic=deterministic, episode_start=starts)
+            acts = pm.act(
+                {a: obs[a] for a in mine}, deterministic=deterministic, episode_start=starts
+            )
             out.update({a: np.asarray(acts[a], dtype=np.float32) for a in mine})
         self._fresh -= set(obs)
         return {a: out[a] for a in obs}
@@ -177,8 +194,11 @@ class Fleet:
         as_dict = isinstance(observation, Mapping)
         obs = dict(observation) if as_dict else dict(zip(self.agents, np.asarray(observation)))
         if episode_start is not None:
-            starts = (episode_start if isinstance(episode_start, Mapping)
-                      else dict(zip(obs, np.broadcast_to(episode_start, (len(obs),)))))
+            starts = (
+                episode_start
+                if isinstance(episode_start, Mapping)
+                else dict(zip(obs, np.broadcast_to(episode_start, (len(obs),))))
+            )
             self._fresh |= {a for a, s in starts.items() if s}
         acts = self.act(obs, deterministic=deterministic)
         return (acts if as_dict else np.stack([acts[a] for a in obs])), state

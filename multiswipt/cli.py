@@ -26,8 +26,13 @@ from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
 from multiswipt.orchestration.backends import BACKENDS
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Multi-UAV SWIPT-MEC: partition, train, evaluate, scale.",
+)
+
 
 def _choices(field: str) -> str:
     from typing import get_args
@@ -42,14 +47,19 @@ KEYS_EPILOG = (
     f"{' | '.join(HEURISTICS)} (heuristics); agent.sharing = {_choices('sharing')}; "
     f"agent.profile = {_choices('profile')}; eval.baselines = a list of the heuristics, e.g. "
     f"\\[{','.join(HEURISTICS)}]; train.steps = env steps per UAV, rounded up to whole episodes. "
-    "Every key with its default: multiswipt inspect SCENARIO --resolved (or docs/SCENARIOS.md).")
+    "Every key with its default: multiswipt inspect SCENARIO --resolved (or docs/SCENARIOS.md)."
+)
 
-SetOpt = typer.Option(None, "--set", help="override a scenario key: KEY.PATH=VALUE (repeatable; "
-                                          "keys below)")
+SetOpt = typer.Option(
+    None, "--set", help="override a scenario key: KEY.PATH=VALUE (repeatable; keys below)"
+)
 OutOpt = typer.Option(Path("runs"), "--out", help="folder that holds the run folders")
 QuietOpt = typer.Option(False, "--quiet", "-q", help="no progress bars or tables (for scripts)")
-BackendOpt = typer.Option("local", "--backend", help=f"where training runs: {' | '.join(BACKENDS)} "
-                                                     "(local: in this process; ray: Ray tasks)")
+BackendOpt = typer.Option(
+    "local",
+    "--backend",
+    help=f"where training runs: {' | '.join(BACKENDS)} (local: in this process; ray: Ray tasks)",
+)
 AddressOpt = typer.Option(None, "--address", help="join a running Ray cluster (host:port)")
 PlotsOpt = typer.Option(True, "--plots/--no-plots", help="write the PNG plots")
 
@@ -94,8 +104,11 @@ def _guard(fn: Callable[[], int]) -> None:
     except typer.Exit:
         raise
     except KeyboardInterrupt:
-        mark_ended(active_run(), "interrupted", "stopped by a signal before the run finished "
-                                                "(checkpoints already written are kept)")
+        mark_ended(
+            active_run(),
+            "interrupted",
+            "stopped by a signal before the run finished (checkpoints already written are kept)",
+        )
         print("error: interrupted", file=sys.stderr)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     except Exception as err:  # the one place where every error becomes a line
@@ -109,7 +122,9 @@ def _guard(fn: Callable[[], int]) -> None:
             line, code = "out of memory (make the scenario's sizes smaller)", EXIT_BAD_INPUT
         else:
             where = log_traceback(active_run())
-            tail = f"; traceback in {where}" if where else "; MULTISWIPT_DEBUG=1 shows the traceback"
+            tail = (
+                f"; traceback in {where}" if where else "; MULTISWIPT_DEBUG=1 shows the traceback"
+            )
             what = " ".join(str(err).split())[:200]
             line, code = f"internal error ({err.__class__.__name__}: {what}){tail}", EXIT_INTERNAL
         mark_ended(active_run(), "failed", " ".join(line.split()))
@@ -124,8 +139,11 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                       help="print the version and exit")) -> None:
+def _main(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="print the version and exit"
+    ),
+) -> None:
     """Multi-UAV SWIPT-MEC: partition, train, evaluate, scale."""
 
 
@@ -154,11 +172,17 @@ def run(
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
     resume: Path | None = typer.Option(
-        None, "--resume", help="continue the run in RUN_DIR (stopped by a signal: in place; with "
-        "--set train.steps=N: to a larger budget, into a new run folder beside it)"),
-    without_buffer: bool = typer.Option(False, "--without-buffer",
-                                        help="with --resume: go on when a replay buffer is missing "
-                                             "(the result is then no longer exact)"),
+        None,
+        "--resume",
+        help="continue the run in RUN_DIR (stopped by a signal: in place; with "
+        "--set train.steps=N: to a larger budget, into a new run folder beside it)",
+    ),
+    without_buffer: bool = typer.Option(
+        False,
+        "--without-buffer",
+        help="with --resume: go on when a replay buffer is missing "
+        "(the result is then no longer exact)",
+    ),
     plots: bool = PlotsOpt,
 ) -> None:
     """Partition, train, evaluate and report into a new run folder."""
@@ -190,14 +214,36 @@ def run(
         restore = install_signal_handlers()
         try:
             if resume is not None and set_:
-                outcome = continue_run(resume, set_, backend=b, address=address, quiet=quiet,
-                                       console=err_console, plots=plots, without_buffer=without_buffer)
+                outcome = continue_run(
+                    resume,
+                    set_,
+                    backend=b,
+                    address=address,
+                    quiet=quiet,
+                    console=err_console,
+                    plots=plots,
+                    without_buffer=without_buffer,
+                )
             elif resume is not None:
-                outcome = resume_run(resume, backend=b, address=address, quiet=quiet,
-                                     console=err_console, plots=plots, without_buffer=without_buffer)
+                outcome = resume_run(
+                    resume,
+                    backend=b,
+                    address=address,
+                    quiet=quiet,
+                    console=err_console,
+                    plots=plots,
+                    without_buffer=without_buffer,
+                )
             else:
-                outcome = start_run(sc, out, backend=b, address=address, quiet=quiet,
-                                    console=err_console, plots=plots)
+                outcome = start_run(
+                    sc,
+                    out,
+                    backend=b,
+                    address=address,
+                    quiet=quiet,
+                    console=err_console,
+                    plots=plots,
+                )
         finally:
             restore()
         kind = "error" if outcome.status in ("failed", "partial") else "note"
@@ -206,18 +252,31 @@ def run(
         if outcome.status == "interrupted":
             kept = outcome.metrics.get("checkpoints", [])
             jobs = outcome.metrics.get("train", {})
-            what = (f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
-                    if kept else "no checkpoint yet (a resume trains from the start), the metrics so far")
-            print(f"interrupted: {what} in {outcome.run_dir}; "
-                  f"continue with: multiswipt run --resume {outcome.run_dir}", file=sys.stderr)
+            what = (
+                f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
+                if kept
+                else "no checkpoint yet (a resume trains from the start), the metrics so far"
+            )
+            print(
+                f"interrupted: {what} in {outcome.run_dir}; "
+                f"continue with: multiswipt run --resume {outcome.run_dir}",
+                file=sys.stderr,
+            )
         else:
-            summary_table(outcome.metrics, out_console, title="held-out evaluation",
-                          timing=outcome.timing)
-            summary_table(outcome.metrics, out_console, title="training episode (train.reset_seed)",
-                          key="eval_training_seed")
+            summary_table(
+                outcome.metrics, out_console, title="held-out evaluation", timing=outcome.timing
+            )
+            summary_table(
+                outcome.metrics,
+                out_console,
+                title="training episode (train.reset_seed)",
+                key="eval_training_seed",
+            )
             t = outcome.timing
-            out_console.print(f"run folder: {outcome.run_dir}  (train {t.get('train_elapsed_s', 0):.1f} s, "
-                              f"eval {t.get('eval_s', 0):.1f} s)")
+            out_console.print(
+                f"run folder: {outcome.run_dir}  (train {t.get('train_elapsed_s', 0):.1f} s, "
+                f"eval {t.get('eval_s', 0):.1f} s)"
+            )
         if quiet:
             print(outcome.run_dir)
         return outcome.exit_code
@@ -229,8 +288,12 @@ def run(
 def scale(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     uavs: str = typer.Option("1,2,4,8,16", "--uavs", help="comma-separated UAV counts"),
-    seeds: str = typer.Option("1", "--seeds", help="training seeds per UAV count: a count (3: "
-                              "train.seed, +1, +2) or a comma-separated list of seeds (0,5,9)"),
+    seeds: str = typer.Option(
+        "1",
+        "--seeds",
+        help="training seeds per UAV count: a count (3: "
+        "train.seed, +1, +2) or a comma-separated list of seeds (0,5,9)",
+    ),
     set_: list[str] | None = SetOpt,
     out: Path = OutOpt,
     quiet: bool = QuietOpt,
@@ -238,7 +301,8 @@ def scale(
     address: str | None = AddressOpt,
     plots: bool = PlotsOpt,
 ) -> None:
-    """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and plots."""
+    """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and
+    plots."""
 
     def body() -> int:
         b = _backend(backend, address)
@@ -255,8 +319,17 @@ def scale(
         out_console, err_console = _consoles(quiet)
         restore = install_signal_handlers()
         try:
-            outcome = run_scale(sc, counts, seed_list, out, backend=b, address=address, quiet=quiet,
-                                console=out_console, plots=plots)
+            outcome = run_scale(
+                sc,
+                counts,
+                seed_list,
+                out,
+                backend=b,
+                address=address,
+                quiet=quiet,
+                console=out_console,
+                plots=plots,
+            )
         finally:
             restore()
         if quiet:
@@ -266,23 +339,39 @@ def scale(
     _guard(body)
 
 
-@app.command(epilog="Keys of a study file: scenarios, algorithms, variants, seeds, train, agent, "
-                    "eval, report (docs/STUDIES.md); --set works on them (--set train.steps=3000, "
-                    "--set seeds=5, --set agent.profile=cpu).")
+@app.command(
+    epilog="Keys of a study file: scenarios, algorithms, variants, seeds, train, agent, "
+    "eval, report (docs/STUDIES.md); --set works on them (--set train.steps=3000, "
+    "--set seeds=5, --set agent.profile=cpu)."
+)
 def study(
     study_file: Path = typer.Argument(..., help="study YAML file"),
-    set_: list[str] | None = typer.Option(None, "--set", help="override a study key: "
-                                          "KEY.PATH=VALUE (repeatable)"),
-    out: Path | None = typer.Option(None, "--out", help="the study folder (default: "
-                                    "studies_out/<study name>); a stopped study continues there"),
-    only: str | None = typer.Option(None, "--only", help="re-make the chosen cells only: "
-                                    "scenario=NAME,algorithm=NAME,seed=N (a key given twice "
-                                    "matches either value)"),
-    backend: str = typer.Option("local", "--backend", help="local: cells in turn; ray: the "
-                                "configurations (scenario x algorithm) in parallel Ray tasks"),
+    set_: list[str] | None = typer.Option(
+        None, "--set", help="override a study key: KEY.PATH=VALUE (repeatable)"
+    ),
+    out: Path | None = typer.Option(
+        None,
+        "--out",
+        help="the study folder (default: "
+        "studies_out/<study name>); a stopped study continues there",
+    ),
+    only: str | None = typer.Option(
+        None,
+        "--only",
+        help="re-make the chosen cells only: "
+        "scenario=NAME,algorithm=NAME,seed=N (a key given twice "
+        "matches either value)",
+    ),
+    backend: str = typer.Option(
+        "local",
+        "--backend",
+        help="local: cells in turn; ray: the "
+        "configurations (scenario x algorithm) in parallel Ray tasks",
+    ),
     address: str | None = AddressOpt,
-    report_only: bool = typer.Option(False, "--report-only", help="rewrite the report from the "
-                                     "finished cells, train nothing"),
+    report_only: bool = typer.Option(
+        False, "--report-only", help="rewrite the report from the finished cells, train nothing"
+    ),
 ) -> None:
     """Train and evaluate a grid of scenarios x algorithms x seeds, then report with intervals
     and a verdict on each of the paper's claims."""
@@ -304,36 +393,64 @@ def study(
         from multiswipt.orchestration.experiments.study import run_study
         from multiswipt.orchestration.stop import install_signal_handlers
 
-        parts = ["multiswipt", "study", str(study_file), *(f"--set={s}" for s in set_ or []),
-                 f"--out={where}", *([f"--only={only}"] if only else []),
-                 *([f"--backend={b}"] if b != "local" else [])]
+        parts = [
+            "multiswipt",
+            "study",
+            str(study_file),
+            *(f"--set={s}" for s in set_ or []),
+            f"--out={where}",
+            *([f"--only={only}"] if only else []),
+            *([f"--backend={b}"] if b != "local" else []),
+        ]
         command = shlex.join(parts)
         restore = install_signal_handlers()
         try:
-            outcome = run_study(st, where, only=chosen, backend=b, address=address,
-                                report_only=report_only, command=command)
+            outcome = run_study(
+                st,
+                where,
+                only=chosen,
+                backend=b,
+                address=address,
+                report_only=report_only,
+                command=command,
+            )
         finally:
             restore()
         if outcome.exit_code == 130:
-            print(f"interrupted: continue with: multiswipt study {study_file} --out {where}",
-                  file=sys.stderr)
+            print(
+                f"interrupted: continue with: multiswipt study {study_file} --out {where}",
+                file=sys.stderr,
+            )
         return outcome.exit_code
 
     _guard(body)
 
 
-@app.command(epilog=f"Beside the policy, the run's eval.baselines are evaluated on the same seeds "
-                    f"(any of {' | '.join(HEURISTICS)}).")
+@app.command(
+    epilog=f"Beside the policy, the run's eval.baselines are evaluated on the same seeds "
+    f"(any of {' | '.join(HEURISTICS)})."
+)
 def evaluate(
     run_dir: Path = typer.Argument(..., help="a run folder"),
-    episodes: int | None = typer.Option(None, "--episodes", min=1, max=100_000, help="episodes per evaluation"),
+    episodes: int | None = typer.Option(
+        None, "--episodes", min=1, max=100_000, help="episodes per evaluation"
+    ),
     cross: bool = typer.Option(False, "--cross", help="every cluster's policy on every cluster"),
     render: bool = typer.Option(False, "--render", help="write an episode's frames (PNG, GIF)"),
     paper: bool = typer.Option(False, "--paper", help="our figures beside the paper's Fig. 8 row"),
-    baselines: str | None = typer.Option(None, "--baselines", help="rules to evaluate besides the "
-                                         "run's eval.baselines, comma-separated, e.g. triage,oracle"),
-    threads: int | None = typer.Option(None, "--threads", min=1, max=1024,
-                                       help="torch threads (default: the run's train.torch_threads)"),
+    baselines: str | None = typer.Option(
+        None,
+        "--baselines",
+        help="rules to evaluate besides the "
+        "run's eval.baselines, comma-separated, e.g. triage,oracle",
+    ),
+    threads: int | None = typer.Option(
+        None,
+        "--threads",
+        min=1,
+        max=1024,
+        help="torch threads (default: the run's train.torch_threads)",
+    ),
     quiet: bool = QuietOpt,
 ) -> None:
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
@@ -345,19 +462,30 @@ def evaluate(
         from multiswipt.orchestration.run.memory import check_memory
 
         if episodes is not None:
-            sc = sc.model_copy(update={"eval": sc.eval.model_copy(update={"episodes": episodes,
-                                                                          "seeds": None})})
+            sc = sc.model_copy(
+                update={"eval": sc.eval.model_copy(update={"episodes": episodes, "seeds": None})}
+            )
         check_memory(sc, training=False)
         if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
-            _fail(f"--render: an episode of {sc.physics.horizon_slots} slots would write as many frames "
-                  f"(at most {MAX_RENDER_FRAMES})")
+            _fail(
+                f"--render: an episode of {sc.physics.horizon_slots} slots would write as many "
+                "frames "
+                f"(at most {MAX_RENDER_FRAMES})"
+            )
         from multiswipt.orchestration.run.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
         extra = [b.strip() for b in baselines.split(",") if b.strip()] if baselines else None
-        outcome = evaluate_run(run_dir, episodes=episodes, cross=cross, render=render,
-                               console=out_console, paper=paper, baselines=extra,
-                               torch_threads=threads)
+        outcome = evaluate_run(
+            run_dir,
+            episodes=episodes,
+            cross=cross,
+            render=render,
+            console=out_console,
+            paper=paper,
+            baselines=extra,
+            torch_threads=threads,
+        )
         if quiet:
             print(outcome)
         return 0
@@ -369,8 +497,12 @@ def evaluate(
 def inspect(
     scenario: Path = typer.Argument(..., help="scenario YAML file"),
     set_: list[str] | None = SetOpt,
-    resolved: bool = typer.Option(False, "--resolved", help="print the whole scenario with every "
-                                  "default filled in, as YAML that run accepts back unchanged"),
+    resolved: bool = typer.Option(
+        False,
+        "--resolved",
+        help="print the whole scenario with every "
+        "default filled in, as YAML that run accepts back unchanged",
+    ),
 ) -> None:
     """Link budget, derived figures and partition summary of a scenario (or, with --resolved, the
     scenario itself)."""

@@ -63,7 +63,9 @@ def _field_error(field: str, message: str) -> ValueError:
 class PhysicsConfig(_Section):
     """The system model's parameters (docs/MODEL.md, section 2; paper Table II)."""
 
-    altitude_m: float = Field(5.0, gt=0, le=1e4, description="UAV altitude H (table: 5 m; text: 10 m)")
+    altitude_m: float = Field(
+        5.0, gt=0, le=1e4, description="UAV altitude H (table: 5 m; text: 10 m)"
+    )
     slot_s: float = Field(1.0, ge=1e-6, le=3600, description="slot length tau")
     horizon_slots: int = Field(30, ge=1, le=1_000_000, description="slots per episode T")
     max_speed_mps: float = Field(30.0, gt=0, le=1000, description="v_max")
@@ -73,8 +75,12 @@ class PhysicsConfig(_Section):
     eta_los_db: float = Field(0.1, ge=0, le=300, description="additional LoS loss")
     eta_nlos_db: float = Field(21.0, ge=0, le=300, description="additional NLoS loss")
     beamwidth_rad: float = Field(math.pi / 6, description="half-power beamwidth beta, in (0, pi/2)")
-    antenna_gain_constant: float = Field(2.28, gt=0, le=1e6, description="G = constant / beta^2 inside the beam")
-    noise_density_dbm_per_hz: float = Field(-174.0, ge=-300, le=100, description="thermal noise density")
+    antenna_gain_constant: float = Field(
+        2.28, gt=0, le=1e6, description="G = constant / beta^2 inside the beam"
+    )
+    noise_density_dbm_per_hz: float = Field(
+        -174.0, ge=-300, le=100, description="thermal noise density"
+    )
     bandwidth_hz: float = Field(1e6, ge=1, le=1e12, description="bandwidth B")
     uav_transmit_power_w: float = Field(40.0, gt=0, le=1e6, description="P_tran")
     terminal_transmit_power_w: float = Field(0.1, gt=0, le=1e6, description="P_i")
@@ -94,10 +100,16 @@ class PhysicsConfig(_Section):
     capacitance: float = Field(1e-28, gt=0, le=1.0, description="effective capacitance k")
     cpu_exponent: float = Field(3.0, gt=0, le=10, description="nu")
     reserve_j: float = Field(10e-6, ge=0, le=1e6, description="energy reserve delta_e")
-    daily_drain_w: float = Field(50e-6, ge=0, le=1e6, description="daily consumption dE1 (per second)")
-    battery_max_j: float = Field(800e-6, gt=0, le=1e6, description="E_max (the table swaps E_max and E_min)")
+    daily_drain_w: float = Field(
+        50e-6, ge=0, le=1e6, description="daily consumption dE1 (per second)"
+    )
+    battery_max_j: float = Field(
+        800e-6, gt=0, le=1e6, description="E_max (the table swaps E_max and E_min)"
+    )
     battery_min_j: float = Field(5e-6, ge=0, le=1e6, description="E_min")
-    blade_power_w: float = Field(79.86, ge=0, le=1e6, description="P0, blade profile power in hover")
+    blade_power_w: float = Field(
+        79.86, ge=0, le=1e6, description="P0, blade profile power in hover"
+    )
     induced_power_w: float = Field(88.63, ge=0, le=1e6, description="P_ind, induced power in hover")
     tip_speed_mps: float = Field(120.0, ge=1, le=1e4, description="U_tip")
     hover_induced_velocity_mps: float = Field(4.03, ge=0.01, le=1e3, description="v0")
@@ -111,14 +123,21 @@ class PhysicsConfig(_Section):
         if not 0.0 < self.beamwidth_rad < math.pi / 2:
             raise _field_error("beamwidth_rad", f"{self.beamwidth_rad} rad is outside (0, pi/2)")
         if self.battery_min_j >= self.battery_max_j:
-            raise _field_error("battery_min_j", f"E_min {self.battery_min_j} J must be below battery_max_j "
-                                                f"{self.battery_max_j} J")
+            raise _field_error(
+                "battery_min_j",
+                f"E_min {self.battery_min_j} J must be below battery_max_j {self.battery_max_j} J",
+            )
         if self.cycles_per_bit * self.task_bits > self.slot_s * self.terminal_cpu_hz:
-            raise _field_error("cycles_per_bit", f"C*D = {self.cycles_per_bit * self.task_bits:g} cycles "
-                                                 f"exceeds tau*f_i = {self.slot_s * self.terminal_cpu_hz:g}")
+            raise _field_error(
+                "cycles_per_bit",
+                f"C*D = {self.cycles_per_bit * self.task_bits:g} cycles "
+                f"exceeds tau*f_i = {self.slot_s * self.terminal_cpu_hz:g}",
+            )
         if self.harvest_a * self.harvest_b_w > 700.0:  # exp(a2 b2) of eq. (7) must stay finite
-            raise _field_error("harvest_a", f"a2*b2 = {self.harvest_a * self.harvest_b_w:g} exceeds 700 "
-                                            "(exp(a2*b2) overflows)")
+            raise _field_error(
+                "harvest_a",
+                f"a2*b2 = {self.harvest_a * self.harvest_b_w:g} exceeds 700 (exp(a2*b2) overflows)",
+            )
         return self
 
     @property
@@ -132,9 +151,15 @@ class RewardConfig(_Section):
 
     energy_weight: float = Field(0.3, ge=0, le=1e6, description="rho1, on E_total in J")
     fairness_weight: float = Field(1.0, ge=0, le=1e6, description="rho2, on F_energy in uJ")
-    bias_weight: float = Field(0.5, ge=0, le=1, description="rho3 in [0, 1] (not given; default 0.5)")
-    bias_base: float = Field(50.0, ge=0, le=1e9, description="R_b, baseline of the terminal bias reward")
-    charging_bonus: float = Field(300.0, ge=0, le=1e9, description="C, bonus for serving the lowest-energy terminal")
+    bias_weight: float = Field(
+        0.5, ge=0, le=1, description="rho3 in [0, 1] (not given; default 0.5)"
+    )
+    bias_base: float = Field(
+        50.0, ge=0, le=1e9, description="R_b, baseline of the terminal bias reward"
+    )
+    charging_bonus: float = Field(
+        300.0, ge=0, le=1e9, description="C, bonus for serving the lowest-energy terminal"
+    )
     out_of_bound_penalty: float = Field(800.0, ge=0, le=1e9, description="R_bar")
 
 
@@ -146,15 +171,26 @@ class LayoutConfig(_Section):
 
     kind: Literal["paper", "poisson", "blobs", "explicit"] = "paper"
     preset: Literal["uniform", "clustered", "asymmetric"] = Field(
-        "uniform", description="paper layout name (kind: paper)")
+        "uniform", description="paper layout name (kind: paper)"
+    )
     area_m: Area = Field((-20.0, -20.0, 20.0, 20.0), description="(x_min, y_min, x_max, y_max)")
-    n_terminals: int = Field(5, ge=1, le=MAX_TERMINALS, description="terminal count (kind: poisson)")
-    min_spacing_m: float = Field(5.0, ge=0, le=1e6, description="Poisson-disk / blob minimum spacing")
-    blob_counts: list[int] = Field(default_factory=lambda: [12, 8, 6, 4],
-                                   description="terminals per Gaussian group (kind: blobs)")
+    n_terminals: int = Field(
+        5, ge=1, le=MAX_TERMINALS, description="terminal count (kind: poisson)"
+    )
+    min_spacing_m: float = Field(
+        5.0, ge=0, le=1e6, description="Poisson-disk / blob minimum spacing"
+    )
+    blob_counts: list[int] = Field(
+        default_factory=lambda: [12, 8, 6, 4],
+        description="terminals per Gaussian group (kind: blobs)",
+    )
     blob_std_m: float = Field(8.0, gt=0, le=1e7, description="spread of each group (kind: blobs)")
-    n_background: int = Field(4, ge=0, le=MAX_TERMINALS, description="uniform background terminals (kind: blobs)")
-    coords_m: list[tuple[float, float]] | None = Field(None, description="explicit positions (kind: explicit)")
+    n_background: int = Field(
+        4, ge=0, le=MAX_TERMINALS, description="uniform background terminals (kind: blobs)"
+    )
+    coords_m: list[tuple[float, float]] | None = Field(
+        None, description="explicit positions (kind: explicit)"
+    )
     seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of positions and initial batteries")
     battery_init_low_fraction: float = Field(0.25, ge=0, le=1)
     battery_init_high_fraction: float = Field(0.75, ge=0, le=1)
@@ -164,30 +200,49 @@ class LayoutConfig(_Section):
     def _check(self) -> LayoutConfig:
         x0, y0, x1, y1 = self.area_m
         if not (x1 > x0 and y1 > y0):
-            raise _field_error("area_m", f"{list(self.area_m)} is not (x_min, y_min, x_max, y_max) with max > min")
+            raise _field_error(
+                "area_m", f"{list(self.area_m)} is not (x_min, y_min, x_max, y_max) with max > min"
+            )
         if max(abs(v) for v in self.area_m) > MAX_COORD_M:
             raise _field_error("area_m", f"coordinates must lie within +-{MAX_COORD_M:g} m")
         if self.coords_m is not None and len(self.coords_m) > MAX_TERMINALS:
-            raise _field_error("coords_m", f"{len(self.coords_m)} positions, more than {MAX_TERMINALS}")
+            raise _field_error(
+                "coords_m", f"{len(self.coords_m)} positions, more than {MAX_TERMINALS}"
+            )
         if self.coords_m and max(abs(v) for xy in self.coords_m for v in xy) > MAX_COORD_M:
             raise _field_error("coords_m", f"coordinates must lie within +-{MAX_COORD_M:g} m")
-        if len(self.blob_counts) > MAX_TERMINALS or any(c > MAX_TERMINALS for c in self.blob_counts):
-            raise _field_error("blob_counts", f"at most {MAX_TERMINALS} groups of at most {MAX_TERMINALS}")
+        if len(self.blob_counts) > MAX_TERMINALS or any(
+            c > MAX_TERMINALS for c in self.blob_counts
+        ):
+            raise _field_error(
+                "blob_counts", f"at most {MAX_TERMINALS} groups of at most {MAX_TERMINALS}"
+            )
         if self.kind in ("poisson", "blobs") and self.terminal_count > MAX_TERMINALS:
-            raise _field_error("n_terminals" if self.kind == "poisson" else "blob_counts",
-                               f"{self.terminal_count} terminals, more than {MAX_TERMINALS}")
+            raise _field_error(
+                "n_terminals" if self.kind == "poisson" else "blob_counts",
+                f"{self.terminal_count} terminals, more than {MAX_TERMINALS}",
+            )
         if self.kind == "poisson":
             cells = 2.0 * (x1 - x0) * (y1 - y0) / max(self.min_spacing_m, 1e-300) ** 2
             if self.min_spacing_m <= 0 or cells > MAX_GRID_CELLS:
-                raise _field_error("min_spacing_m", f"{self.min_spacing_m:g} m over this area needs a "
-                                                    f"sampling grid of {cells:.3g} cells (at most "
-                                                    f"{MAX_GRID_CELLS:g}); make it larger")
+                raise _field_error(
+                    "min_spacing_m",
+                    f"{self.min_spacing_m:g} m over this area needs a "
+                    f"sampling grid of {cells:.3g} cells (at most "
+                    f"{MAX_GRID_CELLS:g}); make it larger",
+                )
         if self.battery_init_low_fraction > self.battery_init_high_fraction:
-            raise _field_error("battery_init_low_fraction", "must not exceed battery_init_high_fraction")
+            raise _field_error(
+                "battery_init_low_fraction", "must not exceed battery_init_high_fraction"
+            )
         if self.kind == "explicit" and not self.coords_m:
-            raise _field_error("coords_m", "kind 'explicit' needs a non-empty list of [x, y] positions")
+            raise _field_error(
+                "coords_m", "kind 'explicit' needs a non-empty list of [x, y] positions"
+            )
         if self.kind == "blobs" and (not self.blob_counts or min(self.blob_counts) < 1):
-            raise _field_error("blob_counts", "needs at least one group, each with at least 1 terminal")
+            raise _field_error(
+                "blob_counts", "needs at least one group, each with at least 1 terminal"
+            )
         return self
 
     @property
@@ -207,9 +262,13 @@ class FleetConfig(_Section):
 
     n_uavs: int = Field(1, ge=1, le=MAX_TERMINALS, description="number of UAVs = clusters")
     clustering: Literal["kmeans", "balanced"] = "kmeans"
-    start: Literal["centre", "depot"] = Field("centre", description="UAV start: cluster centre or one depot")
+    start: Literal["centre", "depot"] = Field(
+        "centre", description="UAV start: cluster centre or one depot"
+    )
     depot_m: tuple[float, float] = (0.0, 0.0)
-    region_margin_m: float = Field(5.0, ge=0, le=1e7, description="growth of each cluster's bounding box")
+    region_margin_m: float = Field(
+        5.0, ge=0, le=1e7, description="growth of each cluster's bounding box"
+    )
     kmeans_inits: int = Field(10, ge=1, le=1000)
 
     @model_validator(mode="after")
@@ -223,21 +282,32 @@ class ObservationConfig(_Section):
     """What each UAV observes."""
 
     mode: Literal["paper", "rich"] = "paper"
-    max_terminals: int | None = Field(None, ge=1, le=MAX_TERMINALS, description="padding size of the rich observation "
-                                                              "(default: the largest cluster)")
+    max_terminals: int | None = Field(
+        None,
+        ge=1,
+        le=MAX_TERMINALS,
+        description="padding size of the rich observation (default: the largest cluster)",
+    )
     order: Literal["index", "battery", "servable"] = Field(
-        "index", description="order of the rich observation's terminal slots: by terminal index; by "
-                             "battery, lowest first; or servable (can pay an offload) first, then by "
-                             "battery (padding last)")
-    rank: bool = Field(False, description="append each terminal's battery rank in its cluster "
-                                          "(0 = lowest, 1 = highest) to the rich observation")
+        "index",
+        description="order of the rich observation's terminal slots: by terminal index; by "
+        "battery, lowest first; or servable (can pay an offload) first, then by "
+        "battery (padding last)",
+    )
+    rank: bool = Field(
+        False,
+        description="append each terminal's battery rank in its cluster "
+        "(0 = lowest, 1 = highest) to the rich observation",
+    )
 
 
 class ActionConfig(_Section):
     """How an action in [-1, 1]^2 codes a UAV's speed and heading (``multiswipt.actions``)."""
 
     mode: Literal["polar", "velocity"] = Field(
-        "polar", description="polar: the paper's (speed, heading); velocity: the velocity over v_max")
+        "polar",
+        description="polar: the paper's (speed, heading); velocity: the velocity over v_max",
+    )
 
 
 #: Learning algorithms (``agent.algorithm``): the names of the ``agents`` registry.
@@ -252,17 +322,22 @@ class AgentConfig(_Section):
 
     algorithm: str = Field("sac_sk", description=f"{', '.join(LEARNERS)}, or a heuristic's name")
     sharing: Literal["shared", "independent"] = Field(
-        "shared", description="shared: one learner over every UAV; independent: one per cluster")
+        "shared", description="shared: one learner over every UAV; independent: one per cluster"
+    )
     profile: Literal["cpu", "paper"] = Field("cpu", description="network profile of the learner")
     id_in_obs: bool = Field(False, description="append a one-hot UAV id to a shared policy's input")
-    hyperparameters: dict[str, Any] = Field(default_factory=dict,
-                                            description="overrides of the learner's hyperparameters")
+    hyperparameters: dict[str, Any] = Field(
+        default_factory=dict, description="overrides of the learner's hyperparameters"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> AgentConfig:
         if self.algorithm not in LEARNERS + HEURISTICS:
-            raise _field_error("algorithm", f"unknown algorithm {_shown(self.algorithm)} (choose from "
-                                            f"{', '.join(LEARNERS + HEURISTICS)})")
+            raise _field_error(
+                "algorithm",
+                f"unknown algorithm {_shown(self.algorithm)} (choose from "
+                f"{', '.join(LEARNERS + HEURISTICS)})",
+            )
         return self
 
     @property
@@ -272,22 +347,43 @@ class AgentConfig(_Section):
 
 
 class TrainConfig(_Section):
-    """Training budget and bookkeeping (counted in env steps = slots per UAV; rounded up to episodes)."""
+    """Training budget and bookkeeping (counted in env steps = slots per UAV; rounded up to
+    episodes)."""
 
     steps: int = Field(20_000, ge=0, le=10**12, description="env steps per UAV")
-    eval_interval: int = Field(0, ge=0, le=10**12, description="env steps between evaluations (0: only at the end)")
-    eval_episodes: int = Field(2, ge=1, le=100_000, description="episodes of each evaluation during training")
-    checkpoint_interval: int = Field(0, ge=0, le=10**12, description="env steps between checkpoints (0: only at the end)")
-    seed: int = Field(0, ge=0, le=MAX_SEED, description="seed of the learners and of the training episodes")
-    reset_seed: int | None = Field(None, ge=0, le=MAX_SEED, description="reset every training episode with this "
-                                   "one seed (the paper's Algorithm 1: the same episode each time); "
-                                   "None: a fresh episode seed each time. The run then also "
-                                   "evaluates on this seed, reported apart from the held-out seeds")
+    eval_interval: int = Field(
+        0, ge=0, le=10**12, description="env steps between evaluations (0: only at the end)"
+    )
+    eval_episodes: int = Field(
+        2, ge=1, le=100_000, description="episodes of each evaluation during training"
+    )
+    checkpoint_interval: int = Field(
+        0, ge=0, le=10**12, description="env steps between checkpoints (0: only at the end)"
+    )
+    seed: int = Field(
+        0, ge=0, le=MAX_SEED, description="seed of the learners and of the training episodes"
+    )
+    reset_seed: int | None = Field(
+        None,
+        ge=0,
+        le=MAX_SEED,
+        description="reset every training episode with this "
+        "one seed (the paper's Algorithm 1: the same episode each time); "
+        "None: a fresh episode seed each time. The run then also "
+        "evaluates on this seed, reported apart from the held-out seeds",
+    )
     torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per training process")
-    jobs: int = Field(1, ge=1, le=MAX_TERMINALS, description="independent training: the clusters are split into this "
-                      "many training jobs (consecutive ids), each one batched learner over its "
-                      "clusters; the Ray backend runs the jobs in parallel. Shared training is one job")
-    tensorboard: bool = Field(False, description="write TensorBoard logs (needs the tensorboard extra)")
+    jobs: int = Field(
+        1,
+        ge=1,
+        le=MAX_TERMINALS,
+        description="independent training: the clusters are split into this "
+        "many training jobs (consecutive ids), each one batched learner over its "
+        "clusters; the Ray backend runs the jobs in parallel. Shared training is one job",
+    )
+    tensorboard: bool = Field(
+        False, description="write TensorBoard logs (needs the tensorboard extra)"
+    )
 
 
 class OracleConfig(_Section):
@@ -295,20 +391,30 @@ class OracleConfig(_Section):
     triage's own move (always, so the oracle is never below triage), hover, and "fly to terminal
     k" at each speed, each finished by triage with the episode's task arrivals known."""
 
-    beam_width: int = Field(planner.DEFAULT_BEAM_WIDTH, ge=1, le=planner.MAX_BEAM_WIDTH,
-                            description="states kept per UAV and slot")
+    beam_width: int = Field(
+        planner.DEFAULT_BEAM_WIDTH,
+        ge=1,
+        le=planner.MAX_BEAM_WIDTH,
+        description="states kept per UAV and slot",
+    )
     hover: bool = Field(True, description="try hovering in place")
     speeds: list[float | str] = Field(
-        default_factory=lambda: list(planner.DEFAULT_SPEEDS), min_length=0, max_length=4,
+        default_factory=lambda: list(planner.DEFAULT_SPEEDS),
+        min_length=0,
+        max_length=4,
         description="cruise speeds of the fly-to-terminal moves: m/s, max (v_max) or economy "
-                    "(the speed of least propulsion power)")
+        "(the speed of least propulsion power)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> OracleConfig:
         for v in self.speeds:
             if isinstance(v, str) and v not in planner.SPEED_NAMES:
-                raise _field_error("speeds", f"{_shown(v)} is not a speed (a number of m/s, or one of "
-                                             f"{', '.join(planner.SPEED_NAMES)})")
+                raise _field_error(
+                    "speeds",
+                    f"{_shown(v)} is not a speed (a number of m/s, or one of "
+                    f"{', '.join(planner.SPEED_NAMES)})",
+                )
             if not isinstance(v, str) and not 0 < v <= 1000:
                 raise _field_error("speeds", f"{v!r} m/s is not a speed in (0, 1000]")
         return self
@@ -317,22 +423,39 @@ class OracleConfig(_Section):
 class EvalConfig(_Section):
     """Evaluation of the deterministic policy on fixed seeds, beside the baselines."""
 
-    episodes: int = Field(5, ge=1, le=100_000, description="evaluation episodes (seeds seed, seed+1, ...)")
+    episodes: int = Field(
+        5, ge=1, le=100_000, description="evaluation episodes (seeds seed, seed+1, ...)"
+    )
     seed: int = Field(10_000, ge=0, le=MAX_SEED, description="first of the fixed evaluation seeds")
-    seeds: list[int] | None = Field(None, description="explicit evaluation seeds (replace seed/episodes)")
-    baselines: list[str] = Field(default_factory=lambda: list(HEURISTICS),
-                                 description="heuristics evaluated on the same seeds")
+    seeds: list[int] | None = Field(
+        None, description="explicit evaluation seeds (replace seed/episodes)"
+    )
+    baselines: list[str] = Field(
+        default_factory=lambda: list(HEURISTICS),
+        description="heuristics evaluated on the same seeds",
+    )
     oracle: OracleConfig = Field(default_factory=OracleConfig, description="the oracle's search")
-    cluster_3d: int | None = Field(None, ge=0, le=MAX_TERMINALS, description="cluster of the trajectory figure "
-                                                           "(default: the largest)")
+    cluster_3d: int | None = Field(
+        None,
+        ge=0,
+        le=MAX_TERMINALS,
+        description="cluster of the trajectory figure (default: the largest)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> EvalConfig:
         for name in self.baselines:
             if name not in HEURISTICS:
-                raise _field_error("baselines", f"unknown baseline {_shown(name)} (choose from {', '.join(HEURISTICS)})")
-        if self.seeds is not None and (not self.seeds or min(self.seeds) < 0 or max(self.seeds) > MAX_SEED
-                                       or len(self.seeds) > 100_000):
+                raise _field_error(
+                    "baselines",
+                    f"unknown baseline {_shown(name)} (choose from {', '.join(HEURISTICS)})",
+                )
+        if self.seeds is not None and (
+            not self.seeds
+            or min(self.seeds) < 0
+            or max(self.seeds) > MAX_SEED
+            or len(self.seeds) > 100_000
+        ):
             raise _field_error("seeds", f"needs 1 to 100000 seeds, each in 0..{MAX_SEED}")
         return self
 
@@ -348,7 +471,9 @@ class Scenario(_Section):
     """A whole scenario file."""
 
     name: str = "scenario"
-    seed: int = Field(0, ge=0, le=MAX_SEED, description="scenario seed: cluster streams are derived from it")
+    seed: int = Field(
+        0, ge=0, le=MAX_SEED, description="scenario seed: cluster streams are derived from it"
+    )
     physics: PhysicsConfig = Field(default_factory=PhysicsConfig)
     reward: RewardConfig = Field(default_factory=RewardConfig)
     layout: LayoutConfig = Field(default_factory=LayoutConfig)
@@ -363,25 +488,37 @@ class Scenario(_Section):
     def _check(self) -> Scenario:
         low_j = self.layout.battery_init_low_fraction * self.physics.battery_max_j
         if low_j < self.physics.battery_min_j:
-            raise ValueError(f"@layout.battery_init_low_fraction: {self.layout.battery_init_low_fraction} * "
-                             f"E_max = {low_j:g} J lies below physics.battery_min_j "
-                             f"({self.physics.battery_min_j:g} J)")
+            raise ValueError(
+                f"@layout.battery_init_low_fraction: {self.layout.battery_init_low_fraction} * "
+                f"E_max = {low_j:g} J lies below physics.battery_min_j "
+                f"({self.physics.battery_min_j:g} J)"
+            )
         n_terminals = self.layout.terminal_count
         if self.fleet.n_uavs > n_terminals:
             raise ValueError(f"@fleet.n_uavs: {self.fleet.n_uavs} UAVs for {n_terminals} terminals")
         # Bounds on the set-up's work, so that a partition or a layout never runs for hours.
         fleet, work = self.fleet, n_terminals * self.fleet.n_uavs
         if fleet.clustering == "kmeans" and work * fleet.kmeans_inits > MAX_KMEANS_WORK:
-            raise ValueError(f"@fleet.kmeans_inits: {fleet.kmeans_inits} inits of {fleet.n_uavs} clusters over "
-                             f"{n_terminals} terminals is more than {MAX_KMEANS_WORK:g} distance "
-                             "evaluations per iteration")
+            raise ValueError(
+                f"@fleet.kmeans_inits: {fleet.kmeans_inits} inits of {fleet.n_uavs} clusters over "
+                f"{n_terminals} terminals is more than {MAX_KMEANS_WORK:g} distance "
+                "evaluations per iteration"
+            )
         if fleet.clustering == "balanced" and work > MAX_BALANCED_EDGES:
-            raise ValueError(f"@fleet.n_uavs: a balanced partition of {n_terminals} terminals into "
-                             f"{fleet.n_uavs} clusters needs {work:g} flow edges (at most "
-                             f"{MAX_BALANCED_EDGES:g})")
-        if self.layout.kind == "blobs" and self.layout.min_spacing_m > 0 and n_terminals > MAX_SPACED_BLOBS:
-            raise ValueError(f"@layout.min_spacing_m: spaced blobs place each terminal against all the "
-                             f"others, so at most {MAX_SPACED_BLOBS} terminals (or min_spacing_m: 0)")
+            raise ValueError(
+                f"@fleet.n_uavs: a balanced partition of {n_terminals} terminals into "
+                f"{fleet.n_uavs} clusters needs {work:g} flow edges (at most "
+                f"{MAX_BALANCED_EDGES:g})"
+            )
+        if (
+            self.layout.kind == "blobs"
+            and self.layout.min_spacing_m > 0
+            and n_terminals > MAX_SPACED_BLOBS
+        ):
+            raise ValueError(
+                f"@layout.min_spacing_m: spaced blobs place each terminal against all the "
+                f"others, so at most {MAX_SPACED_BLOBS} terminals (or min_spacing_m: 0)"
+            )
         return self
 
 
@@ -398,7 +535,9 @@ def _preset_data(name: str, prefix: str = "") -> dict[str, Any]:
     if not isinstance(name, str):
         raise ScenarioError(f"{prefix}preset: must be a preset name, got {type(name).__name__}")
     if name not in PRESETS:
-        raise ScenarioError(f"{prefix}preset: unknown preset {_shown(name)} (choose from {', '.join(PRESETS)})")
+        raise ScenarioError(
+            f"{prefix}preset: unknown preset {_shown(name)} (choose from {', '.join(PRESETS)})"
+        )
     return copy.deepcopy(PRESETS[name])
 
 
@@ -436,7 +575,7 @@ def _format_error(err: ValidationError, source: str) -> str:
     loc = [_key_text(p) for p in first["loc"]]
     msg = str(first["msg"])
     if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+        msg = msg[len("Value error, ") :]
     if msg.startswith("@"):
         field, _, msg = msg[1:].partition(": ")
         loc.append(field)
@@ -453,7 +592,9 @@ def _format_error(err: ValidationError, source: str) -> str:
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     """Validate a mapping as a scenario; errors become one-line ``ScenarioError``s."""
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: the top level must be a mapping of sections, got {type(data).__name__}")
+        raise ScenarioError(
+            f"{source}: the top level must be a mapping of sections, got {type(data).__name__}"
+        )
     base: dict[str, Any] = {}
     data = copy.deepcopy(data)
     preset_name = data.pop("preset", None)
@@ -477,7 +618,8 @@ def _deep_merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
 
 
 def _number(text: str) -> int | float | None:
-    """``text`` as a number, or None. Checked before YAML, whose 1.1 rules read ``1e30`` as a string."""
+    """``text`` as a number, or None. Checked before YAML, whose 1.1 rules read ``1e30`` as a
+    string."""
     for cast in (int, float):
         try:
             return cast(text)
@@ -495,15 +637,20 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
     parts = key.strip().split(".")
     if len(parts) > MAX_DEPTH or not all(p.strip() for p in parts):
-        raise ScenarioError(f"--set {shown_key(key.strip())}: KEY.PATH needs 1 to {MAX_DEPTH} "
-                            "non-empty names joined by dots")
+        raise ScenarioError(
+            f"--set {shown_key(key.strip())}: KEY.PATH needs 1 to {MAX_DEPTH} "
+            "non-empty names joined by dots"
+        )
     value = _number(raw.strip())
     if value is None:
         try:
             value = load_text(raw) if raw.strip() else None
         except YamlInputError as err:
-            why = (f"value {raw[:40]!r} is not valid YAML" if str(err).startswith("not valid YAML")
-                   else f"the value is refused ({err})")
+            why = (
+                f"value {raw[:40]!r} is not valid YAML"
+                if str(err).startswith("not valid YAML")
+                else f"the value is refused ({err})"
+            )
             raise ScenarioError(f"--set {shown_key(key.strip())}: {why}") from None
     return [p.strip() for p in parts], value
 
@@ -534,11 +681,15 @@ def read_scenario_file(path: str | os.PathLike[str]) -> dict[str, Any]:
         data = load_text(read_regular_text(p))
     except YamlInputError as err:
         msg = str(err)
-        raise ScenarioError(f"{p}: {'no such scenario file' if msg == 'no such file' else msg}") from None
+        raise ScenarioError(
+            f"{p}: {'no such scenario file' if msg == 'no such file' else msg}"
+        ) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ScenarioError(f"{p}: the top level must be a mapping of sections, got {type(data).__name__}")
+        raise ScenarioError(
+            f"{p}: the top level must be a mapping of sections, got {type(data).__name__}"
+        )
     data.setdefault("name", p.stem)
     return data
 

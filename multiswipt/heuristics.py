@@ -2,7 +2,8 @@
 
 Every controller has a trained policy's ``act``::
 
-    act(obs (N, obs_dim), deterministic=True, episode_start=None) -> actions (N, 2) float32 in [-1, 1]
+    act(obs (N, obs_dim), deterministic=True, episode_start=None)
+        -> actions (N, 2) float32 in [-1, 1]
 
 in the env's action coding (``action.mode``: the paper's ``polar`` a0 -> speed
 v = (a0 + 1)/2 v_max, a1 -> heading theta = (a1 + 1) pi, or ``velocity``; ``multiswipt.actions``),
@@ -15,14 +16,15 @@ batteries, terminal positions, mask) at each call. ``obs`` only fixes the number
 privileged information a learned policy with the ``paper`` observation does not have; with the
 ``rich`` observation it sees the same things (its own cluster's positions and batteries).
 
-| name     | controller            | what it does                                                      |
-|----------|-----------------------|-------------------------------------------------------------------|
-| random   | :class:`RandomController` | uniform random actions (own generator, reproducible)          |
-| hover    | :class:`HoverController`  | fly to the cluster centre (members' mean) and hover there     |
-| greedy   | :class:`GreedyController` | fly to the lowest-battery terminal, hover while it charges    |
-| tour     | :class:`TourController`   | TSP tour of the cluster's terminals, dwelling at low batteries|
-| triage   | :class:`TriageController` | the neediest terminal that can pay, one with a task first     |
-| oracle   | :class:`OracleController` | beam search over the simulator, knowing the task arrivals     |
+| name   | controller                | what it does                                           |
+|--------|---------------------------|--------------------------------------------------------|
+| random | :class:`RandomController` | uniform random actions (own generator, reproducible)   |
+| hover  | :class:`HoverController`  | fly to the cluster centre (members' mean), hover there |
+| greedy | :class:`GreedyController` | fly to the lowest-battery terminal, hover as it charges|
+| tour   | :class:`TourController`   | TSP tour of the cluster, dwelling at low batteries     |
+| triage | :class:`TriageController` | the neediest terminal that can pay, one with a task    |
+|        |                           | first                                                  |
+| oracle | :class:`OracleController` | beam search over the simulator, knowing the arrivals   |
 
 ``triage`` reads only what the ``rich`` observation shows (positions, batteries, this slot's task
 flags) and the world's own affordability test. ``oracle`` is not a policy anyone could deploy: it
@@ -45,14 +47,20 @@ from multiswipt import planner
 from multiswipt.actions import ActionMode, action_from_motion, motion_from_action
 
 
-def move_towards(position_m: np.ndarray, target_m: np.ndarray, max_speed_mps: float, slot_s: float,
-                 speed_cap_mps: float | np.ndarray | None = None,
-                 mode: ActionMode = "polar") -> np.ndarray:
+def move_towards(
+    position_m: np.ndarray,
+    target_m: np.ndarray,
+    max_speed_mps: float,
+    slot_s: float,
+    speed_cap_mps: float | np.ndarray | None = None,
+    mode: ActionMode = "polar",
+) -> np.ndarray:
     """Actions (N, 2) that fly each UAV straight at its target without overshooting.
 
     speed v = min(cap, d / tau) (cap = ``speed_cap_mps``, default v_max), heading
     theta = atan2(dy, dx) in [0, 2 pi); returned in the coding ``mode`` (polar:
-    a0 = 2 v / v_max - 1, a1 = theta / pi - 1; float32, in [-1, 1]). A target closer than cap * tau is reached exactly in one slot (up to
+    a0 = 2 v / v_max - 1, a1 = theta / pi - 1; float32, in [-1, 1]). A target closer than
+    cap * tau is reached exactly in one slot (up to
     float32 rounding of the action, about 1e-6 m); a UAV on its target gets speed 0.
 
     Args:
@@ -112,11 +120,18 @@ class _Controller:
 
     def _towards(self, target_m: np.ndarray, speed_cap_mps: float | None = None) -> np.ndarray:
         w = self.world
-        return move_towards(w.position_m, target_m, w.physics.max_speed_mps, w.physics.slot_s,
-                            speed_cap_mps, self.core.action_mode)
+        return move_towards(
+            w.position_m,
+            target_m,
+            w.physics.max_speed_mps,
+            w.physics.slot_s,
+            speed_cap_mps,
+            self.core.action_mode,
+        )
 
-    def act(self, obs: np.ndarray, deterministic: bool = True,
-            episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act(
+        self, obs: np.ndarray, deterministic: bool = True, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         """(N, 2) float32 actions in [-1, 1] for the bound core's current state."""
         self._begin(obs, episode_start)
         return self._act()
@@ -159,8 +174,11 @@ class RandomController(_Controller):
         if mode == "polar":
             return a
         # The same motions under any coding: uniform speed and heading, re-coded.
-        return action_from_motion(*motion_from_action(a, "polar", self.world.physics.max_speed_mps),
-                                  mode, self.world.physics.max_speed_mps)
+        return action_from_motion(
+            *motion_from_action(a, "polar", self.world.physics.max_speed_mps),
+            mode,
+            self.world.physics.max_speed_mps,
+        )
 
 
 class HoverController(_Controller):
@@ -192,8 +210,13 @@ class GreedyController(_Controller):
 
     name = "greedy"
 
-    def __init__(self, core: Any, margin_fraction: float = 0.05, full_fraction: float = 0.999,
-                 speed_cap_mps: float | None = None) -> None:
+    def __init__(
+        self,
+        core: Any,
+        margin_fraction: float = 0.05,
+        full_fraction: float = 0.999,
+        speed_cap_mps: float | None = None,
+    ) -> None:
         self.margin_fraction = float(margin_fraction)
         self.full_fraction = float(full_fraction)
         self.speed_cap_mps = speed_cap_mps
@@ -216,7 +239,9 @@ class GreedyController(_Controller):
         has = self.target >= 0
         current = np.where(has, battery[rows, np.maximum(self.target, 0)], np.inf)
         full = current >= self.full_fraction * e_max
-        if_full = np.argmin(np.where(np.arange(w.width) == self.target[:, None], np.inf, battery), axis=1)
+        if_full = np.argmin(
+            np.where(np.arange(w.width) == self.target[:, None], np.inf, battery), axis=1
+        )
         undercut = battery[rows, lowest] < current - self.margin_fraction * e_max
         new = np.where(~has | undercut, lowest, np.where(full, if_full, self.target))
         # A full target whose cluster has no other real terminal stays the target.
@@ -240,8 +265,13 @@ class TourController(_Controller):
 
     name = "tour"
 
-    def __init__(self, core: Any, max_dwell_slots: int = 3, arrive_tol_m: float = 1e-3,
-                 speed_cap_mps: float | None = None) -> None:
+    def __init__(
+        self,
+        core: Any,
+        max_dwell_slots: int = 3,
+        arrive_tol_m: float = 1e-3,
+        speed_cap_mps: float | None = None,
+    ) -> None:
         self.max_dwell_slots = int(max_dwell_slots)
         self.arrive_tol_m = float(arrive_tol_m)
         self.speed_cap_mps = speed_cap_mps
@@ -259,7 +289,7 @@ class TourController(_Controller):
             cycle = members[_tsp_order(w.terminal_xy_m[n, members])]
             self.tours.append(cycle)
             self.lengths[n] = cycle.size
-            self.order[n, :cycle.size] = cycle
+            self.order[n, : cycle.size] = cycle
 
     def global_tours(self) -> list[np.ndarray]:
         """Each tour as global terminal indices (``world.index``)."""
@@ -290,7 +320,9 @@ class TourController(_Controller):
         stop = self.current_stop()
         d = np.hypot(*(w.terminal_xy_m[rows, stop] - w.position_m).T)
         at_stop = d <= self.arrive_tol_m
-        mean = np.sum(np.where(w.mask, w.battery_j, 0.0), axis=1) / np.maximum(w.mask.sum(axis=1), 1)
+        mean = np.sum(np.where(w.mask, w.battery_j, 0.0), axis=1) / np.maximum(
+            w.mask.sum(axis=1), 1
+        )
         low = w.battery_j[rows, stop] < mean
         self.dwell = np.where(at_stop, self.dwell + 1, 0)
         # Slot 1 at a stop is its arrival; it stays for up to max_dwell_slots more while low.
@@ -325,10 +357,12 @@ def triage_actions(world: Any, mode: ActionMode) -> np.ndarray:
     v_max (arriving exactly), or speed 0 with no target."""
     target = triage_targets(world)
     rows = np.arange(world.n_uavs)
-    goal = np.where((target >= 0)[:, None], world.terminal_xy_m[rows, np.maximum(target, 0)],
-                    world.position_m)
-    return move_towards(world.position_m, goal, world.physics.max_speed_mps, world.physics.slot_s,
-                        mode=mode)
+    goal = np.where(
+        (target >= 0)[:, None], world.terminal_xy_m[rows, np.maximum(target, 0)], world.position_m
+    )
+    return move_towards(
+        world.position_m, goal, world.physics.max_speed_mps, world.physics.slot_s, mode=mode
+    )
 
 
 class TriageController(_Controller):
@@ -361,14 +395,23 @@ class OracleController(_Controller):
     name = "oracle"
     label = "oracle (knows arrivals)"
 
-    def __init__(self, core: Any, beam_width: int | None = None, hover: bool | None = None,
-                 speeds: list[float | str] | None = None) -> None:
+    def __init__(
+        self,
+        core: Any,
+        beam_width: int | None = None,
+        hover: bool | None = None,
+        speeds: list[float | str] | None = None,
+    ) -> None:
         cfg = getattr(getattr(getattr(core, "scenario", None), "eval", None), "oracle", None)
-        self.beam_width = int(beam_width if beam_width is not None
-                              else getattr(cfg, "beam_width", planner.DEFAULT_BEAM_WIDTH))
+        self.beam_width = int(
+            beam_width
+            if beam_width is not None
+            else getattr(cfg, "beam_width", planner.DEFAULT_BEAM_WIDTH)
+        )
         self.hover = bool(hover if hover is not None else getattr(cfg, "hover", True))
-        self.speed_names = list(speeds if speeds is not None
-                                else getattr(cfg, "speeds", planner.DEFAULT_SPEEDS))
+        self.speed_names = list(
+            speeds if speeds is not None else getattr(cfg, "speeds", planner.DEFAULT_SPEEDS)
+        )
         if self.beam_width < 1:
             raise ValueError(f"eval.oracle.beam_width: {self.beam_width} is below 1")
         self.plan_seconds: list[float] = []
@@ -376,8 +419,11 @@ class OracleController(_Controller):
         super().__init__(core)
 
     def _build(self) -> None:
-        self.moves = planner.MoveSet(rule=True, hover=self.hover,
-                                     speeds_mps=planner.speeds_of(self.world.physics, self.speed_names))
+        self.moves = planner.MoveSet(
+            rule=True,
+            hover=self.hover,
+            speeds_mps=planner.speeds_of(self.world.physics, self.speed_names),
+        )
         self._plan: np.ndarray | None = None
 
     def reset(self, rows: np.ndarray | None = None) -> None:
@@ -390,8 +436,9 @@ class OracleController(_Controller):
     def _make_plan(self) -> None:
         w = self.world
         t0 = time.perf_counter()
-        actions, _ = planner.plan_episode(w, self._rule, self.core.slot_reward, self.core.action_mode,
-                                          self.beam_width, self.moves)
+        actions, _ = planner.plan_episode(
+            w, self._rule, self.core.slot_reward, self.core.action_mode, self.beam_width, self.moves
+        )
         self.plan_seconds.append(time.perf_counter() - t0)
         self.plan_uavs = self.n_uavs
         # The states the plan passes through, to notice a world that left it.
@@ -433,8 +480,9 @@ def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
     dist = np.hypot(diff[..., 0], diff[..., 1])
     iu, ju = np.triu_indices(n, 1)
     g.add_weighted_edges_from(zip(iu.tolist(), ju.tolist(), dist[iu, ju].tolist()))
-    path = nx_approx.traveling_salesman_problem(g, weight="weight", cycle=True,
-                                                method=nx_approx.christofides)
+    path = nx_approx.traveling_salesman_problem(
+        g, weight="weight", cycle=True, method=nx_approx.christofides
+    )
     # The cycle repeats its first node at the end; keep first visits only.
     seen: dict[int, None] = dict.fromkeys(int(v) for v in path)
     return np.asarray(list(seen), dtype=np.int64)
@@ -442,8 +490,16 @@ def _tsp_order(xy_m: np.ndarray) -> np.ndarray:
 
 #: Every heuristic, by its ``name`` (what ``agent.algorithm`` and ``eval.baselines`` accept).
 HEURISTICS: dict[str, type[_Controller]] = {
-    c.name: c for c in (RandomController, HoverController, GreedyController, TourController,
-                        TriageController, OracleController)}
+    c.name: c
+    for c in (
+        RandomController,
+        HoverController,
+        GreedyController,
+        TourController,
+        TriageController,
+        OracleController,
+    )
+}
 HEURISTIC_NAMES: tuple[str, ...] = tuple(HEURISTICS)
 #: How tables name each heuristic (the privileged one says so).
 HEURISTIC_LABELS: dict[str, str] = {n: getattr(c, "label", n) for n, c in HEURISTICS.items()}
@@ -452,8 +508,10 @@ HEURISTIC_LABELS: dict[str, str] = {n: getattr(c, "label", n) for n, c in HEURIS
 def make_heuristic(name: str, core: Any, seed: int = 0, **kwargs: Any) -> _Controller:
     """The heuristic called ``name`` bound to ``core`` (``seed`` is used by ``random`` only)."""
     if name not in HEURISTICS:
-        raise ValueError(f"agent.algorithm: unknown heuristic {name!r} "
-                         f"(choose from {', '.join(HEURISTIC_NAMES)})")
+        raise ValueError(
+            f"agent.algorithm: unknown heuristic {name!r} "
+            f"(choose from {', '.join(HEURISTIC_NAMES)})"
+        )
     cls = HEURISTICS[name]
     if cls is RandomController:
         return cls(core, seed=seed, **kwargs)

@@ -40,9 +40,17 @@ def max_service_distance_m(p: PhysicsConfig) -> float | None:
 
 
 def _propulsion_w(p: PhysicsConfig, speed_mps: Any) -> np.ndarray:
-    return ph.propulsion_power_w(speed_mps, p.blade_power_w, p.induced_power_w, p.tip_speed_mps,
-                                 p.hover_induced_velocity_mps, p.fuselage_drag_ratio, p.air_density_kg_m3,
-                                 p.rotor_solidity, p.rotor_disc_area_m2)
+    return ph.propulsion_power_w(
+        speed_mps,
+        p.blade_power_w,
+        p.induced_power_w,
+        p.tip_speed_mps,
+        p.hover_induced_velocity_mps,
+        p.fuselage_drag_ratio,
+        p.air_density_kg_m3,
+        p.rotor_solidity,
+        p.rotor_disc_area_m2,
+    )
 
 
 def best_speed_mps(p: PhysicsConfig) -> float:
@@ -65,9 +73,14 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
     radius = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
     distances = np.array([f * radius for f in LINK_FRACTIONS])
     link = links.link_chain(p, distances)
-    rows = [{"distance_m": float(d), "fraction_of_radius": float(f),
-             **{k: float(link[k][i]) for k in _BUDGET_FIGURES}}
-            for i, (d, f) in enumerate(zip(distances, LINK_FRACTIONS, strict=True))]
+    rows = [
+        {
+            "distance_m": float(d),
+            "fraction_of_radius": float(f),
+            **{k: float(link[k][i]) for k in _BUDGET_FIGURES},
+        }
+        for i, (d, f) in enumerate(zip(distances, LINK_FRACTIONS, strict=True))
+    ]
 
     hover_w = float(_propulsion_w(p, 0.0))
     v_best = best_speed_mps(p)
@@ -77,19 +90,27 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
     harvest0 = float(centre["harvest_w"])
     offload_s, info_s = float(centre["offload_s"]), float(centre["info_s"])
     # Best harvest in one slot: an empty battery right under the UAV, charging for tau - tau_up.
-    harvest_s = float(ph.harvest_time_s(p.battery_min_j, p.battery_max_j, harvest0, p.slot_s, offload_s))
+    harvest_s = float(
+        ph.harvest_time_s(p.battery_min_j, p.battery_max_j, harvest0, p.slot_s, offload_s)
+    )
     best_harvest_j = harvest0 * harvest_s
-    local_j = ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz, p.capacitance,
-                                  p.cpu_exponent)
+    local_j = ph.compute_energy_j(
+        p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz, p.capacitance, p.cpu_exponent
+    )
     drain_j = p.daily_drain_w * p.slot_s
     per_slot = {
-        "uav_compute_j": ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance,
-                                             p.cpu_exponent),
+        "uav_compute_j": ph.compute_energy_j(
+            p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance, p.cpu_exponent
+        ),
         "local_compute_j": local_j,
         "offload_centre_j": float(centre["offload_j"]),
         "offload_centre_s": offload_s,
-        "uav_transmit_full_slot_j": float(ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, p.slot_s, True)),
-        "uav_transmit_id_only_j": float(ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, 0.0, True)),
+        "uav_transmit_full_slot_j": float(
+            ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, p.slot_s, True)
+        ),
+        "uav_transmit_id_only_j": float(
+            ph.uav_transmit_energy_j(p.uav_transmit_power_w, info_s, 0.0, True)
+        ),
         "info_centre_s": info_s,
         "daily_drain_j": drain_j,
         "best_harvest_j": best_harvest_j,
@@ -100,11 +121,15 @@ def physics_figures(p: PhysicsConfig) -> dict[str, Any]:
         "expected_harvest_parked_j": p.task_probability * best_harvest_j,
     }
     per_term = per_slot["terminal_drain_expected_j"]
-    per_slot["break_even_terminals"] = (per_slot["expected_harvest_parked_j"] / per_term) if per_term > 0 else None
+    per_slot["break_even_terminals"] = (
+        (per_slot["expected_harvest_parked_j"] / per_term) if per_term > 0 else None
+    )
     return {
         "beam_radius_m": radius,
         "noise_w": links.noise_w(p),
-        "antenna_gain": float(ph.antenna_gain(0.0, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)),
+        "antenna_gain": float(
+            ph.antenna_gain(0.0, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
+        ),
         "min_rate_bps": p.min_rate_bps,
         "max_service_distance_m": max_service_distance_m(p),
         "link": rows,
@@ -147,15 +172,17 @@ def partition_figures(network: Network) -> dict[str, Any]:
     clusters = []
     for k in range(part.n_clusters):
         x0, y0, x1, y1 = (float(v) for v in part.regions_m[k])
-        clusters.append({
-            "cluster": k,
-            "size": int(sizes[k]),
-            "centre_m": [float(v) for v in part.centres_m[k]],
-            "region_m": [x0, y0, x1, y1],
-            "region_size_m": [x1 - x0, y1 - y0],
-            "start_m": [float(v) for v in part.starts_m[k]],
-            "degree": int(g.degree(k)) if k in g else 0,
-        })
+        clusters.append(
+            {
+                "cluster": k,
+                "size": int(sizes[k]),
+                "centre_m": [float(v) for v in part.centres_m[k]],
+                "region_m": [x0, y0, x1, y1],
+                "region_size_m": [x1 - x0, y1 - y0],
+                "start_m": [float(v) for v in part.starts_m[k]],
+                "degree": int(g.degree(k)) if k in g else 0,
+            }
+        )
     return {
         "n_clusters": int(part.n_clusters),
         "n_terminals": int(sizes.sum()),
@@ -184,20 +211,28 @@ def _f(x: float | None, digits: int = 3) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
 
-def inspect_report(scenario: Scenario, network: Network | None = None,
-                   figures: dict[str, Any] | None = None) -> list[Any]:
+def inspect_report(
+    scenario: Scenario, network: Network | None = None, figures: dict[str, Any] | None = None
+) -> list[Any]:
     """The report as ``rich`` renderables (tables), in print order."""
     fig = figures if figures is not None else inspect_figures(scenario, network)
     phys, part = fig["physics"], fig["partition"]
     p = scenario.physics
 
-    link = Table(title=f"Link budget (H = {p.altitude_m:g} m, beta = {np.degrees(p.beamwidth_rad):.1f} deg)")
+    link = Table(
+        title=f"Link budget (H = {p.altitude_m:g} m, beta = {np.degrees(p.beamwidth_rad):.1f} deg)"
+    )
     for col in ("d (m)", "d / r", "loss (dB)", "R_down (Mbit/s)", "R_up (Mbit/s)", "harvest (uW)"):
         link.add_column(col, justify="right")
     for row in phys["link"]:
-        link.add_row(f"{row['distance_m']:.3f}", f"{row['fraction_of_radius']:g}",
-                     _f(row["path_loss_db"]), _f(row["downlink_bps"] / 1e6, 2), _f(row["uplink_bps"] / 1e6, 2),
-                     _f(row["harvest_w"] * 1e6, 2))
+        link.add_row(
+            f"{row['distance_m']:.3f}",
+            f"{row['fraction_of_radius']:g}",
+            _f(row["path_loss_db"]),
+            _f(row["downlink_bps"] / 1e6, 2),
+            _f(row["uplink_bps"] / 1e6, 2),
+            _f(row["harvest_w"] * 1e6, 2),
+        )
     radio = Table(title="Radio", show_header=False)
     radio.add_column("figure")
     radio.add_column("value", justify="right")
@@ -205,16 +240,20 @@ def inspect_report(scenario: Scenario, network: Network | None = None,
     radio.add_row("beam radius r = H tan(beta)", f"{phys['beam_radius_m']:.4f} m")
     radio.add_row("noise power sigma^2", f"{phys['noise_w']:.4g} W")
     radio.add_row("antenna gain in the beam", f"{phys['antenna_gain']:.3f}")
-    radio.add_row(f"largest distance meeting R_min = {p.min_rate_bps / 1e6:g} Mbit/s (both links)",
-                  "none" if reach is None else f"{reach:.4f} m")
+    radio.add_row(
+        f"largest distance meeting R_min = {p.min_rate_bps / 1e6:g} Mbit/s (both links)",
+        "none" if reach is None else f"{reach:.4f} m",
+    )
 
     prop = phys["propulsion"]
     motion = Table(title="Propulsion", show_header=False)
     motion.add_column("figure")
     motion.add_column("value", justify="right")
     motion.add_row("hover P(0)", f"{prop['hover_w']:.2f} W  ({prop['hover_slot_j']:.2f} J/slot)")
-    motion.add_row(f"best speed {prop['best_speed_mps']:.2f} m/s",
-                   f"{prop['best_w']:.2f} W  ({prop['best_slot_j']:.2f} J/slot)")
+    motion.add_row(
+        f"best speed {prop['best_speed_mps']:.2f} m/s",
+        f"{prop['best_w']:.2f} W  ({prop['best_slot_j']:.2f} J/slot)",
+    )
     motion.add_row(f"v_max {prop['max_speed_mps']:g} m/s", f"{prop['max_speed_w']:.2f} W")
 
     per = phys["per_slot"]
@@ -237,28 +276,52 @@ def inspect_report(scenario: Scenario, network: Network | None = None,
     energy.add_row("terminals a parked UAV can sustain", "-" if be is None else f"{be:.2f}")
 
     balance = Table(title="Cluster balance per slot (uJ)")
-    for col in ("terminals", "daily drain", "expected drain", "best harvest", "best margin", "parked margin"):
+    for col in (
+        "terminals",
+        "daily drain",
+        "expected drain",
+        "best harvest",
+        "best margin",
+        "parked margin",
+    ):
         balance.add_column(col, justify="right")
     for b in phys["balance"]:
-        balance.add_row(str(b["n_terminals"]), _f(b["daily_drain_j"] * 1e6, 1), _f(b["drain_expected_j"] * 1e6, 1),
-                        _f(b["best_harvest_j"] * 1e6, 1), _f(b["best_margin_j"] * 1e6, 1),
-                        _f(b["parked_margin_j"] * 1e6, 1))
+        balance.add_row(
+            str(b["n_terminals"]),
+            _f(b["daily_drain_j"] * 1e6, 1),
+            _f(b["drain_expected_j"] * 1e6, 1),
+            _f(b["best_harvest_j"] * 1e6, 1),
+            _f(b["best_margin_j"] * 1e6, 1),
+            _f(b["parked_margin_j"] * 1e6, 1),
+        )
 
-    clusters = Table(title=(f"Partition: {part['n_clusters']} clusters over {part['n_terminals']} terminals; "
-                            f"size min/mean/max {part['size_min']}/{part['size_mean']:.1f}/{part['size_max']}; "
-                            f"{part['n_edges']} graph edges"))
+    clusters = Table(
+        title=(
+            f"Partition: {part['n_clusters']} clusters over {part['n_terminals']} terminals; "
+            f"size min/mean/max {part['size_min']}/{part['size_mean']:.1f}/{part['size_max']}; "
+            f"{part['n_edges']} graph edges"
+        )
+    )
     for col in ("cluster", "size", "centre (m)", "region w x h (m)", "start (m)", "degree"):
         clusters.add_column(col, justify="right")
     for c in part["clusters"]:
         cx, cy = c["centre_m"]
         w, h = c["region_size_m"]
         sx, sy = c["start_m"]
-        clusters.add_row(str(c["cluster"]), str(c["size"]), f"({cx:.1f}, {cy:.1f})", f"{w:.1f} x {h:.1f}",
-                         f"({sx:.1f}, {sy:.1f})", str(c["degree"]))
+        clusters.add_row(
+            str(c["cluster"]),
+            str(c["size"]),
+            f"({cx:.1f}, {cy:.1f})",
+            f"{w:.1f} x {h:.1f}",
+            f"({sx:.1f}, {sy:.1f})",
+            str(c["degree"]),
+        )
     return [link, radio, motion, energy, balance, clusters]
 
 
-def print_inspect(scenario: Scenario, console: Console | None = None, network: Network | None = None) -> None:
+def print_inspect(
+    scenario: Scenario, console: Console | None = None, network: Network | None = None
+) -> None:
     """Print the inspect report to ``console`` (a new stdout console by default)."""
     out = console if console is not None else Console()
     out.print(f"[bold]{scenario.name}[/bold]")

@@ -17,11 +17,19 @@ from multiswipt import physics as ph
 from multiswipt.config import PhysicsConfig
 
 #: The link figures that depend on distance alone, in ``LinkTable`` column order.
-LINK_FIELDS: tuple[str, ...] = ("downlink_bps", "uplink_bps", "offload_s", "offload_j", "info_s",
-                                "harvest_w")
+LINK_FIELDS: tuple[str, ...] = (
+    "downlink_bps",
+    "uplink_bps",
+    "offload_s",
+    "offload_j",
+    "info_s",
+    "harvest_w",
+)
 # Column constants, one per field in order (plain ints, which the compiled kernel freezes as
 # constants; tests/test_world.py checks them against LINK_FIELDS).
-L_DOWNLINK_BPS, L_UPLINK_BPS, L_OFFLOAD_S, L_OFFLOAD_J, L_INFO_S, L_HARVEST_W = range(len(LINK_FIELDS))
+L_DOWNLINK_BPS, L_UPLINK_BPS, L_OFFLOAD_S, L_OFFLOAD_J, L_INFO_S, L_HARVEST_W = range(
+    len(LINK_FIELDS)
+)
 
 #: Bisection steps of the service radius (a relative width of 1e-12 ends it sooner).
 _BISECT_STEPS = 200
@@ -34,16 +42,20 @@ def noise_w(p: PhysicsConfig) -> float:
 
 def _gains(p: PhysicsConfig, dist_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Path loss (dB), channel gain h_i and antenna gain G_i at horizontal distances."""
-    loss_db = ph.path_loss_db(dist_m, p.altitude_m, p.carrier_hz, p.los_a, p.los_b,
-                              p.eta_los_db, p.eta_nlos_db)
+    loss_db = ph.path_loss_db(
+        dist_m, p.altitude_m, p.carrier_hz, p.los_a, p.los_b, p.eta_los_db, p.eta_nlos_db
+    )
     gain = ph.channel_gain(loss_db)
     antenna = ph.antenna_gain(dist_m, p.altitude_m, p.beamwidth_rad, p.antenna_gain_constant)
     return loss_db, gain, antenna
 
 
-def _rates_bps(p: PhysicsConfig, gain: np.ndarray, antenna: np.ndarray,
-               noise: float) -> tuple[np.ndarray, np.ndarray]:
-    down = ph.downlink_rate_bps(gain, antenna, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz)
+def _rates_bps(
+    p: PhysicsConfig, gain: np.ndarray, antenna: np.ndarray, noise: float
+) -> tuple[np.ndarray, np.ndarray]:
+    down = ph.downlink_rate_bps(
+        gain, antenna, p.uav_transmit_power_w, p.power_split, noise, p.bandwidth_hz
+    )
     up = ph.uplink_rate_bps(gain, antenna, p.terminal_transmit_power_w, noise, p.bandwidth_hz)
     return down, up
 
@@ -58,12 +70,21 @@ def link_chain(p: PhysicsConfig, dist_m: np.ndarray | float) -> dict[str, np.nda
     offload_s = ph.offload_time_s(p.task_bits, p.uplink_overhead_bits, up)
     harvest_w = ph.harvest_power_w(
         ph.harvested_input_power_w(gain, antenna, p.uav_transmit_power_w, p.power_split),
-        p.harvest_max_w, p.harvest_a, p.harvest_b_w)
-    return {"path_loss_db": loss_db, "channel_gain": gain, "antenna_gain": antenna,
-            "downlink_bps": down, "uplink_bps": up, "offload_s": offload_s,
-            "offload_j": ph.offload_energy_j(p.terminal_transmit_power_w, offload_s),
-            "info_s": ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down),
-            "harvest_w": harvest_w}
+        p.harvest_max_w,
+        p.harvest_a,
+        p.harvest_b_w,
+    )
+    return {
+        "path_loss_db": loss_db,
+        "channel_gain": gain,
+        "antenna_gain": antenna,
+        "downlink_bps": down,
+        "uplink_bps": up,
+        "offload_s": offload_s,
+        "offload_j": ph.offload_energy_j(p.terminal_transmit_power_w, offload_s),
+        "info_s": ph.info_decoding_time_s(p.downlink_bits, p.downlink_overhead_bits, down),
+        "harvest_w": harvest_w,
+    }
 
 
 def link_figures(p: PhysicsConfig, dist_m: np.ndarray) -> np.ndarray:
@@ -121,8 +142,9 @@ class LinkTable:
         intervals: grid intervals.
     """
 
-    def __init__(self, exact: Callable[[np.ndarray], np.ndarray], radius_m: float,
-                 intervals: int = 8192) -> None:
+    def __init__(
+        self, exact: Callable[[np.ndarray], np.ndarray], radius_m: float, intervals: int = 8192
+    ) -> None:
         self.radius_m = radius_m
         self.intervals = intervals
         self.grid_m = np.linspace(0.0, radius_m, intervals + 1)

@@ -13,7 +13,13 @@ from multiswipt.outcome import ROW, SlotOutcome
 from multiswipt.reward import T_TOTAL, TERMS, RewardTerms
 
 #: Energy parts of E_total, as SlotOutcome field names.
-ENERGY_PARTS = ("move_j", "uav_transmit_j", "uav_compute_j", "terminal_compute_j", "terminal_transmit_j")
+ENERGY_PARTS = (
+    "move_j",
+    "uav_transmit_j",
+    "uav_compute_j",
+    "terminal_compute_j",
+    "terminal_transmit_j",
+)
 
 #: Per-cluster figures an episode reports, in a stable order. ``mean_*`` / ``jain*`` are time
 #: means over the episode's slots, ``final_*`` the value after the last slot. ``jain_above_min``
@@ -21,20 +27,46 @@ ENERGY_PARTS = ("move_j", "uav_transmit_j", "uav_compute_j", "terminal_compute_j
 #: ``alive_share`` the share of terminals that can still pay for an offload at the end;
 #: ``energy_total_no_tx_j`` is E_total without the UAV's transmit energy.
 FIGURES = (
-    "return", *(f"reward_{t}" for t in TERMS),
-    "mean_energy_uj", "final_energy_uj", "jain", "final_jain",
-    "jain_above_min", "final_jain_above_min", "alive_share",
-    "energy_total_j", "energy_total_no_tx_j", *(f"energy_{p}" for p in ENERGY_PARTS),
-    "tasks_offloaded", "tasks_local", "tasks_dropped",
-    "served_slots", "out_of_bound_slots", "timing_violations", "slots",
+    "return",
+    *(f"reward_{t}" for t in TERMS),
+    "mean_energy_uj",
+    "final_energy_uj",
+    "jain",
+    "final_jain",
+    "jain_above_min",
+    "final_jain_above_min",
+    "alive_share",
+    "energy_total_j",
+    "energy_total_no_tx_j",
+    *(f"energy_{p}" for p in ENERGY_PARTS),
+    "tasks_offloaded",
+    "tasks_local",
+    "tasks_dropped",
+    "served_slots",
+    "out_of_bound_slots",
+    "timing_violations",
+    "slots",
 )
 #: Fleet figures that are not sums over clusters (recomputed over all terminals at once).
-_POOLED = ("mean_energy_uj", "final_energy_uj", "jain", "final_jain", "jain_above_min",
-           "final_jain_above_min", "alive_share", "slots")
+_POOLED = (
+    "mean_energy_uj",
+    "final_energy_uj",
+    "jain",
+    "final_jain",
+    "jain_above_min",
+    "final_jain_above_min",
+    "alive_share",
+    "slots",
+)
 _SUMMED = {
-    "energy_total_j": "total_j", **{f"energy_{p}": p for p in ENERGY_PARTS},
-    "tasks_offloaded": "tasks_offloaded", "tasks_local": "tasks_local", "tasks_dropped": "tasks_dropped",
-    "served_slots": "served", "out_of_bound_slots": "out_of_bound", "timing_violations": "timing_violation",
+    "energy_total_j": "total_j",
+    **{f"energy_{p}": p for p in ENERGY_PARTS},
+    "tasks_offloaded": "tasks_offloaded",
+    "tasks_local": "tasks_local",
+    "tasks_dropped": "tasks_dropped",
+    "served_slots": "served",
+    "out_of_bound_slots": "out_of_bound",
+    "timing_violations": "timing_violation",
 }
 
 
@@ -69,9 +101,9 @@ class EpisodeMetrics:
         out = {k: np.zeros(self.n) for k in FIGURES}
         if not self._tables:
             return out
-        tables = np.sum(self._tables, axis=0)          # (K, N) sums over slots
-        rewards = np.sum(self._rewards, axis=0)        # (len(TERMS) + 1, N)
-        batteries = np.stack(self._batteries)          # (T, N, M)
+        tables = np.sum(self._tables, axis=0)  # (K, N) sums over slots
+        rewards = np.sum(self._rewards, axis=0)  # (len(TERMS) + 1, N)
+        batteries = np.stack(self._batteries)  # (T, N, M)
         mask = self._mask
         for i, t in enumerate(TERMS):
             out[f"reward_{t}"] = rewards[i]
@@ -98,7 +130,8 @@ class EpisodeMetrics:
         out["alive_share"] = ph.mean_energy(batteries[-1] > self.alive_j, mask[-1])
 
     def fleet(self) -> dict[str, float]:
-        """Fleet-wide figures: sums over clusters; energy and fairness over all terminals at once."""
+        """Fleet-wide figures: sums over clusters; energy and fairness over all terminals at
+        once."""
         per = self.clusters()
         out = {k: float(v.sum()) for k, v in per.items() if k not in _POOLED}
         out["slots"] = float(self.slots)

@@ -57,8 +57,14 @@ def _layout(scenario: Scenario) -> Layout:
         pos = poisson_disk_m(cfg.area_m, cfg.min_spacing_m, rng, n_points=cfg.n_terminals)
         return Layout("poisson", pos, cfg.area_m)
     if cfg.kind == "blobs":
-        return gaussian_blobs_layout(cfg.area_m, cfg.blob_counts, cfg.blob_std_m, cfg.n_background, rng,
-                                     min_spacing_m=cfg.min_spacing_m)
+        return gaussian_blobs_layout(
+            cfg.area_m,
+            cfg.blob_counts,
+            cfg.blob_std_m,
+            cfg.n_background,
+            rng,
+            min_spacing_m=cfg.min_spacing_m,
+        )
     return explicit_layout(np.asarray(cfg.coords_m, dtype=float), cfg.area_m)
 
 
@@ -66,29 +72,48 @@ def build_network(scenario: Scenario) -> Network:
     """Layout, batteries (from the layout seed) and the k-means partition of a scenario."""
     layout = build_layout(scenario)
     # Batteries come from their own generator, so they do not shift when the layout code changes.
-    batteries = initial_batteries_j(layout.n_terminals, scenario.physics.battery_max_j,
-                                    np.random.default_rng([scenario.layout.seed, 1]),
-                                    scenario.layout.battery_init_low_fraction,
-                                    scenario.layout.battery_init_high_fraction)
+    batteries = initial_batteries_j(
+        layout.n_terminals,
+        scenario.physics.battery_max_j,
+        np.random.default_rng([scenario.layout.seed, 1]),
+        scenario.layout.battery_init_low_fraction,
+        scenario.layout.battery_init_high_fraction,
+    )
     fleet = scenario.fleet
     try:
         partition = partition_terminals(
-            layout.positions_m, fleet.n_uavs, layout.area_m, method=fleet.clustering,
-            margin_m=fleet.region_margin_m, min_half_width_m=scenario.physics.beam_radius_m,
-            start=fleet.start, depot_m=fleet.depot_m, seed=scenario.seed, n_init=fleet.kmeans_inits)
+            layout.positions_m,
+            fleet.n_uavs,
+            layout.area_m,
+            method=fleet.clustering,
+            margin_m=fleet.region_margin_m,
+            min_half_width_m=scenario.physics.beam_radius_m,
+            start=fleet.start,
+            depot_m=fleet.depot_m,
+            seed=scenario.seed,
+            n_init=fleet.kmeans_inits,
+        )
     except ValueError as err:
-        raise ScenarioError(f"fleet.n_uavs: cannot split {layout.n_terminals} terminals into "
-                            f"{fleet.n_uavs} clusters ({err})") from None
+        raise ScenarioError(
+            f"fleet.n_uavs: cannot split {layout.n_terminals} terminals into "
+            f"{fleet.n_uavs} clusters ({err})"
+        ) from None
     largest = int(partition.sizes().max())
     pad = scenario.observation.max_terminals
     if pad is not None and pad < largest:
-        raise ScenarioError(f"observation.max_terminals: {pad} is smaller than the largest cluster "
-                            f"({largest} terminals)")
+        raise ScenarioError(
+            f"observation.max_terminals: {pad} is smaller than the largest cluster "
+            f"({largest} terminals)"
+        )
     return Network(layout, partition, batteries)
 
 
-def build_world(scenario: Scenario, network: Network, clusters: np.ndarray | None = None,
-                pad_to: int | None = None) -> World:
+def build_world(
+    scenario: Scenario,
+    network: Network,
+    clusters: np.ndarray | None = None,
+    pad_to: int | None = None,
+) -> World:
     """A world over all clusters of ``network``, or only over ``clusters`` (global ids, in order).
 
     A cluster keeps its global id, hence its random stream, when simulated alone.
@@ -110,6 +135,8 @@ def build_world(scenario: Scenario, network: Network, clusters: np.ndarray | Non
         cluster_ids=ids,
         pad_to=width,
         battery_resample=scenario.layout.battery_resample,
-        battery_fractions=(scenario.layout.battery_init_low_fraction,
-                           scenario.layout.battery_init_high_fraction),
+        battery_fractions=(
+            scenario.layout.battery_init_low_fraction,
+            scenario.layout.battery_init_high_fraction,
+        ),
     )

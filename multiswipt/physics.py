@@ -40,8 +40,9 @@ def elevation_deg(horizontal_m: ArrayLike, altitude_m: ArrayLike) -> np.ndarray:
 
     ``arctan2`` keeps d_i = 0 finite.
     """
-    return np.degrees(np.arctan2(np.asarray(altitude_m, dtype=float),
-                                 np.asarray(horizontal_m, dtype=float)))
+    return np.degrees(
+        np.arctan2(np.asarray(altitude_m, dtype=float), np.asarray(horizontal_m, dtype=float))
+    )
 
 
 def los_probability(elevation_deg_: ArrayLike, a1: float, b1: float) -> np.ndarray:
@@ -59,7 +60,8 @@ def path_loss_db(
     eta_los_db: float,
     eta_nlos_db: float,
 ) -> np.ndarray:
-    """Mean path loss L_i = 20 log10(4 pi f_c r_i / c) + P_LoS eta_LoS + (1 - P_LoS) eta_NLoS (eq. (2))."""
+    """Mean path loss L_i = 20 log10(4 pi f_c r_i / c) + P_LoS eta_LoS + (1 - P_LoS) eta_NLoS
+    (eq. (2))."""
     r = slant_distance_m(horizontal_m, altitude_m)
     p_los = los_probability(elevation_deg(horizontal_m, altitude_m), los_a, los_b)
     free_space = 20.0 * np.log10(4.0 * np.pi * carrier_hz * r / SPEED_OF_LIGHT_MPS)
@@ -76,9 +78,11 @@ def beam_radius_m(altitude_m: float, beamwidth_rad: float) -> float:
     return float(altitude_m * np.tan(beamwidth_rad))
 
 
-def antenna_gain(horizontal_m: ArrayLike, altitude_m: float, beamwidth_rad: float,
-                 gain_constant: float = 2.28) -> np.ndarray:
-    """Directional antenna gain G_i = 2.28 / beta^2 inside the beam (d_i <= H tan beta), else 0 (eq. (3)).
+def antenna_gain(
+    horizontal_m: ArrayLike, altitude_m: float, beamwidth_rad: float, gain_constant: float = 2.28
+) -> np.ndarray:
+    """Directional antenna gain G_i = 2.28 / beta^2 inside the beam (d_i <= H tan beta), else 0
+    (eq. (3)).
 
     The edge test allows a 1e-12 relative slack so a terminal exactly on the computed edge counts
     as inside despite rounding in tan().
@@ -88,15 +92,28 @@ def antenna_gain(horizontal_m: ArrayLike, altitude_m: float, beamwidth_rad: floa
     return np.where(d <= edge, gain_constant / beamwidth_rad**2, 0.0)
 
 
-def noise_power_w(bandwidth_hz: float, density_dbm_per_hz: float = NOISE_DENSITY_DBM_PER_HZ) -> float:
+def noise_power_w(
+    bandwidth_hz: float, density_dbm_per_hz: float = NOISE_DENSITY_DBM_PER_HZ
+) -> float:
     """Noise power sigma^2 = 10^((N0_dBm - 30) / 10) B (W)."""
     return float(10.0 ** ((density_dbm_per_hz - 30.0) / 10.0) * bandwidth_hz)
 
 
-def downlink_snr(gain: ArrayLike, antenna_gain_: ArrayLike, transmit_power_w: float,
-                 power_split: float, noise_w: float) -> np.ndarray:
+def downlink_snr(
+    gain: ArrayLike,
+    antenna_gain_: ArrayLike,
+    transmit_power_w: float,
+    power_split: float,
+    noise_w: float,
+) -> np.ndarray:
     """Information-decoding SNR gamma_i = (1 - eta) h_i P_tran G_i / sigma^2 (eq. (4))."""
-    return (1.0 - power_split) * np.asarray(gain) * transmit_power_w * np.asarray(antenna_gain_) / noise_w
+    return (
+        (1.0 - power_split)
+        * np.asarray(gain)
+        * transmit_power_w
+        * np.asarray(antenna_gain_)
+        / noise_w
+    )
 
 
 def shannon_rate_bps(snr: ArrayLike, bandwidth_hz: float) -> np.ndarray:
@@ -104,30 +121,47 @@ def shannon_rate_bps(snr: ArrayLike, bandwidth_hz: float) -> np.ndarray:
     return bandwidth_hz * np.log2(1.0 + np.asarray(snr, dtype=float))
 
 
-def downlink_rate_bps(gain: ArrayLike, antenna_gain_: ArrayLike, transmit_power_w: float,
-                      power_split: float, noise_w: float, bandwidth_hz: float) -> np.ndarray:
+def downlink_rate_bps(
+    gain: ArrayLike,
+    antenna_gain_: ArrayLike,
+    transmit_power_w: float,
+    power_split: float,
+    noise_w: float,
+    bandwidth_hz: float,
+) -> np.ndarray:
     """Downlink rate R_down = B log2(1 + gamma_i) (eq. (5)); 0 outside the beam."""
-    return shannon_rate_bps(downlink_snr(gain, antenna_gain_, transmit_power_w, power_split, noise_w),
-                            bandwidth_hz)
+    return shannon_rate_bps(
+        downlink_snr(gain, antenna_gain_, transmit_power_w, power_split, noise_w), bandwidth_hz
+    )
 
 
-def uplink_rate_bps(gain: ArrayLike, antenna_gain_: ArrayLike, terminal_power_w: float,
-                    noise_w: float, bandwidth_hz: float) -> np.ndarray:
-    """Uplink (offloading) rate R_up = B log2(1 + P_i h_i G_i / sigma^2) (eq. (6)); 0 outside the beam."""
+def uplink_rate_bps(
+    gain: ArrayLike,
+    antenna_gain_: ArrayLike,
+    terminal_power_w: float,
+    noise_w: float,
+    bandwidth_hz: float,
+) -> np.ndarray:
+    """Uplink (offloading) rate R_up = B log2(1 + P_i h_i G_i / sigma^2) (eq. (6)); 0 outside
+    the beam."""
     snr = terminal_power_w * np.asarray(gain) * np.asarray(antenna_gain_) / noise_w
     return shannon_rate_bps(snr, bandwidth_hz)
 
 
-def harvested_input_power_w(gain: ArrayLike, antenna_gain_: ArrayLike, transmit_power_w: float,
-                            power_split: float) -> np.ndarray:
+def harvested_input_power_w(
+    gain: ArrayLike, antenna_gain_: ArrayLike, transmit_power_w: float, power_split: float
+) -> np.ndarray:
     """RF power reaching the harvester, P_in = eta P_tran h_i G_i (the argument of F in eq. (8))."""
     return power_split * transmit_power_w * np.asarray(gain) * np.asarray(antenna_gain_)
 
 
-def harvest_power_w(input_power_w: ArrayLike, saturation_w: float, a2: float, b2: float) -> np.ndarray:
+def harvest_power_w(
+    input_power_w: ArrayLike, saturation_w: float, a2: float, b2: float
+) -> np.ndarray:
     """Logistic non-linear harvester F(P_in) (eq. (7)); the EH rate E_u->i of eq. (8).
 
-    F(P) = (P_max / (1 + exp(-a2 (P - b2))) - P_max Omega) / (1 - Omega), Omega = 1 / (1 + exp(a2 b2)),
+    F(P) = (P_max / (1 + exp(-a2 (P - b2))) - P_max Omega) / (1 - Omega),
+    Omega = 1 / (1 + exp(a2 b2)),
     so F(0) = 0 exactly and F saturates at P_max.
     """
     p = np.asarray(input_power_w, dtype=float)
@@ -148,8 +182,11 @@ def offload_time_s(task_bits: float, overhead_bits: float, uplink_bps: ArrayLike
     return transfer_time_s(task_bits + overhead_bits, uplink_bps)
 
 
-def info_decoding_time_s(downlink_bits: float, overhead_bits: float, downlink_bps: ArrayLike) -> np.ndarray:
-    """Information-decoding time t_id = (D_r + delta_down) / R_down (the third term of tau_S, after eq. (1))."""
+def info_decoding_time_s(
+    downlink_bits: float, overhead_bits: float, downlink_bps: ArrayLike
+) -> np.ndarray:
+    """Information-decoding time t_id = (D_r + delta_down) / R_down (the third term of tau_S,
+    after eq. (1))."""
     return transfer_time_s(downlink_bits + overhead_bits, downlink_bps)
 
 
@@ -158,9 +195,15 @@ def compute_time_s(task_bits: float, cycles_per_bit: float, cpu_hz: float) -> fl
     return float(cycles_per_bit * task_bits / cpu_hz)
 
 
-def harvest_time_s(battery_j: ArrayLike, battery_max_j: float, harvest_w: ArrayLike,
-                   slot_s: float, offload_s: ArrayLike) -> np.ndarray:
-    """Energy-harvesting time t_eh = min((E_max - E_i) / E_rate, tau - tau_up) (the second term of tau_S, after eq. (1)).
+def harvest_time_s(
+    battery_j: ArrayLike,
+    battery_max_j: float,
+    harvest_w: ArrayLike,
+    slot_s: float,
+    offload_s: ArrayLike,
+) -> np.ndarray:
+    """Energy-harvesting time t_eh = min((E_max - E_i) / E_rate, tau - tau_up) (the second term
+    of tau_S, after eq. (1)).
 
     A full battery gives 0; a harvest rate of 0 gives the formula's limit, the remaining slot time;
     neither divides by zero, and the remaining time is never negative.
@@ -173,7 +216,8 @@ def harvest_time_s(battery_j: ArrayLike, battery_max_j: float, harvest_w: ArrayL
 
 
 def swipt_time_s(compute_s: ArrayLike, harvest_s: ArrayLike, info_s: ArrayLike) -> np.ndarray:
-    """SWIPT phase tau_S = max(t_c, t_eh, t_id) (after eq. (1)); eq. (1) requires tau_up + tau_S <= tau."""
+    """SWIPT phase tau_S = max(t_c, t_eh, t_id) (after eq. (1)); eq. (1) requires
+    tau_up + tau_S <= tau."""
     return np.maximum(np.maximum(compute_s, harvest_s), info_s)
 
 
@@ -182,25 +226,36 @@ def cpu_power_w(cpu_hz: ArrayLike, capacitance: float, exponent: float) -> np.nd
     return capacitance * np.power(np.asarray(cpu_hz, dtype=float), exponent)
 
 
-def compute_energy_j(task_bits: float, cycles_per_bit: float, cpu_hz: float,
-                     capacitance: float, exponent: float) -> float:
-    """Energy to compute one task, k f^nu * C D / f (eqs. (9) and (11)): local (E_i_com) or on the UAV (E_u_com)."""
-    return float(cpu_power_w(cpu_hz, capacitance, exponent) * compute_time_s(task_bits, cycles_per_bit, cpu_hz))
+def compute_energy_j(
+    task_bits: float, cycles_per_bit: float, cpu_hz: float, capacitance: float, exponent: float
+) -> float:
+    """Energy to compute one task, k f^nu * C D / f (eqs. (9) and (11)): local (E_i_com) or on
+    the UAV (E_u_com)."""
+    return float(
+        cpu_power_w(cpu_hz, capacitance, exponent)
+        * compute_time_s(task_bits, cycles_per_bit, cpu_hz)
+    )
 
 
 def offload_energy_j(terminal_power_w: float, offload_s: ArrayLike) -> np.ndarray:
-    """Terminal transmit energy for offloading, E_i_tran = P_i tau_up (Sec. II-D2; its reserve constraint is eq. (14))."""
+    """Terminal transmit energy for offloading, E_i_tran = P_i tau_up (Sec. II-D2; its reserve
+    constraint is eq. (14))."""
     return terminal_power_w * np.asarray(offload_s, dtype=float)
 
 
-def serving_transmit_energy_j(transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike) -> np.ndarray:
-    """UAV transmit energy of a serving slot, P_tran max(t_id, t_eh) (Sec. II-D1, E_u-tran in eq. (12))."""
+def serving_transmit_energy_j(
+    transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike
+) -> np.ndarray:
+    """UAV transmit energy of a serving slot, P_tran max(t_id, t_eh) (Sec. II-D1, E_u-tran in
+    eq. (12))."""
     return transmit_power_w * np.maximum(info_s, harvest_s)
 
 
-def uav_transmit_energy_j(transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike,
-                          serving: ArrayLike) -> np.ndarray:
-    """UAV transmit energy E_u_tran: ``serving_transmit_energy_j`` where it serves a terminal, else 0."""
+def uav_transmit_energy_j(
+    transmit_power_w: float, info_s: ArrayLike, harvest_s: ArrayLike, serving: ArrayLike
+) -> np.ndarray:
+    """UAV transmit energy E_u_tran: ``serving_transmit_energy_j`` where it serves a terminal,
+    else 0."""
     return np.where(serving, serving_transmit_energy_j(transmit_power_w, info_s, harvest_s), 0.0)
 
 
@@ -227,26 +282,38 @@ def propulsion_power_w(
     # sqrt(1 + x^2) - x == 1 / (sqrt(1 + x^2) + x) with x = v^2 / (2 v0^2): no cancellation.
     x = v2 / (2.0 * hover_induced_velocity_mps**2)
     induced = induced_power_w * np.sqrt(1.0 / (np.sqrt(1.0 + x * x) + x))
-    parasite = 0.5 * fuselage_drag_ratio * air_density_kg_m3 * rotor_solidity * rotor_disc_area_m2 * v2 * v
+    parasite = (
+        0.5 * fuselage_drag_ratio * air_density_kg_m3 * rotor_solidity * rotor_disc_area_m2 * v2 * v
+    )
     return blade + induced + parasite
 
 
-def battery_update_j(battery_j: ArrayLike, drain_j: ArrayLike, compute_j: ArrayLike,
-                     transmit_j: ArrayLike, harvested_j: ArrayLike,
-                     battery_min_j: float, battery_max_j: float) -> np.ndarray:
-    """Terminal battery E_i(t+1) = clip(E_i - dE1 - E_i_com - E_i_tran + dE_charge, E_min, E_max) (eq. (15), with dE2 the harvested energy)."""
+def battery_update_j(
+    battery_j: ArrayLike,
+    drain_j: ArrayLike,
+    compute_j: ArrayLike,
+    transmit_j: ArrayLike,
+    harvested_j: ArrayLike,
+    battery_min_j: float,
+    battery_max_j: float,
+) -> np.ndarray:
+    """Terminal battery E_i(t+1) = clip(E_i - dE1 - E_i_com - E_i_tran + dE_charge, E_min, E_max)
+    (eq. (15), with dE2 the harvested energy)."""
     nxt = battery_j - drain_j - compute_j - transmit_j + harvested_j
     return np.minimum(np.maximum(nxt, battery_min_j), battery_max_j)
 
 
 def jain_from_sums(total: ArrayLike, squares: ArrayLike, count: ArrayLike) -> np.ndarray:
-    """Jain fairness from sum E_i, sum E_i^2 and I: (sum E_i)^2 / (I sum E_i^2) (eq. (18)); 1 when all are 0."""
+    """Jain fairness from sum E_i, sum E_i^2 and I: (sum E_i)^2 / (I sum E_i^2) (eq. (18)); 1
+    when all are 0."""
     # All-zero energies: 0/0 -> 1 (perfectly fair), by adding 1 to both sides exactly then.
     zero = squares == 0.0
     return (total * total + zero) / (count * squares + zero)
 
 
-def energy_objective_from_sums_uj(total: ArrayLike, squares: ArrayLike, count: ArrayLike) -> np.ndarray:
+def energy_objective_from_sums_uj(
+    total: ArrayLike, squares: ArrayLike, count: ArrayLike
+) -> np.ndarray:
     """F_energy = J * mean_i E_i in uJ (eq. (17)), from sum E_i, sum E_i^2 and I (I >= 1)."""
     return jain_from_sums(total, squares, count) * (total / np.maximum(count, 1)) * 1e6
 
@@ -270,8 +337,9 @@ def jain_index(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1)
     return jain_from_sums(*_masked_sums(values, mask, axis))
 
 
-def jain_above_floor(values: ArrayLike, floor: float, mask: ArrayLike | None = None,
-                     axis: int = -1) -> np.ndarray:
+def jain_above_floor(
+    values: ArrayLike, floor: float, mask: ArrayLike | None = None, axis: int = -1
+) -> np.ndarray:
     """Jain's index (eq. (18)) of the energy above ``floor`` (E_min): 0 when every battery is at
     the floor, so a drained network does not score as fair (eq. (18)'s 0/0 = 1 does)."""
     above = np.maximum(np.asarray(values, dtype=float) - floor, 0.0)
@@ -285,6 +353,8 @@ def mean_energy(values: ArrayLike, mask: ArrayLike | None = None, axis: int = -1
     return total / np.maximum(n, 1)
 
 
-def energy_objective_uj(batteries_j: ArrayLike, mask: ArrayLike | None = None, axis: int = -1) -> np.ndarray:
+def energy_objective_uj(
+    batteries_j: ArrayLike, mask: ArrayLike | None = None, axis: int = -1
+) -> np.ndarray:
     """Fairness-weighted mean energy F_energy = J * mean_i E_i, in uJ (eq. (17))."""
     return energy_objective_from_sums_uj(*_masked_sums(batteries_j, mask, axis))

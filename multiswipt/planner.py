@@ -51,9 +51,17 @@ def economy_speed_mps(p: Any) -> float:
     """The speed of least propulsion power P(v) in [0, v_max] (eq. (12); about 10.2 m/s with the
     paper's rotor): on a 0.001 m/s grid, which is finer than any action's float32 resolution."""
     v = np.linspace(0.0, p.max_speed_mps, int(p.max_speed_mps * 1000) + 1)
-    power = ph.propulsion_power_w(v, p.blade_power_w, p.induced_power_w, p.tip_speed_mps,
-                                  p.hover_induced_velocity_mps, p.fuselage_drag_ratio,
-                                  p.air_density_kg_m3, p.rotor_solidity, p.rotor_disc_area_m2)
+    power = ph.propulsion_power_w(
+        v,
+        p.blade_power_w,
+        p.induced_power_w,
+        p.tip_speed_mps,
+        p.hover_induced_velocity_mps,
+        p.fuselage_drag_ratio,
+        p.air_density_kg_m3,
+        p.rotor_solidity,
+        p.rotor_disc_area_m2,
+    )
     return float(v[int(np.argmin(power))])
 
 
@@ -74,8 +82,9 @@ class MoveSet:
         return int(self.rule) + int(self.hover) + width * len(self.speeds_mps)
 
 
-def move_actions(world: World, moves: MoveSet, rollout: Rollout, mode: ActionMode
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def move_actions(
+    world: World, moves: MoveSet, rollout: Rollout, mode: ActionMode
+) -> tuple[np.ndarray, np.ndarray]:
     """Every move of ``moves`` for every row: actions (N, C, 2) float32 and validity (N, C)
     (a move towards a padding slot is not a move)."""
     p = world.physics
@@ -99,8 +108,9 @@ def move_actions(world: World, moves: MoveSet, rollout: Rollout, mode: ActionMod
     return np.concatenate(acts, axis=1), np.concatenate(valid, axis=1)
 
 
-def _finish(world: World, rollout: Rollout, reward: SlotReward, mode: ActionMode,
-            horizon: int) -> tuple[np.ndarray, np.ndarray]:
+def _finish(
+    world: World, rollout: Rollout, reward: SlotReward, mode: ActionMode, horizon: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Run ``rollout`` on ``world`` from its slot to the horizon: each row's summed reward and the
     actions taken, (S, N, 2)."""
     total = np.zeros(world.n_uavs)
@@ -120,8 +130,14 @@ def _distinct_best(score: np.ndarray, state: np.ndarray, width: int) -> np.ndarr
     return order[np.sort(first)[:width]]
 
 
-def plan_episode(world: World, rollout: Rollout, reward: SlotReward, mode: ActionMode,
-                 beam_width: int, moves: MoveSet) -> tuple[np.ndarray, np.ndarray]:
+def plan_episode(
+    world: World,
+    rollout: Rollout,
+    reward: SlotReward,
+    mode: ActionMode,
+    beam_width: int,
+    moves: MoveSet,
+) -> tuple[np.ndarray, np.ndarray]:
     """The best action sequence found for every UAV from the world's current state to the horizon.
 
     Returns (actions (S, N, 2) float32 in the env's coding, S = slots left; each UAV's planned
@@ -146,14 +162,18 @@ def plan_episode(world: World, rollout: Rollout, reward: SlotReward, mode: Actio
         beam_world.set_state(t, pos.reshape(n * b, 2), bat.reshape(n * b, m))
         acts, valid = move_actions(beam_world, moves, rollout, mode)  # (N*B, C, 2), (N*B, C)
         valid = valid.reshape(n, b, c) & alive[..., None]
-        child_world.set_state(t, np.repeat(pos.reshape(n * b, 2), c, axis=0),
-                              np.repeat(bat.reshape(n * b, m), c, axis=0))
+        child_world.set_state(
+            t,
+            np.repeat(pos.reshape(n * b, 2), c, axis=0),
+            np.repeat(bat.reshape(n * b, m), c, axis=0),
+        )
         first = acts.reshape(n * b * c, 2)
         r = reward(child_world.step(*child_world.action_to_motion(first, mode)))
         child_pos, child_bat = child_world.position_m.copy(), child_world.battery_j.copy()
         rest, rest_actions = _finish(child_world, rollout, reward, mode, horizon)
         # Scores rounded to SCORE_RESOLUTION: a tie from float32 action rounding (the codings
-        # of one motion differ by about 1e-6 m) is broken by the move's order, the same in any coding.
+        # of one motion differ by about 1e-6 m) is broken by the move's order, the same in any
+        # coding.
         exact = (earned[..., None] + (r + rest).reshape(n, b, c)).reshape(n, b * c)
         flat = np.where(valid.reshape(n, b * c), np.round(exact / SCORE_RESOLUTION), -np.inf)
         # The best whole trajectory so far, per UAV: its prefix, this move, the rule's rollout.
@@ -165,13 +185,14 @@ def plan_episode(world: World, rollout: Rollout, reward: SlotReward, mode: Actio
             best_key[u], best[u] = flat[u, k], exact[u, k]
             best_actions[: t - t0, u] = history[u, k // c]
             best_actions[t - t0, u] = first[row]
-            best_actions[t - t0 + 1:, u] = rest_actions[:, row]
+            best_actions[t - t0 + 1 :, u] = rest_actions[:, row]
         if t + 1 == horizon:
             break
         # The next beam: each UAV's best distinct children (their state after this slot).
         # States that differ by less than a millimetre and a nano-joule are one state.
-        child_state = np.concatenate([np.round(child_pos / 1e-3), np.round(child_bat / 1e-9)],
-                                     axis=1).reshape(n, b * c, 2 + m)
+        child_state = np.concatenate(
+            [np.round(child_pos / 1e-3), np.round(child_bat / 1e-9)], axis=1
+        ).reshape(n, b * c, 2 + m)
         new_pos, new_bat = np.zeros_like(pos), np.zeros_like(bat)
         new_alive = np.zeros_like(alive)
         new_earned = np.zeros_like(earned)

@@ -33,11 +33,17 @@ class RewardTerms:
         self.stacked = stacked
 
     energy = property(lambda self: self.stacked[T_ENERGY], doc="-rho1 E_total (J)")
-    fairness = property(lambda self: self.stacked[T_FAIRNESS], doc="rho2 F_energy (uJ), batteries after the slot")
-    out_of_bound = property(lambda self: self.stacked[T_OUT_OF_BOUND], doc="-R_bar when the move left the region")
+    fairness = property(
+        lambda self: self.stacked[T_FAIRNESS], doc="rho2 F_energy (uJ), batteries after the slot"
+    )
+    out_of_bound = property(
+        lambda self: self.stacked[T_OUT_OF_BOUND], doc="-R_bar when the move left the region"
+    )
     bias = property(lambda self: self.stacked[T_BIAS], doc="rho3 R_b w_served")
-    charging = property(lambda self: self.stacked[T_CHARGING],
-                        doc="dE_charge (uJ), + C if the lowest-energy terminal was served")
+    charging = property(
+        lambda self: self.stacked[T_CHARGING],
+        doc="dE_charge (uJ), + C if the lowest-energy terminal was served",
+    )
     total = property(lambda self: self.stacked[T_TOTAL], doc="the reward r(t) of each UAV")
 
     def as_dict(self) -> dict[str, np.ndarray]:

@@ -63,10 +63,26 @@ except ImportError:  # pragma: no cover - exercised only where numba has no whee
 
 #: Names of the scalar parameter vector the kernel reads, in order (see ``param_vector``).
 PARAMS: tuple[str, ...] = (
-    "max_speed_mps", "slot_s", "battery_floor_j", "local_compute_j", "uav_compute_j", "uav_compute_s",
-    "drain_j", "battery_min_j", "battery_max_j", "uav_transmit_power_w", "serve_radius_m",
-    "max_offload_j", "link_scale", "blade_power_w", "induced_power_w", "tip_speed_mps",
-    "hover_induced_velocity_mps", "fuselage_drag_ratio", "air_density_kg_m3", "rotor_solidity",
+    "max_speed_mps",
+    "slot_s",
+    "battery_floor_j",
+    "local_compute_j",
+    "uav_compute_j",
+    "uav_compute_s",
+    "drain_j",
+    "battery_min_j",
+    "battery_max_j",
+    "uav_transmit_power_w",
+    "serve_radius_m",
+    "max_offload_j",
+    "link_scale",
+    "blade_power_w",
+    "induced_power_w",
+    "tip_speed_mps",
+    "hover_induced_velocity_mps",
+    "fuselage_drag_ratio",
+    "air_density_kg_m3",
+    "rotor_solidity",
     "rotor_disc_area_m2",
 )
 # Index constants, one per parameter: ``P_`` + the name in capitals (tests/test_world.py checks
@@ -74,17 +90,17 @@ PARAMS: tuple[str, ...] = (
 # ``prm[1]`` does.
 P_MAX_SPEED_MPS = 0
 P_SLOT_S = 1
-P_BATTERY_FLOOR_J = 2          # E_min + reserve: below it a terminal neither offloads nor computes
+P_BATTERY_FLOOR_J = 2  # E_min + reserve: below it a terminal neither offloads nor computes
 P_LOCAL_COMPUTE_J = 3
 P_UAV_COMPUTE_J = 4
 P_UAV_COMPUTE_S = 5
-P_DRAIN_J = 6                  # daily drain per slot
+P_DRAIN_J = 6  # daily drain per slot
 P_BATTERY_MIN_J = 7
 P_BATTERY_MAX_J = 8
 P_UAV_TRANSMIT_POWER_W = 9
 P_SERVE_RADIUS_M = 10
-P_MAX_OFFLOAD_J = 11           # worst-case offloading energy inside the service radius
-P_LINK_SCALE = 12              # LinkTable.scale: grid intervals per metre
+P_MAX_OFFLOAD_J = 11  # worst-case offloading energy inside the service radius
+P_LINK_SCALE = 12  # LinkTable.scale: grid intervals per metre
 P_BLADE_POWER_W = 13
 P_INDUCED_POWER_W = 14
 P_TIP_SPEED_MPS = 15
@@ -98,8 +114,10 @@ P_ROTOR_DISC_AREA_M2 = 20
 def param_vector(**values: float) -> np.ndarray:
     """The kernel's parameter vector from every ``PARAMS`` entry by name."""
     if set(values) != set(PARAMS):
-        raise ValueError(f"param_vector: missing {sorted(set(PARAMS) - set(values))}, "
-                         f"unknown {sorted(set(values) - set(PARAMS))}")
+        raise ValueError(
+            f"param_vector: missing {sorted(set(PARAMS) - set(values))}, "
+            f"unknown {sorted(set(values) - set(PARAMS))}"
+        )
     return np.array([values[name] for name in PARAMS], dtype=float)
 
 
@@ -135,9 +153,11 @@ if AVAILABLE:
     transmit_energy_j = jit(ph.serving_transmit_energy_j)
     propulsion_power_w = jit(ph.propulsion_power_w)
     battery_update_j = jit(ph.battery_update_j)
-    energy_objective_from_sums_uj = _compile(jit, ph.energy_objective_from_sums_uj,
-                                             jain_from_sums=jit(ph.jain_from_sums))
+    energy_objective_from_sums_uj = _compile(
+        jit, ph.energy_objective_from_sums_uj, jain_from_sums=jit(ph.jain_from_sums)
+    )
 else:  # pragma: no cover
+
     def jit(fn):
         return fn
 
@@ -153,14 +173,35 @@ def lerp_row(rows, slopes, scale, intervals, d, out):
 
 
 @jit
-def slot(speed_in, heading_in, position, lo_hi, txy, mask, battery, tasks, weights,
-         link_rows, link_slopes, prm,
-         out_pos, out_uav, out_battery, out_offloaded, out_local, out_dropped):
+def slot(
+    speed_in,
+    heading_in,
+    position,
+    lo_hi,
+    txy,
+    mask,
+    battery,
+    tasks,
+    weights,
+    link_rows,
+    link_slopes,
+    prm,
+    out_pos,
+    out_uav,
+    out_battery,
+    out_offloaded,
+    out_local,
+    out_dropped,
+):
     n_uavs, width = battery.shape
     max_speed_mps, slot_s = prm[P_MAX_SPEED_MPS], prm[P_SLOT_S]
     floor_j, local_compute_j = prm[P_BATTERY_FLOOR_J], prm[P_LOCAL_COMPUTE_J]
     uav_compute_j, uav_compute_s = prm[P_UAV_COMPUTE_J], prm[P_UAV_COMPUTE_S]
-    drain_j, battery_min_j, battery_max_j = prm[P_DRAIN_J], prm[P_BATTERY_MIN_J], prm[P_BATTERY_MAX_J]
+    drain_j, battery_min_j, battery_max_j = (
+        prm[P_DRAIN_J],
+        prm[P_BATTERY_MIN_J],
+        prm[P_BATTERY_MAX_J],
+    )
     uav_transmit_power_w, serve_radius_m = prm[P_UAV_TRANSMIT_POWER_W], prm[P_SERVE_RADIUS_M]
     max_offload_j, link_scale = prm[P_MAX_OFFLOAD_J], prm[P_LINK_SCALE]
     intervals = link_rows.shape[0]
@@ -202,7 +243,9 @@ def slot(speed_in, heading_in, position, lo_hi, txy, mask, battery, tasks, weigh
             down_bps, up_bps = link[L_DOWNLINK_BPS], link[L_UPLINK_BPS]
             offload_s, offload_j = link[L_OFFLOAD_S], link[L_OFFLOAD_J]
             info_s, harvest_w = link[L_INFO_S], link[L_HARVEST_W]
-            harvest_s = harvest_time_s(served_battery_j, battery_max_j, harvest_w, slot_s, offload_s)
+            harvest_s = harvest_time_s(
+                served_battery_j, battery_max_j, harvest_w, slot_s, offload_s
+            )
             swipt_s = swipt_time_s(uav_compute_s, harvest_s, info_s)
             charged_j = harvest_w * harvest_s
             uav_transmit_j = transmit_energy_j(uav_transmit_power_w, info_s, harvest_s)
@@ -220,8 +263,15 @@ def slot(speed_in, heading_in, position, lo_hi, txy, mask, battery, tasks, weigh
             is_local = tasks[n, m] and not is_offloaded and (battery_j - floor_j) > local_compute_j
             is_dropped = tasks[n, m] and not is_offloaded and not is_local
             compute_j = local_compute_j if is_local else 0.0
-            new_j = battery_update_j(battery_j, drain_j, compute_j, offload_j if is_offloaded else 0.0,
-                                     charged_j if is_offloaded else 0.0, battery_min_j, battery_max_j)
+            new_j = battery_update_j(
+                battery_j,
+                drain_j,
+                compute_j,
+                offload_j if is_offloaded else 0.0,
+                charged_j if is_offloaded else 0.0,
+                battery_min_j,
+                battery_max_j,
+            )
             out_battery[n, m] = new_j
             sum_j += new_j
             sum_sq_j2 += new_j * new_j
@@ -233,10 +283,20 @@ def slot(speed_in, heading_in, position, lo_hi, txy, mask, battery, tasks, weigh
             n_offloaded += is_offloaded
             n_local += is_local
             n_dropped += is_dropped
-        move_j = propulsion_power_w(speed_mps, prm[P_BLADE_POWER_W], prm[P_INDUCED_POWER_W],
-                                    prm[P_TIP_SPEED_MPS], prm[P_HOVER_INDUCED_VELOCITY_MPS],
-                                    prm[P_FUSELAGE_DRAG_RATIO], prm[P_AIR_DENSITY_KG_M3],
-                                    prm[P_ROTOR_SOLIDITY], prm[P_ROTOR_DISC_AREA_M2]) * slot_s
+        move_j = (
+            propulsion_power_w(
+                speed_mps,
+                prm[P_BLADE_POWER_W],
+                prm[P_INDUCED_POWER_W],
+                prm[P_TIP_SPEED_MPS],
+                prm[P_HOVER_INDUCED_VELOCITY_MPS],
+                prm[P_FUSELAGE_DRAG_RATIO],
+                prm[P_AIR_DENSITY_KG_M3],
+                prm[P_ROTOR_SOLIDITY],
+                prm[P_ROTOR_DISC_AREA_M2],
+            )
+            * slot_s
+        )
         served_compute_j = uav_compute_j if served else 0.0
         o = out_uav
         o[R_SPEED_MPS, n] = speed_mps
@@ -261,11 +321,14 @@ def slot(speed_in, heading_in, position, lo_hi, txy, mask, battery, tasks, weigh
         o[R_UAV_COMPUTE_J, n] = served_compute_j
         o[R_TERMINAL_COMPUTE_J, n] = terminal_compute_j
         o[R_TERMINAL_TRANSMIT_J, n] = offload_j
-        o[R_TOTAL_J, n] = move_j + uav_transmit_j + served_compute_j + terminal_compute_j + offload_j
+        o[R_TOTAL_J, n] = (
+            move_j + uav_transmit_j + served_compute_j + terminal_compute_j + offload_j
+        )
         o[R_TASKS_OFFLOADED, n] = n_offloaded
         o[R_TASKS_LOCAL, n] = n_local
         o[R_TASKS_DROPPED, n] = n_dropped
         o[R_ENERGY_OBJECTIVE_UJ, n] = energy_objective_from_sums_uj(sum_j, sum_sq_j2, count)
+
 
 if AVAILABLE:
     numba.config.CACHE_DIR = _previous_cache_dir

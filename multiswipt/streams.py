@@ -30,8 +30,9 @@ def _combine(h: np.ndarray, value: np.ndarray | int) -> np.ndarray:
     return _mix(h + _GOLDEN + np.asarray(value, dtype=np.uint64))
 
 
-def stream_uniform(key: int, cluster_ids: np.ndarray, slot: int | np.ndarray, purpose: int,
-                   width: int) -> np.ndarray:
+def stream_uniform(
+    key: int, cluster_ids: np.ndarray, slot: int | np.ndarray, purpose: int, width: int
+) -> np.ndarray:
     """Uniforms in [0, 1): shape (N, width) for one slot, (S, N, width) for an array of S slots.
 
     Row n is cluster ``cluster_ids[n]``'s stream, column m its m-th terminal.

@@ -20,8 +20,21 @@ from multiswipt.links import L_OFFLOAD_J, LinkTable
 from multiswipt.outcome import UAV_FIELDS, SlotOutcome
 
 #: Arrays with a leading UAV axis (besides the task plan, whose UAV axis is the second).
-_ROW_ARRAYS = ("regions_m", "starts_m", "cluster_ids", "index", "mask", "terminal_xy_m", "weights",
-               "initial_battery_j", "position_m", "battery_j", "_region_lo", "_region_hi", "_txy")
+_ROW_ARRAYS = (
+    "regions_m",
+    "starts_m",
+    "cluster_ids",
+    "index",
+    "mask",
+    "terminal_xy_m",
+    "weights",
+    "initial_battery_j",
+    "position_m",
+    "battery_j",
+    "_region_lo",
+    "_region_hi",
+    "_txy",
+)
 
 
 class World:
@@ -63,11 +76,16 @@ class World:
         self.regions_m = np.asarray(regions_m, dtype=float).reshape(-1, 4)
         self.n_uavs = self.regions_m.shape[0]
         self.starts_m = np.asarray(starts_m, dtype=float).reshape(self.n_uavs, 2)
-        self.cluster_ids = (np.arange(self.n_uavs) if cluster_ids is None
-                            else np.asarray(cluster_ids, dtype=np.int64))
+        self.cluster_ids = (
+            np.arange(self.n_uavs)
+            if cluster_ids is None
+            else np.asarray(cluster_ids, dtype=np.int64)
+        )
         sizes = np.bincount(labels, minlength=self.n_uavs)
         if sizes.shape[0] != self.n_uavs or np.any(sizes == 0):
-            raise ValueError(f"labels: every cluster 0..{self.n_uavs - 1} needs at least one terminal")
+            raise ValueError(
+                f"labels: every cluster 0..{self.n_uavs - 1} needs at least one terminal"
+            )
         width = int(sizes.max()) if pad_to is None else int(pad_to)
         if width < sizes.max():
             raise ValueError(f"pad_to: {width} is smaller than the largest cluster ({sizes.max()})")
@@ -80,9 +98,13 @@ class World:
         self.index[labels[order], rank] = order
         self.mask = self.index >= 0
         safe = np.where(self.mask, self.index, 0)
-        self.terminal_xy_m = np.where(self.mask[..., None], np.asarray(terminal_xy_m, float)[safe], 0.0)
+        self.terminal_xy_m = np.where(
+            self.mask[..., None], np.asarray(terminal_xy_m, float)[safe], 0.0
+        )
         self.weights = np.where(self.mask, np.asarray(weights, float)[safe], 0.0)
-        self.initial_battery_j = np.where(self.mask, np.asarray(initial_battery_j, float)[safe], 0.0)
+        self.initial_battery_j = np.where(
+            self.mask, np.asarray(initial_battery_j, float)[safe], 0.0
+        )
         self.battery_resample = battery_resample
         self.battery_fractions = battery_fractions
         self.exact_links = exact_links
@@ -93,10 +115,12 @@ class World:
     def _constants(self) -> None:
         p = self.physics
         self.beam_radius_m = ph.beam_radius_m(p.altitude_m, p.beamwidth_rad)
-        self.local_compute_j = ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz,
-                                                   p.capacitance, p.cpu_exponent)
-        self.uav_compute_j = ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz,
-                                                 p.capacitance, p.cpu_exponent)
+        self.local_compute_j = ph.compute_energy_j(
+            p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz, p.capacitance, p.cpu_exponent
+        )
+        self.uav_compute_j = ph.compute_energy_j(
+            p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance, p.cpu_exponent
+        )
         self.uav_compute_s = ph.compute_time_s(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz)
         self.drain_j = p.daily_drain_w * p.slot_s
         self.serve_radius_m = links.service_radius_m(p)
@@ -111,23 +135,41 @@ class World:
         self._flat_base = np.arange(self.n_uavs) * self.width
         self.use_kernel = slot_kernel.AVAILABLE and not self.exact_links
         self._kernel_params = slot_kernel.param_vector(
-            max_speed_mps=p.max_speed_mps, slot_s=p.slot_s,
-            battery_floor_j=p.battery_min_j + p.reserve_j, local_compute_j=self.local_compute_j,
-            uav_compute_j=self.uav_compute_j, uav_compute_s=self.uav_compute_s,
-            drain_j=self.drain_j, battery_min_j=p.battery_min_j, battery_max_j=p.battery_max_j,
-            uav_transmit_power_w=p.uav_transmit_power_w, serve_radius_m=self.serve_radius_m,
-            max_offload_j=self.max_offload_j, link_scale=self.link_table.scale,
-            blade_power_w=p.blade_power_w, induced_power_w=p.induced_power_w,
-            tip_speed_mps=p.tip_speed_mps, hover_induced_velocity_mps=p.hover_induced_velocity_mps,
-            fuselage_drag_ratio=p.fuselage_drag_ratio, air_density_kg_m3=p.air_density_kg_m3,
-            rotor_solidity=p.rotor_solidity, rotor_disc_area_m2=p.rotor_disc_area_m2)
+            max_speed_mps=p.max_speed_mps,
+            slot_s=p.slot_s,
+            battery_floor_j=p.battery_min_j + p.reserve_j,
+            local_compute_j=self.local_compute_j,
+            uav_compute_j=self.uav_compute_j,
+            uav_compute_s=self.uav_compute_s,
+            drain_j=self.drain_j,
+            battery_min_j=p.battery_min_j,
+            battery_max_j=p.battery_max_j,
+            uav_transmit_power_w=p.uav_transmit_power_w,
+            serve_radius_m=self.serve_radius_m,
+            max_offload_j=self.max_offload_j,
+            link_scale=self.link_table.scale,
+            blade_power_w=p.blade_power_w,
+            induced_power_w=p.induced_power_w,
+            tip_speed_mps=p.tip_speed_mps,
+            hover_induced_velocity_mps=p.hover_induced_velocity_mps,
+            fuselage_drag_ratio=p.fuselage_drag_ratio,
+            air_density_kg_m3=p.air_density_kg_m3,
+            rotor_solidity=p.rotor_solidity,
+            rotor_disc_area_m2=p.rotor_disc_area_m2,
+        )
         self._txy = np.ascontiguousarray(self.terminal_xy_m)
 
     def link_figures(self, dist_m: np.ndarray) -> np.ndarray:
         """``links.LINK_FIELDS`` at distances within the service radius (table or exact)."""
-        return links.link_figures(self.physics, dist_m) if self.exact_links else self.link_table(dist_m)
+        return (
+            links.link_figures(self.physics, dist_m)
+            if self.exact_links
+            else self.link_table(dist_m)
+        )
 
-    def can_pay_offload(self, battery_j: np.ndarray, dist_m: np.ndarray | None = None) -> np.ndarray:
+    def can_pay_offload(
+        self, battery_j: np.ndarray, dist_m: np.ndarray | None = None
+    ) -> np.ndarray:
         """Whether a terminal can pay for its offload (eq. (14) with the reserve delta_e):
         E_i - (E_min + delta_e) above E_i_tran at ``dist_m`` (clipped to the service radius), or at
         the best link (straight below the UAV) when ``dist_m`` is None. The slot's own test."""
@@ -166,7 +208,8 @@ class World:
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, episode_key: int) -> None:
-        """Start an episode: UAVs at their starts, batteries at their initial levels, slot 0's tasks.
+        """Start an episode: UAVs at their starts, batteries at their initial levels, slot 0's
+        tasks.
 
         The whole episode's task arrivals are drawn here, in one call over slots and clusters.
         """
@@ -176,17 +219,22 @@ class World:
         self.position_m = self.starts_m.copy()
         if self.battery_resample:
             lo, hi = self.battery_fractions
-            u = streams.stream_uniform(self.episode_key, self.cluster_ids, 0, streams.BATTERY, self.width)
+            u = streams.stream_uniform(
+                self.episode_key, self.cluster_ids, 0, streams.BATTERY, self.width
+            )
             self.battery_j = np.where(self.mask, (lo + (hi - lo) * u) * p.battery_max_j, 0.0)
         else:
             self.battery_j = self.initial_battery_j.copy()
         slots = np.arange(p.horizon_slots + 1)
-        u = streams.stream_uniform(self.episode_key, self.cluster_ids, slots, streams.TASKS, self.width)
+        u = streams.stream_uniform(
+            self.episode_key, self.cluster_ids, slots, streams.TASKS, self.width
+        )
         self._task_plan = (u < p.task_probability) & self.mask
         self.tasks = self._task_plan[0]
 
-    def action_to_motion(self, action: np.ndarray,
-                         mode: ActionMode = "polar") -> tuple[np.ndarray, np.ndarray]:
+    def action_to_motion(
+        self, action: np.ndarray, mode: ActionMode = "polar"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Agent actions (N, 2) in [-1, 1]^2 -> speeds and headings (``multiswipt.actions``; the
         paper's ``polar`` coding: v = (a0 + 1)/2 v_max, theta = (a1 + 1) pi)."""
         a = np.asarray(action, dtype=float).reshape(self.n_uavs, 2)
@@ -206,12 +254,38 @@ class World:
         offloaded = np.empty((n, m), dtype=bool)
         local = np.empty((n, m), dtype=bool)
         dropped = np.empty((n, m), dtype=bool)
-        slot_kernel.slot(speed, heading, self.position_m, self.regions_m, self._txy, self.mask,
-                         self.battery_j, self.tasks, self.weights, self.link_table.rows,
-                         self.link_table.slopes, self._kernel_params,
-                         position, table, battery, offloaded, local, dropped)
-        outcome = SlotOutcome(self.slot, position, table, self.battery_j, battery, self.tasks,
-                              offloaded, local, dropped, self.mask)
+        slot_kernel.slot(
+            speed,
+            heading,
+            self.position_m,
+            self.regions_m,
+            self._txy,
+            self.mask,
+            self.battery_j,
+            self.tasks,
+            self.weights,
+            self.link_table.rows,
+            self.link_table.slopes,
+            self._kernel_params,
+            position,
+            table,
+            battery,
+            offloaded,
+            local,
+            dropped,
+        )
+        outcome = SlotOutcome(
+            self.slot,
+            position,
+            table,
+            self.battery_j,
+            battery,
+            self.tasks,
+            offloaded,
+            local,
+            dropped,
+            self.mask,
+        )
         self.position_m = position
         self.battery_j = battery
         self.slot += 1
@@ -223,8 +297,10 @@ class World:
         the step of ``exact_links``. Tested against the kernel over the same link table (to
         rounding) and, separately, with the table against exact links (tests/test_world.py)."""
         p = self.physics
-        speed = np.minimum(np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
-                           p.max_speed_mps)
+        speed = np.minimum(
+            np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
+            p.max_speed_mps,
+        )
         heading = np.asarray(heading_rad, dtype=float).reshape(self.n_uavs)
         direction = np.empty((self.n_uavs, 2))
         np.cos(heading, out=direction[:, 0])
@@ -255,7 +331,8 @@ class World:
 
         # The served terminal's link, SWIPT timing and harvest, (N,); zero where nobody is served.
         down, up, tau_up, offload_j, t_id, harvest_w = (
-            self.link_figures(np.minimum(d_s, self.serve_radius_m)) * on[None, :])
+            self.link_figures(np.minimum(d_s, self.serve_radius_m)) * on[None, :]
+        )
         t_eh = ph.harvest_time_s(b_s, p.battery_max_j, harvest_w, p.slot_s, tau_up) * on
         tau_s = ph.swipt_time_s(self.uav_compute_s * on, t_eh, t_id)
         violation = served & (tau_up + tau_s > p.slot_s * (1.0 + 1e-12))
@@ -263,10 +340,20 @@ class World:
         lowest_j = np.minimum.reduce(np.where(self.mask, battery, np.inf), axis=1)
 
         # Energies of the slot.
-        move_j = ph.propulsion_power_w(speed, p.blade_power_w, p.induced_power_w, p.tip_speed_mps,
-                                       p.hover_induced_velocity_mps, p.fuselage_drag_ratio,
-                                       p.air_density_kg_m3, p.rotor_solidity,
-                                       p.rotor_disc_area_m2) * p.slot_s
+        move_j = (
+            ph.propulsion_power_w(
+                speed,
+                p.blade_power_w,
+                p.induced_power_w,
+                p.tip_speed_mps,
+                p.hover_induced_velocity_mps,
+                p.fuselage_drag_ratio,
+                p.air_density_kg_m3,
+                p.rotor_solidity,
+                p.rotor_disc_area_m2,
+            )
+            * p.slot_s
+        )
         uav_tx_j = ph.uav_transmit_energy_j(p.uav_transmit_power_w, t_id, t_eh, served)
         offloaded = np.zeros(servable.shape, dtype=bool)
         offloaded.ravel()[flat] = served
@@ -277,27 +364,59 @@ class World:
         term_tx.ravel()[flat] = offload_j
         gain_j = np.zeros(battery.shape)
         gain_j.ravel()[flat] = charged_j
-        new_battery = ph.battery_update_j(battery, self.drain_j, term_com, term_tx, gain_j,
-                                          p.battery_min_j, p.battery_max_j) * self.mask
+        new_battery = (
+            ph.battery_update_j(
+                battery, self.drain_j, term_com, term_tx, gain_j, p.battery_min_j, p.battery_max_j
+            )
+            * self.mask
+        )
         term_com_sum = np.add.reduce(term_com, axis=1)
         term_tx_sum = offload_j
         uav_com_j = self.uav_compute_j * on
         total_j = move_j + uav_tx_j + uav_com_j + term_com_sum + term_tx_sum
 
         per_uav = dict(
-            speed_mps=speed, heading_rad=np.mod(heading, 2 * np.pi), out_of_bound=out_of_bound,
-            served=served, served_index=np.where(served, pick, -1), served_was_lowest=served & (b_s <= lowest_j),
-            served_weight=self.weights.ravel()[flat] * on, served_distance_m=np.where(served, d_s, -1.0),
-            downlink_bps=down, uplink_bps=up, harvest_w=harvest_w, offload_s=tau_up, harvest_s=t_eh,
-            info_s=t_id, swipt_s=tau_s, timing_violation=violation, charged_j=charged_j, move_j=move_j,
-            uav_transmit_j=uav_tx_j, uav_compute_j=uav_com_j, terminal_compute_j=term_com_sum,
-            terminal_transmit_j=term_tx_sum, total_j=total_j, tasks_offloaded=offloaded.sum(axis=1),
-            tasks_local=local.sum(axis=1), tasks_dropped=dropped.sum(axis=1),
+            speed_mps=speed,
+            heading_rad=np.mod(heading, 2 * np.pi),
+            out_of_bound=out_of_bound,
+            served=served,
+            served_index=np.where(served, pick, -1),
+            served_was_lowest=served & (b_s <= lowest_j),
+            served_weight=self.weights.ravel()[flat] * on,
+            served_distance_m=np.where(served, d_s, -1.0),
+            downlink_bps=down,
+            uplink_bps=up,
+            harvest_w=harvest_w,
+            offload_s=tau_up,
+            harvest_s=t_eh,
+            info_s=t_id,
+            swipt_s=tau_s,
+            timing_violation=violation,
+            charged_j=charged_j,
+            move_j=move_j,
+            uav_transmit_j=uav_tx_j,
+            uav_compute_j=uav_com_j,
+            terminal_compute_j=term_com_sum,
+            terminal_transmit_j=term_tx_sum,
+            total_j=total_j,
+            tasks_offloaded=offloaded.sum(axis=1),
+            tasks_local=local.sum(axis=1),
+            tasks_dropped=dropped.sum(axis=1),
             energy_objective_uj=ph.energy_objective_uj(new_battery, self.mask),
         )
         table = np.stack([np.asarray(per_uav[f], dtype=float) for f in UAV_FIELDS])
-        outcome = SlotOutcome(self.slot, position, table, battery, new_battery, tasks, offloaded,
-                              local, dropped, self.mask)
+        outcome = SlotOutcome(
+            self.slot,
+            position,
+            table,
+            battery,
+            new_battery,
+            tasks,
+            offloaded,
+            local,
+            dropped,
+            self.mask,
+        )
         self.position_m = position
         self.battery_j = new_battery
         self.slot += 1
@@ -308,4 +427,3 @@ class World:
     def done(self) -> bool:
         """Whether the horizon T has been reached."""
         return self.slot >= self.physics.horizon_slots
-

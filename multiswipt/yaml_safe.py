@@ -23,8 +23,11 @@ MAX_DEPTH = 16
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]{0,63}$")
 
 # YAML 1.1 (PyYAML) reads 1e30 and 1.0e30 as strings: it wants a dot and a signed exponent.
-_FLOAT_12 = re.compile(r"""^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$
-                           |^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$""", re.X)
+_FLOAT_12 = re.compile(
+    r"""^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$
+                           |^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$""",
+    re.X,
+)
 
 
 class YamlInputError(ValueError):
@@ -40,7 +43,9 @@ def shown_key(key: Any) -> str:
 class BoundedLoader(yaml.SafeLoader):
     """``SafeLoader`` with a depth bound, duplicate-key refusal and YAML 1.2 floats."""
 
-    yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    yaml_implicit_resolvers = {
+        k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
@@ -51,7 +56,9 @@ class BoundedLoader(yaml.SafeLoader):
         try:
             mark = self.peek_event().start_mark
             if self._depth > MAX_DEPTH:
-                raise YamlInputError(f"nested deeper than {MAX_DEPTH} levels at line {mark.line + 1}")
+                raise YamlInputError(
+                    f"nested deeper than {MAX_DEPTH} levels at line {mark.line + 1}"
+                )
             # An alias re-uses a node, so a few lines can stand for billions of values.
             if self.check_event(yaml.events.AliasEvent):
                 raise YamlInputError(f"aliases (*name) are not supported, at line {mark.line + 1}")
@@ -68,11 +75,13 @@ class BoundedLoader(yaml.SafeLoader):
             try:
                 hash(key)
             except TypeError:
-                raise YamlInputError(f"a mapping key at line {key_node.start_mark.line + 1} is not a "
-                                     "plain value") from None
+                raise YamlInputError(
+                    f"a mapping key at line {key_node.start_mark.line + 1} is not a plain value"
+                ) from None
             if key in seen:
-                raise YamlInputError(f"{shown_key(key)}: duplicate key at line "
-                                     f"{key_node.start_mark.line + 1}")
+                raise YamlInputError(
+                    f"{shown_key(key)}: duplicate key at line {key_node.start_mark.line + 1}"
+                )
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
 

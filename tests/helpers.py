@@ -27,7 +27,7 @@ eval: {episodes: 2, baselines: [random, hover]}
 #: Small networks for each algorithm (``--set agent.hyperparameters=...``).
 TINY_HP = {
     "sac_sk": "{actor_sru_hidden: 8, actor_kan: [8], critic_sru_hidden: 8, critic_kan: [8], "
-              "batch_size: 16, learning_starts: 10}",
+    "batch_size: 16, learning_starts: 10}",
     "sac": "{actor_hidden: [8], critic_hidden: [8], batch_size: 16, learning_starts: 10}",
     "td3": "{actor_hidden: [8], critic_hidden: [8], batch_size: 16, learning_starts: 10}",
     "ddpg": "{actor_hidden: [8], critic_hidden: [8], batch_size: 16, learning_starts: 10}",
@@ -37,33 +37,56 @@ TINY_HP = {
 #: Three UAVs over nine terminals (the env tests' fleet).
 SMALL_FLEET = {
     "name": "small_fleet",
-    "layout": {"kind": "poisson", "area_m": [-25, -25, 25, 25], "n_terminals": 9, "min_spacing_m": 4.0,
-               "seed": 4},
+    "layout": {
+        "kind": "poisson",
+        "area_m": [-25, -25, 25, 25],
+        "n_terminals": 9,
+        "min_spacing_m": 4.0,
+        "seed": 4,
+    },
     "fleet": {"n_uavs": 3},
 }
 
 
 def cli_env() -> dict[str, str]:
     env = dict(os.environ)
-    env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MULTISWIPT_RAY_CPUS="2",
-               PYTHONHASHSEED="0", COLUMNS="120")
+    env.update(
+        OMP_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+        MULTISWIPT_RAY_CPUS="2",
+        PYTHONHASHSEED="0",
+        COLUMNS="120",
+    )
     env.pop("MULTISWIPT_DEBUG", None)
     return env
 
 
-def multiswipt(*args: str, timeout: float = 120, check: bool = False,
-               extra_env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+def multiswipt(
+    *args: str, timeout: float = 120, check: bool = False, extra_env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
     """``multiswipt ARGS`` in a subprocess (the CLI as users run it)."""
-    proc = subprocess.run([sys.executable, "-m", "multiswipt.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, env={**cli_env(), **(extra_env or {})})
+    proc = subprocess.run(
+        [sys.executable, "-m", "multiswipt.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**cli_env(), **(extra_env or {})},
+    )
     if check and proc.returncode != 0:
-        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+        raise AssertionError(
+            f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+        )
     return proc
 
 
 def popen(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "multiswipt.cli", *map(str, args)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env())
+    return subprocess.Popen(
+        [sys.executable, "-m", "multiswipt.cli", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=cli_env(),
+    )
 
 
 def cli(*args: str):

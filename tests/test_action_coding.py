@@ -11,19 +11,26 @@ from multiswipt.envs import fleet_v0
 from multiswipt.heuristics import HEURISTIC_NAMES, make_heuristic
 
 V_MAX = 30.0
-FLEET = {"layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
-         "fleet": {"n_uavs": 3}, "observation": {"mode": "rich"}, "physics": {"horizon_slots": 12}}
+FLEET = {
+    "layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
+    "fleet": {"n_uavs": 3},
+    "observation": {"mode": "rich"},
+    "physics": {"horizon_slots": 12},
+}
 
 
 def test_polar_coding_is_the_papers():
-    speed, heading = motion_from_action(np.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 0.5]]), "polar", V_MAX)
+    speed, heading = motion_from_action(
+        np.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 0.5]]), "polar", V_MAX
+    )
     np.testing.assert_allclose(speed, [0.0, 15.0, 30.0])
     np.testing.assert_allclose(heading, [0.0, np.pi, 1.5 * np.pi])
 
 
 def test_velocity_coding_reads_the_velocity_over_v_max():
-    speed, heading = motion_from_action(np.array([[0.5, 0.0], [0.0, -0.2], [1.0, 1.0], [0.0, 0.0]]),
-                                        "velocity", V_MAX)
+    speed, heading = motion_from_action(
+        np.array([[0.5, 0.0], [0.0, -0.2], [1.0, 1.0], [0.0, 0.0]]), "velocity", V_MAX
+    )
     # The corner of the square flies at v_max, not sqrt(2) v_max.
     np.testing.assert_allclose(speed, [15.0, 6.0, 30.0, 0.0])
     np.testing.assert_allclose(heading, [0.0, 1.5 * np.pi, 0.25 * np.pi, 0.0])
@@ -34,7 +41,9 @@ def test_codings_round_trip(mode):
     rng = np.random.default_rng(0)
     speed = rng.uniform(0.0, V_MAX, 200)
     heading = rng.uniform(0.0, 2.0 * np.pi, 200)
-    back_speed, back_heading = motion_from_action(action_from_motion(speed, heading, mode, V_MAX), mode, V_MAX)
+    back_speed, back_heading = motion_from_action(
+        action_from_motion(speed, heading, mode, V_MAX), mode, V_MAX
+    )
     np.testing.assert_allclose(back_speed, speed, atol=1e-4)
     # Compare headings on the circle (0 and 2 pi are one heading).
     np.testing.assert_allclose(np.cos(back_heading - heading), 1.0, atol=1e-9)
@@ -74,7 +83,9 @@ def test_heuristics_fly_the_same_under_either_coding(name):
 
 def test_battery_order_puts_the_lowest_first_and_padding_last():
     by_index = fleet_v0.parallel_env(scenario=FLEET)
-    by_battery = fleet_v0.parallel_env(scenario={**FLEET, "observation": {"mode": "rich", "order": "battery"}})
+    by_battery = fleet_v0.parallel_env(
+        scenario={**FLEET, "observation": {"mode": "rich", "order": "battery"}}
+    )
     obs_i, _ = by_index.reset(seed=4)
     obs_b, _ = by_battery.reset(seed=4)
     world = by_battery.core.world
@@ -84,7 +95,9 @@ def test_battery_order_puts_the_lowest_first_and_padding_last():
         present = int(world.mask[n].sum())
         batteries = feats_b[:present, 2]
         assert np.all(np.diff(batteries) >= 0)
-        assert batteries[0] == pytest.approx(world.battery_j[n][world.mask[n]].min() / world.physics.battery_max_j)
+        assert batteries[0] == pytest.approx(
+            world.battery_j[n][world.mask[n]].min() / world.physics.battery_max_j
+        )
         assert np.all(feats_b[present:] == 0.0)
         # The same terminal rows, reordered; the UAV's own features are untouched.
         np.testing.assert_array_equal(np.sort(feats_b, axis=0), np.sort(feats_i, axis=0))
@@ -96,14 +109,18 @@ def test_reward_scale_scales_the_stored_rewards():
 
     obs_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
     act_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
-    learner = make_learner("sac", obs_space, act_space, overrides={"reward_scale": 0.01, "learning_starts": 10})
+    learner = make_learner(
+        "sac", obs_space, act_space, overrides={"reward_scale": 0.01, "learning_starts": 10}
+    )
     obs = np.zeros((1, 3), np.float32)
     learner.observe(obs, np.zeros((1, 2), np.float32), np.array([250.0]), obs, [False], [False])
     assert learner.buffer.rewards[0, 0] == pytest.approx(2.5)
 
 
 def test_servable_order_puts_terminals_that_can_pay_an_offload_first():
-    env = fleet_v0.parallel_env(scenario={**FLEET, "observation": {"mode": "rich", "order": "servable"}})
+    env = fleet_v0.parallel_env(
+        scenario={**FLEET, "observation": {"mode": "rich", "order": "servable"}}
+    )
     env.reset(seed=4)
     core = env.core
     world = core.world
@@ -115,7 +132,7 @@ def test_servable_order_puts_terminals_that_can_pay_an_offload_first():
     n = len(present)
     battery_j = feats[:n, 2] * e_max
     servable = battery_j >= core.alive_j
-    assert servable[: n - 2].all() and not servable[n - 2:].any()
+    assert servable[: n - 2].all() and not servable[n - 2 :].any()
     assert np.all(np.diff(battery_j[: n - 2]) >= -1e-6)
     assert battery_j[0] == pytest.approx(world.battery_j[0, present[2:]].min(), rel=1e-6)
 

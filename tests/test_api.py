@@ -14,8 +14,11 @@ STEPS = {"train.steps": 20, "train.eval_interval": 0}  # learning_starts: 20 tra
 
 
 def test_import_multiswipt_stays_light() -> None:
-    code = ("import sys, multiswipt; heavy = {'numpy', 'torch', 'typer', 'pydantic'} & set(sys.modules); "
-            "print(sorted(heavy)); print(sorted(n for n in dir(multiswipt) if not n.startswith('_')))")
+    code = (
+        "import sys, multiswipt; "
+        "heavy = {'numpy', 'torch', 'typer', 'pydantic'} & set(sys.modules); "
+        "print(sorted(heavy)); print(sorted(n for n in dir(multiswipt) if not n.startswith('_')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     heavy, names = out.stdout.splitlines()
     assert heavy == "[]"
@@ -25,7 +28,9 @@ def test_import_multiswipt_stays_light() -> None:
 @pytest.fixture(scope="module", params=["shared", "independent"])
 def trained(request, tiny_yaml, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"api_{request.param}")
-    return multiswipt.run(tiny_yaml, {**STEPS, "agent.sharing": request.param}, out=out, plots=False)
+    return multiswipt.run(
+        tiny_yaml, {**STEPS, "agent.sharing": request.param}, out=out, plots=False
+    )
 
 
 def test_run_returns_the_run_folders_results(trained) -> None:
@@ -53,15 +58,17 @@ def test_act_and_predict_per_agent(trained) -> None:
     fleet = multiswipt.load(trained.run_dir)
     obs, _ = fleet.env().reset(seed=3)
     det = fleet.act(obs)
-    assert sorted(det) == fleet.agents and all(a.shape == (2,) and a.dtype == np.float32
-                                               for a in det.values())
+    assert sorted(det) == fleet.agents and all(
+        a.shape == (2,) and a.dtype == np.float32 for a in det.values()
+    )
     fleet.reset()
     assert all(np.array_equal(det[a], b) for a, b in fleet.act(obs).items())
     fleet.reset()
     sampled = fleet.act(obs, deterministic=False)
     assert any(not np.array_equal(det[a], sampled[a]) for a in det)
-    arr, state = fleet.predict(np.stack([obs[a] for a in fleet.agents]), episode_start=True,
-                               deterministic=True)
+    arr, state = fleet.predict(
+        np.stack([obs[a] for a in fleet.agents]), episode_start=True, deterministic=True
+    )
     assert state is None and np.array_equal(arr, np.stack([det[a] for a in fleet.agents]))
     one = {"uav_1": obs["uav_1"]}
     if fleet.scenario.agent.sharing == "independent":

@@ -20,8 +20,9 @@ def _no_stop_left():
 
 def test_local_map_keeps_the_order_and_reports_each_result():
     seen = []
-    out = backends.LocalBackend().map(lambda x: x * x, [3, 1, 2],
-                                      on_result=lambda i, o: seen.append((i, o.value)))
+    out = backends.LocalBackend().map(
+        lambda x: x * x, [3, 1, 2], on_result=lambda i, o: seen.append((i, o.value))
+    )
     assert [o.value for o in out] == [9, 1, 4] and {o.status for o in out} == {"done"}
     assert seen == [(0, 9), (1, 1), (2, 4)]
 
@@ -70,9 +71,13 @@ def test_ray_map_order_retries_failures_and_a_cooperative_stop(tmp_path):
 
     where = backends.RayBackend()
     seen = []
-    out = where.map(task, [0.5, 0.0, "flaky", "broken"], stop_dir=tmp_path,
-                    on_result=lambda i, o: seen.append(i),
-                    labels=["slow", "fast", "flaky", "broken"])
+    out = where.map(
+        task,
+        [0.5, 0.0, "flaky", "broken"],
+        stop_dir=tmp_path,
+        on_result=lambda i, o: seen.append(i),
+        labels=["slow", "fast", "flaky", "broken"],
+    )
     assert [o.status for o in out] == ["done", "done", "done", "failed"], [o.error for o in out]
     assert [o.value for o in out[:3]] == [0.5, 0.0, "flaky"]
     assert sorted(seen) == [0, 1, 2, 3]
@@ -87,4 +92,6 @@ def test_ray_map_order_retries_failures_and_a_cooperative_stop(tmp_path):
     assert [o.value for o in out] == [0.0, "stopped"]  # the driver's stop file reached the task
     assert time.monotonic() - t0 < 30
     assert (Path(tmp_path) / backends.STOP_FILE).exists()
-    assert backends.RayBackend().map(task, [0.0]) == [backends.Outcome("not started", error="not started")]
+    assert backends.RayBackend().map(task, [0.0]) == [
+        backends.Outcome("not started", error="not started")
+    ]

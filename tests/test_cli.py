@@ -35,10 +35,20 @@ def reference(tiny_yaml, tmp_path_factory) -> Path:
 
 def test_run_folder_layout(reference: Path) -> None:
     assert reference.name.startswith("tiny__sac_sk__shared__n2__s0__")
-    for name in ("scenario.yaml", "metrics.json", "clusters.csv", "curves.csv", "timing.json",
-                 "partition.csv", "checkpoints/fleet/policy_map.json",
-                 "plots/learning_curves.png", "plots/clusters_vs_baselines.png",
-                 "plots/fleet_top_view.png", "plots/cluster_trajectory.png", "run.log"):
+    for name in (
+        "scenario.yaml",
+        "metrics.json",
+        "clusters.csv",
+        "curves.csv",
+        "timing.json",
+        "partition.csv",
+        "checkpoints/fleet/policy_map.json",
+        "plots/learning_curves.png",
+        "plots/clusters_vs_baselines.png",
+        "plots/fleet_top_view.png",
+        "plots/cluster_trajectory.png",
+        "run.log",
+    ):
         assert (reference / name).exists(), name
     m = _metrics(reference)
     assert m["status"] == "done"
@@ -60,17 +70,39 @@ def matrix(tiny_yaml, tmp_path_factory) -> dict[str, Path]:
     """Every algorithm under both sharing modes, run by the CLI in one subprocess (which saves the
     import time of ten); ``{"algo/sharing": run folder}``."""
     out = tmp_path_factory.mktemp("runs_matrix")
-    calls = [["run", str(tiny_yaml), "--out", str(out), "--quiet", "--no-plots", *MATRIX_STEPS,
-              "--set", f"agent.algorithm={a}", "--set", f"agent.sharing={s}",
-              "--set", f"agent.hyperparameters={TINY_HP[a]}"]
-             for a in ALGORITHMS for s in ("shared", "independent")]
+    calls = [
+        [
+            "run",
+            str(tiny_yaml),
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-plots",
+            *MATRIX_STEPS,
+            "--set",
+            f"agent.algorithm={a}",
+            "--set",
+            f"agent.sharing={s}",
+            "--set",
+            f"agent.hyperparameters={TINY_HP[a]}",
+        ]
+        for a in ALGORITHMS
+        for s in ("shared", "independent")
+    ]
     calls.append(calls[0])  # the same seed again: must give the same files
-    driver = ("import json, sys\nfrom multiswipt.cli import main\ncodes = []\n"
-              "for argv in json.loads(sys.argv[1]):\n"
-              "    try:\n        main(argv)\n    except SystemExit as e:\n        codes.append(e.code)\n"
-              "print(json.dumps(codes))\n")
-    proc = subprocess.run([sys.executable, "-c", driver, json.dumps(calls)], capture_output=True,
-                          text=True, timeout=170, env=cli_env())
+    driver = (
+        "import json, sys\nfrom multiswipt.cli import main\ncodes = []\n"
+        "for argv in json.loads(sys.argv[1]):\n"
+        "    try:\n        main(argv)\n    except SystemExit as e:\n        codes.append(e.code)\n"
+        "print(json.dumps(codes))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", driver, json.dumps(calls)],
+        capture_output=True,
+        text=True,
+        timeout=170,
+        env=cli_env(),
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == [0] * len(calls), proc.stderr
     runs: dict[str, Path] = {}
@@ -81,15 +113,17 @@ def matrix(tiny_yaml, tmp_path_factory) -> dict[str, Path]:
 
 
 def test_every_algorithm_both_sharing_modes(matrix) -> None:
-    assert sorted(matrix) == sorted([f"{a}/{s}" for a in ALGORITHMS for s in ("shared", "independent")]
-                                    + ["again"])
+    assert sorted(matrix) == sorted(
+        [f"{a}/{s}" for a in ALGORITHMS for s in ("shared", "independent")] + ["again"]
+    )
     for key, p in matrix.items():
         m = _metrics(p)
         assert m["status"] == "done", key
-        assert m["train"] == ({"fleet": {"status": "done", "episodes": 6, "steps": 30}}
-                              if key.endswith("shared") or key == "again" else
-                              {"clusters_0-1": {"status": "done", "episodes": 6, "steps": 30}}
-                              ), key
+        assert m["train"] == (
+            {"fleet": {"status": "done", "episodes": 6, "steps": 30}}
+            if key.endswith("shared") or key == "again"
+            else {"clusters_0-1": {"status": "done", "episodes": 6, "steps": 30}}
+        ), key
         assert (p / "checkpoints").is_dir() and (p / "clusters.csv").exists()
 
 
@@ -152,13 +186,31 @@ def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
     # Both backends run the same jobs (train.jobs=2: one batched learner per cluster here); Ray
     # runs them in parallel. cluster_1's task fails on its first attempt: Ray retries it once,
     # and the results still match the local run's.
-    args = ("run", tiny_yaml, "--quiet", "--no-plots", *MATRIX_STEPS, "--set", "train.jobs=2",
-            "--set", "agent.sharing=independent", "--set",
-            f"agent.hyperparameters={TINY_HP['sac_sk']}")
+    args = (
+        "run",
+        tiny_yaml,
+        "--quiet",
+        "--no-plots",
+        *MATRIX_STEPS,
+        "--set",
+        "train.jobs=2",
+        "--set",
+        "agent.sharing=independent",
+        "--set",
+        f"agent.hyperparameters={TINY_HP['sac_sk']}",
+    )
     local = _run_dir(multiswipt(*args, "--out", tmp_path / "local", check=True))
     assert set(_metrics(local)["train"]) == {"cluster_0", "cluster_1"}
-    proc = multiswipt(*args, "--out", tmp_path / "ray", "--backend", "ray", timeout=170,
-                      check=True, extra_env={"MULTISWIPT_FAIL_JOBS": "cluster_1:once"})
+    proc = multiswipt(
+        *args,
+        "--out",
+        tmp_path / "ray",
+        "--backend",
+        "ray",
+        timeout=170,
+        check=True,
+        extra_env={"MULTISWIPT_FAIL_JOBS": "cluster_1:once"},
+    )
     ray = _run_dir(proc)
     assert (ray / "checkpoints" / ".cluster_1.failed-once").exists()  # the first attempt did fail
     assert json.loads((ray / "run.json").read_text())["retries"] == {"cluster_1": 1}
@@ -168,8 +220,22 @@ def test_ray_backend_equals_local(tiny_yaml, tmp_path) -> None:
 
 
 def test_scale_produces_its_files(tiny_yaml, tmp_path) -> None:
-    proc = multiswipt("scale", tiny_yaml, "--uavs", "1,2", "--seeds", "2", "--out", tmp_path, "--quiet",
-                      "--set", "train.steps=20", "--set", "train.eval_interval=0", check=True)
+    proc = multiswipt(
+        "scale",
+        tiny_yaml,
+        "--uavs",
+        "1,2",
+        "--seeds",
+        "2",
+        "--out",
+        tmp_path,
+        "--quiet",
+        "--set",
+        "train.steps=20",
+        "--set",
+        "train.eval_interval=0",
+        check=True,
+    )
     root = _run_dir(proc)
     lines = (root / "scaling.csv").read_text().splitlines()
     assert len(lines) == 5 and lines[0].startswith("n_uavs,seed,status")
@@ -181,28 +247,49 @@ def test_scale_produces_its_files(tiny_yaml, tmp_path) -> None:
 
 def test_evaluate_cross_and_render(matrix) -> None:
     run = matrix["sac_sk/independent"]
-    ev = multiswipt("evaluate", run, "--cross", "--render", "--episodes", "1", "--quiet", check=True)
+    ev = multiswipt(
+        "evaluate", run, "--cross", "--render", "--episodes", "1", "--quiet", check=True
+    )
     folder = Path(ev.stdout.strip().splitlines()[-1])
     assert folder.parent == run / "evaluations"
-    for name in ("evaluation.json", "clusters.csv", "cross_return.csv", "cross_return.png",
-                 "cross_mean_energy_uj.csv", "episode.gif", "frames/frame_000.png"):
+    for name in (
+        "evaluation.json",
+        "clusters.csv",
+        "cross_return.csv",
+        "cross_return.png",
+        "cross_mean_energy_uj.csv",
+        "episode.gif",
+        "frames/frame_000.png",
+    ):
         assert (folder / name).exists(), name
     assert len((folder / "cross_return.csv").read_text().splitlines()) == 3
     assert len(list((folder / "frames").iterdir())) == 6  # reset + 5 slots
 
 
 def test_a_run_reads_as_a_share_of_the_oracle(tiny_yaml, tmp_path) -> None:
-    proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--set", "agent.algorithm=greedy",
-                      "--set", "eval.baselines=[triage,oracle]", "--set", "eval.oracle.beam_width=2",
-                      check=True)
+    proc = multiswipt(
+        "run",
+        tiny_yaml,
+        "--out",
+        tmp_path,
+        "--set",
+        "agent.algorithm=greedy",
+        "--set",
+        "eval.baselines=[triage,oracle]",
+        "--set",
+        "eval.oracle.beam_width=2",
+        check=True,
+    )
     assert "share of oracle (knows arrivals): return" in proc.stdout
     run = next(tmp_path.iterdir())
     m = _metrics(run)
     fleet, oracle = m["eval"]["policy"]["fleet"], m["eval"]["baselines"]["oracle"]["fleet"]
     assert m["margins"]["oracle"]["return_share_pct"] == pytest.approx(
-        100 * fleet["return"] / oracle["return"])
+        100 * fleet["return"] / oracle["return"]
+    )
     assert m["margins"]["triage"]["return"] == pytest.approx(
-        fleet["return"] - m["eval"]["baselines"]["triage"]["fleet"]["return"])
+        fleet["return"] - m["eval"]["baselines"]["triage"]["fleet"]["return"]
+    )
     assert "return_pct_of_oracle" in (run / "clusters.csv").read_text().splitlines()[0]
     timing = json.loads((run / "timing.json").read_text())
     assert timing["plan_s"]["oracle"]["n_uavs"] == 2
@@ -212,8 +299,17 @@ def test_a_run_reads_as_a_share_of_the_oracle(tiny_yaml, tmp_path) -> None:
 
 def test_evaluate_adds_the_bounding_rules_to_an_old_run(reference) -> None:
     # The tiny run evaluated only random and hover; --baselines adds triage and the oracle.
-    ev = multiswipt("evaluate", reference, "--episodes", "1", "--baselines", "triage,oracle",
-                    "--threads", "1", check=True)
+    ev = multiswipt(
+        "evaluate",
+        reference,
+        "--episodes",
+        "1",
+        "--baselines",
+        "triage,oracle",
+        "--threads",
+        "1",
+        check=True,
+    )
     assert "share of oracle (knows arrivals): return" in ev.stdout
     assert "vs triage: return" in ev.stdout and "oracle planning:" in ev.stdout
     folder = Path(ev.stdout.strip().splitlines()[-1].removeprefix("evaluation folder: "))
@@ -223,14 +319,22 @@ def test_evaluate_adds_the_bounding_rules_to_an_old_run(reference) -> None:
     share = result["margins"]["oracle"]
     assert share["return_share_pct"] == pytest.approx(100 * policy["return"] / oracle["return"])
     assert share["mean_energy_uj_share_pct"] == pytest.approx(
-        100 * policy["mean_energy_uj"] / oracle["mean_energy_uj"])
+        100 * policy["mean_energy_uj"] / oracle["mean_energy_uj"]
+    )
     assert oracle["return"] >= result["baselines"]["triage"]["fleet"]["return"]
     header = (folder / "clusters.csv").read_text().splitlines()[0].split(",")
-    assert {"return_pct_of_oracle", "mean_energy_uj_pct_of_oracle", "return_vs_triage"} <= set(header)
+    assert {"return_pct_of_oracle", "mean_energy_uj_pct_of_oracle", "return_vs_triage"} <= set(
+        header
+    )
     timing = json.loads((folder / "timing.json").read_text())
-    assert timing["plan_s"]["oracle"]["episodes"] == 1 and "plan_s" not in result["baselines"]["oracle"]
-    _one_line_error(multiswipt("evaluate", reference, "--baselines", "triage,optimal"),
-                    "--baselines: unknown baseline 'optimal'")
+    assert (
+        timing["plan_s"]["oracle"]["episodes"] == 1
+        and "plan_s" not in result["baselines"]["oracle"]
+    )
+    _one_line_error(
+        multiswipt("evaluate", reference, "--baselines", "triage,optimal"),
+        "--baselines: unknown baseline 'optimal'",
+    )
 
 
 def _one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> None:
@@ -251,13 +355,21 @@ def test_malformed_scenarios_and_overrides(tiny_yaml, tmp_path) -> None:
     _one_line_error(multiswipt("run", broken, "--out", tmp_path), "not valid YAML")
     _one_line_error(multiswipt("run", tmp_path / "nope.yaml"), "no such scenario file")
     _one_line_error(multiswipt("run", tiny_yaml, "--set", "train.steps=-5"), "train.steps")
-    _one_line_error(multiswipt("run", tiny_yaml, "--set", "agent.algorithm=sarsa"), "agent.algorithm")
-    _one_line_error(multiswipt("run", tiny_yaml, "--set", "train.nope=1"), "train.nope", "unknown key")
+    _one_line_error(
+        multiswipt("run", tiny_yaml, "--set", "agent.algorithm=sarsa"), "agent.algorithm"
+    )
+    _one_line_error(
+        multiswipt("run", tiny_yaml, "--set", "train.nope=1"), "train.nope", "unknown key"
+    )
     _one_line_error(multiswipt("run", tiny_yaml, "--set", "trainsteps"), "KEY.PATH=VALUE")
     _one_line_error(multiswipt("inspect", tiny_yaml, "--set", "fleet.n_uavs=99"), "fleet.n_uavs")
     _one_line_error(multiswipt("scale", tiny_yaml, "--uavs", "1,x"), "--uavs")
-    _one_line_error(multiswipt("run", tiny_yaml, "--out", tmp_path,
-                               "--set", "agent.hyperparameters={bogus_key: 1}"), "agent.bogus_key")
+    _one_line_error(
+        multiswipt(
+            "run", tiny_yaml, "--out", tmp_path, "--set", "agent.hyperparameters={bogus_key: 1}"
+        ),
+        "agent.bogus_key",
+    )
     assert not list(tmp_path.glob("tiny__*")), "a failed check must not leave a run folder"
 
 
@@ -283,13 +395,29 @@ def test_tensorboard_logs_cleanrl_keys(tiny_yaml, tmp_path) -> None:
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    run = _run_dir(multiswipt("run", tiny_yaml, "--out", tmp_path, "--quiet", "--no-plots",
-                              "--set", "train.tensorboard=true", check=True))
+    run = _run_dir(
+        multiswipt(
+            "run",
+            tiny_yaml,
+            "--out",
+            tmp_path,
+            "--quiet",
+            "--no-plots",
+            "--set",
+            "train.tensorboard=true",
+            check=True,
+        )
+    )
     events = sorted(run.glob("tensorboard/**/events.out.tfevents.*"))
     assert events, "no TensorBoard event file in the run folder"
     acc = EventAccumulator(str(events[0]))
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
-    assert {"charts/episodic_return", "losses/qf1_loss", "losses/actor_loss", "losses/alpha"} <= tags
+    assert {
+        "charts/episodic_return",
+        "losses/qf1_loss",
+        "losses/actor_loss",
+        "losses/alpha",
+    } <= tags
     # One episodic return per training episode of the fleet (100 steps / 5-slot episodes).
     assert len(acc.Scalars("charts/episodic_return")) == 20

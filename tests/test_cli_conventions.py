@@ -55,14 +55,39 @@ def test_parse_seeds() -> None:
 
 
 def test_scale_takes_a_list_of_seeds_and_budgets_say_they_round_up(tiny_yaml, tmp_path) -> None:
-    res = cli("scale", tiny_yaml, "--uavs", "1", "--seeds", "3,5", "--out", tmp_path, "--quiet",
-              "--no-plots", "--set", "train.steps=20", "--set", "train.eval_interval=0")
+    res = cli(
+        "scale",
+        tiny_yaml,
+        "--uavs",
+        "1",
+        "--seeds",
+        "3,5",
+        "--out",
+        tmp_path,
+        "--quiet",
+        "--no-plots",
+        "--set",
+        "train.steps=20",
+        "--set",
+        "train.eval_interval=0",
+    )
     assert res.exit_code == 0, res.stderr
     root = Path(res.stdout.strip().splitlines()[-1])
     with open(root / "scaling.csv", newline="") as fh:
         assert [r["seed"] for r in csv.DictReader(fh)] == ["3", "5"]
-    res = cli("run", tiny_yaml, "--out", tmp_path, "--no-plots", "--set", "train.steps=12",
-              "--set", "train.eval_interval=0")
+    res = cli(
+        "run",
+        tiny_yaml,
+        "--out",
+        tmp_path,
+        "--no-plots",
+        "--set",
+        "train.steps=12",
+        "--set",
+        "train.eval_interval=0",
+    )
     assert res.exit_code == 0, res.stderr
-    assert ("note: train.steps=12 is rounded up to 3 whole episodes of 5 slots = 15 steps per UAV"
-            in res.stderr)
+    assert (
+        "note: train.steps=12 is rounded up to 3 whole episodes of 5 slots = 15 steps per UAV"
+        in res.stderr
+    )

@@ -58,7 +58,9 @@ def run_fleet(env, seed: int | None, actions: np.ndarray) -> list:
     obs, infos = env.reset(seed=seed)
     record = [("reset", obs, infos)]
     for a in actions:
-        out = env.step({agent: a[i].astype(np.float32) for i, agent in enumerate(env.possible_agents)})
+        out = env.step(
+            {agent: a[i].astype(np.float32) for i, agent in enumerate(env.possible_agents)}
+        )
         record.append(("step", *out))
         if all(out[3].values()):
             break
@@ -106,8 +108,10 @@ def test_pettingzoo_parallel_api():
 
 
 def test_pettingzoo_parallel_api_paper_mode():
-    parallel_api_test(fleet_v0.parallel_env(scenario={**SMALL_FLEET, "observation": {"mode": "paper"}}),
-                      num_cycles=100)
+    parallel_api_test(
+        fleet_v0.parallel_env(scenario={**SMALL_FLEET, "observation": {"mode": "paper"}}),
+        num_cycles=100,
+    )
 
 
 def test_pettingzoo_seed_test():
@@ -226,8 +230,13 @@ def test_spaces_are_the_same_objects():
 @pytest.mark.parametrize("layout", ["uniform", "clustered", "asymmetric"])
 @pytest.mark.parametrize("mode", ["paper", "rich"])
 def test_one_uav_fleet_equals_single_env(layout, mode):
-    sc = scenario_from_dict({"preset": "paper", "layout": {"kind": "paper", "preset": layout},
-                             "observation": {"mode": mode}})
+    sc = scenario_from_dict(
+        {
+            "preset": "paper",
+            "layout": {"kind": "paper", "preset": layout},
+            "observation": {"mode": mode},
+        }
+    )
     fleet = fleet_v0.parallel_env(scenario=sc)
     single = gym.make(ENV_ID, scenario=sc).unwrapped
     assert fleet.possible_agents == ["uav_0"]
@@ -258,11 +267,13 @@ def test_parallel_env_from_another_directory(tmp_path):
         from multiswipt.envs import fleet_v0
         env = fleet_v0.parallel_env()
         obs, infos = env.reset(seed=0)
-        obs, rew, term, trunc, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        act = {a: env.action_space(a).sample() for a in env.agents}
+        obs, rew, term, trunc, infos = env.step(act)
         print(len(env.possible_agents), sorted(rew) == sorted(env.possible_agents))
     """)
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["4", "True"]
 
@@ -271,9 +282,13 @@ def test_parallel_env_from_path_object_and_mapping(tmp_path):
     sc = scenario_from_dict(SMALL_FLEET)
     path = tmp_path / "fleet.yaml"
     path.write_text(scenario_to_yaml(sc), encoding="utf-8")
-    envs = [fleet_v0.parallel_env(scenario=str(path)), fleet_v0.parallel_env(scenario=path),
-            fleet_v0.parallel_env(scenario=sc), fleet_v0.parallel_env(scenario=SMALL_FLEET),
-            fleet_v0.env(scenario=sc).unwrapped]  # the AEC factory wraps the same fleet
+    envs = [
+        fleet_v0.parallel_env(scenario=str(path)),
+        fleet_v0.parallel_env(scenario=path),
+        fleet_v0.parallel_env(scenario=sc),
+        fleet_v0.parallel_env(scenario=SMALL_FLEET),
+        fleet_v0.env(scenario=sc).unwrapped,
+    ]  # the AEC factory wraps the same fleet
     acts = np.random.default_rng(3).uniform(-1, 1, (30, 3, 2))
     runs = [run_fleet(e, 5, acts) for e in envs]
     for e in envs:
@@ -288,7 +303,7 @@ def test_parallel_env_bad_scenario_path(tmp_path):
         fleet_v0.parallel_env(scenario=tmp_path / "missing.yaml")
 
 
-# ------------------------------------------------------------------------------ render, state, infos
+# -------------------------------------------------------------------------- render, state, infos
 def test_render_rgb_array():
     env = fleet_v0.parallel_env(render_mode="rgb_array")
     env.reset(seed=0)
@@ -330,7 +345,9 @@ def test_observations_stay_in_their_space(mode):
             for agent, o in obs.items():
                 assert env.observation_space(agent).contains(o), (agent, o)
             # full speed, often out of bound: positions stay inside the region
-            obs, *_ = env.step({a: np.array([1.0, rng.uniform(-1, 1)], np.float32) for a in env.agents})
+            obs, *_ = env.step(
+                {a: np.array([1.0, rng.uniform(-1, 1)], np.float32) for a in env.agents}
+            )
 
 
 def test_infos_carry_cluster_terms_energies_and_batteries():
@@ -344,7 +361,8 @@ def test_infos_carry_cluster_terms_energies_and_batteries():
     rng = np.random.default_rng(2)
     while env.agents:
         obs, rewards, terms, truncs, infos = env.step(
-            {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+            {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+        )
         for agent, info in infos.items():
             assert info["cluster"] == int(agent.split("_")[1])
             reward_parts = [float(info_value(info, f"reward_{t}")) for t in TERMS]
@@ -357,13 +375,15 @@ def test_infos_carry_cluster_terms_energies_and_batteries():
                 info_value(info, key)
             battery = np.asarray(info["battery_j"])
             cluster = env.core.world.mask[info["cluster"]]
-            assert np.all(battery[cluster] >= p.battery_min_j) and np.all(battery[cluster] <= p.battery_max_j)
+            assert np.all(battery[cluster] >= p.battery_min_j) and np.all(
+                battery[cluster] <= p.battery_max_j
+            )
             assert info["slot"] == env.core.world.slot
     for info in infos.values():
         assert "episode_metrics" in info  # the cluster's episode figures after the last slot
 
 
-# ------------------------------------------------------------------------------ third-party wrappers
+# -------------------------------------------------------------------------- third-party wrappers
 def _sb3_ppo_as_the_readme_says():
     """The README's recipe: seed the libraries and the env, VecMonitor, then VecNormalize."""
     supersuit = pytest.importorskip("supersuit")
@@ -375,9 +395,13 @@ def _sb3_ppo_as_the_readme_says():
     env = fleet_v0.parallel_env()
     env.reset(seed=0)
     vec = supersuit.pettingzoo_env_to_vec_env_v1(env)
-    vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
+    vec = supersuit.concat_vec_envs_v1(
+        vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3"
+    )
     vec = VecNormalize(VecMonitor(vec), norm_obs=False, norm_reward=True)
-    model = sb3.PPO("MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, device="cpu", verbose=0)
+    model = sb3.PPO(
+        "MlpPolicy", vec, n_steps=64, batch_size=64, n_epochs=1, device="cpu", verbose=0
+    )
     model.learn(total_timesteps=256)
     return model, vec
 
@@ -406,8 +430,12 @@ def test_supersuit_stable_baselines3_ppo_without_monitor():
     supersuit = pytest.importorskip("supersuit")
     sb3 = pytest.importorskip("stable_baselines3")
     vec = supersuit.pettingzoo_env_to_vec_env_v1(fleet_v0.parallel_env(scenario=SMALL_FLEET))
-    vec = supersuit.concat_vec_envs_v1(vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3")
-    model = sb3.PPO("MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, device="cpu", verbose=0)
+    vec = supersuit.concat_vec_envs_v1(
+        vec, num_vec_envs=1, num_cpus=0, base_class="stable_baselines3"
+    )
+    model = sb3.PPO(
+        "MlpPolicy", vec, n_steps=32, batch_size=32, n_epochs=1, device="cpu", verbose=0
+    )
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=32)  # one rollout spans a whole 30-slot episode, then logs
     # Without SB3's Monitor the episode's end (the infos of its last slot) passes through, and

@@ -30,14 +30,17 @@ def test_cause_is_the_type_and_the_first_line() -> None:
 
 
 def test_a_corrupt_checkpoint_names_its_cause_and_logs_the_traceback(tmp_path: Path) -> None:
-    (tmp_path / "policy_map.json").write_text(json.dumps({"sharing": "shared",
-                                                          "agent_ids": ["uav_0"]}))
+    (tmp_path / "policy_map.json").write_text(
+        json.dumps({"sharing": "shared", "agent_ids": ["uav_0"]})
+    )
     log = RunLog(tmp_path / "run.log")
     with pytest.raises(UserError) as info, logging_to(log):
         restore_policy_map(_DamagedMap(), tmp_path)
     log.close()
     line = str(info.value)
-    assert "corrupt checkpoint (RuntimeError: unexpected EOF in the storage of actor.weight)" in line
+    assert (
+        "corrupt checkpoint (RuntimeError: unexpected EOF in the storage of actor.weight)" in line
+    )
     assert "\n" not in line
     assert isinstance(info.value.__cause__, RuntimeError)
     text = (tmp_path / "run.log").read_text()
@@ -48,10 +51,23 @@ def test_a_corrupt_random_state_names_its_cause(tmp_path: Path) -> None:
     import numpy as np
     import torch
 
-    rng = {"python": (3, tuple(range(625)), None), "numpy": np.random.get_state(),
-           "torch": torch.get_rng_state()}
-    write_trainer_state(tmp_path, {"episodes": 1, "steps": 10, "wall_s": 1.0, "curves": [],
-                                   "losses": [], "evals": [], "rng": rng})
+    rng = {
+        "python": (3, tuple(range(625)), None),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+    }
+    write_trainer_state(
+        tmp_path,
+        {
+            "episodes": 1,
+            "steps": 10,
+            "wall_s": 1.0,
+            "curves": [],
+            "losses": [],
+            "evals": [],
+            "rng": rng,
+        },
+    )
     data = json.loads((tmp_path / "trainer_state.json").read_text())
     data["rng"]["numpy"] = ["MT19937", 0, 0]  # a value short
     (tmp_path / "trainer_state.json").write_text(json.dumps(data))
@@ -70,14 +86,17 @@ def test_a_failed_ray_task_keeps_its_report(tmp_path: Path) -> None:
             return refs[:1], refs[1:]
 
         def get(self, ref):
-            raise RuntimeError("Traceback (most recent call last):\n  File \"task.py\", line 3\n"
-                               "ValueError: cluster_1: injected failure")
+            raise RuntimeError(
+                'Traceback (most recent call last):\n  File "task.py", line 3\n'
+                "ValueError: cluster_1: injected failure"
+            )
 
     outcomes: list = [None]
     backends._gather(Ray(), {"ref": 0}, outcomes, None, None)
     assert outcomes[0].status == "failed"
     res = _job_result(Job("cluster_1", [1], 0, None), outcomes[0])
     assert res.status == "failed"
-    assert res.message == ("cluster_1: Ray task failed twice (ValueError: cluster_1: injected "
-                           "failure)")
+    assert res.message == (
+        "cluster_1: Ray task failed twice (ValueError: cluster_1: injected failure)"
+    )
     assert 'File "task.py", line 3' in res.traceback

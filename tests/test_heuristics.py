@@ -50,12 +50,18 @@ def run_episode(env, controller, seed):
 
 
 def test_registry_and_factory(fleet):
-    assert tuple(HEURISTICS) == HEURISTIC_NAMES == ("random", "hover", "greedy", "tour", "triage",
-                                                    "oracle")
+    assert (
+        tuple(HEURISTICS)
+        == HEURISTIC_NAMES
+        == ("random", "hover", "greedy", "tour", "triage", "oracle")
+    )
     for name in HEURISTIC_NAMES:
         assert isinstance(make_heuristic(name, fleet.core, seed=1), HEURISTICS[name])
-    with pytest.raises(ValueError, match=r"agent.algorithm: unknown heuristic 'x' "
-                                         r"\(choose from random, hover, greedy, tour, triage, oracle\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"agent.algorithm: unknown heuristic 'x' "
+        r"\(choose from random, hover, greedy, tour, triage, oracle\)",
+    ):
         make_heuristic("x", fleet.core)
 
 
@@ -101,8 +107,9 @@ def test_move_towards_matches_world_motion(fleet):
     fleet.reset(seed=0)
     w = core.world
     target = w.position_m + np.array([[3.0, -2.0]] * core.n_uavs)
-    speed, heading = w.action_to_motion(move_towards(w.position_m, target, w.physics.max_speed_mps,
-                                                     w.physics.slot_s))
+    speed, heading = w.action_to_motion(
+        move_towards(w.position_m, target, w.physics.max_speed_mps, w.physics.slot_s)
+    )
     np.testing.assert_allclose(speed, np.hypot(3.0, 2.0), atol=1e-5)
     np.testing.assert_allclose(heading, np.mod(np.arctan2(-2.0, 3.0), 2 * np.pi), atol=1e-6)
 
@@ -111,8 +118,12 @@ def test_hover_ends_at_cluster_centre(fleet):
     ctl = HoverController(fleet.core)
     _, episode, acts = run_episode(fleet, ctl, seed=0)
     w = fleet.core.world
-    centres = np.array([fleet.core.network.layout.positions_m[w.index[n, w.mask[n]]].mean(axis=0)
-                        for n in range(w.n_uavs)])
+    centres = np.array(
+        [
+            fleet.core.network.layout.positions_m[w.index[n, w.mask[n]]].mean(axis=0)
+            for n in range(w.n_uavs)
+        ]
+    )
     np.testing.assert_allclose(w.position_m, centres, atol=1e-4)
     # Once there it hovers (speed 0) and never leaves its region.
     np.testing.assert_allclose(acts[-1, :, 0], -1.0, atol=1e-6)

@@ -75,9 +75,18 @@ def check(res: Outcome, code: int, *needles: str, max_s: float = 30.0) -> str:
 
 # -- a small finished run, and copies of it ------------------------------------------------
 
-SMALL = ("--set", "train.steps=10", "--set", "train.eval_interval=0",
-         "--set", "train.checkpoint_interval=0", "--set", "eval.episodes=1",
-         "--set", "eval.baselines=[random]")
+SMALL = (
+    "--set",
+    "train.steps=10",
+    "--set",
+    "train.eval_interval=0",
+    "--set",
+    "train.checkpoint_interval=0",
+    "--set",
+    "eval.episodes=1",
+    "--set",
+    "eval.baselines=[random]",
+)
 
 
 @pytest.fixture(scope="module")
@@ -108,6 +117,7 @@ def copy_run(run: Path, where: Path, status: str | None = None) -> Path:
 
 # -- 1. loading never executes code --------------------------------------------------------
 
+
 class _Plant:
     """Pickled, it calls ``exec`` when loaded: the code writes the marker file."""
 
@@ -135,8 +145,15 @@ def _plants(marker: Path, name: str) -> list[tuple[str, bytes | None]]:
 #: Files each command reads, so a plant there must be refused (exit 2, the file named).
 READS = {
     "evaluate": {"scenario.yaml", "policy_map.json", "shared.pt", "shared.pt.buffer.npz"},
-    "resume": {"scenario.yaml", "run.json", "policy_map.json", "shared.pt", "shared.pt.buffer.npz",
-               "trainer_state.json", "trainer_rng.npz"},
+    "resume": {
+        "scenario.yaml",
+        "run.json",
+        "policy_map.json",
+        "shared.pt",
+        "shared.pt.buffer.npz",
+        "trainer_state.json",
+        "trainer_rng.npz",
+    },
 }
 
 
@@ -151,10 +168,15 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
             for command in ("evaluate", "resume"):
                 case = tmp_path / f"case_{len(refused)}_{command}"
                 case.mkdir()
-                run = copy_run(done_run, case, status="interrupted" if command == "resume" else None)
+                run = copy_run(
+                    done_run, case, status="interrupted" if command == "resume" else None
+                )
                 (run / rel).write_bytes(data)
-                args = (["evaluate", run, "--episodes", "1", "--quiet"] if command == "evaluate"
-                        else ["run", "--resume", run, "--quiet", "--no-plots"])
+                args = (
+                    ["evaluate", run, "--episodes", "1", "--quiet"]
+                    if command == "evaluate"
+                    else ["run", "--resume", run, "--quiet", "--no-plots"]
+                )
                 res = invoke(*args)
                 assert not marker.exists(), f"{rel} ({kind}) ran code on {command}"
                 if rel.name in READS[command]:
@@ -171,8 +193,10 @@ def test_planted_pickles_never_run(done_run, tmp_path, capsys) -> None:
         for line in refused:
             print("  " + line)
         for command, names in sorted(unread.items()):
-            print(f"  {command}: planted in {len(names)} files it does not read "
-                  f"({', '.join(sorted(names))}): exit 0, nothing ran")
+            print(
+                f"  {command}: planted in {len(names)} files it does not read "
+                f"({', '.join(sorted(names))}): exit 0, nothing ran"
+            )
 
 
 def test_old_pickle_trainer_state_is_refused(done_run, tmp_path) -> None:
@@ -180,11 +204,16 @@ def test_old_pickle_trainer_state_is_refused(done_run, tmp_path) -> None:
     ckpt = run / "checkpoints" / "fleet"
     (ckpt / "trainer_state.json").unlink()
     (ckpt / "trainer.pkl").write_bytes(pickle.dumps({"episodes": 1}))
-    check(invoke("run", "--resume", run, "--quiet", "--no-plots"), 2, "trainer.pkl",
-          "old checkpoint format")
+    check(
+        invoke("run", "--resume", run, "--quiet", "--no-plots"),
+        2,
+        "trainer.pkl",
+        "old checkpoint format",
+    )
 
 
 # -- 2. the catalogue: each case is one command in a sandbox folder --------------------------
+
 
 @dataclass
 class Case:
@@ -206,22 +235,31 @@ def _run(*sets: str) -> tuple[str, ...]:
 
 
 def _file(text: str | bytes, *more: str) -> Case:
-    return Case(("run", "{dir}/s.yaml", "--out", "{dir}/out", "--quiet", "--no-plots", *more), 2,
-                files={"s.yaml": text})
+    return Case(
+        ("run", "{dir}/s.yaml", "--out", "{dir}/out", "--quiet", "--no-plots", *more),
+        2,
+        files={"s.yaml": text},
+    )
 
 
 DEEP = "x: " + "[" * 500 + "]" * 500 + "\n"
 ALIAS_BOMB = "a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
-    f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join(['*' + chr(97 + k)] * 10)}]\n" for k in range(8))
+    f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join(['*' + chr(97 + k)] * 10)}]\n" for k in range(8)
+)
 SECRET = "TOP-SECRET-LINE"
 
 SCENARIO_FILES = {
     "invalid_yaml": (_file("physics: [1, 2\n"), ("not valid YAML at line",)),
     "top_level_list": (_file("- 1\n- 2\n"), ("top level must be a mapping", "list")),
     "top_level_scalar": (_file("42\n"), ("top level must be a mapping", "int")),
-    "duplicate_key": (_file("physics:\n  altitude_m: 5.0\n  altitude_m: 9.0\n"),
-                      ("altitude_m: duplicate key at line 3",)),
-    "duplicate_section": (_file("fleet: {n_uavs: 1}\nfleet: {n_uavs: 2}\n"), ("fleet: duplicate key",)),
+    "duplicate_key": (
+        _file("physics:\n  altitude_m: 5.0\n  altitude_m: 9.0\n"),
+        ("altitude_m: duplicate key at line 3",),
+    ),
+    "duplicate_section": (
+        _file("fleet: {n_uavs: 1}\nfleet: {n_uavs: 2}\n"),
+        ("fleet: duplicate key",),
+    ),
     "nested_500_deep": (_file(DEEP), ("nested deeper than 16 levels",)),
     "alias_bomb": (_file(ALIAS_BOMB), ("aliases (*name) are not supported",)),
     "not_utf8": (_file(b"name: caf\xe9\n"), ("not UTF-8",)),
@@ -229,45 +267,80 @@ SCENARIO_FILES = {
     "binary_noise": (_file(bytes(range(256)) * 8), ("cannot read",)),
     "oversized": (_file("# " + "x" * (2 << 20) + "\n"), ("larger than the 1048576 bytes allowed",)),
     "preset_list": (_file("preset: [paper]\n"), ("preset: must be a preset name, got list",)),
-    "preset_secret": (_file(f"preset: '{SECRET} and more words'\n"), ("unknown preset (the given value)",)),
+    "preset_secret": (
+        _file(f"preset: '{SECRET} and more words'\n"),
+        ("unknown preset (the given value)",),
+    ),
     "unknown_section": (_file("physic: {altitude_m: 5}\n"), ("physic: unknown key",)),
     "section_scalar": (_file("physics: 5\n"), ("physics: Input should be a valid dictionary",)),
     "max_speed_1e308": (_file("physics: {max_speed_mps: 1e308}\n"), ("physics.max_speed_mps",)),
     "battery_1e308": (_file("physics: {battery_max_j: 1e308}\n"), ("physics.battery_max_j",)),
     "slot_1e300": (_file("physics: {slot_s: 1.0e300}\n"), ("physics.slot_s", "less than or equal")),
-    "carrier_yaml11_float": (_file("physics: {carrier_hz: 1.0e30}\n"),
-                             ("physics.carrier_hz", "less than or equal to")),
+    "carrier_yaml11_float": (
+        _file("physics: {carrier_hz: 1.0e30}\n"),
+        ("physics.carrier_hz", "less than or equal to"),
+    ),
     "altitude_inf": (_file("physics: {altitude_m: .inf}\n"), ("physics.altitude_m",)),
     "altitude_nan": (_file("physics: {altitude_m: .nan}\n"), ("physics.altitude_m",)),
-    "harvest_overflow": (_file("physics: {harvest_a: 1.0e5, harvest_b_w: 1.0}\n"),
-                         ("physics.harvest_a", "exceeds 700")),
+    "harvest_overflow": (
+        _file("physics: {harvest_a: 1.0e5, harvest_b_w: 1.0}\n"),
+        ("physics.harvest_a", "exceeds 700"),
+    ),
     "tip_speed_tiny": (_file("physics: {tip_speed_mps: 1.0e-300}\n"), ("physics.tip_speed_mps",)),
     "horizon_huge": (_file("physics: {horizon_slots: 10000000000}\n"), ("physics.horizon_slots",)),
-    "area_1e308": (_file("layout: {kind: poisson, area_m: [-1e308, -1e308, 1e308, 1e308]}\n"),
-                   ("layout.area_m",)),
-    "poisson_grid": (_file("layout: {kind: poisson, area_m: [-1e6, -1e6, 1e6, 1e6], "
-                           "min_spacing_m: 0.01}\n"), ("layout.min_spacing_m", "sampling grid")),
-    "terminals_do_not_fit": (_file("layout: {kind: poisson, n_terminals: 500, min_spacing_m: 3.0}\n"),
-                             ("layout.n_terminals: only",)),
-    "blob_counts_huge": (_file("layout: {kind: blobs, blob_counts: [10000000000]}\n"),
-                         ("layout.blob_counts",)),
+    "area_1e308": (
+        _file("layout: {kind: poisson, area_m: [-1e308, -1e308, 1e308, 1e308]}\n"),
+        ("layout.area_m",),
+    ),
+    "poisson_grid": (
+        _file("layout: {kind: poisson, area_m: [-1e6, -1e6, 1e6, 1e6], min_spacing_m: 0.01}\n"),
+        ("layout.min_spacing_m", "sampling grid"),
+    ),
+    "terminals_do_not_fit": (
+        _file("layout: {kind: poisson, n_terminals: 500, min_spacing_m: 3.0}\n"),
+        ("layout.n_terminals: only",),
+    ),
+    "blob_counts_huge": (
+        _file("layout: {kind: blobs, blob_counts: [10000000000]}\n"),
+        ("layout.blob_counts",),
+    ),
     "kmeans_inits_1e9": (_file("fleet: {kmeans_inits: 1.0e9}\n"), ("fleet.kmeans_inits",)),
-    "noise_density_huge": (_file("physics: {noise_density_dbm_per_hz: 1.0e5}\n"),
-                           ("physics.noise_density_dbm_per_hz",)),
+    "noise_density_huge": (
+        _file("physics: {noise_density_dbm_per_hz: 1.0e5}\n"),
+        ("physics.noise_density_dbm_per_hz",),
+    ),
     "depot_1e308": (_file("fleet: {depot_m: [1e308, 0]}\n"), ("fleet.depot_m",)),
-    "kmeans_work": (_file("layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
-                          "fleet: {n_uavs: 1000, kmeans_inits: 1000}\n"), ("fleet.kmeans_inits",)),
-    "balanced_work": (_file("layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
-                            "fleet: {n_uavs: 1000, clustering: balanced}\n"), ("fleet.n_uavs", "flow edges")),
-    "spaced_blobs": (_file("layout: {kind: blobs, blob_counts: [50000], min_spacing_m: 0.1}\n"),
-                     ("layout.min_spacing_m", "at most 20000")),
+    "kmeans_work": (
+        _file(
+            "layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
+            "fleet: {n_uavs: 1000, kmeans_inits: 1000}\n"
+        ),
+        ("fleet.kmeans_inits",),
+    ),
+    "balanced_work": (
+        _file(
+            "layout: {kind: blobs, blob_counts: [40000, 40000], min_spacing_m: 0.0}\n"
+            "fleet: {n_uavs: 1000, clustering: balanced}\n"
+        ),
+        ("fleet.n_uavs", "flow edges"),
+    ),
+    "spaced_blobs": (
+        _file("layout: {kind: blobs, blob_counts: [50000], min_spacing_m: 0.1}\n"),
+        ("layout.min_spacing_m", "at most 20000"),
+    ),
     "seed_2_80": (_file(f"seed: {2**80}\n"), ("seed", "less than or equal to 4294967295")),
-    "max_terminals_small": (_file("layout: {kind: poisson, n_terminals: 8, min_spacing_m: 3.0}\n"
-                                  "observation: {mode: rich, max_terminals: 1}\n"),
-                            ("observation.max_terminals: 1 is smaller than the largest cluster",)),
+    "max_terminals_small": (
+        _file(
+            "layout: {kind: poisson, n_terminals: 8, min_spacing_m: 3.0}\n"
+            "observation: {mode: rich, max_terminals: 1}\n"
+        ),
+        ("observation.max_terminals: 1 is smaller than the largest cluster",),
+    ),
     "eval_seeds_empty": (_file("eval: {seeds: []}\n"), ("eval.seeds",)),
-    "baseline_secret": (_file(f"eval: {{baselines: ['{SECRET} words']}}\n"),
-                        ("unknown baseline (the given value)",)),
+    "baseline_secret": (
+        _file(f"eval: {{baselines: ['{SECRET} words']}}\n"),
+        ("unknown baseline (the given value)",),
+    ),
 }
 
 OVERRIDES = {
@@ -277,69 +350,139 @@ OVERRIDES = {
     "set_no_equals": (Case(_run("trainsteps"), 2), ("expected KEY.PATH=VALUE",)),
     "set_unknown_key": (Case(_run("train.nope=1"), 2), ("train.nope", "unknown key")),
     "set_through_value": (Case(_run("name.x=1"), 2), ("name is not a section",)),
-    "batch_size_0": (Case(_run("agent.hyperparameters.batch_size=0"), 2),
-                     ("agent.hyperparameters.batch_size: 0 is outside [1,",)),
-    "batch_size_bool": (Case(_run("agent.hyperparameters.batch_size=true"), 2),
-                        ("batch_size: expected an integer, got bool",)),
-    "gamma_abc": (Case(_run("agent.hyperparameters.gamma=abc"), 2),
-                  ("agent.hyperparameters.gamma: expected a number, got str",)),
+    "batch_size_0": (
+        Case(_run("agent.hyperparameters.batch_size=0"), 2),
+        ("agent.hyperparameters.batch_size: 0 is outside [1,",),
+    ),
+    "batch_size_bool": (
+        Case(_run("agent.hyperparameters.batch_size=true"), 2),
+        ("batch_size: expected an integer, got bool",),
+    ),
+    "gamma_abc": (
+        Case(_run("agent.hyperparameters.gamma=abc"), 2),
+        ("agent.hyperparameters.gamma: expected a number, got str",),
+    ),
     "gamma_0": (Case(_run("agent.hyperparameters.gamma=0"), 2), ("gamma: 0.0 is outside (0, 1]",)),
     "gamma_1.5": (Case(_run("agent.hyperparameters.gamma=1.5"), 2), ("gamma: 1.5 is outside",)),
     "tau_nan": (Case(_run("agent.hyperparameters.tau=.nan"), 2), ("tau: must be finite",)),
     "window_0": (Case(_run("agent.hyperparameters.window=0"), 2), ("window: 0 is outside",)),
-    "window_1e6": (Case(_run("agent.hyperparameters.window=1e6"), 2), ("window: 1000000 is outside",)),
-    "window_above_horizon": (Case(_run("agent.hyperparameters.window=7"), 2),
-                             ("window: 7 observations exceed an episode and its bootstrap step "
-                              "(physics.horizon_slots + 1 = 6)",)),
-    "kan_width_0": (Case(_run("agent.hyperparameters.actor_kan=[0]"), 2), ("actor_kan: 0 is outside",)),
-    "kan_width_text": (Case(_run("agent.hyperparameters.actor_kan=wide"), 2),
-                       ("actor_kan: expected a list of layer widths",)),
-    "critic_lr_0": (Case(_run("agent.hyperparameters.critic_lr=0"), 2), ("critic_lr: 0.0 is outside (0,",)),
+    "window_1e6": (
+        Case(_run("agent.hyperparameters.window=1e6"), 2),
+        ("window: 1000000 is outside",),
+    ),
+    "window_above_horizon": (
+        Case(_run("agent.hyperparameters.window=7"), 2),
+        (
+            "window: 7 observations exceed an episode and its bootstrap step "
+            "(physics.horizon_slots + 1 = 6)",
+        ),
+    ),
+    "kan_width_0": (
+        Case(_run("agent.hyperparameters.actor_kan=[0]"), 2),
+        ("actor_kan: 0 is outside",),
+    ),
+    "kan_width_text": (
+        Case(_run("agent.hyperparameters.actor_kan=wide"), 2),
+        ("actor_kan: expected a list of layer widths",),
+    ),
+    "critic_lr_0": (
+        Case(_run("agent.hyperparameters.critic_lr=0"), 2),
+        ("critic_lr: 0.0 is outside (0,",),
+    ),
     "actor_lr_negative": (Case(_run("agent.hyperparameters.actor_lr=-1e-3"), 2), ("actor_lr",)),
-    "n_critics_0": (Case(_run("agent.hyperparameters.n_critics=0"), 2), ("n_critics: 0 is outside",)),
+    "n_critics_0": (
+        Case(_run("agent.hyperparameters.n_critics=0"), 2),
+        ("n_critics: 0 is outside",),
+    ),
     "unknown_hyperparameter": (Case(_run("agent.hyperparameters.bogus=1"), 2), ("bogus",)),
-    "ppo_n_steps_0": (Case(_run("agent.algorithm=ppo", "agent.hyperparameters={{n_steps: 0}}"), 2),
-                      ("n_steps: 0 is outside",)),
-    "buffer_1e10": (Case(_run("agent.hyperparameters.buffer_size=1e10"), 2),
-                    ("agent.hyperparameters.buffer_size: the run needs about", "GiB")),
-    "kan_width_huge": (Case(_run("agent.hyperparameters.actor_kan=[65536, 65536, 65536]"), 2),
-                       ("agent.hyperparameters: the run needs about", "networks")),
-    "eval_memory": (Case(_run("eval.episodes=100000", "physics.horizon_slots=100000"), 2),
-                    ("eval.episodes: the run needs about", "evaluation")),
-    "curves_memory": (Case(_run("train.steps=1000000000000", "physics.horizon_slots=1"), 2),
-                      ("train.steps: the run needs about", "training curves")),
-    "oracle_memory": (Case(_run("eval.baselines=[oracle]", "eval.oracle.beam_width=64",
-                                "observation.max_terminals=100000"), 2),
-                      ("eval.oracle.beam_width: the run needs about", "oracle planning")),
+    "ppo_n_steps_0": (
+        Case(_run("agent.algorithm=ppo", "agent.hyperparameters={{n_steps: 0}}"), 2),
+        ("n_steps: 0 is outside",),
+    ),
+    "buffer_1e10": (
+        Case(_run("agent.hyperparameters.buffer_size=1e10"), 2),
+        ("agent.hyperparameters.buffer_size: the run needs about", "GiB"),
+    ),
+    "kan_width_huge": (
+        Case(_run("agent.hyperparameters.actor_kan=[65536, 65536, 65536]"), 2),
+        ("agent.hyperparameters: the run needs about", "networks"),
+    ),
+    "eval_memory": (
+        Case(_run("eval.episodes=100000", "physics.horizon_slots=100000"), 2),
+        ("eval.episodes: the run needs about", "evaluation"),
+    ),
+    "curves_memory": (
+        Case(_run("train.steps=1000000000000", "physics.horizon_slots=1"), 2),
+        ("train.steps: the run needs about", "training curves"),
+    ),
+    "oracle_memory": (
+        Case(
+            _run(
+                "eval.baselines=[oracle]",
+                "eval.oracle.beam_width=64",
+                "observation.max_terminals=100000",
+            ),
+            2,
+        ),
+        ("eval.oracle.beam_width: the run needs about", "oracle planning"),
+    ),
     "oracle_beam_0": (Case(_run("eval.oracle.beam_width=0"), 2), ("eval.oracle.beam_width",)),
-    "oracle_speed_text": (Case(_run("eval.oracle.speeds=[fast]"), 2),
-                          ("eval.oracle.speeds: 'fast' is not a speed (a number of m/s, or one of "
-                           "max, economy)",)),
-    "oracle_speed_negative": (Case(_run("eval.oracle.speeds=[-3]"), 2),
-                              ("eval.oracle.speeds: -3.0 m/s is not a speed in (0, 1000]",)),
+    "oracle_speed_text": (
+        Case(_run("eval.oracle.speeds=[fast]"), 2),
+        ("eval.oracle.speeds: 'fast' is not a speed (a number of m/s, or one of max, economy)",),
+    ),
+    "oracle_speed_negative": (
+        Case(_run("eval.oracle.speeds=[-3]"), 2),
+        ("eval.oracle.speeds: -3.0 m/s is not a speed in (0, 1000]",),
+    ),
 }
 
 PATHS = {
-    "scenario_missing": (Case(("run", "{dir}/nope.yaml", "--out", "{dir}/out"), 2), ("no such scenario file",)),
+    "scenario_missing": (
+        Case(("run", "{dir}/nope.yaml", "--out", "{dir}/out"), 2),
+        ("no such scenario file",),
+    ),
     "scenario_is_folder": (Case(("inspect", "{dir}"), 2), ("is a directory",)),
     "scenario_dev_zero": (Case(("inspect", "/dev/zero"), 2), ("is not a regular file",)),
-    "scenario_fifo": (Case(("inspect", "{dir}/fifo.yaml"), 2, files={"fifo.yaml": "FIFO"}),
-                      ("is not a regular file",)),
-    "scenario_symlink_secret": (Case(("inspect", "{dir}/link.yaml"), 2,
-                                     files={"secret.txt": f"{SECRET}: [1,\n", "link.yaml": "LINK secret.txt"}),
-                                ("not valid YAML",)),
-    "out_is_file": (Case(("run", "{tiny}", "--out", "{dir}/f"), 2, files={"f": "x"}), ("cannot create the output folder",)),
-    "out_under_file": (Case(("run", "{tiny}", "--out", "{dir}/f/runs"), 2, files={"f": "x"}),
-                       ("cannot create",)),
+    "scenario_fifo": (
+        Case(("inspect", "{dir}/fifo.yaml"), 2, files={"fifo.yaml": "FIFO"}),
+        ("is not a regular file",),
+    ),
+    "scenario_symlink_secret": (
+        Case(
+            ("inspect", "{dir}/link.yaml"),
+            2,
+            files={"secret.txt": f"{SECRET}: [1,\n", "link.yaml": "LINK secret.txt"},
+        ),
+        ("not valid YAML",),
+    ),
+    "out_is_file": (
+        Case(("run", "{tiny}", "--out", "{dir}/f"), 2, files={"f": "x"}),
+        ("cannot create the output folder",),
+    ),
+    "out_under_file": (
+        Case(("run", "{tiny}", "--out", "{dir}/f/runs"), 2, files={"f": "x"}),
+        ("cannot create",),
+    ),
     "evaluate_missing": (Case(("evaluate", "{dir}/missing"), 2), ("no such run folder",)),
-    "evaluate_a_file": (Case(("evaluate", "{dir}/f"), 2, files={"f": "x"}), ("is a file, not a run folder",)),
+    "evaluate_a_file": (
+        Case(("evaluate", "{dir}/f"), 2, files={"f": "x"}),
+        ("is a file, not a run folder",),
+    ),
     "resume_not_run": (Case(("run", "--resume", "{dir}"), 2), ("not a run folder",)),
-    "resume_and_scenario": (Case(("run", "{tiny}", "--resume", "{dir}"), 2), ("give the run folder only",)),
+    "resume_and_scenario": (
+        Case(("run", "{tiny}", "--resume", "{dir}"), 2),
+        ("give the run folder only",),
+    ),
     "backend_bogus": (Case(("run", "{tiny}", "--backend", "spark"), 2), ("unknown backend",)),
-    "ray_unreachable": (Case(("run", "{tiny}", "--backend", "ray", "--address", "127.0.0.1:9"), 2),
-                        ("--address: no Ray head answers at 127.0.0.1:9",)),
-    "ray_address_garbage": (Case(("run", "{tiny}", "--backend", "ray", "--address", "nowhere"), 2),
-                            ("is not host:port",)),
+    "ray_unreachable": (
+        Case(("run", "{tiny}", "--backend", "ray", "--address", "127.0.0.1:9"), 2),
+        ("--address: no Ray head answers at 127.0.0.1:9",),
+    ),
+    "ray_address_garbage": (
+        Case(("run", "{tiny}", "--backend", "ray", "--address", "nowhere"), 2),
+        ("is not host:port",),
+    ),
     "episodes_text": (Case(("evaluate", "{dir}", "--episodes", "abc"), 2), ("--episodes",)),
     "episodes_zero": (Case(("evaluate", "{dir}", "--episodes", "0"), 2), ("--episodes",)),
     "uavs_text": (Case(("scale", "{tiny}", "--uavs", "1,x"), 2), ("--uavs",)),
@@ -348,9 +491,11 @@ PATHS = {
     "missing_argument": (Case(("evaluate",), 2), ("run_dir",)),
 }
 
-CATALOGUE = {**{f"file/{k}": v for k, v in SCENARIO_FILES.items()},
-             **{f"set/{k}": v for k, v in OVERRIDES.items()},
-             **{f"path/{k}": v for k, v in PATHS.items()}}
+CATALOGUE = {
+    **{f"file/{k}": v for k, v in SCENARIO_FILES.items()},
+    **{f"set/{k}": v for k, v in OVERRIDES.items()},
+    **{f"path/{k}": v for k, v in PATHS.items()},
+}
 
 
 def _materialise(case: Case, where: Path) -> None:
@@ -394,6 +539,7 @@ def _write(rel: str | Path, data: str | bytes):
     def mutate(run: Path) -> None:
         path = run / rel
         path.write_bytes(data) if isinstance(data, bytes) else path.write_text(data)
+
     return mutate
 
 
@@ -401,6 +547,7 @@ def _delete(rel: str | Path):
     def mutate(run: Path) -> None:
         path = run / rel
         shutil.rmtree(path) if path.is_dir() else path.unlink()
+
     return mutate
 
 
@@ -415,6 +562,7 @@ def _state_json(edit):
         path = run / CKPT / "trainer_state.json"
         data = json.loads(path.read_text())
         path.write_text(json.dumps(edit(data)))
+
     return mutate
 
 
@@ -423,50 +571,146 @@ EVALUATE = ("evaluate", "{run}", "--episodes", "1", "--quiet")
 
 RUN_FOLDERS = {
     # (mutation, command, exit status, needles)
-    "run_json_list": (_write("run.json", "[]"), RESUME, 2, ("run.json: corrupt (not a run record)",)),
-    "run_json_garbage": (_write("run.json", "{"), RESUME, 2, ("run.json: corrupt (not valid JSON)",)),
+    "run_json_list": (
+        _write("run.json", "[]"),
+        RESUME,
+        2,
+        ("run.json: corrupt (not a run record)",),
+    ),
+    "run_json_garbage": (
+        _write("run.json", "{"),
+        RESUME,
+        2,
+        ("run.json: corrupt (not valid JSON)",),
+    ),
     "run_json_missing": (_delete("run.json"), RESUME, 2, ("run.json: missing",)),
-    "run_json_no_status": (_write("run.json", '{"jobs": ["fleet"]}'), RESUME, 2, ("not a run record",)),
-    "scenario_deleted": (_delete("scenario.yaml"), EVALUATE, 2, ("not a run folder (no scenario.yaml)",)),
-    "scenario_tampered": (_write("scenario.yaml", "physics: {altitude_m: -1}\n"), EVALUATE, 2,
-                          ("scenario.yaml: physics.altitude_m",)),
-    "scenario_duplicate_key": (_write("scenario.yaml", "seed: 1\nseed: 2\n"), RESUME, 2,
-                               ("seed: duplicate key",)),
+    "run_json_no_status": (
+        _write("run.json", '{"jobs": ["fleet"]}'),
+        RESUME,
+        2,
+        ("not a run record",),
+    ),
+    "scenario_deleted": (
+        _delete("scenario.yaml"),
+        EVALUATE,
+        2,
+        ("not a run folder (no scenario.yaml)",),
+    ),
+    "scenario_tampered": (
+        _write("scenario.yaml", "physics: {altitude_m: -1}\n"),
+        EVALUATE,
+        2,
+        ("scenario.yaml: physics.altitude_m",),
+    ),
+    "scenario_duplicate_key": (
+        _write("scenario.yaml", "seed: 1\nseed: 2\n"),
+        RESUME,
+        2,
+        ("seed: duplicate key",),
+    ),
     "checkpoints_missing": (_delete("checkpoints"), EVALUATE, 2, ("missing checkpoint",)),
-    "replay_buffer_missing": (_delete(CKPT / "shared.pt.buffer.npz"), RESUME, 2,
-                              ("shared.pt.buffer.npz: the replay buffer is missing",)),
-    "trainer_state_missing": (_delete(CKPT / "trainer_state.json"), RESUME, 2, ("no trainer_state.json",)),
-    "trainer_state_list": (_write(CKPT / "trainer_state.json", "[]"), RESUME, 2,
-                           ("trainer_state.json: corrupt trainer state",)),
-    "trainer_state_negative": (_state_json(lambda d: {**d, "episodes": -3}), RESUME, 2,
-                               ("corrupt trainer state (negative counters)",)),
-    "trainer_state_rng_bad": (_state_json(lambda d: {**d, "rng": {"python": [3, [1, 2], None],
-                                                                   "numpy": ["MT19937", 0, 0, 0.0]}}),
-                              RESUME, 2, ("corrupt trainer state (rng)",)),
+    "replay_buffer_missing": (
+        _delete(CKPT / "shared.pt.buffer.npz"),
+        RESUME,
+        2,
+        ("shared.pt.buffer.npz: the replay buffer is missing",),
+    ),
+    "trainer_state_missing": (
+        _delete(CKPT / "trainer_state.json"),
+        RESUME,
+        2,
+        ("no trainer_state.json",),
+    ),
+    "trainer_state_list": (
+        _write(CKPT / "trainer_state.json", "[]"),
+        RESUME,
+        2,
+        ("trainer_state.json: corrupt trainer state",),
+    ),
+    "trainer_state_negative": (
+        _state_json(lambda d: {**d, "episodes": -3}),
+        RESUME,
+        2,
+        ("corrupt trainer state (negative counters)",),
+    ),
+    "trainer_state_rng_bad": (
+        _state_json(
+            lambda d: {**d, "rng": {"python": [3, [1, 2], None], "numpy": ["MT19937", 0, 0, 0.0]}}
+        ),
+        RESUME,
+        2,
+        ("corrupt trainer state (rng)",),
+    ),
     "trainer_rng_missing": (_delete(CKPT / "trainer_rng.npz"), RESUME, 2, ("trainer_rng.npz",)),
-    "checkpoint_empty": (_write(CKPT / "shared.pt", b""), EVALUATE, 2, ("shared.pt: corrupt checkpoint",)),
-    "checkpoint_garbage": (_write(CKPT / "shared.pt", b"not a checkpoint"), EVALUATE, 2,
-                           ("shared.pt: corrupt checkpoint",)),
-    "checkpoint_without_meta": (_write(CKPT / "shared.pt", _torch_file({"x": torch.zeros(2)})), EVALUATE,
-                                2, ("shared.pt: not a learner checkpoint",)),
-    "checkpoint_wrong_state": (_write(CKPT / "shared.pt", _torch_file({"meta": {}, "state": {"x": 1}})),
-                               EVALUATE, 2, ("corrupt checkpoint",)),
-    "policy_map_other_agents": (_write(CKPT / "policy_map.json",
-                                       '{"sharing": "shared", "agent_ids": ["uav_7"]}'),
-                                EVALUATE, 2, ("checkpoint does not match the run's scenario.yaml",)),
-    "policy_map_list": (_write(CKPT / "policy_map.json", "[]"), EVALUATE, 2,
-                        ("policy_map.json: corrupt checkpoint",)),
-    "buffer_garbage": (_write(CKPT / "shared.pt.buffer.npz", b"PK\x03\x04garbage"), RESUME, 2,
-                       ("shared.pt.buffer.npz: corrupt array file",)),
-    "buffer_wrong_shape": (_write(CKPT / "shared.pt.buffer.npz",
-                                  (lambda b: (np.savez(b, obs=np.zeros((3, 1, 1))), b.getvalue())[1])(io.BytesIO())),
-                           RESUME, 2, ("replay buffer field obs",)),
-    "evaluate_too_big": (_write("scenario.yaml", "physics: {horizon_slots: 1000000}\n"),
-                         ("evaluate", "{run}", "--episodes", "100000", "--quiet"), 2,
-                         ("eval.episodes: the run needs about",)),
-    "render_too_long": (_write("scenario.yaml", "physics: {horizon_slots: 5000}\n"),
-                        ("evaluate", "{run}", "--render", "--quiet"), 2, ("--render: an episode of 5000 slots",)),
-    "resume_done_run": (lambda run: None, ("run", "--resume", "{run}", "--quiet"), 2, ("already complete",)),
+    "checkpoint_empty": (
+        _write(CKPT / "shared.pt", b""),
+        EVALUATE,
+        2,
+        ("shared.pt: corrupt checkpoint",),
+    ),
+    "checkpoint_garbage": (
+        _write(CKPT / "shared.pt", b"not a checkpoint"),
+        EVALUATE,
+        2,
+        ("shared.pt: corrupt checkpoint",),
+    ),
+    "checkpoint_without_meta": (
+        _write(CKPT / "shared.pt", _torch_file({"x": torch.zeros(2)})),
+        EVALUATE,
+        2,
+        ("shared.pt: not a learner checkpoint",),
+    ),
+    "checkpoint_wrong_state": (
+        _write(CKPT / "shared.pt", _torch_file({"meta": {}, "state": {"x": 1}})),
+        EVALUATE,
+        2,
+        ("corrupt checkpoint",),
+    ),
+    "policy_map_other_agents": (
+        _write(CKPT / "policy_map.json", '{"sharing": "shared", "agent_ids": ["uav_7"]}'),
+        EVALUATE,
+        2,
+        ("checkpoint does not match the run's scenario.yaml",),
+    ),
+    "policy_map_list": (
+        _write(CKPT / "policy_map.json", "[]"),
+        EVALUATE,
+        2,
+        ("policy_map.json: corrupt checkpoint",),
+    ),
+    "buffer_garbage": (
+        _write(CKPT / "shared.pt.buffer.npz", b"PK\x03\x04garbage"),
+        RESUME,
+        2,
+        ("shared.pt.buffer.npz: corrupt array file",),
+    ),
+    "buffer_wrong_shape": (
+        _write(
+            CKPT / "shared.pt.buffer.npz",
+            (lambda b: (np.savez(b, obs=np.zeros((3, 1, 1))), b.getvalue())[1])(io.BytesIO()),
+        ),
+        RESUME,
+        2,
+        ("replay buffer field obs",),
+    ),
+    "evaluate_too_big": (
+        _write("scenario.yaml", "physics: {horizon_slots: 1000000}\n"),
+        ("evaluate", "{run}", "--episodes", "100000", "--quiet"),
+        2,
+        ("eval.episodes: the run needs about",),
+    ),
+    "render_too_long": (
+        _write("scenario.yaml", "physics: {horizon_slots: 5000}\n"),
+        ("evaluate", "{run}", "--render", "--quiet"),
+        2,
+        ("--render: an episode of 5000 slots",),
+    ),
+    "resume_done_run": (
+        lambda run: None,
+        ("run", "--resume", "{run}", "--quiet"),
+        2,
+        ("already complete",),
+    ),
 }
 
 
@@ -489,8 +733,11 @@ def test_second_resume_of_one_folder_is_refused(done_run, tmp_path) -> None:
     run = copy_run(done_run, tmp_path, status="interrupted")
     lock = RunLock(run)  # as a first resume holds it, in another process
     try:
-        check(invoke("run", "--resume", run, "--quiet", "--no-plots"), 2,
-              "another multiswipt process is using this run folder")
+        check(
+            invoke("run", "--resume", run, "--quiet", "--no-plots"),
+            2,
+            "another multiswipt process is using this run folder",
+        )
     finally:
         lock.release()
     check(invoke("run", "--resume", run, "--quiet", "--no-plots"), 0)
@@ -498,8 +745,12 @@ def test_second_resume_of_one_folder_is_refused(done_run, tmp_path) -> None:
 
 def test_resume_cleans_leftover_temporaries(done_run, tmp_path) -> None:
     run = copy_run(done_run, tmp_path, status="interrupted")
-    leftovers = [run / ".metrics.json.tmp4242", run / CKPT / "shared.pt.tmp",
-                 run / CKPT / "shared.pt.buffer.npz.tmp.npz", run / "checkpoints" / "fleet.tmp"]
+    leftovers = [
+        run / ".metrics.json.tmp4242",
+        run / CKPT / "shared.pt.tmp",
+        run / CKPT / "shared.pt.buffer.npz.tmp.npz",
+        run / "checkpoints" / "fleet.tmp",
+    ]
     for p in leftovers[:3]:
         p.write_bytes(b"half a file")
     leftovers[3].mkdir()
@@ -513,9 +764,14 @@ def test_resume_without_buffer_says_it_is_not_exact(done_run, tmp_path) -> None:
     run = copy_run(done_run, tmp_path, status="interrupted")
     (run / CKPT / "shared.pt.buffer.npz").unlink()
     line = check(invoke("run", "--resume", run, "--quiet", "--no-plots", "--without-buffer"), 0)
-    assert line == "note: fleet: resumed without its replay buffer, so the result is no longer the one " \
-                   "an uninterrupted run gives"
-    assert json.loads((run / "metrics.json").read_text())["messages"] == [line.removeprefix("note: ")]
+    assert (
+        line
+        == "note: fleet: resumed without its replay buffer, so the result is no longer the one "
+        "an uninterrupted run gives"
+    )
+    assert json.loads((run / "metrics.json").read_text())["messages"] == [
+        line.removeprefix("note: ")
+    ]
 
 
 def test_internal_error_is_one_line_and_logged(tiny, tmp_path, monkeypatch) -> None:
@@ -538,8 +794,10 @@ def test_full_disk_while_checkpointing(tiny, tmp_path, monkeypatch) -> None:
 
     def full(obj, path):
         Path(path).write_bytes(b"partial")
-        raise RuntimeError("[enforce fail at inline_container.cc:603] . PytorchStreamWriter failed "
-                           "writing file data/0: file write failed")
+        raise RuntimeError(
+            "[enforce fail at inline_container.cc:603] . PytorchStreamWriter failed "
+            "writing file data/0: file write failed"
+        )
 
     monkeypatch.setattr(agents.base.torch, "save", full)
     res = invoke("run", tiny, "--out", tmp_path, "--quiet", "--no-plots", *SMALL)
@@ -559,8 +817,17 @@ def test_nan_loss_says_what_was_kept(tiny, tmp_path, monkeypatch) -> None:
         return {k: float("nan") for k in out}
 
     monkeypatch.setattr(OffPolicyLearner, "update", poisoned)
-    res = invoke("run", tiny, "--out", tmp_path, "--quiet", "--no-plots", *SMALL,
-                 "--set", "agent.hyperparameters.learning_starts=5")
+    res = invoke(
+        "run",
+        tiny,
+        "--out",
+        tmp_path,
+        "--quiet",
+        "--no-plots",
+        *SMALL,
+        "--set",
+        "agent.hyperparameters.learning_starts=5",
+    )
     line = check(res, 1, "non-finite loss", "no checkpoint was written")
     assert "last good checkpoint" not in line
     run = next(p for p in tmp_path.iterdir() if p.is_dir())
@@ -599,9 +866,22 @@ eval: {episodes: 1, baselines: []}
 def test_signal_stops_a_long_setup_promptly(signum, tmp_path) -> None:
     scenario = tmp_path / "slow.yaml"
     scenario.write_text(SLOW_SETUP)
-    proc = subprocess.Popen([sys.executable, "-m", "multiswipt.cli", "run", str(scenario), "--out",
-                             str(tmp_path / "out"), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=cli_env())
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "multiswipt.cli",
+            "run",
+            str(scenario),
+            "--out",
+            str(tmp_path / "out"),
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=cli_env(),
+    )
     time.sleep(6.0)  # imports done, k-means (1000 inits over 40000 terminals) under way
     assert proc.poll() is None, proc.communicate()
     t0 = time.perf_counter()
@@ -616,11 +896,34 @@ def test_sigint_on_ray_stops_tasks_cooperatively(tiny, tmp_path) -> None:
     from tests.helpers import TINY_HP
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "multiswipt.cli", "run", str(tiny), "--out", str(tmp_path), "--quiet",
-         "--no-plots", "--backend", "ray", "--set", "agent.sharing=independent",
-         "--set", "train.jobs=2", "--set", "train.steps=3000", "--set", "train.eval_interval=0",
-         "--set", f"agent.hyperparameters={TINY_HP['sac_sk']}"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=cli_env())
+        [
+            sys.executable,
+            "-m",
+            "multiswipt.cli",
+            "run",
+            str(tiny),
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--no-plots",
+            "--backend",
+            "ray",
+            "--set",
+            "agent.sharing=independent",
+            "--set",
+            "train.jobs=2",
+            "--set",
+            "train.steps=3000",
+            "--set",
+            "train.eval_interval=0",
+            "--set",
+            f"agent.hyperparameters={TINY_HP['sac_sk']}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=cli_env(),
+    )
     deadline = time.time() + 90
     while time.time() < deadline and proc.poll() is None:
         if len(list(tmp_path.glob("*/checkpoints/.cluster_*.attempts"))) == 2:
@@ -647,13 +950,25 @@ from hypothesis import strategies as st  # noqa: E402
 from multiswipt.config import Scenario, ScenarioError, parse_override, scenario_from_dict  # noqa: E402
 from multiswipt.yaml_safe import YamlInputError, load_text  # noqa: E402
 
-_SECTIONS = {name: list(f.annotation.model_fields) for name, f in Scenario.model_fields.items()
-             if isinstance(f.annotation, type) and hasattr(f.annotation, "model_fields")}
-_scalars = st.one_of(st.none(), st.booleans(), st.integers(min_value=-2**70, max_value=2**70),
-                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
-_values = st.recursive(_scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                                         st.dictionaries(st.text(max_size=6), inner,
-                                                                         max_size=3)), max_leaves=8)
+_SECTIONS = {
+    name: list(f.annotation.model_fields)
+    for name, f in Scenario.model_fields.items()
+    if isinstance(f.annotation, type) and hasattr(f.annotation, "model_fields")
+}
+_scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+)
+_values = st.recursive(
+    _scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=3)
+    ),
+    max_leaves=8,
+)
 
 
 @st.composite
@@ -706,10 +1021,29 @@ def test_fuzz_overrides_parse_or_refuse(text) -> None:
 
 
 @FUZZ
-@given(st.dictionaries(st.sampled_from(["gamma", "tau", "batch_size", "window", "actor_kan", "actor_lr",
-                                        "buffer_size", "n_critics", "autotune", "kan_grid_range",
-                                        "target_entropy", "network"]), _values, max_size=3),
-       st.sampled_from(["sac_sk", "sac", "td3", "ddpg"]))
+@given(
+    st.dictionaries(
+        st.sampled_from(
+            [
+                "gamma",
+                "tau",
+                "batch_size",
+                "window",
+                "actor_kan",
+                "actor_lr",
+                "buffer_size",
+                "n_critics",
+                "autotune",
+                "kan_grid_range",
+                "target_entropy",
+                "network",
+            ]
+        ),
+        _values,
+        max_size=3,
+    ),
+    st.sampled_from(["sac_sk", "sac", "td3", "ddpg"]),
+)
 def test_fuzz_hyperparameters_are_checked_or_refused(overrides, algo) -> None:
     from agents import preset
     from agents.checks import checked
@@ -723,10 +1057,13 @@ def test_fuzz_hyperparameters_are_checked_or_refused(overrides, algo) -> None:
     assert all(w >= 1 for w in cfg.actor_kan)
 
 
-@pytest.mark.parametrize("data,expect", [
-    ({"action": {"\n": None}}, "fuzz.yaml: action.'\\n': unknown key"),
-    ({"physics": {"a\tb": 1}}, "fuzz.yaml: physics.'a\\tb': unknown key"),
-])
+@pytest.mark.parametrize(
+    "data,expect",
+    [
+        ({"action": {"\n": None}}, "fuzz.yaml: action.'\\n': unknown key"),
+        ({"physics": {"a\tb": 1}}, "fuzz.yaml: physics.'a\\tb': unknown key"),
+    ],
+)
 def test_an_unprintable_key_is_named_escaped_on_one_line(data, expect):
     from multiswipt.config import ScenarioError, scenario_from_dict
 

@@ -18,8 +18,15 @@ from multiswipt.network import build_network
 
 BLOBS = {
     "name": "blobs4",
-    "layout": {"kind": "blobs", "area_m": [-60, -60, 60, 60], "blob_counts": [8, 6, 5, 3],
-               "blob_std_m": 5.0, "n_background": 2, "min_spacing_m": 2.0, "seed": 3},
+    "layout": {
+        "kind": "blobs",
+        "area_m": [-60, -60, 60, 60],
+        "blob_counts": [8, 6, 5, 3],
+        "blob_std_m": 5.0,
+        "n_background": 2,
+        "min_spacing_m": 2.0,
+        "seed": 3,
+    },
     "fleet": {"n_uavs": 4},
 }
 
@@ -52,7 +59,9 @@ def test_paper_propulsion_and_energy(paper_figures):
     assert prop["hover_w"] == pytest.approx(168.49, abs=0.01)
     assert prop["best_speed_mps"] == pytest.approx(10.2, abs=0.1)
     assert prop["best_w"] == pytest.approx(126.0, abs=0.05)
-    assert prop["best_w"] <= prop["hover_w"] and prop["max_speed_w"] == pytest.approx(356.29, abs=0.01)
+    assert prop["best_w"] <= prop["hover_w"] and prop["max_speed_w"] == pytest.approx(
+        356.29, abs=0.01
+    )
     assert prop["hover_slot_j"] == pytest.approx(168.49, abs=0.01)
     per = paper_figures["physics"]["per_slot"]
     assert per["uav_compute_j"] == pytest.approx(250e-6)
@@ -102,5 +111,10 @@ def test_report_renders():
     console = Console(record=True, width=140)
     print_inspect(sc, console)
     text = console.export_text()
-    for needle in ("Link budget", "2.8868 m", "168.49 W", "Partition: 4 clusters over 24 terminals"):
+    for needle in (
+        "Link budget",
+        "2.8868 m",
+        "168.49 W",
+        "Partition: 4 clusters over 24 terminals",
+    ):
         assert needle in text

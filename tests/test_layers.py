@@ -15,16 +15,38 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("physics", ("multiswipt.physics", "multiswipt.actions")),
     # the heuristics sit here, below the envs they read through duck typing, because the schema
     # reads their registry; outcome and links are the slot's layout and the link chain
-    ("core", ("multiswipt.yaml_safe", "multiswipt.config", "multiswipt.streams", "multiswipt.layout",
-              "multiswipt.clustering", "multiswipt.network", "multiswipt.outcome", "multiswipt.links",
-              "multiswipt.world", "multiswipt.slot_kernel", "multiswipt.reward", "multiswipt.metrics",
-              "multiswipt.heuristics", "multiswipt.planner")),
+    (
+        "core",
+        (
+            "multiswipt.yaml_safe",
+            "multiswipt.config",
+            "multiswipt.streams",
+            "multiswipt.layout",
+            "multiswipt.clustering",
+            "multiswipt.network",
+            "multiswipt.outcome",
+            "multiswipt.links",
+            "multiswipt.world",
+            "multiswipt.slot_kernel",
+            "multiswipt.reward",
+            "multiswipt.metrics",
+            "multiswipt.heuristics",
+            "multiswipt.planner",
+        ),
+    ),
     ("envs", ("multiswipt.envs", "multiswipt.inspect")),
     # the orchestrator's own layers: its bottom (errors, the stop flag, jobs, the backends' map),
     # a run, and the experiments over many runs
-    ("orchestration", ("multiswipt.orchestration", "multiswipt.orchestration.errors",
-                       "multiswipt.orchestration.stop", "multiswipt.orchestration.jobs",
-                       "multiswipt.orchestration.backends")),
+    (
+        "orchestration",
+        (
+            "multiswipt.orchestration",
+            "multiswipt.orchestration.errors",
+            "multiswipt.orchestration.stop",
+            "multiswipt.orchestration.jobs",
+            "multiswipt.orchestration.backends",
+        ),
+    ),
     ("run", ("multiswipt.orchestration.run",)),
     ("experiments", ("multiswipt.orchestration.experiments",)),
     ("entry", ("multiswipt.cli", "multiswipt.api")),
@@ -52,7 +74,11 @@ def _nodes(tree: ast.AST, runtime: bool):
         node = stack.pop()
         yield node
         for child in ast.iter_child_nodes(node):
-            if runtime and isinstance(child, ast.If) and getattr(child.test, "id", None) == "TYPE_CHECKING":
+            if (
+                runtime
+                and isinstance(child, ast.If)
+                and getattr(child.test, "id", None) == "TYPE_CHECKING"
+            ):
                 stack.extend(child.orelse)
                 continue
             stack.append(child)
@@ -76,12 +102,15 @@ def _layer(module: str) -> int:
     best, rank_of = -1, None
     for rank, (_, names) in enumerate(LAYERS):
         for n in names:
-            if (module == n or (n != "multiswipt" and module.startswith(n + "."))) and len(n) > best:
+            if (module == n or (n != "multiswipt" and module.startswith(n + "."))) and len(
+                n
+            ) > best:
                 best, rank_of = len(n), rank
     if rank_of is not None:
         return rank_of
-    raise AssertionError(f"{module}: in no layer of tests/test_layers.py (place it, and in "
-                         "docs/ARCHITECTURE.md)")
+    raise AssertionError(
+        f"{module}: in no layer of tests/test_layers.py (place it, and in docs/ARCHITECTURE.md)"
+    )
 
 
 def test_every_module_has_a_layer() -> None:
@@ -109,19 +138,23 @@ def test_no_module_imports_a_layer_above_it() -> None:
         rank = _layer(module)
         for imported in _imports(path):
             if imported.startswith("agents"):
-                assert rank >= orchestration or imported in REGISTRY_ONLY, \
+                assert rank >= orchestration or imported in REGISTRY_ONLY, (
                     f"{module} imports {imported}: only the orchestrator builds learners"
+                )
                 continue
             assert _layer(imported) <= rank, (
                 f"{module} ({LAYERS[rank][0]}) imports {imported} "
-                f"({LAYERS[_layer(imported)][0]}), a layer above it")
+                f"({LAYERS[_layer(imported)][0]}), a layer above it"
+            )
 
 
 def _graph() -> dict[str, set[str]]:
     """Each project module and the project modules it imports when it runs (lazy imports too;
     not those for annotations only)."""
-    return {m: {i for i in _imports(p, runtime=True) if i in MODULES and i != m}
-            for m, p in MODULES.items()}
+    return {
+        m: {i for i in _imports(p, runtime=True) if i in MODULES and i != m}
+        for m, p in MODULES.items()
+    }
 
 
 def _a_cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -134,7 +167,7 @@ def _a_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         path.append(m)
         for n in sorted(graph.get(m, ())):
             if state.get(n) == 1:
-                return path[path.index(n):] + [n]
+                return path[path.index(n) :] + [n]
             if n not in state and (found := visit(n)):
                 return found
         path.pop()

@@ -16,12 +16,18 @@ from multiswipt.orchestration.run.tables import summary_table
 from tests.helpers import cli
 
 
-@pytest.mark.parametrize(("data", "expected"), [
-    ({"physics": {"altitudee_m": 5}}, "physics.altitudee_m: unknown key (did you mean altitude_m?)"),
-    ({"phisics": {}}, "phisics: unknown key (did you mean physics?)"),
-    ({"presett": "paper"}, "presett: unknown key (did you mean preset?)"),
-    ({"train": {"zzz": 1}}, "train.zzz: unknown key"),
-])
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        (
+            {"physics": {"altitudee_m": 5}},
+            "physics.altitudee_m: unknown key (did you mean altitude_m?)",
+        ),
+        ({"phisics": {}}, "phisics: unknown key (did you mean physics?)"),
+        ({"presett": "paper"}, "presett: unknown key (did you mean preset?)"),
+        ({"train": {"zzz": 1}}, "train.zzz: unknown key"),
+    ],
+)
 def test_unknown_keys_suggest_the_nearest(data, expected) -> None:
     with pytest.raises(ScenarioError) as err:
         scenario_from_dict(data, source="my.yaml")
@@ -49,8 +55,18 @@ def test_evaluate_a_scenario_file_says_what_to_do(tiny_yaml) -> None:
 @pytest.fixture(scope="module")
 def small_run(tiny_yaml, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs_messages")
-    res = cli("run", tiny_yaml, "--out", out, "--quiet", "--no-plots", "--set", "train.steps=20",
-              "--set", "train.eval_interval=0")
+    res = cli(
+        "run",
+        tiny_yaml,
+        "--out",
+        out,
+        "--quiet",
+        "--no-plots",
+        "--set",
+        "train.steps=20",
+        "--set",
+        "train.eval_interval=0",
+    )
     assert res.exit_code == 0, res.stderr
     return Path(res.stdout.strip().splitlines()[-1])
 
@@ -72,12 +88,27 @@ def test_mismatched_checkpoint_is_not_called_corrupt(small_run, tmp_path) -> Non
 
 
 def test_summary_table_never_cuts_a_number() -> None:
-    fleet = {"return": -1359880.1, "mean_energy_uj": 119.4, "final_energy_uj": 64.3, "jain": 0.248,
-             "energy_total_j": 302790.0, "tasks_offloaded": 68.0, "tasks_dropped": 510.0}
-    metrics = {"scenario": "large_area", "n_uavs": 6, "n_terminals": 52, "algorithm": "sac_sk",
-               "sharing": "independent",
-               "eval": {"seeds": [1, 2], "policy": {"fleet": fleet},
-                        "baselines": {"greedy": {"fleet": fleet}}}}
+    fleet = {
+        "return": -1359880.1,
+        "mean_energy_uj": 119.4,
+        "final_energy_uj": 64.3,
+        "jain": 0.248,
+        "energy_total_j": 302790.0,
+        "tasks_offloaded": 68.0,
+        "tasks_dropped": 510.0,
+    }
+    metrics = {
+        "scenario": "large_area",
+        "n_uavs": 6,
+        "n_terminals": 52,
+        "algorithm": "sac_sk",
+        "sharing": "independent",
+        "eval": {
+            "seeds": [1, 2],
+            "policy": {"fleet": fleet},
+            "baselines": {"greedy": {"fleet": fleet}},
+        },
+    }
     for width, left_out in ((40, True), (80, True), (120, False)):
         buf = io.StringIO()
         summary_table(metrics, Console(file=buf, width=width, color_system=None))

@@ -19,10 +19,17 @@ from multiswipt.orchestration.run.evaluation import evaluate_baselines
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
 #: Two terminals 16 m apart, five slots: small enough to search every move sequence.
-TOY = {"layout": {"kind": "explicit", "coords_m": [[-8.0, 0.0], [8.0, 0.0]], "seed": 2},
-       "physics": {"horizon_slots": 5}, "observation": {"mode": "rich"}}
-FLEET = {"layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
-         "fleet": {"n_uavs": 3}, "observation": {"mode": "rich"}, "physics": {"horizon_slots": 12}}
+TOY = {
+    "layout": {"kind": "explicit", "coords_m": [[-8.0, 0.0], [8.0, 0.0]], "seed": 2},
+    "physics": {"horizon_slots": 5},
+    "observation": {"mode": "rich"},
+}
+FLEET = {
+    "layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
+    "fleet": {"n_uavs": 3},
+    "observation": {"mode": "rich"},
+    "physics": {"horizon_slots": 12},
+}
 
 
 def episode(env, controller, seed: int) -> tuple[float, np.ndarray]:
@@ -42,9 +49,12 @@ def episode(env, controller, seed: int) -> tuple[float, np.ndarray]:
 
 # -- triage -------------------------------------------------------------------------------------
 def _one_uav_world(battery_uj, tasks, xy_m):
-    env = fleet_v0.parallel_env(scenario={"layout": {"kind": "explicit", "coords_m": xy_m,
-                                                     "area_m": [-120, -120, 120, 120]},
-                                          "observation": {"mode": "rich"}})
+    env = fleet_v0.parallel_env(
+        scenario={
+            "layout": {"kind": "explicit", "coords_m": xy_m, "area_m": [-120, -120, 120, 120]},
+            "observation": {"mode": "rich"},
+        }
+    )
     env.reset(seed=0)
     w = env.core.world
     w.position_m = np.zeros((1, 2))
@@ -57,8 +67,11 @@ def test_triage_serves_the_neediest_payer_with_a_task_in_reach_first():
     # 0: a task, in reach, 300 uJ; 1: no task, 100 uJ; 2: a task, 20 uJ (below what an offload
     # needs: about 19 uJ of reserve and transmit energy at the best link, so it pays, just);
     # 3: a task, 100 m away (out of one slot's reach at 30 m/s), 50 uJ.
-    core, w = _one_uav_world([300.0, 100.0, 20.0, 50.0], [1, 0, 1, 1],
-                             [[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [100.0, 0.0]])
+    core, w = _one_uav_world(
+        [300.0, 100.0, 20.0, 50.0],
+        [1, 0, 1, 1],
+        [[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0], [100.0, 0.0]],
+    )
     assert w.can_pay_offload(w.battery_j)[0].tolist() == [True, True, True, True]
     assert triage_targets(w).tolist() == [2]
     w.battery_j[0, 2] = 10e-6  # can no longer pay: the next with a task in reach is terminal 0
@@ -111,9 +124,14 @@ def test_oracle_replays_its_plan_and_earns_its_planned_return():
     core = env.core
     ctrl = make_heuristic("oracle", core)
     assert (ctrl.beam_width, ctrl.speed_names) == (16, ["max"])  # the defaults, eval.oracle's
-    actions, planned = planner.plan_episode(core.world, lambda w: triage_actions(w, core.action_mode),
-                                            core.slot_reward, core.action_mode, ctrl.beam_width,
-                                            ctrl.moves)
+    actions, planned = planner.plan_episode(
+        core.world,
+        lambda w: triage_actions(w, core.action_mode),
+        core.slot_reward,
+        core.action_mode,
+        ctrl.beam_width,
+        ctrl.moves,
+    )
     total, _ = episode(env, ctrl, 3)
     assert len(ctrl.plan_seconds) == 1  # planned once, at the first slot, then replayed
     assert total == pytest.approx(float(planned.sum()), rel=1e-12)

@@ -60,7 +60,9 @@ def test_sections_validate() -> None:
     assert sc.eval.seed_list == [3, 5]
 
 
-@pytest.mark.parametrize("name", ["paper_uniform", "paper_clustered", "paper_asymmetric", "large_area"])
+@pytest.mark.parametrize(
+    "name", ["paper_uniform", "paper_clustered", "paper_asymmetric", "large_area"]
+)
 def test_shipped_scenarios_load(name) -> None:
     from pathlib import Path
 
@@ -72,15 +74,27 @@ def test_shipped_scenarios_load(name) -> None:
         assert sc.fleet.n_uavs == 1 and sc.layout.kind == "paper"
 
 
-@pytest.mark.parametrize("algo, hp", [
-    ("sac_sk", {}),
-    ("sac_sk", {"critic_sru_layers": 2}),
-    ("sac", {"network": "sru_mlp", "window": None, "actor_kan": [64, 64], "critic_kan": [64]}),
-    ("sac", {"network": "kan", "window": 1, "actor_kan": [64, 64], "critic_kan": [64],
-             "critic_head": "kan"}),
-    ("sac", {}),
-    ("td3", {}),
-], ids=["sac_sk", "sac_sk_2_sru", "sru_mlp", "kan_only", "sac", "td3"])
+@pytest.mark.parametrize(
+    "algo, hp",
+    [
+        ("sac_sk", {}),
+        ("sac_sk", {"critic_sru_layers": 2}),
+        ("sac", {"network": "sru_mlp", "window": None, "actor_kan": [64, 64], "critic_kan": [64]}),
+        (
+            "sac",
+            {
+                "network": "kan",
+                "window": 1,
+                "actor_kan": [64, 64],
+                "critic_kan": [64],
+                "critic_head": "kan",
+            },
+        ),
+        ("sac", {}),
+        ("td3", {}),
+    ],
+    ids=["sac_sk", "sac_sk_2_sru", "sru_mlp", "kan_only", "sac", "td3"],
+)
 def test_memory_sizes_every_network_kind_by_its_own_shape(algo, hp):
     import gymnasium as gym
 

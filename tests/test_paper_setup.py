@@ -23,9 +23,9 @@ pytestmark = pytest.mark.slow  # the paper's set-up trained end to end
 def test_jain_above_the_floor_is_zero_for_a_drained_network():
     floor = 5e-6
     drained = np.full(5, floor)
-    assert ph.jain_index(drained) == pytest.approx(1.0)        # eq. (18) calls it fair
+    assert ph.jain_index(drained) == pytest.approx(1.0)  # eq. (18) calls it fair
     assert ph.jain_above_floor(drained, floor) == 0.0
-    mixed = np.array([floor, floor, 105e-6, 205e-6, 5e-6])     # above the floor: 0, 0, 100, 200, 0
+    mixed = np.array([floor, floor, 105e-6, 205e-6, 5e-6])  # above the floor: 0, 0, 100, 200, 0
     assert ph.jain_above_floor(mixed, floor) == pytest.approx(300**2 / (5 * (100**2 + 200**2)))
 
 
@@ -37,31 +37,44 @@ def test_episode_figures_alive_share_and_energy_without_transmit(tiny_yaml):
     # the best-link offload energy: P_i (D + delta_up) / R_up(0)
     up0 = core.world.link_figures(np.zeros(1))[1, 0]
     assert core.alive_j == pytest.approx(
-        p.battery_min_j + p.reserve_j + p.terminal_transmit_power_w * 1100.0 / up0)
+        p.battery_min_j + p.reserve_j + p.terminal_transmit_power_w * 1100.0 / up0
+    )
     core.reset_seeded(3)
     for _ in range(p.horizon_slots):
         core.step(np.zeros((core.n_uavs, 2), np.float32))
     per, fleet = core.metrics.clusters(), core.metrics.fleet()
-    np.testing.assert_allclose(per["energy_total_no_tx_j"],
-                               per["energy_total_j"] - per["energy_uav_transmit_j"])
+    np.testing.assert_allclose(
+        per["energy_total_no_tx_j"], per["energy_total_j"] - per["energy_uav_transmit_j"]
+    )
     final = core.world.battery_j[core.world.mask]
     assert fleet["alive_share"] == pytest.approx(np.mean(final > core.alive_j))
     assert fleet["final_jain_above_min"] == pytest.approx(
-        float(ph.jain_above_floor(final, p.battery_min_j)))
+        float(ph.jain_above_floor(final, p.battery_min_j))
+    )
 
 
 def test_metrics_record_nothing_gives_zeros():
     assert EpisodeMetrics(2, 5e-6, 2e-5).fleet()["alive_share"] == 0.0
 
 
-@pytest.mark.parametrize("sets,fragment", [
-    (["train.steps=5"], "5 env steps x 2 UAVs sharing one learner = 10 transitions, below "
-                        "agent.hyperparameters.learning_starts = 20"),
-    (["agent.sharing=independent", "train.steps=15"],
-     "15 env steps x one UAV per learner = 15 transitions"),
-    (["agent.algorithm=ppo", "agent.hyperparameters={n_steps: 64}", "train.steps=20"],
-     "fill no PPO rollout of agent.hyperparameters.n_steps = 64"),
-])
+@pytest.mark.parametrize(
+    "sets,fragment",
+    [
+        (
+            ["train.steps=5"],
+            "5 env steps x 2 UAVs sharing one learner = 10 transitions, below "
+            "agent.hyperparameters.learning_starts = 20",
+        ),
+        (
+            ["agent.sharing=independent", "train.steps=15"],
+            "15 env steps x one UAV per learner = 15 transitions",
+        ),
+        (
+            ["agent.algorithm=ppo", "agent.hyperparameters={n_steps: 64}", "train.steps=20"],
+            "fill no PPO rollout of agent.hyperparameters.n_steps = 64",
+        ),
+    ],
+)
 def test_budgets_without_a_gradient_step_are_refused(tiny_yaml, sets, fragment):
     sc = load_scenario(tiny_yaml, sets)
     with pytest.raises(UserError, match="no gradient step would be taken") as err:
@@ -79,7 +92,11 @@ def test_cli_refuses_a_budget_that_never_learns(tiny_yaml, tmp_path):
     proc = multiswipt("run", tiny_yaml, "--out", tmp_path, "--set", "train.steps=5")
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "learning_starts" in lines[0] and "set train.steps to at least 10" in lines[0]
+    assert (
+        len(lines) == 1
+        and "learning_starts" in lines[0]
+        and "set train.steps to at least 10" in lines[0]
+    )
     assert not any(tmp_path.iterdir())  # refused before any run folder was made
 
 
@@ -106,9 +123,22 @@ def test_paper_reset_trains_on_one_episode(tiny_yaml):
 @pytest.fixture(scope="module")
 def paper_run(tiny_yaml, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs_paper")
-    proc = multiswipt("run", tiny_yaml, "--out", out, "--set", "train.reset_seed=4",
-                      "--set", "train.steps=20", "--no-plots", check=True)
-    assert "held-out evaluation" in proc.stdout and "training episode (train.reset_seed)" in proc.stdout
+    proc = multiswipt(
+        "run",
+        tiny_yaml,
+        "--out",
+        out,
+        "--set",
+        "train.reset_seed=4",
+        "--set",
+        "train.steps=20",
+        "--no-plots",
+        check=True,
+    )
+    assert (
+        "held-out evaluation" in proc.stdout
+        and "training episode (train.reset_seed)" in proc.stdout
+    )
     return next(out.iterdir())
 
 

@@ -56,22 +56,40 @@ def link(d, h: float = P.altitude_m, beta: float = P.beamwidth_rad) -> dict[str,
     loss = ph.path_loss_db(d, h, P.carrier_hz, P.los_a, P.los_b, P.eta_los_db, P.eta_nlos_db)
     g = ph.channel_gain(loss)
     ant = ph.antenna_gain(d, h, beta, P.antenna_gain_constant)
-    down = ph.downlink_rate_bps(g, ant, P.uav_transmit_power_w, P.power_split, NOISE_W, P.bandwidth_hz)
+    down = ph.downlink_rate_bps(
+        g, ant, P.uav_transmit_power_w, P.power_split, NOISE_W, P.bandwidth_hz
+    )
     up = ph.uplink_rate_bps(g, ant, P.terminal_transmit_power_w, NOISE_W, P.bandwidth_hz)
     p_in = ph.harvested_input_power_w(g, ant, P.uav_transmit_power_w, P.power_split)
     harvest = ph.harvest_power_w(p_in, P.harvest_max_w, P.harvest_a, P.harvest_b_w)
-    return {"loss_db": loss, "gain": g, "ant": ant, "down": down, "up": up, "p_in": p_in,
-            "harvest": harvest}
+    return {
+        "loss_db": loss,
+        "gain": g,
+        "ant": ant,
+        "down": down,
+        "up": up,
+        "p_in": p_in,
+        "harvest": harvest,
+    }
 
 
 def propulsion(v) -> np.ndarray:
-    return ph.propulsion_power_w(v, P.blade_power_w, P.induced_power_w, P.tip_speed_mps,
-                                 P.hover_induced_velocity_mps, P.fuselage_drag_ratio,
-                                 P.air_density_kg_m3, P.rotor_solidity, P.rotor_disc_area_m2)
+    return ph.propulsion_power_w(
+        v,
+        P.blade_power_w,
+        P.induced_power_w,
+        P.tip_speed_mps,
+        P.hover_induced_velocity_mps,
+        P.fuselage_drag_ratio,
+        P.air_density_kg_m3,
+        P.rotor_solidity,
+        P.rotor_disc_area_m2,
+    )
 
 
 # ------------------------------------------------------------------------------ sanity figures
-# docs/MODEL.md, section 7: distance (m), path loss (dB), R_down (Mbit/s), R_up (Mbit/s), harvest (uW).
+# docs/MODEL.md, section 7: distance (m), path loss (dB), R_down (Mbit/s), R_up (Mbit/s),
+# harvest (uW).
 TABLE = [
     (0.0, 54.125, 35.91, 29.59, 429.32),
     (1.0, 54.296, 35.86, 29.53, 411.86),
@@ -108,11 +126,15 @@ def test_noise_and_antenna_gain():
 def test_beam_radius_default():
     assert ph.beam_radius_m(5.0, math.pi / 6) == pytest.approx(5 * math.tan(math.pi / 6), rel=1e-12)
     assert round(ph.beam_radius_m(5.0, math.pi / 6), 4) == 2.8868
-    assert P.beam_radius_m == pytest.approx(ph.beam_radius_m(P.altitude_m, P.beamwidth_rad), rel=1e-12)
+    assert P.beam_radius_m == pytest.approx(
+        ph.beam_radius_m(P.altitude_m, P.beamwidth_rad), rel=1e-12
+    )
 
 
-@pytest.mark.parametrize(("v", "table_w"), [(0, 168.49), (5, 143.61), (10, 126.03), (15, 138.55),
-                                            (20, 178.30), (30, 356.29)])
+@pytest.mark.parametrize(
+    ("v", "table_w"),
+    [(0, 168.49), (5, 143.61), (10, 126.03), (15, 138.55), (20, 178.30), (30, 356.29)],
+)
 def test_propulsion_figures(v, table_w):
     assert round(ref_propulsion_w(v), 2) == pytest.approx(table_w, abs=1e-9)
     assert float(propulsion(v)) == pytest.approx(ref_propulsion_w(v), rel=1e-6)
@@ -127,19 +149,27 @@ def test_propulsion_minimum_near_10_2_mps():
 
 
 def test_computation_energies():
-    local = ph.compute_energy_j(P.task_bits, P.cycles_per_bit, P.terminal_cpu_hz, P.capacitance, P.cpu_exponent)
-    uav = ph.compute_energy_j(P.task_bits, P.cycles_per_bit, P.uav_cpu_hz, P.capacitance, P.cpu_exponent)
+    local = ph.compute_energy_j(
+        P.task_bits, P.cycles_per_bit, P.terminal_cpu_hz, P.capacitance, P.cpu_exponent
+    )
+    uav = ph.compute_energy_j(
+        P.task_bits, P.cycles_per_bit, P.uav_cpu_hz, P.capacitance, P.cpu_exponent
+    )
     assert local == pytest.approx(1e-5, rel=1e-9)
     assert uav == pytest.approx(2.5e-4, rel=1e-9)
     assert float(ph.cpu_power_w(5e9, 1e-28, 3)) == pytest.approx(12.5, rel=1e-12)
     assert float(ph.cpu_power_w(1e9, 1e-28, 3)) == pytest.approx(0.1, rel=1e-12)
-    assert ph.compute_time_s(P.task_bits, P.cycles_per_bit, P.uav_cpu_hz) == pytest.approx(20e-6, rel=1e-12)
+    assert ph.compute_time_s(P.task_bits, P.cycles_per_bit, P.uav_cpu_hz) == pytest.approx(
+        20e-6, rel=1e-12
+    )
     assert uav == pytest.approx(12.5 * 20e-6, rel=1e-9)
 
 
 # ------------------------------------------------------------------------------ beam edge
-@pytest.mark.parametrize(("h", "beta"), [(5.0, math.pi / 6), (5.0, math.pi / 4), (10.0, math.pi / 6),
-                                         (7.3, 0.3), (5.0, 1.2)])
+@pytest.mark.parametrize(
+    ("h", "beta"),
+    [(5.0, math.pi / 6), (5.0, math.pi / 4), (10.0, math.pi / 6), (7.3, 0.3), (5.0, 1.2)],
+)
 def test_terminal_on_the_beam_edge_is_inside(h, beta):
     edge = h * math.tan(beta)
     assert float(ph.antenna_gain(edge, h, beta)) > 0.0
@@ -155,7 +185,11 @@ def test_beam_edge_pi_over_4_at_5_m():
     got = link(5.0, h=5.0, beta=math.pi / 4)
     assert float(got["down"]) > 0.0 and float(got["up"]) > 0.0 and float(got["harvest"]) > 0.0
     beyond = link(5.0 + 1e-9, h=5.0, beta=math.pi / 4)
-    assert float(beyond["down"]) == 0.0 and float(beyond["up"]) == 0.0 and float(beyond["harvest"]) == 0.0
+    assert (
+        float(beyond["down"]) == 0.0
+        and float(beyond["up"]) == 0.0
+        and float(beyond["harvest"]) == 0.0
+    )
 
 
 # ------------------------------------------------------------------------------ properties
@@ -164,8 +198,13 @@ energy = st.floats(0.0, 1e-3, allow_nan=False)
 
 
 @PROFILE
-@given(battery=hnp.arrays(float, st.integers(1, 12), elements=st.floats(E_MIN, E_MAX)),
-       drain=energy, compute=energy, transmit=energy, harvested=energy)
+@given(
+    battery=hnp.arrays(float, st.integers(1, 12), elements=st.floats(E_MIN, E_MAX)),
+    drain=energy,
+    compute=energy,
+    transmit=energy,
+    harvested=energy,
+)
 def test_battery_update_stays_in_bounds(battery, drain, compute, transmit, harvested):
     new = ph.battery_update_j(battery, drain, compute, transmit, harvested, E_MIN, E_MAX)
     assert new.shape == battery.shape
@@ -175,8 +214,12 @@ def test_battery_update_stays_in_bounds(battery, drain, compute, transmit, harve
 
 
 @PROFILE
-@given(d=st.floats(0.0, 1e3), v=st.floats(0.0, 100.0),
-       battery=st.floats(0.0, 2 * E_MAX), harvest_w=st.floats(0.0, 0.03))
+@given(
+    d=st.floats(0.0, 1e3),
+    v=st.floats(0.0, 100.0),
+    battery=st.floats(0.0, 2 * E_MAX),
+    harvest_w=st.floats(0.0, 0.03),
+)
 def test_energies_are_non_negative_and_finite(d, v, battery, harvest_w):
     fig = link(d)
     tau_up = ph.offload_time_s(P.task_bits, P.uplink_overhead_bits, fig["up"])
@@ -188,7 +231,9 @@ def test_energies_are_non_negative_and_finite(d, v, battery, harvest_w):
     offload = ph.offload_energy_j(P.terminal_transmit_power_w, tau_up)
     assert offload >= 0.0  # infinite outside the beam: no link
     for serving in (True, False):
-        tx = ph.uav_transmit_energy_j(P.uav_transmit_power_w, np.minimum(t_id, P.slot_s), t_eh, serving)
+        tx = ph.uav_transmit_energy_j(
+            P.uav_transmit_power_w, np.minimum(t_id, P.slot_s), t_eh, serving
+        )
         assert np.isfinite(tx) and tx >= 0.0
     assert ph.harvest_time_s(E_MAX, E_MAX, harvest_w, P.slot_s, 0.0) == 0.0
 
@@ -221,7 +266,9 @@ def test_jain_index_extremes():
 @given(a=st.floats(0.0, 1.0), b=st.floats(0.0, 1.0))
 def test_harvest_power_monotone_and_bounded(a, b):
     lo, hi = min(a, b), max(a, b)
-    f_lo, f_hi = (float(ph.harvest_power_w(x, P.harvest_max_w, P.harvest_a, P.harvest_b_w)) for x in (lo, hi))
+    f_lo, f_hi = (
+        float(ph.harvest_power_w(x, P.harvest_max_w, P.harvest_a, P.harvest_b_w)) for x in (lo, hi)
+    )
     assert 0.0 <= f_lo <= f_hi <= P.harvest_max_w
 
 
@@ -245,8 +292,10 @@ def test_rates_and_harvest_zero_outside_the_beam(h, beta, excess):
 
 
 @PROFILE
-@given(d=hnp.arrays(float, st.integers(1, 8), elements=st.floats(0.0, 1e3)),
-       v=hnp.arrays(float, st.integers(1, 8), elements=st.floats(0.0, 100.0)))
+@given(
+    d=hnp.arrays(float, st.integers(1, 8), elements=st.floats(0.0, 1e3)),
+    v=hnp.arrays(float, st.integers(1, 8), elements=st.floats(0.0, 100.0)),
+)
 def test_no_nan_anywhere(d, v):
     with np.errstate(divide="raise", over="raise", invalid="raise", under="ignore"):
         fig = link(d)
@@ -280,7 +329,9 @@ def test_special_points_are_finite():
 
 def test_harvest_time_is_the_fill_time_when_short():
     room = E_MAX - 7e-4
-    assert float(ph.harvest_time_s(7e-4, E_MAX, 4e-4, 1.0, 0.0)) == pytest.approx(room / 4e-4, rel=1e-12)
+    assert float(ph.harvest_time_s(7e-4, E_MAX, 4e-4, 1.0, 0.0)) == pytest.approx(
+        room / 4e-4, rel=1e-12
+    )
 
 
 def test_swipt_and_transmit_energy():

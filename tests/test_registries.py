@@ -47,12 +47,16 @@ def test_each_entry_is_what_its_name_says() -> None:
 
 
 def test_an_unknown_backend_names_the_registry() -> None:
-    with pytest.raises(UserError, match="--backend: unknown backend 'slurm' .choose from local, ray."):
+    with pytest.raises(
+        UserError, match="--backend: unknown backend 'slurm' .choose from local, ray."
+    ):
         backends.backend("slurm")
 
 
 def test_reading_the_registries_imports_no_torch() -> None:
-    code = ("import sys, multiswipt.cli, agents; "
-            "print(sorted({'torch', 'networkx', 'numba'} & set(sys.modules)))")
+    code = (
+        "import sys, multiswipt.cli, agents; "
+        "print(sorted({'torch', 'networkx', 'numba'} & set(sys.modules)))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -24,9 +24,19 @@ def test_mean_interval_is_clipped_to_the_range() -> None:
 
 
 def _result(values: list[float]) -> dict:
-    return {"clusters": [{"cluster": k, "n_terminals": 3, "return": v, "mean_energy_uj": abs(v),
-                          "episode_return": [v - 1, v + 1], "episode_mean_energy_uj": [abs(v)] * 2}
-                         for k, v in enumerate(values)]}
+    return {
+        "clusters": [
+            {
+                "cluster": k,
+                "n_terminals": 3,
+                "return": v,
+                "mean_energy_uj": abs(v),
+                "episode_return": [v - 1, v + 1],
+                "episode_mean_energy_uj": [abs(v)] * 2,
+            }
+            for k, v in enumerate(values)
+        ]
+    }
 
 
 def test_plots_are_written(tmp_path) -> None:
@@ -35,17 +45,37 @@ def test_plots_are_written(tmp_path) -> None:
     n, t = net.n_uavs, 4
     trails = np.zeros((t + 1, n, 2))
     batteries = np.full((t + 1, n, int(net.partition.sizes().max())), 1e-4)
-    curves = [{"episode": e, "step": 5 * e, "cluster": c, "return": -e, "reward_out_of_bound": 0.0,
-               "reward_charging": 1.0, "mean_energy_uj": 100.0, "final_energy_uj": 90.0}
-              for e in range(1, 4) for c in [*range(n), "fleet"]]
-    evals = [{"episode": 2, "step": 10, "cluster": c, "return": -1.0, "mean_energy_uj": 99.0}
-             for c in range(n)]
+    curves = [
+        {
+            "episode": e,
+            "step": 5 * e,
+            "cluster": c,
+            "return": -e,
+            "reward_out_of_bound": 0.0,
+            "reward_charging": 1.0,
+            "mean_energy_uj": 100.0,
+            "final_energy_uj": 90.0,
+        }
+        for e in range(1, 4)
+        for c in [*range(n), "fleet"]
+    ]
+    evals = [
+        {"episode": 2, "step": 10, "cluster": c, "return": -1.0, "mean_energy_uj": 99.0}
+        for c in range(n)
+    ]
     report.learning_curves(curves, tmp_path / "curves.png", evals)
-    report.cluster_bars(_result([0.0] * n), {"hover": _result([5.0] * n)}, "sac", tmp_path / "bars.png")
+    report.cluster_bars(
+        _result([0.0] * n), {"hover": _result([5.0] * n)}, "sac", tmp_path / "bars.png"
+    )
     report.fleet_top_view(net, trails, list(range(n)), tmp_path / "top.png")
-    report.cluster_trajectory(net, trails, batteries, list(range(n)), 0, 5e-6, 1.0, tmp_path / "traj.png")
-    rows = [{"n_uavs": k, "seed": s, **{key: 0.5 + 0.1 * s for key, _, _ in PLOTTED}}
-            for k in (1, 2) for s in (0, 1)]
+    report.cluster_trajectory(
+        net, trails, batteries, list(range(n)), 0, 5e-6, 1.0, tmp_path / "traj.png"
+    )
+    rows = [
+        {"n_uavs": k, "seed": s, **{key: 0.5 + 0.1 * s for key, _, _ in PLOTTED}}
+        for k in (1, 2)
+        for s in (0, 1)
+    ]
     report.scaling_plots(rows, PLOTTED, tmp_path)
     for name in ("curves", "bars", "top", "traj", *[f"scaling_{k}" for k, _, _ in PLOTTED]):
         data = (tmp_path / f"{name}.png").read_bytes()
@@ -61,4 +91,4 @@ def test_rendered_frame_has_axes_and_legend(size_px) -> None:
     frame = env.render()
     assert frame.shape == (size_px, size_px, 3)
     # The legend sits right of the map: that strip is not blank.
-    assert (frame[:, int(0.78 * size_px):] < 200).any()
+    assert (frame[:, int(0.78 * size_px) :] < 200).any()

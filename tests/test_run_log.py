@@ -32,8 +32,17 @@ def test_run_log_progress_and_growing_csv(tiny_yaml, tmp_path, monkeypatch) -> N
         report(self, job, steps, job_total, ret)
 
     monkeypatch.setattr(run_log.TrainProgress, "__call__", spy)
-    res = cli("run", tiny_yaml, "--out", tmp_path, "--no-plots", "--set", "train.steps=50",
-              "--set", "eval.baselines=[random,hover,greedy,tour]")
+    res = cli(
+        "run",
+        tiny_yaml,
+        "--out",
+        tmp_path,
+        "--no-plots",
+        "--set",
+        "train.steps=50",
+        "--set",
+        "eval.baselines=[random,hover,greedy,tour]",
+    )
     assert res.exit_code == 0, res.stderr
     # Each episode's rows (2 clusters + the fleet) are on disk when its progress is reported.
     assert [s for s, _, _ in seen] == list(range(5, 55, 5))
@@ -87,4 +96,5 @@ def test_live_csv_grows_and_widens(tmp_path) -> None:
     assert _rows(tmp_path / "losses.csv") == [
         {"episode": "1", "actor_loss": "0.5", "alpha": ""},
         {"episode": "2", "actor_loss": "0.25", "alpha": ""},
-        {"episode": "3", "actor_loss": "0.125", "alpha": "0.1"}]
+        {"episode": "3", "actor_loss": "0.125", "alpha": "0.1"},
+    ]

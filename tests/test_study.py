@@ -22,7 +22,8 @@ TINY = """\
 name: {name}
 seed: 1
 physics: {{horizon_slots: 5}}
-layout: {{kind: poisson, area_m: [-15, -15, 15, 15], n_terminals: 8, min_spacing_m: 3.0, seed: {seed}}}
+layout: {{kind: poisson, area_m: [-15, -15, 15, 15], n_terminals: 8, min_spacing_m: 3.0,
+         seed: {seed}}}
 fleet: {{n_uavs: 2}}
 observation: {{mode: rich}}
 train: {{reset_seed: 0}}
@@ -82,8 +83,15 @@ def study(tmp_path_factory) -> dict:
     stopped = _stamps(out)
     interrupted_run = next(second.iterdir()).name
     second_run = multiswipt("study", where / "study.yaml", "--out", out, check=True, timeout=120)
-    return {"where": where, "out": out, "first_code": proc.returncode, "first_err": first_err,
-            "stopped": stopped, "interrupted_run": interrupted_run, "resumed": second_run}
+    return {
+        "where": where,
+        "out": out,
+        "first_code": proc.returncode,
+        "first_err": first_err,
+        "stopped": stopped,
+        "interrupted_run": interrupted_run,
+        "resumed": second_run,
+    }
 
 
 def test_a_stopped_study_resumes_without_training_a_finished_cell_again(study):
@@ -108,16 +116,31 @@ def test_a_stopped_study_resumes_without_training_a_finished_cell_again(study):
 
 def test_report_files_and_every_cell_done(study):
     out = study["out"]
-    for name in ("report.md", "cells.csv", "summary.csv", "study.json", "study.yaml",
-                 "baselines/tiny_a.json", "plots/learning_tiny_a.png", "plots/fig8_tiny_b.png"):
+    for name in (
+        "report.md",
+        "cells.csv",
+        "summary.csv",
+        "study.json",
+        "study.yaml",
+        "baselines/tiny_a.json",
+        "plots/learning_tiny_a.png",
+        "plots/fig8_tiny_b.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(out / "cells.csv")
     assert sorted(f"{r['scenario']}/{r['algorithm']}/s{r['seed']}" for r in cells) == sorted(CELLS)
     assert {r["status"] for r in cells} == {"done"}
-    for col in ("final_energy_uj", "mean_energy_uj", "final_jain", "jain", "alive_share",
-                "energy_total_no_tx_j", "train_episode_final_energy_uj"):
+    for col in (
+        "final_energy_uj",
+        "mean_energy_uj",
+        "final_jain",
+        "jain",
+        "alive_share",
+        "energy_total_no_tx_j",
+        "train_episode_final_energy_uj",
+    ):
         assert all(r[col] != "" for r in cells), col
     report = (out / "report.md").read_text()
     assert "multiswipt study" in report and "code version" in report
@@ -132,19 +155,27 @@ def test_summary_intervals_equal_a_direct_t_interval(study):
     from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(study["out"] / "cells.csv")
-    summary = {(r["scenario"], r["algorithm"], r["figure"]): r
-               for r in read_csv(study["out"] / "summary.csv")}
+    summary = {
+        (r["scenario"], r["algorithm"], r["figure"]): r
+        for r in read_csv(study["out"] / "summary.csv")
+    }
     # An energy's interval is clipped at 0, a Jain index's to [0, 1], a return's not at all.
-    for key, low, high in ((("tiny_a", "sac", "return"), -np.inf, np.inf),
-                           (("tiny_b", "sac_sk", "energy_total_j"), 0.0, np.inf),
-                           (("tiny_a", "sac_sk", "final_jain"), 0.0, 1.0)):
-        v = np.array([float(r[key[2]]) for r in cells if (r["scenario"], r["algorithm"]) == key[:2]])
+    for key, low, high in (
+        (("tiny_a", "sac", "return"), -np.inf, np.inf),
+        (("tiny_b", "sac_sk", "energy_total_j"), 0.0, np.inf),
+        (("tiny_a", "sac_sk", "final_jain"), 0.0, 1.0),
+    ):
+        v = np.array(
+            [float(r[key[2]]) for r in cells if (r["scenario"], r["algorithm"]) == key[:2]]
+        )
         half = stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size)
         row = summary[key]
         assert int(row["n"]) == 2
-        np.testing.assert_allclose([float(row["mean"]), float(row["ci95_low"]), float(row["ci95_high"])],
-                                   [v.mean(), max(v.mean() - half, low), min(v.mean() + half, high)],
-                                   rtol=1e-9)
+        np.testing.assert_allclose(
+            [float(row["mean"]), float(row["ci95_low"]), float(row["ci95_high"])],
+            [v.mean(), max(v.mean() - half, low), min(v.mean() + half, high)],
+            rtol=1e-9,
+        )
     assert summary[("tiny_a", "hover", "return")]["kind"] == "heuristic"
 
 
@@ -154,15 +185,20 @@ def test_claim_interval_equals_a_direct_paired_bootstrap(study):
     cells = read_csv(study["out"] / "cells.csv")
 
     def values(alg: str) -> np.ndarray:
-        rows = sorted((r for r in cells if r["scenario"] == "tiny_a" and r["algorithm"] == alg),
-                      key=lambda r: int(r["seed"]))
+        rows = sorted(
+            (r for r in cells if r["scenario"] == "tiny_a" and r["algorithm"] == alg),
+            key=lambda r: int(r["seed"]),
+        )
         return np.array([float(r["return"]) for r in rows])
 
     a, b = values("sac_sk"), values("sac")
     idx = np.random.default_rng(2025).integers(0, 2, (10_000, 2))
     lo, hi = np.percentile(a[idx].mean(1) - b[idx].mean(1), [2.5, 97.5])
-    line = next(x for x in (study["out"] / "report.md").read_text().splitlines()
-                if x.startswith("| tiny_a | sac_sk vs sac | return |"))
+    line = next(
+        x
+        for x in (study["out"] / "report.md").read_text().splitlines()
+        if x.startswith("| tiny_a | sac_sk vs sac | return |")
+    )
     assert f"{a.mean() - b.mean():+.1f} [{lo:+.1f}, {hi:+.1f}], n=2" in line
     verdict = "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved at this budget"
     assert line.rstrip(" |").endswith(verdict)
@@ -171,13 +207,21 @@ def test_claim_interval_equals_a_direct_paired_bootstrap(study):
 def test_only_remakes_the_chosen_cell_and_report_only_trains_nothing(study):
     where, out = study["where"], study["out"]
     before = _stamps(out)
-    res = multiswipt("study", where / "study.yaml", "--out", out,
-                     "--only", "scenario=tiny_b,algorithm=sac,seed=1", check=True)
+    res = multiswipt(
+        "study",
+        where / "study.yaml",
+        "--out",
+        out,
+        "--only",
+        "scenario=tiny_b,algorithm=sac,seed=1",
+        check=True,
+    )
     assert f"1 of {len(CELLS)} cells to train" in res.stderr
     after = _stamps(out)
     assert after["tiny_b/sac/s1"] != before["tiny_b/sac/s1"]
-    assert {k: v for k, v in after.items() if k != "tiny_b/sac/s1"} == \
-        {k: v for k, v in before.items() if k != "tiny_b/sac/s1"}
+    assert {k: v for k, v in after.items() if k != "tiny_b/sac/s1"} == {
+        k: v for k, v in before.items() if k != "tiny_b/sac/s1"
+    }
     res = multiswipt("study", where / "study.yaml", "--out", out, "--report-only", check=True)
     assert "cells to train" not in res.stderr and _stamps(out) == after
     assert "report:" in res.stderr
@@ -192,14 +236,17 @@ def test_changed_settings_are_refused(study):
     assert {name: (out / name).read_bytes() for name in before} == before  # nothing recorded
 
 
-@pytest.mark.parametrize("text,expect", [
-    ("algorithms: [sac_sk, sacc]", "algorithms: unknown algorithm 'sacc' (did you mean sac?"),
-    ("seeds: 0", "seeds: "),
-    ("scenarios: [nowhere]", "scenarios: 'nowhere': no such scenario file or shipped scenario"),
-    ("variants: {v: {algorithm: hover}}\nalgorithms: [v]", "variants.v.algorithm: "),
-    ("algorithmz: [sac]", "algorithmz: unknown key (did you mean algorithms?)"),
-    ('"a\\tb": 1', "s.yaml: 'a\\tb': unknown key"),  # an unprintable key, named escaped
-])
+@pytest.mark.parametrize(
+    "text,expect",
+    [
+        ("algorithms: [sac_sk, sacc]", "algorithms: unknown algorithm 'sacc' (did you mean sac?"),
+        ("seeds: 0", "seeds: "),
+        ("scenarios: [nowhere]", "scenarios: 'nowhere': no such scenario file or shipped scenario"),
+        ("variants: {v: {algorithm: hover}}\nalgorithms: [v]", "variants.v.algorithm: "),
+        ("algorithmz: [sac]", "algorithmz: unknown key (did you mean algorithms?)"),
+        ('"a\\tb": 1', "s.yaml: 'a\\tb': unknown key"),  # an unprintable key, named escaped
+    ],
+)
 def test_bad_study_files_get_one_line(tmp_path, text, expect):
     base = {"scenarios": "scenarios: [paper_uniform]", "algorithms": "algorithms: [sac]"}
     keys = {line.split(":")[0] for line in text.splitlines()}  # the base keys the text replaces
@@ -212,8 +259,10 @@ def test_bad_study_files_get_one_line(tmp_path, text, expect):
 
 def test_bad_only_gets_one_line(tmp_path):
     (tmp_path / "s.yaml").write_text("scenarios: [paper_uniform]\nalgorithms: [sac]\n")
-    for only, expect in (("algo=sac", "--only: 'algo=sac' is not KEY=VALUE"),
-                         ("algorithm=td3", "--only: algorithm=td3 is not in the study")):
+    for only, expect in (
+        ("algo=sac", "--only: 'algo=sac' is not KEY=VALUE"),
+        ("algorithm=td3", "--only: algorithm=td3 is not in the study"),
+    ):
         res = cli("study", tmp_path / "s.yaml", "--out", tmp_path / "out", "--only", only)
         assert res.exit_code == 2 and expect in res.stderr, res.stderr
 
@@ -229,8 +278,14 @@ def test_the_shipped_studies_load_with_their_grids():
     for name in ("paper_uniform", "paper_clustered", "paper_asymmetric"):
         assert cell[(name, "sac_sk")].train.reset_seed == 0  # the paper's reset
         assert cell[(name, "sac_sk")].agent.profile == "cpu"
-    hp = {a: cell[("paper_uniform", a)].agent.hyperparameters for a in ("sac_sk_w1", "sru_mlp", "kan_only")}
-    assert hp["sac_sk_w1"]["window"] == 1 and cell[("paper_uniform", "sac_sk_w1")].agent.algorithm == "sac_sk"
+    hp = {
+        a: cell[("paper_uniform", a)].agent.hyperparameters
+        for a in ("sac_sk_w1", "sru_mlp", "kan_only")
+    }
+    assert (
+        hp["sac_sk_w1"]["window"] == 1
+        and cell[("paper_uniform", "sac_sk_w1")].agent.algorithm == "sac_sk"
+    )
     assert (hp["sru_mlp"]["network"], hp["sru_mlp"]["window"]) == ("sru_mlp", None)
     assert (hp["kan_only"]["network"], hp["kan_only"]["window"]) == ("kan", 1)
     large = load_study(root / "large_area.yaml")
@@ -245,9 +300,11 @@ def test_wall_time_and_versions_come_from_the_recorded_invocations():
     from multiswipt.orchestration.experiments.cells import stamp_epoch
     from multiswipt.orchestration.experiments.report.tables import cell_version, study_wall
 
-    cmds = [{"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
-            {"version": "v2", "started": "2026-01-01 12:00:00 UTC", "ended": "2026-01-01 12:05:30 UTC"},
-            {"version": "v3", "started": "2026-01-01 13:00:00 UTC"}]  # still under way
+    cmds = [
+        {"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
+        {"version": "v2", "started": "2026-01-01 12:00:00 UTC", "ended": "2026-01-01 12:05:30 UTC"},
+        {"version": "v3", "started": "2026-01-01 13:00:00 UTC"},
+    ]  # still under way
     # 40 min + 5 min 30 s: the hour and more between the parts is not counted
     assert study_wall(cmds) == (2400.0 + 330.0, 2, 1)
     at = stamp_epoch
@@ -277,9 +334,12 @@ def test_report_sets_the_learners_against_the_best_rule(study):
 
     out = study["out"]
     cells = read_csv(out / "cells.csv")
-    rules = {r["algorithm"]: float(r["mean"]) for r in read_csv(out / "summary.csv")
-             if (r["scenario"], r["figure"], r["kind"]) == ("tiny_b", "return", "heuristic")
-             and r["algorithm"] != "oracle"}  # a bound, not a rule anyone could fly
+    rules = {
+        r["algorithm"]: float(r["mean"])
+        for r in read_csv(out / "summary.csv")
+        if (r["scenario"], r["figure"], r["kind"]) == ("tiny_b", "return", "heuristic")
+        and r["algorithm"] != "oracle"
+    }  # a bound, not a rule anyone could fly
     best = max(rules, key=rules.get)
     above = sum(float(r["return"]) > rules[best] for r in cells if r["scenario"] == "tiny_b")
     report = (out / "report.md").read_text()
@@ -293,10 +353,16 @@ def test_report_reads_every_configuration_against_triage_and_the_oracle(study):
     from multiswipt.orchestration.run.folder import read_csv
 
     out = study["out"]
-    refs = {(r["algorithm"], r["figure"]): float(r["mean"]) for r in read_csv(out / "summary.csv")
-            if r["scenario"] == "tiny_a" and r["kind"] == "heuristic"}
-    ret = [float(r["return"]) for r in read_csv(out / "cells.csv")
-           if (r["scenario"], r["algorithm"]) == ("tiny_a", "sac")]
+    refs = {
+        (r["algorithm"], r["figure"]): float(r["mean"])
+        for r in read_csv(out / "summary.csv")
+        if r["scenario"] == "tiny_a" and r["kind"] == "heuristic"
+    }
+    ret = [
+        float(r["return"])
+        for r in read_csv(out / "cells.csv")
+        if (r["scenario"], r["algorithm"]) == ("tiny_a", "sac")
+    ]
     mean = float(np.mean(ret))
     report = (out / "report.md").read_text()
     assert "## Learners against `triage` and the `oracle`" in report
@@ -315,21 +381,30 @@ def test_a_study_folder_takes_one_process_at_a_time(study):
 
     lock = RunLock(study["out"], file=".lock", what="study folder")
     try:
-        proc = multiswipt("study", study["where"] / "study.yaml", "--out", study["out"], "--report-only")
+        proc = multiswipt(
+            "study", study["where"] / "study.yaml", "--out", study["out"], "--report-only"
+        )
     finally:
         lock.release()
     assert proc.returncode == 2
     assert "another multiswipt process is using this study folder" in proc.stderr
     # The lock goes with its process: the same command goes through once it is released.
-    multiswipt("study", study["where"] / "study.yaml", "--out", study["out"], "--report-only", check=True)
+    multiswipt(
+        "study", study["where"] / "study.yaml", "--out", study["out"], "--report-only", check=True
+    )
 
 
 def test_floor_cells_count_emptied_networks_only():
     from multiswipt.orchestration.experiments.report.markdown import floor_cells
 
     def row(jain: float, alive: float, status: str = "done") -> dict:
-        return {"scenario": "s", "algorithm": "a", "status": status, "final_jain": jain,
-                "alive_share": alive}
+        return {
+            "scenario": "s",
+            "algorithm": "a",
+            "status": status,
+            "final_jain": jain,
+            "alive_share": alive,
+        }
 
     rows = [row(1.0, 0.0), row(1.0, 0.2), row(0.4, 0.0), row(1.0, 0.0, "running")]
     assert floor_cells(rows, "s", "a") == (1, 3)
@@ -337,8 +412,11 @@ def test_floor_cells_count_emptied_networks_only():
 
 def test_a_batch_logs_its_training_in_each_seeds_run_log(study):
     log = (_run_folder(study["out"], "tiny_b/sac_sk/s1") / "run.log").read_text().splitlines()
-    head = next(i for i, x in enumerate(log) if ": run: tiny_b (sac_sk, shared, train.seed 1) in a "
-                "batch of 2 seeds" in x)
+    head = next(
+        i
+        for i, x in enumerate(log)
+        if ": run: tiny_b (sac_sk, shared, train.seed 1) in a batch of 2 seeds" in x
+    )
     done = next(i for i, x in enumerate(log) if "train: 300/300 steps (100 %)" in x)
     evaluated = next(i for i, x in enumerate(log) if ": resume: tiny_b" in x)
     assert head < done < evaluated
@@ -350,8 +428,12 @@ def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
 
     root = Path(__file__).resolve().parents[1] / "studies"
     assert ablation_pairs(load_study(root / "paper_fig8.yaml")) == [
-        ("sac_sk", "sac_sk_w1"), ("sac_sk", "sru_mlp"), ("sru_mlp", "sac"),
-        ("sac_sk", "kan_only"), ("kan_only", "sac")]
+        ("sac_sk", "sac_sk_w1"),
+        ("sac_sk", "sru_mlp"),
+        ("sru_mlp", "sac"),
+        ("sac_sk", "kan_only"),
+        ("kan_only", "sac"),
+    ]
     # large_area's variants only rename sharing settings; it compares them by report.comparisons
     assert ablation_pairs(load_study(root / "large_area.yaml")) == []
 
@@ -361,13 +443,27 @@ def test_the_floor_note_names_the_cells_and_the_ties():
     from multiswipt.orchestration.experiments.report.markdown import _floor_note
 
     def rows(label: str, alive: list[float]) -> list[dict]:
-        return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k,
-                 "final_jain": 1.0 if a == 0 else 0.5, "alive_share": a}
-                for k, a in enumerate(alive)]
+        return [
+            {
+                "scenario": "s",
+                "algorithm": label,
+                "status": "done",
+                "seed": k,
+                "final_jain": 1.0 if a == 0 else 0.5,
+                "alive_share": a,
+            }
+            for k, a in enumerate(alive)
+        ]
 
     cells = rows("a", [0.0, 0.0]) + rows("b", [0.0, 0.0]) + rows("c", [0.2, 0.0])
-    energy = Claim("t", "r", [Comparison("s", "a", "b", "final_energy_uj", True, 0.0, None),
-                              Comparison("s", "c", "b", "final_energy_uj", True, 0.0, None)])
+    energy = Claim(
+        "t",
+        "r",
+        [
+            Comparison("s", "a", "b", "final_energy_uj", True, 0.0, None),
+            Comparison("s", "c", "b", "final_energy_uj", True, 0.0, None),
+        ],
+    )
     (note, _) = _floor_note(energy, cells)
     assert "a 2 of 2 on s; b 2 of 2 on s; c 1 of 2 on s" in note
     assert "Both sides of a vs b on s end every seed so" in note and "c vs b" not in note
@@ -386,12 +482,15 @@ def test_configurations_whose_seeds_agree_are_named():
     )
 
     def rows(label: str, returns: list[float]) -> list[dict]:
-        return [{"scenario": "s", "algorithm": label, "status": "done", "seed": k, "return": v}
-                for k, v in enumerate(returns)]
+        return [
+            {"scenario": "s", "algorithm": label, "status": "done", "seed": k, "return": v}
+            for k, v in enumerate(returns)
+        ]
 
     study = SimpleNamespace(scenarios={"s": None}, spec=SimpleNamespace(algorithms=["a", "b", "c"]))
-    cells = (rows("a", [101.99, 102.0, 102.04]) + rows("b", [100.0, 100.5, 99.0])
-             + rows("c", [5.0, 5.0]))  # two seeds are too few to say
+    cells = (
+        rows("a", [101.99, 102.0, 102.04]) + rows("b", [100.0, 100.5, 99.0]) + rows("c", [5.0, 5.0])
+    )  # two seeds are too few to say
     assert agreeing_configurations(study, cells) == [("s", "a", 101.99, 102.04)]
     (note, _) = _agree_note(study, cells)
     assert "`a` on s (101.99 to 102.04)" in note and "`b`" not in note
@@ -403,8 +502,12 @@ def test_code_version_is_dirty_for_code_and_not_for_results(tmp_path):
     from multiswipt.orchestration.experiments.cells import code_version
 
     def git(*args: str) -> None:
-        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args], cwd=tmp_path,
-                       check=True, capture_output=True)
+        subprocess.run(
+            ["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+            cwd=tmp_path,
+            check=True,
+            capture_output=True,
+        )
 
     (tmp_path / "results").mkdir()
     (tmp_path / "code.py").write_text("a = 1\n")

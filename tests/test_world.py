@@ -30,20 +30,57 @@ PROFILE = settings(max_examples=25, deadline=None)
 
 #: The fields of a SlotOutcome (per UAV (N,), then per terminal (N, M)).
 OUTCOME_FIELDS = (
-    "slot", "speed_mps", "heading_rad", "out_of_bound", "served", "served_index", "served_was_lowest",
-    "served_weight", "served_distance_m", "downlink_bps", "uplink_bps", "harvest_w", "offload_s",
-    "harvest_s", "info_s", "swipt_s", "timing_violation", "charged_j", "move_j", "uav_transmit_j",
-    "uav_compute_j", "terminal_compute_j", "terminal_transmit_j", "total_j",
-    "position_m", "battery_before_j", "battery_j", "had_task", "offloaded", "local", "dropped", "mask",
+    "slot",
+    "speed_mps",
+    "heading_rad",
+    "out_of_bound",
+    "served",
+    "served_index",
+    "served_was_lowest",
+    "served_weight",
+    "served_distance_m",
+    "downlink_bps",
+    "uplink_bps",
+    "harvest_w",
+    "offload_s",
+    "harvest_s",
+    "info_s",
+    "swipt_s",
+    "timing_violation",
+    "charged_j",
+    "move_j",
+    "uav_transmit_j",
+    "uav_compute_j",
+    "terminal_compute_j",
+    "terminal_transmit_j",
+    "total_j",
+    "position_m",
+    "battery_before_j",
+    "battery_j",
+    "had_task",
+    "offloaded",
+    "local",
+    "dropped",
+    "mask",
 )
 
 FLEET = {
     "name": "fleet",
-    "layout": {"kind": "blobs", "area_m": [-60, -60, 60, 60], "blob_counts": [8, 6, 5, 3],
-               "blob_std_m": 5.0, "n_background": 2, "min_spacing_m": 2.0, "seed": 3},
+    "layout": {
+        "kind": "blobs",
+        "area_m": [-60, -60, 60, 60],
+        "blob_counts": [8, 6, 5, 3],
+        "blob_std_m": 5.0,
+        "n_background": 2,
+        "min_spacing_m": 2.0,
+        "seed": 3,
+    },
     "fleet": {"n_uavs": 4},
 }
-EXPLICIT = {"name": "explicit", "layout": {"kind": "explicit", "coords_m": [[0, 0], [12, 12], [-12, 8]]}}
+EXPLICIT = {
+    "name": "explicit",
+    "layout": {"kind": "explicit", "coords_m": [[0, 0], [12, 12], [-12, 8]]},
+}
 
 
 def scenario(base: dict | str, **physics) -> Scenario:
@@ -59,8 +96,11 @@ SCENARIOS = {
     "paper": scenario("paper"),
     "paper_clustered": scenario({"layout": {"kind": "paper", "preset": "clustered"}}),
     "fleet": scenario(FLEET),
-    "fleet_busy_low": scenario(FLEET, task_probability=0.9,
-                               layout={"battery_init_low_fraction": 0.01, "battery_init_high_fraction": 0.2}),
+    "fleet_busy_low": scenario(
+        FLEET,
+        task_probability=0.9,
+        layout={"battery_init_low_fraction": 0.01, "battery_init_high_fraction": 0.2},
+    ),
 }
 NETWORKS: dict[str, Network] = {}
 
@@ -74,13 +114,22 @@ def network_of(name: str) -> Network:
 def exact_world(sc: Scenario, net: Network) -> World:
     """The same world as ``build_world(sc, net)``, evaluating every link exactly."""
     part = net.partition
-    return World(sc.physics, terminal_xy_m=net.layout.positions_m, labels=part.labels,
-                 regions_m=part.regions_m, starts_m=part.starts_m, weights=part.weights,
-                 initial_battery_j=net.initial_battery_j, pad_to=int(part.sizes().max()),
-                 battery_resample=sc.layout.battery_resample,
-                 battery_fractions=(sc.layout.battery_init_low_fraction,
-                                    sc.layout.battery_init_high_fraction),
-                 exact_links=True)
+    return World(
+        sc.physics,
+        terminal_xy_m=net.layout.positions_m,
+        labels=part.labels,
+        regions_m=part.regions_m,
+        starts_m=part.starts_m,
+        weights=part.weights,
+        initial_battery_j=net.initial_battery_j,
+        pad_to=int(part.sizes().max()),
+        battery_resample=sc.layout.battery_resample,
+        battery_fractions=(
+            sc.layout.battery_init_low_fraction,
+            sc.layout.battery_init_high_fraction,
+        ),
+        exact_links=True,
+    )
 
 
 # ------------------------------------------------------------------------------ reference
@@ -90,17 +139,32 @@ def exact_link(p, d) -> dict[str, np.ndarray]:
 
 
 def local_energy_j(p) -> float:
-    return ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz, p.capacitance, p.cpu_exponent)
+    return ph.compute_energy_j(
+        p.task_bits, p.cycles_per_bit, p.terminal_cpu_hz, p.capacitance, p.cpu_exponent
+    )
 
 
 def uav_energy_j(p) -> float:
-    return ph.compute_energy_j(p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance, p.cpu_exponent)
+    return ph.compute_energy_j(
+        p.task_bits, p.cycles_per_bit, p.uav_cpu_hz, p.capacitance, p.cpu_exponent
+    )
 
 
 def propulsion_j(p, v) -> np.ndarray:
-    return ph.propulsion_power_w(v, p.blade_power_w, p.induced_power_w, p.tip_speed_mps,
-                                 p.hover_induced_velocity_mps, p.fuselage_drag_ratio, p.air_density_kg_m3,
-                                 p.rotor_solidity, p.rotor_disc_area_m2) * p.slot_s
+    return (
+        ph.propulsion_power_w(
+            v,
+            p.blade_power_w,
+            p.induced_power_w,
+            p.tip_speed_mps,
+            p.hover_induced_velocity_mps,
+            p.fuselage_drag_ratio,
+            p.air_density_kg_m3,
+            p.rotor_solidity,
+            p.rotor_disc_area_m2,
+        )
+        * p.slot_s
+    )
 
 
 def close(got, want, rtol: float = 1e-12, atol: float = 0.0, err_msg: str = "") -> None:
@@ -117,7 +181,8 @@ def same(got, want, err_msg: str = "") -> None:
 
 
 def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOutcome) -> None:
-    """Recompute the slot that ``world`` (state before the step) produced as ``out``, by brute force."""
+    """Recompute the slot that ``world`` (state before the step) produced as ``out``, by brute
+    force."""
     p = world.physics
     pos0, battery, tasks, mask = world.position_m, world.battery_j, world.tasks, world.mask
     n_uavs = pos0.shape[0]
@@ -134,8 +199,14 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
     link = exact_link(p, dist)
     budget = battery - (p.battery_min_j + p.reserve_j)
     with np.errstate(invalid="ignore"):
-        servable = (mask & tasks & (link["antenna_gain"] > 0) & (link["downlink_bps"] >= p.min_rate_bps)
-                    & (link["uplink_bps"] >= p.min_rate_bps) & (link["offload_j"] < budget))
+        servable = (
+            mask
+            & tasks
+            & (link["antenna_gain"] > 0)
+            & (link["downlink_bps"] >= p.min_rate_bps)
+            & (link["uplink_bps"] >= p.min_rate_bps)
+            & (link["offload_j"] < budget)
+        )
     rows = np.arange(n_uavs)
     pick = np.where(servable, dist, np.inf).argmin(axis=1)
     served = servable[rows, pick]
@@ -152,12 +223,15 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
     close(out.served_distance_m, d_s, rtol=1e-12, atol=1e-12)
     at = exact_link(p, np.maximum(out.served_distance_m, 0.0))
     for field in ("downlink_bps", "uplink_bps", "offload_s", "info_s", "harvest_w"):
-        close(getattr(out, field), np.where(served, at[field], 0.0), rtol=1e-6,
-                                   err_msg=field)
-    t_eh = ph.harvest_time_s(battery[rows, pick], p.battery_max_j, out.harvest_w, p.slot_s, out.offload_s)
+        close(getattr(out, field), np.where(served, at[field], 0.0), rtol=1e-6, err_msg=field)
+    t_eh = ph.harvest_time_s(
+        battery[rows, pick], p.battery_max_j, out.harvest_w, p.slot_s, out.offload_s
+    )
     close(out.harvest_s, np.where(served, t_eh, 0.0), rtol=1e-9, atol=1e-15)
     close(out.charged_j, out.harvest_w * out.harvest_s, rtol=1e-12, atol=1e-18)
-    tau_s = np.where(served, np.maximum.reduce([np.full(n_uavs, 20e-6), out.harvest_s, out.info_s]), 0.0)
+    tau_s = np.where(
+        served, np.maximum.reduce([np.full(n_uavs, 20e-6), out.harvest_s, out.info_s]), 0.0
+    )
     close(out.swipt_s, tau_s, rtol=1e-12, atol=1e-15)
     same(out.timing_violation, np.zeros(n_uavs, bool))
 
@@ -174,9 +248,12 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
 
     # energies of the slot
     close(out.move_j, propulsion_j(p, v), rtol=1e-12)
-    close(out.uav_transmit_j,
-                               np.where(served, p.uav_transmit_power_w * np.maximum(out.info_s, out.harvest_s), 0),
-                               rtol=1e-12, atol=1e-15)
+    close(
+        out.uav_transmit_j,
+        np.where(served, p.uav_transmit_power_w * np.maximum(out.info_s, out.harvest_s), 0),
+        rtol=1e-12,
+        atol=1e-15,
+    )
     close(out.uav_compute_j, served * uav_energy_j(p), rtol=1e-12)
     close(out.terminal_compute_j, local.sum(axis=1) * e_loc, rtol=1e-12)
     close(out.terminal_transmit_j, np.where(served, at["offload_j"], 0.0), rtol=1e-6)
@@ -195,7 +272,9 @@ def check_slot(world: World, speed: np.ndarray, heading: np.ndarray, out: SlotOu
     close(out.battery_j[mask], expected[mask], rtol=0, atol=1e-12)
 
 
-def seek_actions(world: World, rng: np.random.Generator, explore: float) -> tuple[np.ndarray, np.ndarray]:
+def seek_actions(
+    world: World, rng: np.random.Generator, explore: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Fly to the nearest terminal with a task (else a random move), with random moves mixed in."""
     p = world.physics
     diff = world.terminal_xy_m - world.position_m[:, None, :]
@@ -215,7 +294,11 @@ def seek_actions(world: World, rng: np.random.Generator, explore: float) -> tupl
 # ------------------------------------------------------------------------------ whole episodes
 @pytest.mark.parametrize("name", list(SCENARIOS))
 @PROFILE
-@given(key=st.integers(0, 2**62), action_seed=st.integers(0, 2**32 - 1), explore=st.sampled_from([0.0, 0.3, 1.0]))
+@given(
+    key=st.integers(0, 2**62),
+    action_seed=st.integers(0, 2**32 - 1),
+    explore=st.sampled_from([0.0, 0.3, 1.0]),
+)
 def test_episode_matches_brute_force(name, key, action_seed, explore):
     sc = SCENARIOS[name]
     world = build_world(sc, network_of(name))
@@ -227,9 +310,16 @@ def test_episode_matches_brute_force(name, key, action_seed, explore):
         before = (world.position_m.copy(), world.battery_j.copy(), world.tasks.copy())
         out = world.step(speed, heading)
         # check_slot reads the state before the step: put it back in a shallow stand-in
-        stand_in = SimpleNamespace(physics=p, position_m=before[0], battery_j=before[1], tasks=before[2],
-                                   mask=world.mask, regions_m=world.regions_m,
-                                   terminal_xy_m=world.terminal_xy_m, n_uavs=world.n_uavs)
+        stand_in = SimpleNamespace(
+            physics=p,
+            position_m=before[0],
+            battery_j=before[1],
+            tasks=before[2],
+            mask=world.mask,
+            regions_m=world.regions_m,
+            terminal_xy_m=world.terminal_xy_m,
+            n_uavs=world.n_uavs,
+        )
         check_slot(stand_in, speed, heading, out)
         real = out.battery_j[out.mask]
         assert np.all(real >= p.battery_min_j) and np.all(real <= p.battery_max_j)
@@ -257,16 +347,21 @@ def test_some_slots_are_served(name):
 
 
 # ------------------------------------------------------------------------------ layouts by name
-@pytest.mark.parametrize("module, prefix, names", [
-    (outcome, "R_", outcome.UAV_FIELDS),
-    (links, "L_", links.LINK_FIELDS),
-    (slot_kernel, "P_", slot_kernel.PARAMS),
-])
+@pytest.mark.parametrize(
+    "module, prefix, names",
+    [
+        (outcome, "R_", outcome.UAV_FIELDS),
+        (links, "L_", links.LINK_FIELDS),
+        (slot_kernel, "P_", slot_kernel.PARAMS),
+    ],
+)
 def test_named_indices_match_their_layouts(module, prefix, names):
     """Each row, column and parameter constant is the index of the name it spells, and no other
     constant of that prefix exists: the kernel writes and every reader reads the same slot."""
     want = {f"{prefix}{name.upper()}": i for i, name in enumerate(names)}
-    got = {k: v for k, v in vars(module).items() if k.startswith(prefix) and k[len(prefix):].isupper()}
+    got = {
+        k: v for k, v in vars(module).items() if k.startswith(prefix) and k[len(prefix) :].isupper()
+    }
     assert got == want
     assert all(type(v) is int for v in got.values())  # plain ints: numba freezes them
 
@@ -293,7 +388,9 @@ def test_link_table_matches_the_physics_functions():
         return np.stack([fig[f] for f in LINK_FIELDS])
 
     table = LinkTable(exact, radius)
-    d = np.concatenate([np.random.default_rng(1).uniform(0.0, radius, 5000), [0.0, radius, radius / 2]])
+    d = np.concatenate(
+        [np.random.default_rng(1).uniform(0.0, radius, 5000), [0.0, radius, radius / 2]]
+    )
     np.testing.assert_allclose(table(d), exact(d), rtol=1e-6)
     assert table(d).shape == (len(LINK_FIELDS), d.size)
 
@@ -325,13 +422,17 @@ def assert_same_episodes(a: World, step_a, b: World, step_b, rtol: float, keys=(
 # same link table agree to rounding (only F_energy's sums are ordered differently), (2) the table
 # and exact links agree to the table's error bound on the numpy path, and (3) the default world
 # (kernel and table) agrees with the exact one end to end.
-@pytest.mark.skipif(not slot_kernel.AVAILABLE, reason="without numba the numpy step is the only step")
+@pytest.mark.skipif(
+    not slot_kernel.AVAILABLE, reason="without numba the numpy step is the only step"
+)
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_kernel_step_equals_numpy_step_over_the_same_table(name):
     sc, net = SCENARIOS[name], network_of(name)
     kernel, numpy_ = build_world(sc, net), build_world(sc, net)
     assert kernel.use_kernel
-    assert_same_episodes(kernel, kernel.step, numpy_, numpy_.step_numpy, rtol=1e-12, keys=(3, 11, 12))
+    assert_same_episodes(
+        kernel, kernel.step, numpy_, numpy_.step_numpy, rtol=1e-12, keys=(3, 11, 12)
+    )
 
 
 @pytest.mark.parametrize("name", ["paper", "fleet_busy_low"])
@@ -355,7 +456,11 @@ def test_out_of_bound_moves_are_clipped_and_flagged():
     world.reset(0)
     x0, y0, x1, y1 = world.regions_m[0]
     out = world.step(np.array([30.0]), np.array([np.pi]))  # west, 30 m: from the origin to -30 m
-    assert out.out_of_bound[0] and out.position_m[0, 0] == x0 and out.position_m[0, 1] == pytest.approx(0.0)
+    assert (
+        out.out_of_bound[0]
+        and out.position_m[0, 0] == x0
+        and out.position_m[0, 1] == pytest.approx(0.0)
+    )
     out = world.step(np.array([0.0]), np.array([np.pi]))  # standing on the edge is not out of bound
     assert not out.out_of_bound[0]
     out = world.step(np.array([100.0]), np.array([0.0]))  # speed clipped to v_max
@@ -393,7 +498,9 @@ def test_hovering_over_a_terminal_with_a_task_charges_it():
         assert out.harvest_w[0] == pytest.approx(harvest_0, rel=1e-6)
         assert out.charged_j[0] == pytest.approx(out.harvest_w[0] * out.harvest_s[0], rel=1e-12)
         assert out.charged_j[0] > 0.0
-        expected = before[0, under] - p.daily_drain_w - out.terminal_transmit_j[0] + out.charged_j[0]
+        expected = (
+            before[0, under] - p.daily_drain_w - out.terminal_transmit_j[0] + out.charged_j[0]
+        )
         assert world.battery_j[0, under] == pytest.approx(min(expected, p.battery_max_j), rel=1e-12)
         assert out.move_j[0] == pytest.approx(168.49, abs=5e-3)
         assert out.uav_transmit_j[0] == pytest.approx(40.0 * out.harvest_s[0], rel=1e-12)
@@ -404,8 +511,11 @@ def test_hovering_over_a_terminal_with_a_task_charges_it():
 
 
 def test_tasks_are_dropped_at_e_min():
-    sc = scenario(EXPLICIT, task_probability=1.0,
-                  layout={"battery_init_low_fraction": 0.01, "battery_init_high_fraction": 0.01})
+    sc = scenario(
+        EXPLICIT,
+        task_probability=1.0,
+        layout={"battery_init_low_fraction": 0.01, "battery_init_high_fraction": 0.01},
+    )
     p = sc.physics
     world = build_world(sc, build_network(sc))
     world.reset(2)
@@ -454,7 +564,7 @@ def test_a_cluster_alone_sees_what_it_sees_in_the_fleet(resample):
         alone = build_world(sc, net, clusters=np.array([k]))
         alone.reset(key)
         for t, a in enumerate(actions):
-            out = alone.step(*alone.action_to_motion(a[k:k + 1]))
+            out = alone.step(*alone.action_to_motion(a[k : k + 1]))
             ref = fleet_out[t]
             np.testing.assert_array_equal(out.had_task[0], ref.had_task[k])
             np.testing.assert_array_equal(out.battery_before_j[0], ref.battery_before_j[k])
@@ -489,8 +599,14 @@ def test_reset_restores_the_start():
 
 
 def test_initial_batteries_are_not_below_e_min():
-    data = {**EXPLICIT, "layout": {**EXPLICIT["layout"], "battery_init_low_fraction": 0.0,
-                                   "battery_init_high_fraction": 0.001}}
+    data = {
+        **EXPLICIT,
+        "layout": {
+            **EXPLICIT["layout"],
+            "battery_init_low_fraction": 0.0,
+            "battery_init_high_fraction": 0.001,
+        },
+    }
     try:
         sc = scenario_from_dict(data)
     except ValueError as err:  # rejecting the scenario is a fix too
@@ -524,9 +640,16 @@ def test_reward_terms_on_a_hand_made_slot():
     pos[3] = [hi[3, 0], 0.5 * (lo[3, 1] + hi[3, 1])]
     world.battery_j, world.tasks, world.position_m = battery, mask.copy(), pos
     speed, heading = np.array([0.0, 0.0, 0.0, 10.0]), np.zeros(4)
-    before = SimpleNamespace(physics=sc.physics, position_m=pos, battery_j=battery, tasks=mask.copy(),
-                             mask=mask, regions_m=world.regions_m, terminal_xy_m=world.terminal_xy_m,
-                             n_uavs=4)
+    before = SimpleNamespace(
+        physics=sc.physics,
+        position_m=pos,
+        battery_j=battery,
+        tasks=mask.copy(),
+        mask=mask,
+        regions_m=world.regions_m,
+        terminal_xy_m=world.terminal_xy_m,
+        n_uavs=4,
+    )
     slot = world.step(speed, heading)
     check_slot(before, speed, heading, slot)
     assert list(slot.served[:3]) == [True, True, False]
@@ -541,7 +664,11 @@ def test_reward_terms_on_a_hand_made_slot():
         e = slot.battery_j[n][mask[n]]
         f_energy = (e.sum() ** 2 / (e.size * (e * e).sum())) * e.mean() * 1e6
         w = weights[world.index[n, slot.served_index[n]]] if slot.served[n] else 0.0
-        bonus = 300.0 if slot.served[n] and battery[n, slot.served_index[n]] == battery[n][mask[n]].min() else 0.0
+        bonus = (
+            300.0
+            if slot.served[n] and battery[n, slot.served_index[n]] == battery[n][mask[n]].min()
+            else 0.0
+        )
         charging = slot.charged_j[n] * 1e6 + bonus if slot.served[n] else 0.0
         assert terms.energy[n] == pytest.approx(-0.3 * slot.total_j[n], rel=1e-12)
         assert terms.fairness[n] == pytest.approx(1.0 * f_energy, rel=1e-9)
@@ -554,8 +681,15 @@ def test_reward_terms_on_a_hand_made_slot():
     assert terms.charging[0] > 300.0 and terms.charging[1] > 0.0 and terms.charging[2] == 0.0
     assert set(terms.as_dict()) == {*TERMS, "total"}
     # the weights are config keys
-    other_cfg = cfg.model_copy(update={"energy_weight": 1.0, "bias_weight": 0.0, "charging_bonus": 0.0,
-                                       "out_of_bound_penalty": 5.0, "fairness_weight": 2.0})
+    other_cfg = cfg.model_copy(
+        update={
+            "energy_weight": 1.0,
+            "bias_weight": 0.0,
+            "charging_bonus": 0.0,
+            "out_of_bound_penalty": 5.0,
+            "fairness_weight": 2.0,
+        }
+    )
     t2 = reward_terms(slot, other_cfg)
     np.testing.assert_allclose(t2.energy, -slot.total_j)
     np.testing.assert_allclose(t2.bias, 0.0)
@@ -580,11 +714,16 @@ def test_reward_terms_over_episodes(name):
         was_lowest = out.served & (before[rows, np.maximum(out.served_index, 0)] <= lowest)
         np.testing.assert_array_equal(out.served_was_lowest, was_lowest)
         np.testing.assert_allclose(terms.energy, -0.3 * out.total_j, rtol=1e-12)
-        np.testing.assert_allclose(terms.fairness, ph.energy_objective_uj(out.battery_j, out.mask), rtol=1e-9)
+        np.testing.assert_allclose(
+            terms.fairness, ph.energy_objective_uj(out.battery_j, out.mask), rtol=1e-9
+        )
         np.testing.assert_allclose(terms.out_of_bound, np.where(out.out_of_bound, -800.0, 0.0))
         np.testing.assert_allclose(terms.bias, 25.0 * out.served_weight, rtol=1e-12)
-        np.testing.assert_allclose(terms.charging, np.where(out.served, out.charged_j * 1e6 + 300.0 * was_lowest, 0.0),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            terms.charging,
+            np.where(out.served, out.charged_j * 1e6 + 300.0 * was_lowest, 0.0),
+            rtol=1e-12,
+        )
         np.testing.assert_allclose(terms.total, sum(getattr(terms, t) for t in TERMS), rtol=1e-12)
         seen.update(f"served_lowest={b}" for b in out.served_was_lowest[out.served])
     assert seen  # some service happened
@@ -613,27 +752,43 @@ def test_episode_metrics_are_sums_of_slot_outcomes(name):
 
     np.testing.assert_allclose(per["return"], np.sum([t.total for t in terms], axis=0), rtol=1e-12)
     for term in TERMS:
-        np.testing.assert_allclose(per[f"reward_{term}"], np.sum([getattr(t, term) for t in terms], axis=0),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            per[f"reward_{term}"], np.sum([getattr(t, term) for t in terms], axis=0), rtol=1e-12
+        )
     np.testing.assert_allclose(per["energy_total_j"], total(lambda o: o.total_j), rtol=1e-12)
     for part in ENERGY_PARTS:
-        np.testing.assert_allclose(per[f"energy_{part}"], total(lambda o, part=part: getattr(o, part)), rtol=1e-12)
-    np.testing.assert_allclose(per["energy_total_j"], sum(per[f"energy_{p}"] for p in ENERGY_PARTS), rtol=1e-12)
-    for fig, field in (("tasks_offloaded", "offloaded"), ("tasks_local", "local"), ("tasks_dropped", "dropped")):
-        np.testing.assert_array_equal(per[fig], total(lambda o, field=field: getattr(o, field).sum(axis=1)))
+        np.testing.assert_allclose(
+            per[f"energy_{part}"], total(lambda o, part=part: getattr(o, part)), rtol=1e-12
+        )
+    np.testing.assert_allclose(
+        per["energy_total_j"], sum(per[f"energy_{p}"] for p in ENERGY_PARTS), rtol=1e-12
+    )
+    for fig, field in (
+        ("tasks_offloaded", "offloaded"),
+        ("tasks_local", "local"),
+        ("tasks_dropped", "dropped"),
+    ):
+        np.testing.assert_array_equal(
+            per[fig], total(lambda o, field=field: getattr(o, field).sum(axis=1))
+        )
     np.testing.assert_array_equal(per["served_slots"], total(lambda o: o.served))
     np.testing.assert_array_equal(per["out_of_bound_slots"], total(lambda o: o.out_of_bound))
     np.testing.assert_array_equal(per["timing_violations"], total(lambda o: o.timing_violation))
     np.testing.assert_array_equal(per["slots"], T)
     tasks = total(lambda o: o.had_task.sum(axis=1))
-    np.testing.assert_array_equal(per["tasks_offloaded"] + per["tasks_local"] + per["tasks_dropped"], tasks)
+    np.testing.assert_array_equal(
+        per["tasks_offloaded"] + per["tasks_local"] + per["tasks_dropped"], tasks
+    )
     means = [[o.battery_j[n][o.mask[n]].mean() * 1e6 for n in range(world.n_uavs)] for o in outs]
     np.testing.assert_allclose(per["mean_energy_uj"], np.mean(means, axis=0), rtol=1e-12)
     jains = np.array([ph.jain_index(o.battery_j, o.mask) for o in outs])
     np.testing.assert_allclose(per["jain"], jains.mean(axis=0), rtol=1e-12)
     last = outs[-1]
-    np.testing.assert_allclose(per["final_energy_uj"], [last.battery_j[n][last.mask[n]].mean() * 1e6
-                                                        for n in range(world.n_uavs)], rtol=1e-12)
+    np.testing.assert_allclose(
+        per["final_energy_uj"],
+        [last.battery_j[n][last.mask[n]].mean() * 1e6 for n in range(world.n_uavs)],
+        rtol=1e-12,
+    )
     np.testing.assert_allclose(per["final_jain"], jains[-1], rtol=1e-12)
     n_sizes = last.mask.sum(axis=1)
     assert np.all(per["jain"] >= 1 / n_sizes - 1e-12) and np.all(per["jain"] <= 1 + 1e-12)
@@ -642,7 +797,9 @@ def test_episode_metrics_are_sums_of_slot_outcomes(name):
     assert fleet["energy_total_j"] == pytest.approx(per["energy_total_j"].sum())
     assert fleet["slots"] == T
     everyone = [o.battery_j[o.mask] for o in outs]
-    assert fleet["mean_energy_uj"] == pytest.approx(np.mean([e.mean() for e in everyone]) * 1e6, rel=1e-12)
+    assert fleet["mean_energy_uj"] == pytest.approx(
+        np.mean([e.mean() for e in everyone]) * 1e6, rel=1e-12
+    )
     assert fleet["jain"] == pytest.approx(np.mean([ph.jain_index(e) for e in everyone]), rel=1e-12)
     assert 1 / last.mask.sum() - 1e-12 <= fleet["final_jain"] <= 1 + 1e-12
     assert fleet["return_per_uav"] == pytest.approx(fleet["return"] / world.n_uavs)

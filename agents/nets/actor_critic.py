@@ -14,9 +14,10 @@ Network kinds (``NetArch.network``): ``mlp``; ``sru_kan`` (SAC-SK); and two abla
 the newest observation, no SRU).
 
 Critics also carry their twin axis E: member m's critic e is ensemble entry ``m * E + e``, one
-batched matrix product per layer evaluates all of them, and ``forward`` returns ``(M, E, B)``. A critic's SRU reads
-``[obs_k, a_k]`` at every step k of the window: at past steps the action actually taken then
-(``past_actions (B, W - 1, A)``), at the newest step the action being evaluated.
+batched matrix product per layer evaluates all of them, and ``forward`` returns ``(M, E, B)``.
+A critic's SRU reads ``[obs_k, a_k]`` at every step k of the window: at past steps the action
+actually taken then (``past_actions (B, W - 1, A)``), at the newest step the action being
+evaluated.
 """
 
 from __future__ import annotations
@@ -54,22 +55,32 @@ class MLPTorso(nn.Module):
         self.mlp = MLP(in_features, hidden, None, "relu", members * repeat)
         self.out_features = self.mlp.out_features
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
-                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+    def forward(
+        self,
+        obs: Tensor,
+        mask: Tensor,
+        action: Tensor | None = None,
+        past_actions: Tensor | None = None,
+        frozen_prefix: bool = False,
+    ) -> Tensor:
         x = newest(obs)
         if action is not None:
             x = torch.cat([x, action], dim=-1)
         return self.mlp(_members_input(x, self.repeat))
 
 
-def _kan_stack(in_features: int, widths: tuple[int, ...], arch: NetArch, ensemble: int
-               ) -> tuple[nn.Module, int]:
+def _kan_stack(
+    in_features: int, widths: tuple[int, ...], arch: NetArch, ensemble: int
+) -> tuple[nn.Module, int]:
     """KAN layers of ``widths`` after ``in_features``, and the width they end with."""
     layers = []
     width = in_features
     for w in widths:
-        layers.append(KANLayer(width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble,
-                               fused=arch.kan_fused))
+        layers.append(
+            KANLayer(
+                width, w, arch.kan_grid_size, arch.kan_grid_range, ensemble, fused=arch.kan_fused
+            )
+        )
         width = w
     return nn.Sequential(*layers), width
 
@@ -77,14 +88,26 @@ def _kan_stack(in_features: int, widths: tuple[int, ...], arch: NetArch, ensembl
 class KANTorso(nn.Module):
     """Newest observation (and the action, for critics) -> KAN layers (the ``kan`` ablation)."""
 
-    def __init__(self, in_features: int, kan_widths: tuple[int, ...], arch: NetArch,
-                 members: int, repeat: int):
+    def __init__(
+        self,
+        in_features: int,
+        kan_widths: tuple[int, ...],
+        arch: NetArch,
+        members: int,
+        repeat: int,
+    ):
         super().__init__()
         self.repeat = repeat
         self.kan, self.out_features = _kan_stack(in_features, kan_widths, arch, members * repeat)
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
-                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+    def forward(
+        self,
+        obs: Tensor,
+        mask: Tensor,
+        action: Tensor | None = None,
+        past_actions: Tensor | None = None,
+        frozen_prefix: bool = False,
+    ) -> Tensor:
         x = newest(obs)
         if action is not None:
             x = torch.cat([x, action], dim=-1)
@@ -116,8 +139,14 @@ class SRUKANTorso(nn.Module):
         else:
             self.kan, self.out_features = _kan_stack(sru_hidden, kan_widths, arch, ensemble)
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor | None = None,
-                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+    def forward(
+        self,
+        obs: Tensor,
+        mask: Tensor,
+        action: Tensor | None = None,
+        past_actions: Tensor | None = None,
+        frozen_prefix: bool = False,
+    ) -> Tensor:
         """``frozen_prefix``: the steps before the newest are run without a graph and only the
         newest step is differentiated (exact when nothing before the newest step needs a
         gradient, as in the policy loss through a frozen critic). ``obs`` may be
@@ -141,8 +170,7 @@ class SRUKANTorso(nn.Module):
         h, _ = self.sru(x, c0, pad, last_only=True)
         return self.kan(h)
 
-    def _sequence_step(self, seq: Sequences, action: Tensor | None, frozen_prefix: bool
-                       ) -> Tensor:
+    def _sequence_step(self, seq: Sequences, action: Tensor | None, frozen_prefix: bool) -> Tensor:
         """SRU output at every evaluated step: one pass over the sequences' prefix, then one
         step from the state before each evaluated step, all at once."""
         x, step = seq.obs, seq.step_obs
@@ -160,8 +188,9 @@ class SRUKANTorso(nn.Module):
         return h
 
 
-def build_torso(arch: NetArch, in_features: int, role: str, members: int = 1,
-                repeat: int = 1) -> nn.Module:
+def build_torso(
+    arch: NetArch, in_features: int, role: str, members: int = 1, repeat: int = 1
+) -> nn.Module:
     """The torso ``arch`` describes for ``role`` in {"actor", "critic"}, with ``members``
     parameter sets each ``repeat`` times (an ensemble axis of ``members * repeat``)."""
     if arch.network == "mlp":
@@ -173,8 +202,14 @@ def build_torso(arch: NetArch, in_features: int, role: str, members: int = 1,
             sizes = (arch.actor_sru_hidden, arch.actor_sru_layers, kan)
         else:
             sizes = (arch.critic_sru_hidden, arch.critic_sru_layers, kan)
-        return SRUKANTorso(in_features, *sizes, arch, members, repeat,
-                           body="mlp" if arch.network == "sru_mlp" else "kan")
+        return SRUKANTorso(
+            in_features,
+            *sizes,
+            arch,
+            members,
+            repeat,
+            body="mlp" if arch.network == "sru_mlp" else "kan",
+        )
     if arch.network == "kan":
         return KANTorso(in_features, kan, arch, members, repeat)
     raise ValueError(f"unknown network {arch.network!r} (expected one of {', '.join(NETWORKS)})")
@@ -226,8 +261,12 @@ class GaussianActor(nn.Module):
 def member_noise(like: Tensor, generators: list[torch.Generator]) -> Tensor:
     """Standard normal noise shaped ``like`` ``(M, ...)``, member m's from ``generators[m]`` (so
     M members draw exactly what M separate learners would)."""
-    return torch.stack([torch.randn(like.shape[1:], generator=g, dtype=like.dtype,
-                                    device=like.device) for g in generators])
+    return torch.stack(
+        [
+            torch.randn(like.shape[1:], generator=g, dtype=like.dtype, device=like.device)
+            for g in generators
+        ]
+    )
 
 
 class DeterministicActor(nn.Module):
@@ -249,8 +288,9 @@ class EnsembleCritic(nn.Module):
     The head is a linear layer, or with ``critic_head="kan"`` (SRU -> KAN critics) a KAN layer
     that outputs Q directly."""
 
-    def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, n_critics: int = 2,
-                 members: int = 1):
+    def __init__(
+        self, arch: NetArch, obs_dim: int, act_dim: int, n_critics: int = 2, members: int = 1
+    ):
         super().__init__()
         self.n_critics = n_critics
         self.members = members
@@ -260,14 +300,23 @@ class EnsembleCritic(nn.Module):
         if arch.critic_head == "kan":
             if arch.network not in ("sru_kan", "kan"):
                 raise ValueError("agent.critic_head: 'kan' needs network 'sru_kan' or 'kan'")
-            self.head: nn.Module = KANLayer(width, 1, arch.kan_grid_size, arch.kan_grid_range,
-                                            ensemble, fused=arch.kan_fused)
+            self.head: nn.Module = KANLayer(
+                width, 1, arch.kan_grid_size, arch.kan_grid_range, ensemble, fused=arch.kan_fused
+            )
         elif arch.critic_head == "linear":
             self.head = EnsembleLinear(width, 1, ensemble)
         else:
-            raise ValueError(f"agent.critic_head: expected 'linear' or 'kan', got {arch.critic_head!r}")
+            raise ValueError(
+                f"agent.critic_head: expected 'linear' or 'kan', got {arch.critic_head!r}"
+            )
 
-    def forward(self, obs: Tensor, mask: Tensor, action: Tensor,
-                past_actions: Tensor | None = None, frozen_prefix: bool = False) -> Tensor:
+    def forward(
+        self,
+        obs: Tensor,
+        mask: Tensor,
+        action: Tensor,
+        past_actions: Tensor | None = None,
+        frozen_prefix: bool = False,
+    ) -> Tensor:
         q = self.head(self.torso(obs, mask, action, past_actions, frozen_prefix)).squeeze(-1)
         return q.view(self.members, self.n_critics, -1)

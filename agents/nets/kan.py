@@ -72,8 +72,9 @@ def _compiled(name: str):
         with warnings.catch_warnings():
             # torch.compile's first call imports torch.utils.mkldnn, which still uses torch's own
             # deprecated torch.jit.script_method (14 DeprecationWarnings, none about our code).
-            warnings.filterwarnings("ignore", r"`torch\.jit\.script_method` is deprecated",
-                                    DeprecationWarning)
+            warnings.filterwarnings(
+                "ignore", r"`torch\.jit\.script_method` is deprecated", DeprecationWarning
+            )
             _COMPILED[name] = torch.compile(fn, dynamic=False)
     return _COMPILED[name]
 
@@ -106,11 +107,14 @@ def spline_bases(
     ``fused=True`` runs the same closed form through ``torch.compile`` (one loop instead of a
     dozen passes over memory; the first call compiles for tens of seconds)."""
     lo, hi = grid_range
-    return _SplineBases.apply(x, float(lo), (hi - lo) / grid_size, grid_size, fused).transpose(-1, -2)
+    return _SplineBases.apply(x, float(lo), (hi - lo) / grid_size, grid_size, fused).transpose(
+        -1, -2
+    )
 
 
 class KANLayer(nn.Module):
-    """``y = silu(x) W_base^T + B(x) W_spline^T``; input ``([E,] N, in)``, output ``([E,] N, out)``."""
+    """``y = silu(x) W_base^T + B(x) W_spline^T``; input ``([E,] N, in)``, output
+    ``([E,] N, out)``."""
 
     def __init__(
         self,

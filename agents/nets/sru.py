@@ -35,7 +35,8 @@ from torch.autograd.function import once_differentiable
 
 
 class CellRecurrence(torch.autograd.Function):
-    """``c_t = m_t (f_t c_{t-1} + (1 - f_t) u0_t) + k_t c_{t-1}``, ``f_t = sigmoid(u1_t + v_f c_{t-1})``.
+    """``c_t = m_t (f_t c_{t-1} + (1 - f_t) u0_t) + k_t c_{t-1}``,
+    ``f_t = sigmoid(u1_t + v_f c_{t-1})``.
 
     ``k_t`` is 1 at padded steps (state carried over) and ``m_t = 1 - k_t``. Inputs ``u0, u1``
     ``(E, L, B, H)``, ``vf`` ``(E, 1, H)``, ``c0`` ``(E, B, H)``, ``keep`` ``(E or 1, L, B, 1)``
@@ -45,8 +46,9 @@ class CellRecurrence(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, u0: Tensor, u1: Tensor, vf: Tensor, c0: Tensor, keep: Tensor | None,
-                tail: int) -> Tensor:
+    def forward(
+        ctx, u0: Tensor, u1: Tensor, vf: Tensor, c0: Tensor, keep: Tensor | None, tail: int
+    ) -> Tensor:
         e, length, b, h = u0.shape
         cs = u0.new_empty((e, length + 1, b, h))
         fs = torch.empty_like(u0)
@@ -63,7 +65,7 @@ class CellRecurrence(torch.autograd.Function):
                 torch.lerp(torch.lerp(u0_t[t], c, f), c, k_t[t], out=c_t[t + 1])
         ctx.save_for_backward(u0, cs, fs, vf, keep)
         ctx.start = length + 1 - tail
-        return cs[:, ctx.start:]
+        return cs[:, ctx.start :]
 
     @staticmethod
     @once_differentiable
@@ -123,7 +125,10 @@ class SRULayer(nn.Module):
             self.bias.zero_()
 
     def forward(
-        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None,
+        self,
+        x: Tensor,
+        c0: Tensor | None = None,
+        mask_pad: Tensor | None = None,
         last_only: bool = False,
     ) -> tuple[Tensor, Tensor]:
         """Run the layer over a sequence.
@@ -157,8 +162,11 @@ class SRULayer(nn.Module):
             r = torch.sigmoid(torch.addcmul(torch.bmm(last, w[..., 2]) + br[:, 0], vr, prev))
             h = torch.lerp(last if k == 3 else torch.bmm(last, w[..., 3]), c, r)
         else:
-            u = [u0, u1, *(torch.bmm(flat, w[..., j]).view(e, length, batch, hsz)
-                           for j in range(2, k))]
+            u = [
+                u0,
+                u1,
+                *(torch.bmm(flat, w[..., j]).view(e, length, batch, hsz) for j in range(2, k)),
+            ]
             xp = x if k == 3 else u[3]
             cs = CellRecurrence.apply(u0, u1 + bf, vf, c0, keep, length)
             c = cs[:, -1]
@@ -220,7 +228,10 @@ class SRU(nn.Module):
         )
 
     def forward(
-        self, x: Tensor, c0: Tensor | None = None, mask_pad: Tensor | None = None,
+        self,
+        x: Tensor,
+        c0: Tensor | None = None,
+        mask_pad: Tensor | None = None,
         last_only: bool = False,
     ) -> tuple[Tensor, Tensor]:
         """``x``: ``([E,] L, B, in)``; ``c0``: ``(num_layers, [E,] B, H)``. Returns ``h`` of the

@@ -18,7 +18,11 @@ from multiswipt.outcome import ROW, UAV_FIELDS, SlotOutcome
 from multiswipt.reward import T_TOTAL, TERMS, reward_terms
 
 #: Scalar info keys of every slot, per UAV: the world's per-UAV fields, then the reward terms.
-INFO_KEYS = (*(k for k in UAV_FIELDS if k != "served_index"), *(f"reward_{t}" for t in TERMS), "reward")
+INFO_KEYS = (
+    *(k for k in UAV_FIELDS if k != "served_index"),
+    *(f"reward_{t}" for t in TERMS),
+    "reward",
+)
 _INFO_ROWS = np.array([ROW[k] for k in UAV_FIELDS if k != "served_index"])
 _INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
 #: Features per terminal slot in the rich observation (``observation.rank`` appends "rank").
@@ -56,8 +60,9 @@ class Breakdown(Mapping):
 class FleetCore:
     """N UAVs over their clusters: reset, step on agent actions, observations, rewards, infos."""
 
-    def __init__(self, scenario: Scenario, network: Network | None = None,
-                 clusters: np.ndarray | None = None) -> None:
+    def __init__(
+        self, scenario: Scenario, network: Network | None = None, clusters: np.ndarray | None = None
+    ) -> None:
         self.scenario = scenario
         self.network = network if network is not None else build_network(scenario)
         pad = scenario.observation.max_terminals
@@ -71,7 +76,9 @@ class FleetCore:
         # One length scale for the whole fleet (all clusters, even when simulating a subset), so a
         # shared policy sees metres the same way everywhere.
         all_regions = self.network.partition.regions_m
-        self.rich_scale_m = float(max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9))
+        self.rich_scale_m = float(
+            max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9)
+        )
         self._mask3 = self.world.mask[..., None].astype(float)
         self.mode = scenario.observation.mode
         self.order = scenario.observation.order
@@ -84,7 +91,9 @@ class FleetCore:
         #: a terminal below this battery cannot pay for an offload even at the best link
         self.alive_j = p.battery_min_j + p.reserve_j + self.world.best_offload_j
         self.metrics = self._new_metrics()
-        self._index_ext = np.concatenate([self.world.index, np.full((self.n_uavs, 1), -1)], axis=1).ravel()
+        self._index_ext = np.concatenate(
+            [self.world.index, np.full((self.n_uavs, 1), -1)], axis=1
+        ).ravel()
         self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
         self.last_outcome: SlotOutcome | None = None
         self.rng: np.random.Generator | None = None
@@ -98,8 +107,12 @@ class FleetCore:
         if self.mode == "paper":
             return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         m, extra = self.world.width, len(self.features) - len(RICH_TERMINAL_FEATURES)
-        low = np.concatenate([[0.0, -1.0, -1.0], np.tile([-2.0, -2.0, 0.0, 0.0, 0.0] + [0.0] * extra, m)])
-        high = np.concatenate([[1.0, 1.0, 1.0], np.tile([2.0, 2.0, 1.0, 1.0, 1.0] + [1.0] * extra, m)])
+        low = np.concatenate(
+            [[0.0, -1.0, -1.0], np.tile([-2.0, -2.0, 0.0, 0.0, 0.0] + [0.0] * extra, m)]
+        )
+        high = np.concatenate(
+            [[1.0, 1.0, 1.0], np.tile([2.0, 2.0, 1.0, 1.0, 1.0] + [1.0] * extra, m)]
+        )
         return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
     def observations(self) -> np.ndarray:
@@ -177,21 +190,26 @@ class FleetCore:
 
         After a step, ``info["breakdown"]`` is a ``Breakdown``, a mapping of floats with one key
         per ``INFO_KEYS`` entry (rates, harvest, timing, every energy term, every reward term and
-        the reward); the infos of ``reset`` have none (no slot has run). After the last slot ``info["episode_metrics"]`` holds the cluster's episode figures (not
+        the reward); the infos of ``reset`` have none (no slot has run). After the last slot
+        ``info["episode_metrics"]`` holds the cluster's episode figures (not
         ``episode``: gymnasium's and SB3's episode recorders own that key).
         """
         w = self.world
         batteries = list(w.battery_j)
         if table is None:
-            return [{"cluster": c, "slot": w.slot, "battery_j": b}
-                    for c, b in zip(self._cluster_list, batteries)]
+            return [
+                {"cluster": c, "slot": w.slot, "battery_j": b}
+                for c, b in zip(self._cluster_list, batteries)
+            ]
         out = self.last_outcome
         # Padded index -1 (nobody served) lands on the -1 appended to each row.
         served_global = self._index_ext[self._index_base + out.served_index % (w.width + 1)]
         records = [Breakdown(row) for row in table]
         slot = w.slot
-        infos = [{"cluster": c, "slot": slot, "served_terminal": g, "battery_j": b, "breakdown": r}
-                 for c, g, b, r in zip(self._cluster_list, served_global.tolist(), batteries, records)]
+        infos = [
+            {"cluster": c, "slot": slot, "served_terminal": g, "battery_j": b, "breakdown": r}
+            for c, g, b, r in zip(self._cluster_list, served_global.tolist(), batteries, records)
+        ]
         if w.done:
             per = self.metrics.clusters()
             names = list(per)

@@ -39,37 +39,56 @@ from multiswipt.network import Network
 #: The default fleet of ``parallel_env()``: four clusters of uneven size over 120 m x 120 m.
 DEFAULT_FLEET: dict[str, Any] = {
     "name": "default_fleet",
-    "layout": {"kind": "blobs", "area_m": [-60, -60, 60, 60], "blob_counts": [8, 6, 5, 3],
-               "blob_std_m": 5.0, "n_background": 2, "min_spacing_m": 2.0, "seed": 3},
+    "layout": {
+        "kind": "blobs",
+        "area_m": [-60, -60, 60, 60],
+        "blob_counts": [8, 6, 5, 3],
+        "blob_std_m": 5.0,
+        "n_background": 2,
+        "min_spacing_m": 2.0,
+        "seed": 3,
+    },
     "fleet": {"n_uavs": 4, "clustering": "kmeans"},
     "observation": {"mode": "rich"},
 }
 
 
-
 class FleetEnv(ParallelEnv):
     """N UAVs over their clusters; see the module docstring."""
 
-    metadata = {"name": "multiswipt_fleet_v0", "render_modes": ["rgb_array"], "render_fps": 4,
-                "is_parallelizable": True}
+    metadata = {
+        "name": "multiswipt_fleet_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 4,
+        "is_parallelizable": True,
+    }
 
-    def __init__(self, scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
-                 network: Network | None = None, clusters: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | dict | str | None = None,
+        render_mode: str | None = None,
+        network: Network | None = None,
+        clusters: np.ndarray | None = None,
+    ) -> None:
         sc = scenario_from_dict(DEFAULT_FLEET) if scenario is None else resolve_scenario(scenario)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+            raise ValueError(
+                f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
         self.scenario = sc
         self.core = FleetCore(sc, network=network, clusters=clusters)
         self.possible_agents = [f"uav_{int(c)}" for c in self.core.cluster_ids]
         self.agents: list[str] = []
         self.render_mode = render_mode
         self._observation_spaces = {a: self.core.observation_space for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-                               for a in self.possible_agents}
+        self._action_spaces = {
+            a: spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32) for a in self.possible_agents
+        }
         n = len(self.possible_agents)
         obs_space = self.core.observation_space
-        self.state_space = spaces.Box(np.tile(obs_space.low, n), np.tile(obs_space.high, n),
-                                      dtype=np.float32)
+        self.state_space = spaces.Box(
+            np.tile(obs_space.low, n), np.tile(obs_space.high, n), dtype=np.float32
+        )
         self._obs = np.zeros((n,) + obs_space.shape, dtype=np.float32)
         self._action_shape = (n, 2)
 
@@ -93,8 +112,12 @@ class FleetEnv(ParallelEnv):
         except (KeyError, TypeError, ValueError):
             act = None
         # Refuse rather than guess, as PettingZoo's wrappers refuse a NaN or a wrong shape.
-        if (act is None or act.shape != self._action_shape or len(actions) != act.shape[0]
-                or np.isnan(act).any()):
+        if (
+            act is None
+            or act.shape != self._action_shape
+            or len(actions) != act.shape[0]
+            or np.isnan(act).any()
+        ):
             raise self._action_error(actions)
         self._obs, rewards, truncated, table = self.core.step(act)
         agents = self.possible_agents
@@ -110,23 +133,33 @@ class FleetEnv(ParallelEnv):
     def _action_error(self, actions: Any) -> Exception:
         """The one-line error for the first bad entry of ``actions`` (the slow path of ``step``)."""
         if not isinstance(actions, Mapping):
-            return TypeError(f"step(): actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+            return TypeError(
+                f"step(): actions must be a dict {{agent: action}}, got {type(actions).__name__}"
+            )
         missing = [a for a in self.possible_agents if a not in actions]
         if missing:
             return KeyError(f"step(): no action for {missing}; every live agent needs one")
         unknown = sorted(str(a) for a in set(actions) - set(self.possible_agents))
         if unknown:
-            return KeyError(f"step(): actions for unknown agents {unknown} (this fleet has "
-                            f"{', '.join(self.possible_agents)})")
+            return KeyError(
+                f"step(): actions for unknown agents {unknown} (this fleet has "
+                f"{', '.join(self.possible_agents)})"
+            )
         for agent in self.possible_agents:
             if actions[agent] is None:
-                return ValueError(f"step(): the action of {agent} is None; every live agent needs one")
+                return ValueError(
+                    f"step(): the action of {agent} is None; every live agent needs one"
+                )
             try:
                 a = np.asarray(actions[agent], dtype=float)
             except (TypeError, ValueError):
-                return ValueError(f"step(): the action of {agent} is not numeric: {actions[agent]!r}")
+                return ValueError(
+                    f"step(): the action of {agent} is not numeric: {actions[agent]!r}"
+                )
             if a.shape != (2,):
-                return ValueError(f"step(): the action of {agent} should have shape (2,), has shape {a.shape}")
+                return ValueError(
+                    f"step(): the action of {agent} should have shape (2,), has shape {a.shape}"
+                )
             if np.isnan(a).any():
                 return ValueError(f"step(): the action of {agent} is NaN: {a.tolist()}")
         return ValueError("step(): malformed actions")  # unreachable: one check above fails
@@ -144,23 +177,29 @@ class FleetEnv(ParallelEnv):
         pass
 
 
-def parallel_env(scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
-                 **kwargs: Any) -> FleetEnv:
+def parallel_env(
+    scenario: Scenario | dict | str | None = None, render_mode: str | None = None, **kwargs: Any
+) -> FleetEnv:
     """Build the fleet env (the PettingZoo factory convention)."""
     return FleetEnv(scenario=scenario, render_mode=render_mode, **kwargs)
 
 
-def raw_env(scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
-            **kwargs: Any) -> AECEnv:
-    """The fleet as an AEC env without the checking wrappers: ``parallel_to_aec(parallel_env(...))``."""
+def raw_env(
+    scenario: Scenario | dict | str | None = None, render_mode: str | None = None, **kwargs: Any
+) -> AECEnv:
+    """The fleet as an AEC env without the checking wrappers:
+    ``parallel_to_aec(parallel_env(...))``."""
     return parallel_to_aec(parallel_env(scenario=scenario, render_mode=render_mode, **kwargs))
 
 
-def env(scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
-        **kwargs: Any) -> AECEnv:
+def env(
+    scenario: Scenario | dict | str | None = None, render_mode: str | None = None, **kwargs: Any
+) -> AECEnv:
     """The fleet as PettingZoo's AEC env, wrapped as PettingZoo wraps its own envs with a Box
     action: ``ClipOutOfBoundsWrapper`` (warns about and clips an action outside [-1, 1]^2, refuses
     NaN or a wrong shape) and ``OrderEnforcingWrapper`` (no step, observe or render before
     ``reset``). ``env.unwrapped`` is the ``FleetEnv``."""
-    aec = wrappers.ClipOutOfBoundsWrapper(raw_env(scenario=scenario, render_mode=render_mode, **kwargs))
+    aec = wrappers.ClipOutOfBoundsWrapper(
+        raw_env(scenario=scenario, render_mode=render_mode, **kwargs)
+    )
     return wrappers.OrderEnforcingWrapper(aec)

@@ -36,16 +36,24 @@ class SwiptMecEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    def __init__(self, scenario: Scenario | dict | str | None = None, render_mode: str | None = None,
-                 **overrides: Any) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | dict | str | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
         sc = resolve_scenario(scenario)
         if overrides:
             sc = scenario_from_dict({**sc.model_dump(), **overrides})
         if sc.fleet.n_uavs != 1:
-            raise ValueError(f"fleet.n_uavs: the single-UAV env needs 1 UAV, got {sc.fleet.n_uavs}; "
-                             "use multiswipt.envs.fleet_v0 for fleets")
+            raise ValueError(
+                f"fleet.n_uavs: the single-UAV env needs 1 UAV, got {sc.fleet.n_uavs}; "
+                "use multiswipt.envs.fleet_v0 for fleets"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}")
+            raise ValueError(
+                f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
         self.scenario = sc
         self.core = FleetCore(sc)
         self.observation_space = self.core.observation_space
@@ -58,7 +66,9 @@ class SwiptMecEnv(gym.Env):
         return obs[0], self.core.infos(None)[0]
 
     def step(self, action):
-        obs, reward, truncated, table = self.core.step(np.asarray(action, dtype=float).reshape(1, 2))
+        obs, reward, truncated, table = self.core.step(
+            np.asarray(action, dtype=float).reshape(1, 2)
+        )
         info = self.core.infos(table)[0]
         return obs[0], float(reward[0]), False, bool(truncated), info
 

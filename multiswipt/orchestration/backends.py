@@ -45,10 +45,10 @@ class Outcome:
     """What one task of ``Backend.map`` came to."""
 
     status: str = "done"  # done | failed | not started | cancelled
-    value: Any = None     # fn(task), when done
-    error: str = ""       # failed: the line naming the error
-    report: str = ""      # failed on Ray: Ray's whole report of it (its traceback)
-    attempts: int = 1     # how many times the task ran
+    value: Any = None  # fn(task), when done
+    error: str = ""  # failed: the line naming the error
+    report: str = ""  # failed on Ray: Ray's whole report of it (its traceback)
+    attempts: int = 1  # how many times the task ran
 
 
 OnResult = Callable[[int, Outcome], None]
@@ -67,9 +67,15 @@ class Backend:
     def __init__(self, address: str | None = None) -> None:
         self.address = address
 
-    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
-            on_result: OnResult | None = None, stop_dir: Path | None = None,
-            labels: Sequence[str] | None = None) -> list[Outcome]:
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        on_result: OnResult | None = None,
+        stop_dir: Path | None = None,
+        labels: Sequence[str] | None = None,
+    ) -> list[Outcome]:
         """``fn(task)`` for every task, under the module's policy; ``stop_dir`` is a folder the
         tasks can read (for the stop request and the attempt counts), ``labels`` name the tasks
         there (default ``task-<i>``)."""
@@ -83,9 +89,15 @@ class LocalBackend(Backend):
     in_process = True
     parallel = 1
 
-    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
-            on_result: OnResult | None = None, stop_dir: Path | None = None,
-            labels: Sequence[str] | None = None) -> list[Outcome]:
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        on_result: OnResult | None = None,
+        stop_dir: Path | None = None,
+        labels: Sequence[str] | None = None,
+    ) -> list[Outcome]:
         outcomes = []
         for i, task in enumerate(tasks):
             if STOP:
@@ -105,16 +117,23 @@ class RayBackend(Backend):
     in_process = False
     parallel = 2
 
-    def map(self, fn: Callable[[Any], Any], tasks: Sequence[Any], *,
-            on_result: OnResult | None = None, stop_dir: Path | None = None,
-            labels: Sequence[str] | None = None) -> list[Outcome]:
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        *,
+        on_result: OnResult | None = None,
+        stop_dir: Path | None = None,
+        labels: Sequence[str] | None = None,
+    ) -> list[Outcome]:
         if STOP:
             return [Outcome("not started", error="not started") for _ in tasks]
         ray = ray_init(self.address)
         labels = list(labels) if labels is not None else [f"task-{i}" for i in range(len(tasks))]
         stop_file = None if stop_dir is None else Path(stop_dir) / STOP_FILE
-        counters = [None if stop_dir is None else Path(stop_dir) / f".{name}.attempts"
-                    for name in labels]
+        counters = [
+            None if stop_dir is None else Path(stop_dir) / f".{name}.attempts" for name in labels
+        ]
         if stop_file is not None:
             stop_file.parent.mkdir(parents=True, exist_ok=True)
             stop_file.unlink(missing_ok=True)  # a request left by an earlier, interrupted driver
@@ -122,8 +141,15 @@ class RayBackend(Backend):
             if c is not None:
                 c.unlink(missing_ok=True)
         remote = ray.remote(max_retries=RETRIES, retry_exceptions=True, num_cpus=1)(_task)
-        refs = [remote.remote(fn, task, None if stop_file is None else str(stop_file),
-                              None if c is None else str(c)) for task, c in zip(tasks, counters)]
+        refs = [
+            remote.remote(
+                fn,
+                task,
+                None if stop_file is None else str(stop_file),
+                None if c is None else str(c),
+            )
+            for task, c in zip(tasks, counters)
+        ]
         outcomes: list[Outcome | None] = [None] * len(tasks)
         STOP.deferring = True  # the loop below answers a signal itself
         try:
@@ -162,8 +188,13 @@ def _watch(stop_file: Path, done: threading.Event) -> None:
             STOP.signum = signal.SIGTERM
 
 
-def _gather(ray: Any, pending: dict[Any, int], outcomes: list[Outcome | None],
-            on_result: OnResult | None, stop_file: Path | None) -> None:
+def _gather(
+    ray: Any,
+    pending: dict[Any, int],
+    outcomes: list[Outcome | None],
+    on_result: OnResult | None,
+    stop_file: Path | None,
+) -> None:
     """Collect outcomes as tasks end; on a signal, ask the tasks to stop (the stop file) and
     cancel those that have not ended within ``STOP_GRACE_S`` (a second signal stops the driver
     at once)."""
@@ -177,8 +208,10 @@ def _gather(ray: Any, pending: dict[Any, int], outcomes: list[Outcome | None],
         if deadline is not None and not done and time.monotonic() > deadline:
             for ref, i in pending.items():
                 ray.cancel(ref, force=True)
-                outcomes[i] = Outcome("cancelled", error=f"cancelled after {STOP_GRACE_S:.0f} s "
-                                                         "without answering the stop")
+                outcomes[i] = Outcome(
+                    "cancelled",
+                    error=f"cancelled after {STOP_GRACE_S:.0f} s without answering the stop",
+                )
             break
         for ref in done:
             i = pending.pop(ref)
@@ -215,13 +248,18 @@ def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
     try:
         import ray
     except ImportError:
-        raise UserError("--backend ray: Ray is not installed (pip install 'multiswipt[ray]')") from None
+        raise UserError(
+            "--backend ray: Ray is not installed (pip install 'multiswipt[ray]')"
+        ) from None
     if ray.is_initialized():
         return ray
     if address:
         check_address(address)
-    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                              "configure_logging": False}
+    kwargs: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": False,
+        "configure_logging": False,
+    }
     try:
         if address:
             ray.init(address=address, **kwargs)
@@ -230,7 +268,9 @@ def ray_init(address: str | None, num_cpus: int | None = None) -> Any:
             ray.init(num_cpus=cpus, **kwargs)
     except Exception as err:  # ConnectionError, RuntimeError, ValueError from a bad address
         where = address or "a local instance"
-        raise UserError(f"--address: cannot start or join Ray at {where} ({str(err).splitlines()[0]})") from None
+        raise UserError(
+            f"--address: cannot start or join Ray at {where} ({str(err).splitlines()[0]})"
+        ) from None
     return ray
 
 
@@ -250,12 +290,19 @@ def check_address(address: str) -> None:
             return
         raise UserError(f"--address: {address!r} is not host:port")
     try:
-        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
-                                      timeout=CONNECT_TIMEOUT_S):
+        with socket.create_connection(
+            (host.strip("[]") or "127.0.0.1", int(port)), timeout=CONNECT_TIMEOUT_S
+        ):
             pass
     except (OSError, ValueError, OverflowError) as err:
-        why = "timed out" if isinstance(err, TimeoutError) else (getattr(err, "strerror", None) or str(err))
-        raise UserError(f"--address: no Ray head answers at {hostport} ({str(why).lower()})") from None
+        why = (
+            "timed out"
+            if isinstance(err, TimeoutError)
+            else (getattr(err, "strerror", None) or str(err))
+        )
+        raise UserError(
+            f"--address: no Ray head answers at {hostport} ({str(why).lower()})"
+        ) from None
 
 
 #: Every backend, by the name ``--backend`` gives.

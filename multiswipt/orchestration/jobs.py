@@ -52,7 +52,7 @@ class JobResult:
 
     name: str
     clusters: list[int] | None
-    status: str = "done"            # done | interrupted | failed
+    status: str = "done"  # done | interrupted | failed
     message: str = ""
     episodes: int = 0
     steps: int = 0
@@ -61,8 +61,8 @@ class JobResult:
     losses: list[dict[str, Any]] = field(default_factory=list)
     evals: list[dict[str, Any]] = field(default_factory=list)
     checkpoint: dict[str, bytes] = field(default_factory=dict)  # final checkpoint files
-    attempts: int = 1               # Ray: how many times the task ran (a retry makes 2)
-    traceback: str = ""             # a failed Ray task: Ray's report of it (for run.log)
+    attempts: int = 1  # Ray: how many times the task ran (a retry makes 2)
+    traceback: str = ""  # a failed Ray task: Ray's report of it (for run.log)
 
 
 def learner_seed(scenario: Scenario, job_index: int) -> int:
@@ -87,5 +87,12 @@ def make_jobs(scenario: Scenario, run_dir: Path, network: Network) -> list[Job]:
         return [Job("fleet", None, learner_seed(scenario, 0), ckpt)]
     n = network.n_uavs
     groups = [g.tolist() for g in np.array_split(np.arange(n), min(scenario.train.jobs, n))]
-    return [Job(f"clusters_{g[0]}-{g[-1]}" if len(g) > 1 else f"cluster_{g[0]}", g,
-                learner_seed(scenario, g[0] + 1), ckpt) for g in groups]
+    return [
+        Job(
+            f"clusters_{g[0]}-{g[-1]}" if len(g) > 1 else f"cluster_{g[0]}",
+            g,
+            learner_seed(scenario, g[0] + 1),
+            ckpt,
+        )
+        for g in groups
+    ]

@@ -65,9 +65,22 @@ def test_unknown_network_names_the_kinds():
 def test_sac_learns_on_each_ablation_torso(network, window):
     """A SAC learner over each torso acts, stores and updates with finite losses."""
     torch.set_num_threads(1)
-    hp = {**SIZES, "network": network, "window": window, "batch_size": 16,
-          "learning_starts": 32, "buffer_size": 512}
-    learner = make_learner("sac", Chain.observation_space, Chain.action_space, num_envs=2,
-                           overrides=hp, seed=3, horizon=6)
+    hp = {
+        **SIZES,
+        "network": network,
+        "window": window,
+        "batch_size": 16,
+        "learning_starts": 32,
+        "buffer_size": 512,
+    }
+    learner = make_learner(
+        "sac",
+        Chain.observation_space,
+        Chain.action_space,
+        num_envs=2,
+        overrides=hp,
+        seed=3,
+        horizon=6,
+    )
     losses = run(learner, Chain(2, seed=0), 80)
     assert losses and all(np.isfinite(v) for x in losses for v in x.values())

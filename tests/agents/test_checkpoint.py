@@ -8,17 +8,37 @@ from toy_envs import Chain, run
 from agents import CheckpointError, Learner, make_learner
 
 CASES = {
-    "sac_sk": {"window": 3, "actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
-               "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 16,
-               "learning_starts": 40, "gradient_steps": 2},
+    "sac_sk": {
+        "window": 3,
+        "actor_sru_hidden": 8,
+        "actor_kan": (8,),
+        "critic_sru_hidden": 8,
+        "critic_sru_layers": 2,
+        "critic_kan": (8,),
+        "batch_size": 16,
+        "learning_starts": 40,
+        "gradient_steps": 2,
+    },
     # the whole-episode window: sequence replay (Chain's episodes have at most 6 steps)
-    "sac_sk:sequences": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
-                         "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 16,
-                         "sequences": 4, "learning_starts": 40, "gradient_steps": 2},
+    "sac_sk:sequences": {
+        "actor_sru_hidden": 8,
+        "actor_kan": (8,),
+        "critic_sru_hidden": 8,
+        "critic_sru_layers": 2,
+        "critic_kan": (8,),
+        "batch_size": 16,
+        "sequences": 4,
+        "learning_starts": 40,
+        "gradient_steps": 2,
+    },
     "sac": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16, "learning_starts": 40},
     "td3": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16, "learning_starts": 40},
-    "ddpg": {"actor_hidden": (16,), "critic_hidden": (16,), "batch_size": 16,
-             "learning_starts": 40},
+    "ddpg": {
+        "actor_hidden": (16,),
+        "critic_hidden": (16,),
+        "batch_size": 16,
+        "learning_starts": 40,
+    },
     "ppo": {"hidden": (16,), "n_steps": 16, "batch_size": 16, "n_epochs": 2},
 }
 
@@ -52,8 +72,15 @@ def assert_same(a, b):
 
 
 def make(case, seed=3):
-    return make_learner(case.split(":")[0], Chain.observation_space, Chain.action_space,
-                        num_envs=4, overrides=CASES[case], seed=seed, horizon=6)
+    return make_learner(
+        case.split(":")[0],
+        Chain.observation_space,
+        Chain.action_space,
+        num_envs=4,
+        overrides=CASES[case],
+        seed=seed,
+        horizon=6,
+    )
 
 
 @pytest.mark.parametrize("algo", list(CASES))
@@ -123,7 +150,9 @@ def test_checkpoints_are_data_only(tmp_path):
     assert isinstance(raw["meta"]["obs_low"]["__ndarray__"], torch.Tensor)
     marker = tmp_path / "marker"
     torch.save({"meta": _Plant(marker), "state": {}}, tmp_path / "bad.pt")
-    with pytest.raises(CheckpointError, match=r"bad\.pt: refused: it holds objects other than tensors"):
+    with pytest.raises(
+        CheckpointError, match=r"bad\.pt: refused: it holds objects other than tensors"
+    ):
         Learner.load(tmp_path / "bad.pt")
     np.savez(tmp_path / "ok.pt.buffer.npz", obs=np.array([_Plant(marker)], dtype=object))
     with pytest.raises(CheckpointError, match=r"buffer\.npz: refused: it holds pickled objects"):

@@ -7,7 +7,9 @@ from spline_reference import cox_de_boor
 from agents.nets.kan import KANLayer, spline_bases
 
 
-@pytest.mark.parametrize("grid_size,grid_range", [(5, (-1.0, 1.0)), (8, (-2.0, 3.0)), (3, (0.0, 1.0))])
+@pytest.mark.parametrize(
+    "grid_size,grid_range", [(5, (-1.0, 1.0)), (8, (-2.0, 3.0)), (3, (0.0, 1.0))]
+)
 def test_bases_match_cox_de_boor_inside_and_outside(grid_size, grid_range):
     lo, hi = grid_range
     span = hi - lo

@@ -14,17 +14,36 @@ from agents import make_learner
 pytestmark = pytest.mark.slow  # short learning runs of every algorithm
 
 SMALL_MLP = {"actor_hidden": (32, 32), "critic_hidden": (32, 32)}
-SMALL_SK = {"actor_sru_hidden": 16, "actor_kan": (16,), "critic_sru_hidden": 16,
-            "critic_kan": (16,)}
-OFF_POLICY = {"batch_size": 64, "learning_starts": 256, "actor_lr": 3e-3, "critic_lr": 3e-3,
-              "policy_frequency": 1, "gamma": 0.9}
+SMALL_SK = {
+    "actor_sru_hidden": 16,
+    "actor_kan": (16,),
+    "critic_sru_hidden": 16,
+    "critic_kan": (16,),
+}
+OFF_POLICY = {
+    "batch_size": 64,
+    "learning_starts": 256,
+    "actor_lr": 3e-3,
+    "critic_lr": 3e-3,
+    "policy_frequency": 1,
+    "gamma": 0.9,
+}
 CASES = {
     "sac": ({**OFF_POLICY, **SMALL_MLP, "alpha_lr": 3e-3}, 400),
     "sac_sk": ({**OFF_POLICY, **SMALL_SK, "alpha_lr": 3e-3}, 400),
     "td3": ({**OFF_POLICY, **SMALL_MLP, "policy_frequency": 2}, 400),
     "ddpg": ({**OFF_POLICY, **SMALL_MLP}, 400),
-    "ppo": ({"hidden": (32, 32), "n_steps": 32, "batch_size": 64, "n_epochs": 10,
-             "learning_rate": 3e-3, "log_std_init": -0.5}, 1600),
+    "ppo": (
+        {
+            "hidden": (32, 32),
+            "n_steps": 32,
+            "batch_size": 64,
+            "n_epochs": 10,
+            "learning_rate": 3e-3,
+            "log_std_init": -0.5,
+        },
+        1600,
+    ),
 }
 
 
@@ -38,8 +57,15 @@ def mean_error(learner, seed: int = 123) -> float:
 def test_solves_the_bandit(algo):
     torch.set_num_threads(1)
     overrides, steps = CASES[algo]
-    learner = make_learner(algo, Bandit.observation_space, Bandit.action_space, num_envs=8,
-                           overrides=overrides, seed=0, horizon=1)
+    learner = make_learner(
+        algo,
+        Bandit.observation_space,
+        Bandit.action_space,
+        num_envs=8,
+        overrides=overrides,
+        seed=0,
+        horizon=1,
+    )
     before = mean_error(learner)
     losses = run(learner, Bandit(8, seed=0), steps)
     assert losses, "update() never did any work"

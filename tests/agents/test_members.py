@@ -10,10 +10,20 @@ from agents import Learner, make_learner
 pytestmark = pytest.mark.slow  # batched learners trained against lone ones
 
 SMALL = {
-    "sac_sk": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
-               "critic_kan": (8,), "window": 4},
-    "sac_sk:sequences": {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
-                         "critic_kan": (8,), "sequences": 4},  # whole-episode window
+    "sac_sk": {
+        "actor_sru_hidden": 8,
+        "actor_kan": (8,),
+        "critic_sru_hidden": 8,
+        "critic_kan": (8,),
+        "window": 4,
+    },
+    "sac_sk:sequences": {
+        "actor_sru_hidden": 8,
+        "actor_kan": (8,),
+        "critic_sru_hidden": 8,
+        "critic_kan": (8,),
+        "sequences": 4,
+    },  # whole-episode window
     "sac": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
     "td3": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
     "ddpg": {"actor_hidden": (16, 16), "critic_hidden": (16, 16)},
@@ -24,9 +34,17 @@ K, STREAMS = 3, 2
 
 
 def _make(algo, members=1, seeds=None, seed=0):
-    return make_learner(algo.split(":")[0], Chain.observation_space, Chain.action_space, num_envs=STREAMS,
-                        overrides={**SMALL[algo], **COMMON}, seed=seed, members=members,
-                        seeds=seeds, horizon=6)
+    return make_learner(
+        algo.split(":")[0],
+        Chain.observation_space,
+        Chain.action_space,
+        num_envs=STREAMS,
+        overrides={**SMALL[algo], **COMMON},
+        seed=seed,
+        members=members,
+        seeds=seeds,
+        horizon=6,
+    )
 
 
 def _drive(act_observe_update, envs, steps):
@@ -46,6 +64,7 @@ def _batched_step(learner):
         o, r, nxt, term, trunc = (np.concatenate([p[i] for p in parts]) for i in range(5))
         learner.observe(o, action, r, nxt, term, trunc)
         return learner.update()
+
     return step
 
 

@@ -1,6 +1,5 @@
 """PolicyMap (shared / independent) and make_learner's configuration handling."""
 
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -60,8 +59,9 @@ def test_id_in_obs_needs_a_widened_space():
 
 
 def test_independent_has_one_learner_per_agent(tmp_path):
-    pm = PolicyMap(AGENTS, "independent",
-                   lambda n: make_learner("td3", OBS, ACT, num_envs=n, overrides=SMALL))
+    pm = PolicyMap(
+        AGENTS, "independent", lambda n: make_learner("td3", OBS, ACT, num_envs=n, overrides=SMALL)
+    )
     assert list(pm.learners) == AGENTS
     assert len({id(pm.learner_for(a)) for a in AGENTS}) == 3
     assert all(lr.num_envs == 1 for lr in pm.learners.values())
@@ -74,8 +74,11 @@ def test_independent_has_one_learner_per_agent(tmp_path):
         out = pm.update()
     assert any(k.startswith("uav_2/losses/") for k in out)
     pm.save(tmp_path / "pm", include_buffer=True)
-    again = PolicyMap(AGENTS, "independent",
-                      lambda n: make_learner("td3", OBS, ACT, num_envs=n, overrides=SMALL, seed=5))
+    again = PolicyMap(
+        AGENTS,
+        "independent",
+        lambda n: make_learner("td3", OBS, ACT, num_envs=n, overrides=SMALL, seed=5),
+    )
     again.load(tmp_path / "pm")
     obs = _step_dicts(rng)[0]
     a1, a2 = pm.act(obs, deterministic=True), again.act(obs, deterministic=True)
@@ -85,8 +88,14 @@ def test_independent_has_one_learner_per_agent(tmp_path):
 
 @pytest.mark.parametrize("algo", ALGORITHMS)
 def test_every_algorithm_acts_in_bounds_on_a_batch(algo):
-    learner = make_learner(algo, OBS, ACT, num_envs=5, overrides={"learning_starts": 0}
-                           if algo != "ppo" else None, horizon=30)
+    learner = make_learner(
+        algo,
+        OBS,
+        ACT,
+        num_envs=5,
+        overrides={"learning_starts": 0} if algo != "ppo" else None,
+        horizon=30,
+    )
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
     for det in (False, True):
         a = learner.act(obs, deterministic=det, episode_start=np.ones(5, bool))
@@ -105,9 +114,18 @@ def test_unknown_override_is_one_line_error():
 def test_presets():
     paper = preset("sac_sk", "paper")
     assert (paper.gamma, paper.actor_lr, paper.critic_lr, paper.batch_size, paper.tau) == (
-        0.92, 3e-4, 1e-3, 1024, 5e-3)
+        0.92,
+        3e-4,
+        1e-3,
+        1024,
+        5e-3,
+    )
     assert (paper.buffer_size, paper.policy_frequency, paper.alpha, paper.autotune) == (
-        1_000_000, 2, 0.2, True)
+        1_000_000,
+        2,
+        0.2,
+        True,
+    )
     assert (paper.network, paper.actor_sru_hidden, paper.actor_kan) == ("sru_kan", 128, (256, 256))
     assert (paper.critic_sru_hidden, paper.critic_sru_layers) == (128, 2)
     cpu = preset("sac_sk")
@@ -132,8 +150,15 @@ def test_independent_batched_is_one_learner_with_a_member_per_agent(tmp_path):
     seeds = {"uav_0": 3, "uav_1": 9, "uav_2": 4}
 
     def members(agents):
-        return make_learner("sac", OBS, ACT, num_envs=1, overrides=SMALL, members=len(agents),
-                            seeds=[seeds[a] for a in agents])
+        return make_learner(
+            "sac",
+            OBS,
+            ACT,
+            num_envs=1,
+            overrides=SMALL,
+            members=len(agents),
+            seeds=[seeds[a] for a in agents],
+        )
 
     pm = PolicyMap(AGENTS, "independent", lambda n: None, make_members=members)
     assert list(pm.learners) == ["independent"] and pm.learner_for("uav_1").members == 3

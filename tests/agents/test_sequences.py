@@ -21,8 +21,14 @@ def _fill(buf: ReplayBuffer, lengths: list[list[int]], steps: int) -> None:
     for _ in range(steps):
         obs = np.stack([np.arange(n), ep, t], 1).astype(np.float32)
         done = np.array([t[e] + 1 >= lengths[e][ep[e] % len(lengths[e])] for e in range(n)])
-        buf.add(obs, obs[:, 2:] + 0.5, obs[:, 2] * 0.1, obs + [[0, 0, 1]], done & (ep % 2 == 0),
-                done & (ep % 2 == 1))
+        buf.add(
+            obs,
+            obs[:, 2:] + 0.5,
+            obs[:, 2] * 0.1,
+            obs + [[0, 0, 1]],
+            done & (ep % 2 == 0),
+            done & (ep % 2 == 1),
+        )
         t = np.where(done, 0, t + 1)
         ep = ep + done
 
@@ -35,8 +41,11 @@ def test_sequences_are_the_stored_episodes(capacity):
     b = buf.sample_sequence_members(5, 40, rngs, streams=1, where=True)
     m, length, s, _ = b["seq_obs"].shape
     assert (m, length, s) == (2, T, 5)
-    stored = {(int(buf.obs[r, e, 0]), int(buf.obs[r, e, 1]), int(buf.obs[r, e, 2]))
-              for r in range(buf.rows) for e in range(2)}
+    stored = {
+        (int(buf.obs[r, e, 0]), int(buf.obs[r, e, 1]), int(buf.obs[r, e, 2]))
+        for r in range(buf.rows)
+        for e in range(2)
+    }
     for mi in range(m):
         for j in range(s):
             seq = b["seq_obs"][mi, :, j]
@@ -83,17 +92,35 @@ def test_evaluated_steps_are_uniform_over_transitions():
     by_len = {}
     lengths = np.diff(np.flatnonzero(np.r_[buf.episode_start[: buf.pos, 0], True]))
     for start, n in zip(np.flatnonzero(buf.episode_start[: buf.pos, 0]), lengths, strict=True):
-        by_len.setdefault(n, []).append(share[start:start + n].mean())
+        by_len.setdefault(n, []).append(share[start : start + n].mean())
     means = {n: float(np.mean(v)) for n, v in by_len.items()}
     assert max(means.values()) - min(means.values()) < 0.06, means
 
 
 def _learner(**extra):
-    over = {"actor_sru_hidden": 8, "actor_kan": (8,), "critic_sru_hidden": 8,
-            "critic_sru_layers": 2, "critic_kan": (8,), "batch_size": 48, "sequences": 5,
-            "learning_starts": 0, "policy_frequency": 1, "buffer_size": 200, **extra}
-    return make_learner("sac_sk", Chain.observation_space, Chain.action_space, num_envs=2,
-                        overrides=over, members=2, seeds=[3, 4], horizon=T)
+    over = {
+        "actor_sru_hidden": 8,
+        "actor_kan": (8,),
+        "critic_sru_hidden": 8,
+        "critic_sru_layers": 2,
+        "critic_kan": (8,),
+        "batch_size": 48,
+        "sequences": 5,
+        "learning_starts": 0,
+        "policy_frequency": 1,
+        "buffer_size": 200,
+        **extra,
+    }
+    return make_learner(
+        "sac_sk",
+        Chain.observation_space,
+        Chain.action_space,
+        num_envs=2,
+        overrides=over,
+        members=2,
+        seeds=[3, 4],
+        horizon=T,
+    )
 
 
 def _filled(learner, steps=150):
@@ -118,8 +145,10 @@ def _double(learner):
 
 
 def _tensors(batch):
-    return {k: v.double() if v.is_floating_point() else v
-            for k, v in to_tensors(batch, torch.device("cpu")).items()}
+    return {
+        k: v.double() if v.is_floating_point() else v
+        for k, v in to_tensors(batch, torch.device("cpu")).items()
+    }
 
 
 def test_sequences_equal_per_transition_windows_in_double():
@@ -148,17 +177,22 @@ def test_sequences_equal_per_transition_windows_in_double():
             for a, c in zip(seq.actor(s_.obs, s_.mask), win.actor(w_.obs, w_.mask), strict=True):
                 same(a, c)
             act = torch.tanh(bs["rewards"]).unsqueeze(-1)
-            same(seq.critic(s_.obs, s_.mask, act, s_.past_actions),
-                 win.critic(w_.obs, w_.mask, act, w_.past_actions))
-            same(seq.critic(s_.obs, s_.mask, act, s_.past_actions, frozen_prefix=True),
-                 win.critic(w_.obs, w_.mask, act, w_.past_actions, frozen_prefix=True))
+            same(
+                seq.critic(s_.obs, s_.mask, act, s_.past_actions),
+                win.critic(w_.obs, w_.mask, act, w_.past_actions),
+            )
+            same(
+                seq.critic(s_.obs, s_.mask, act, s_.past_actions, frozen_prefix=True),
+                win.critic(w_.obs, w_.mask, act, w_.past_actions, frozen_prefix=True),
+            )
     ls, lw = seq._train_step(bs), win._train_step(bw)
     assert set(ls) == set(lw)
     for k in ls:
         same(ls[k], lw[k])
     for name in ("actor", "critic"):
-        for (pn, p), q in zip(getattr(seq, name).named_parameters(),
-                              getattr(win, name).parameters(), strict=True):
+        for (pn, p), q in zip(
+            getattr(seq, name).named_parameters(), getattr(win, name).parameters(), strict=True
+        ):
             assert p.grad is not None and q.grad is not None, pn
             same(p.grad, q.grad)
     same(seq.log_alpha.grad, win.log_alpha.grad)
@@ -169,11 +203,13 @@ def test_sequence_replay_is_the_default_only_for_the_whole_episode():
     assert _learner().sequence_replay
     whole = make_learner("sac_sk", Chain.observation_space, Chain.action_space, horizon=T)
     assert whole.config.sequences > 0 and whole.sequence_replay
-    short = make_learner("sac_sk", Chain.observation_space, Chain.action_space,
-                         overrides={"window": 3}, horizon=T)
+    short = make_learner(
+        "sac_sk", Chain.observation_space, Chain.action_space, overrides={"window": 3}, horizon=T
+    )
     assert short.config.sequences == 0 and not short.sequence_replay
-    off = make_learner("sac_sk", Chain.observation_space, Chain.action_space,
-                       overrides={"sequences": 0}, horizon=T)
+    off = make_learner(
+        "sac_sk", Chain.observation_space, Chain.action_space, overrides={"sequences": 0}, horizon=T
+    )
     assert off.config.window == T + 1 and not off.sequence_replay
 
 

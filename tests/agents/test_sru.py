@@ -11,8 +11,16 @@ sru = pytest.importorskip("sru")
 def _pair(input_size: int, hidden: int, layers: int):
     torch.manual_seed(0)
     ours = SRU(input_size, hidden, layers).double()
-    ref = sru.SRU(input_size, hidden, num_layers=layers, dropout=0.0, rescale=False,
-                  layer_norm=False, highway_bias=0.0, has_skip_term=True).double()
+    ref = sru.SRU(
+        input_size,
+        hidden,
+        num_layers=layers,
+        dropout=0.0,
+        rescale=False,
+        layer_norm=False,
+        highway_bias=0.0,
+        has_skip_term=True,
+    ).double()
     with torch.no_grad():
         for mine, theirs in zip(ours.layers, ref.rnn_lst, strict=True):
             # make the recurrent weights and biases non-trivial so every term is exercised
@@ -91,10 +99,12 @@ def test_cell_recurrence_backward_equals_autograd(masked):
 
     torch.manual_seed(3)
     length, e, b, h = 7, 2, 5, 4
-    args = [torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
-            torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
-            torch.randn(e, 1, h, dtype=torch.float64, requires_grad=True),
-            torch.randn(e, b, h, dtype=torch.float64, requires_grad=True)]
+    args = [
+        torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
+        torch.randn(e, length, b, h, dtype=torch.float64, requires_grad=True),
+        torch.randn(e, 1, h, dtype=torch.float64, requires_grad=True),
+        torch.randn(e, b, h, dtype=torch.float64, requires_grad=True),
+    ]
     keep = None
     if masked:
         keep = torch.zeros(e, length, b, 1, dtype=torch.float64)
@@ -121,8 +131,13 @@ def test_cell_recurrence_backward_equals_autograd(masked):
     short = CellRecurrence.apply(*one, None if keep is None else keep[:, :1], 2)
     torch.testing.assert_close(short[:, 0], args[3])
     g = torch.autograd.grad(short.sum(), one)
-    w = torch.autograd.grad(torch.cat([args[3].unsqueeze(1), _cells_by_autograd(
-        *one, None if keep is None else keep[:, :1])], 1).sum(), one)
+    w = torch.autograd.grad(
+        torch.cat(
+            [args[3].unsqueeze(1), _cells_by_autograd(*one, None if keep is None else keep[:, :1])],
+            1,
+        ).sum(),
+        one,
+    )
     for a, b in zip(g, w, strict=True):
         torch.testing.assert_close(a, b, atol=1e-12, rtol=0)
 

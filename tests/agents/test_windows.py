@@ -16,8 +16,9 @@ def _fill(buf: ReplayBuffer, lengths_per_env: list[list[int]], steps: int):
     for step in range(steps):
         obs = np.array([[e * 1000 + ep[e] * 10 + t[e]] for e in range(n)], np.float32)
         nxt = obs + 1
-        done = np.array([t[e] + 1 >= lengths_per_env[e][ep[e] % len(lengths_per_env[e])]
-                         for e in range(n)])
+        done = np.array(
+            [t[e] + 1 >= lengths_per_env[e][ep[e] % len(lengths_per_env[e])] for e in range(n)]
+        )
         term = done & (np.arange(n) % 2 == 0)  # stream 0 terminates, stream 1 truncates
         trunc = done & ~term
         row = buf.pos
@@ -41,7 +42,7 @@ def _check(buf: ReplayBuffer, history, window: int, oldest_step: int):
         obs, mask, _ = buf.windows(np.array([row]), np.array([e]))
         # expected: the last `window` obs of the episode, but nothing overwritten
         avail = step - oldest_step + 1
-        expect = episode[-min(window, len(episode), avail):]
+        expect = episode[-min(window, len(episode), avail) :]
         got = obs[0, mask[0], 0].tolist()
         assert got == expect, (step, e, got, expect)
         assert mask[0, -1] and not mask[0, : window - len(expect)].any()
@@ -118,8 +119,14 @@ def test_act_time_window_equals_replay_window():
 def test_window_of_one_is_the_observation():
     buf = ReplayBuffer(capacity=10, num_envs=1, obs_dim=2, act_dim=1, window=1)
     for i in range(4):
-        buf.add(np.full((1, 2), i), np.zeros((1, 1)), np.zeros(1), np.full((1, 2), i + 1),
-                np.zeros(1, bool), np.ones(1, bool))
+        buf.add(
+            np.full((1, 2), i),
+            np.zeros((1, 1)),
+            np.zeros(1),
+            np.full((1, 2), i + 1),
+            np.zeros(1, bool),
+            np.ones(1, bool),
+        )
     obs, mask, _ = buf.windows(np.arange(4), np.zeros(4, int))
     assert obs.shape == (4, 1, 2) and mask.all()
     np.testing.assert_array_equal(obs[:, 0, 0], np.arange(4))

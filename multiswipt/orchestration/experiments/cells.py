@@ -54,14 +54,20 @@ def code_version(where: Path | None = None) -> str:
     from multiswipt import __version__
 
     def git(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(["git", *args], capture_output=True, text=True, timeout=10,
-                              cwd=where or Path(__file__).resolve().parent)
+        return subprocess.run(
+            ["git", *args],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            cwd=where or Path(__file__).resolve().parent,
+        )
 
     try:
         out = git("describe", "--always")
         if out.returncode == 0 and out.stdout.strip():
-            changed = git("status", "--porcelain", "--untracked-files=no", "--", ":/",
-                          ":(exclude,top)results")
+            changed = git(
+                "status", "--porcelain", "--untracked-files=no", "--", ":/", ":(exclude,top)results"
+            )
             dirty = "-dirty" if changed.returncode == 0 and changed.stdout.strip() else ""
             return f"{out.stdout.strip()}{dirty} (multiswipt {__version__})"
     except (OSError, subprocess.SubprocessError):

@@ -30,12 +30,14 @@ _POSITIVE = (0.0, np.inf)
 #: Most training seeds per UAV count (``--seeds``).
 MAX_SEEDS = 1000
 #: Figures plotted against the UAV count (column, label, the range its interval is clipped to).
-PLOTTED = [("fleet_return", "fleet return (reward units)", _ANY),
-           ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
-           ("fleet_jain", "fleet Jain fairness", (0.0, 1.0)),
-           ("fleet_energy_total_j", "fleet energy (J)", _POSITIVE),
-           ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
-           ("train_wall_s", "training time (s)", _POSITIVE)]
+PLOTTED = [
+    ("fleet_return", "fleet return (reward units)", _ANY),
+    ("fleet_mean_energy_uj", "fleet mean battery (uJ)", _POSITIVE),
+    ("fleet_jain", "fleet Jain fairness", (0.0, 1.0)),
+    ("fleet_energy_total_j", "fleet energy (J)", _POSITIVE),
+    ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
+    ("train_wall_s", "training time (s)", _POSITIVE),
+]
 
 
 @dataclass
@@ -50,7 +52,9 @@ def parse_counts(text: str) -> list[int]:
     try:
         counts = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise UserError(f"--uavs: {text[:40]!r} is not a comma-separated list of UAV counts") from None
+        raise UserError(
+            f"--uavs: {text[:40]!r} is not a comma-separated list of UAV counts"
+        ) from None
     if not counts or min(counts) < 1:
         raise UserError(f"--uavs: {text[:40]!r} needs UAV counts >= 1")
     return sorted(set(counts))
@@ -63,10 +67,14 @@ def parse_seeds(text: str, first: int) -> list[int]:
     try:
         values = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:
-        raise UserError(f"--seeds: {text[:40]!r} is neither a count nor a comma-separated list of seeds") from None
+        raise UserError(
+            f"--seeds: {text[:40]!r} is neither a count nor a comma-separated list of seeds"
+        ) from None
     if "," not in text:
         if len(values) != 1 or not 1 <= values[0] <= MAX_SEEDS:
-            raise UserError(f"--seeds: {text[:40]!r} needs a count in 1..{MAX_SEEDS} (or a list such as 0,5,9)")
+            raise UserError(
+                f"--seeds: {text[:40]!r} needs a count in 1..{MAX_SEEDS} (or a list such as 0,5,9)"
+            )
         if first + values[0] - 1 > MAX_SEED:
             raise UserError(f"--seeds: {values[0]} seeds from train.seed={first} pass {MAX_SEED}")
         return [first + k for k in range(values[0])]
@@ -114,14 +122,25 @@ class _ScalePoint:
 def point_row(scenario: Scenario, outcome: Any) -> dict[str, Any]:
     """A point's row of scaling.csv from its run outcome."""
     m = outcome.metrics
-    row: dict[str, Any] = {"n_uavs": scenario.fleet.n_uavs, "seed": scenario.train.seed,
-                           "status": outcome.status, "run": outcome.run_dir.name,
-                           "train_wall_s": outcome.timing.get("train_wall_s", 0.0)}
+    row: dict[str, Any] = {
+        "n_uavs": scenario.fleet.n_uavs,
+        "seed": scenario.train.seed,
+        "status": outcome.status,
+        "run": outcome.run_dir.name,
+        "train_wall_s": outcome.timing.get("train_wall_s", 0.0),
+    }
     ev = m.get("eval")
     if ev:
         fleet = ev["policy"]["fleet"] or {}
-        for k in ("return", "mean_energy_uj", "final_energy_uj", "jain", "energy_total_j",
-                  "tasks_offloaded", "tasks_dropped"):
+        for k in (
+            "return",
+            "mean_energy_uj",
+            "final_energy_uj",
+            "jain",
+            "energy_total_j",
+            "tasks_offloaded",
+            "tasks_dropped",
+        ):
             row[f"fleet_{k}"] = fleet.get(k)
         cl = ev["policy"]["clusters"]
         for k in ("return", "mean_energy_uj", "jain"):
@@ -153,16 +172,31 @@ def warm_up(scenario: Scenario) -> None:
     if "n_steps" in names:
         hp.update(n_steps=horizon, batch_size=horizon)
     data["agent"]["hyperparameters"] = hp
-    data["train"].update(steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False)
+    data["train"].update(
+        steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False
+    )
     data["eval"].update(episodes=1, seeds=None, baselines=[])
     with tempfile.TemporaryDirectory(prefix="multiswipt-warm-up-") as tmp:
-        start_run(scenario_from_dict(data, source="scale warm-up"), tmp, backend="local", quiet=True,
-                  plots=False)
+        start_run(
+            scenario_from_dict(data, source="scale warm-up"),
+            tmp,
+            backend="local",
+            quiet=True,
+            plots=False,
+        )
 
 
-def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root: str | Path,
-              backend: str = "local", address: str | None = None, quiet: bool = False,
-              console=None, plots: bool = True) -> ScaleOutcome:
+def run_scale(
+    scenario: Scenario,
+    counts: list[int],
+    seeds: list[int],
+    out_root: str | Path,
+    backend: str = "local",
+    address: str | None = None,
+    quiet: bool = False,
+    console=None,
+    plots: bool = True,
+) -> ScaleOutcome:
     from multiswipt.orchestration.run import report
     from multiswipt.orchestration.run.policies import check_agent, check_budget
 
@@ -175,8 +209,10 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     for n in counts:
         check_budget(scenario, n)
     a = scenario.agent
-    name = (f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
-            f"{time.strftime('%Y%m%d-%H%M%S')}")
+    name = (
+        f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
+        f"{time.strftime('%Y%m%d-%H%M%S')}"
+    )
     root = create_unique_dir(out_root, name)
     atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
     points_dir = root / "points"
@@ -184,12 +220,19 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
     shown = console if not quiet else None  # the console the points are reported on, if any
     if shown is not None:
-        shown.print(f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs x seeds {', '.join(map(str, seeds))})")
+        shown.print(
+            f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs "
+            f"x seeds {', '.join(map(str, seeds))})"
+        )
     where = backends.backend(backend, address)
     if where.in_process:
         warm_up(points[0])
-    outcomes = where.map(_ScalePoint(str(points_dir)), by_count, stop_dir=points_dir,
-                         labels=[f"n{n}" for n in counts])
+    outcomes = where.map(
+        _ScalePoint(str(points_dir)),
+        by_count,
+        stop_dir=points_dir,
+        labels=[f"n{n}" for n in counts],
+    )
     results: list[Any] = []
     for group, o in zip(by_count, outcomes):
         res = o.value if o.status == "done" else RuntimeError(o.error or o.status)
@@ -198,8 +241,14 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
     code = 0
     for p, r in zip(points, results):
         if isinstance(r, Exception):
-            rows.append({"n_uavs": p.fleet.n_uavs, "seed": p.train.seed, "status": "failed",
-                         "error": str(r).splitlines()[0] if str(r) else type(r).__name__})
+            rows.append(
+                {
+                    "n_uavs": p.fleet.n_uavs,
+                    "seed": p.train.seed,
+                    "status": "failed",
+                    "error": str(r).splitlines()[0] if str(r) else type(r).__name__,
+                }
+            )
             code = 1
         else:
             rows.append(r)
@@ -207,8 +256,14 @@ def run_scale(scenario: Scenario, counts: list[int], seeds: list[int], out_root:
                 code = 1
         if shown is not None:
             last = rows[-1]
-            shown.print(f"  n={last['n_uavs']} seed={last['seed']}: {last['status']}"
-                           + (f", fleet return {last['fleet_return']:.1f}" if last.get("fleet_return") is not None else ""))
+            shown.print(
+                f"  n={last['n_uavs']} seed={last['seed']}: {last['status']}"
+                + (
+                    f", fleet return {last['fleet_return']:.1f}"
+                    if last.get("fleet_return") is not None
+                    else ""
+                )
+            )
     if STOP:
         code = 130
     write_csv(root / "scaling.csv", rows)

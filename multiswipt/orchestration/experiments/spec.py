@@ -52,7 +52,8 @@ class ReportSpec(_Section):
     """What the report compares besides the paper's claims."""
 
     comparisons: list[tuple[str, str]] = Field(
-        default_factory=list, description="pairs [a, b] of algorithms: a's paired difference to b")
+        default_factory=list, description="pairs [a, b] of algorithms: a's paired difference to b"
+    )
 
 
 class StudySpec(_Section):
@@ -82,8 +83,10 @@ class StudySpec(_Section):
         known = [*LEARNERS, *self.variants]
         for a in self.algorithms:
             if a not in known:
-                raise ValueError(f"@algorithms: unknown algorithm {a!r}{did_you_mean(a, known)} "
-                                 f"(a learner: {', '.join(LEARNERS)}; or a name under variants)")
+                raise ValueError(
+                    f"@algorithms: unknown algorithm {a!r}{did_you_mean(a, known)} "
+                    f"(a learner: {', '.join(LEARNERS)}; or a name under variants)"
+                )
         if len(set(self.algorithms)) != len(self.algorithms):
             raise ValueError("@algorithms: an algorithm is listed twice")
         for a, b in self.report.comparisons:
@@ -128,6 +131,7 @@ class Study:
 
 # -- loading ------------------------------------------------------------------------------------
 
+
 def _study_error(err: ValidationError, source: str) -> ScenarioError:
     """``_format_error``'s one line, with the nearest key of the study's own sections."""
     first = err.errors()[0]
@@ -135,8 +139,7 @@ def _study_error(err: ValidationError, source: str) -> ScenarioError:
     if first["type"] == "extra_forbidden" and loc:
         model = {"variants": VariantSpec, "report": ReportSpec}.get(loc[0], StudySpec)
         keys = list(model.model_fields) if len(loc) > 1 or model is StudySpec else []
-        return ScenarioError(f"{source}: {'.'.join(loc)}: unknown key"
-                             f"{did_you_mean(loc[-1], keys)}")
+        return ScenarioError(f"{source}: {'.'.join(loc)}: unknown key{did_you_mean(loc[-1], keys)}")
     return ScenarioError(_format_error(err, source))
 
 
@@ -159,8 +162,9 @@ def _agent_section(spec: StudySpec, label: str) -> dict[str, Any]:
     return out
 
 
-def cell_scenario_data(base: dict[str, Any], spec: StudySpec, label: str, seed: int
-                       ) -> dict[str, Any]:
+def cell_scenario_data(
+    base: dict[str, Any], spec: StudySpec, label: str, seed: int
+) -> dict[str, Any]:
     """The raw scenario of a cell: the scenario file, the study's sections, the variant, the
     seed; no baselines (the study evaluates them once per scenario)."""
     data = copy.deepcopy(base)
@@ -208,9 +212,14 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
     for entry in spec.scenarios:
         p = _scenario_path(entry, source.parent)
         if not p.exists():
-            where = f"no such file {p}" if p.parent != SHIPPED_SCENARIOS else (
-                f"no such scenario file or shipped scenario (shipped: "
-                f"{', '.join(sorted(x.stem for x in SHIPPED_SCENARIOS.glob('*.yaml')))})")
+            where = (
+                f"no such file {p}"
+                if p.parent != SHIPPED_SCENARIOS
+                else (
+                    f"no such scenario file or shipped scenario (shipped: "
+                    f"{', '.join(sorted(x.stem for x in SHIPPED_SCENARIOS.glob('*.yaml')))})"
+                )
+            )
             raise ScenarioError(f"{source}: scenarios: {entry!r}: {where}")
         data = read_scenario_file(p)
         name = str(data.get("name", p.stem))
@@ -225,9 +234,10 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
                 sc = scenario_from_dict(data, source=f"{source}: cell {name}/{label}/s{seed}")
                 cells.append(Cell(name, label, seed, sc))
         # The scenario the heuristics see: the study's sections, the scenario's own baselines.
-        scenarios[name] = scenario_from_dict(cell_scenario_data(base, spec, spec.algorithms[0],
-                                                                spec.seed_list[0]),
-                                             source=f"{source}: scenario {name}")
+        scenarios[name] = scenario_from_dict(
+            cell_scenario_data(base, spec, spec.algorithms[0], spec.seed_list[0]),
+            source=f"{source}: scenario {name}",
+        )
     _check_cells(cells, source)
     return Study(spec, source, scenarios, cells, raw)
 
@@ -254,17 +264,26 @@ def parse_only(text: str | None, study: Study) -> list[Cell] | None:
     for part in filter(None, (p.strip() for p in text.split(","))):
         key, sep, value = part.partition("=")
         if not sep or key not in ONLY_KEYS or not value:
-            raise UserError(f"--only: {part!r} is not KEY=VALUE with KEY one of {', '.join(ONLY_KEYS)}")
+            raise UserError(
+                f"--only: {part!r} is not KEY=VALUE with KEY one of {', '.join(ONLY_KEYS)}"
+            )
         wanted.setdefault(key, set()).add(value.removeprefix("s") if key == "seed" else value)
-    known = {"scenario": {c.scenario for c in study.cells},
-             "algorithm": {c.algorithm for c in study.cells},
-             "seed": {str(c.seed) for c in study.cells}}
+    known = {
+        "scenario": {c.scenario for c in study.cells},
+        "algorithm": {c.algorithm for c in study.cells},
+        "seed": {str(c.seed) for c in study.cells},
+    }
     for key, values in wanted.items():
         for v in values - known[key]:
-            raise UserError(f"--only: {key}={v} is not in the study (choose from "
-                            f"{', '.join(sorted(known[key]))})")
-    return [c for c in study.cells
-            if all(str({"scenario": c.scenario, "algorithm": c.algorithm, "seed": c.seed}[k]) in v
-                   for k, v in wanted.items())]
-
-
+            raise UserError(
+                f"--only: {key}={v} is not in the study (choose from "
+                f"{', '.join(sorted(known[key]))})"
+            )
+    return [
+        c
+        for c in study.cells
+        if all(
+            str({"scenario": c.scenario, "algorithm": c.algorithm, "seed": c.seed}[k]) in v
+            for k, v in wanted.items()
+        )
+    ]

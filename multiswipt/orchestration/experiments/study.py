@@ -62,6 +62,7 @@ class CellResult:
 
 # -- cells on disk ------------------------------------------------------------------------------
 
+
 def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
@@ -80,14 +81,18 @@ def check_same_settings(cell: Cell, run: Path) -> None:
     now = without_baselines(cell.spec).model_dump(mode="json")
     diff = _first_difference(now, then)
     if diff:
-        raise UserError(f"cell {cell.key}: its run {run} was made with other settings ({diff}); "
-                        f"use another --out, or --only to re-make it")
+        raise UserError(
+            f"cell {cell.key}: its run {run} was made with other settings ({diff}); "
+            f"use another --out, or --only to re-make it"
+        )
 
 
 # -- training -----------------------------------------------------------------------------------
 
-def _train_configuration(scenarios: list[Scenario], roots: list[Path],
-                         on_cell=None) -> list[SeedOutcome | None]:
+
+def _train_configuration(
+    scenarios: list[Scenario], roots: list[Path], on_cell=None
+) -> list[SeedOutcome | None]:
     """Train and evaluate the seeds of one (scenario, algorithm) configuration: one scenario and
     one cell folder per seed in, one ``(status, run folder, wall s)`` per seed out (None for a
     seed not reached because a signal stopped the study). Each seed resumes its run when one is
@@ -108,8 +113,12 @@ def _train_configuration(scenarios: list[Scenario], roots: list[Path],
             if on_cell is not None:
                 on_cell(i, None)
         t0 = time.perf_counter()
-        outcomes = run_seed_batch([without_baselines(scenarios[i]) for i in fresh],
-                                  [roots[i] for i in fresh], quiet=True, plots=False)
+        outcomes = run_seed_batch(
+            [without_baselines(scenarios[i]) for i in fresh],
+            [roots[i] for i in fresh],
+            quiet=True,
+            plots=False,
+        )
         wall = time.perf_counter() - t0  # the batch's: every seed trained in it
         for i, outcome in zip(fresh, outcomes, strict=True):
             batched[i] = SeedOutcome(outcome.status, outcome.run_dir, wall)
@@ -147,9 +156,15 @@ def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any
     (out / "baselines").mkdir(parents=True, exist_ok=True)
     for name, sc in study.scenarios.items():
         path = out / "baselines" / f"{name}.json"
-        key = {"eval": sc.eval.model_dump(mode="json"), "reset_seed": sc.train.reset_seed,
-               "scenario": {k: v for k, v in sc.model_dump(mode="json").items()
-                            if k not in ("agent", "train", "eval")}}
+        key = {
+            "eval": sc.eval.model_dump(mode="json"),
+            "reset_seed": sc.train.reset_seed,
+            "scenario": {
+                k: v
+                for k, v in sc.model_dump(mode="json").items()
+                if k not in ("agent", "train", "eval")
+            },
+        }
         if path.exists():
             old = read_json(path)
             if old.get("key") == key:
@@ -157,14 +172,22 @@ def evaluate_study_baselines(study: Study, out: Path) -> dict[str, dict[str, Any
                 continue
         network = build_network(sc)
         seeds = sc.eval.seed_list
-        res: dict[str, Any] = {"key": key, "seeds": seeds, "n_uavs": network.n_uavs,
-                               "baselines": {n: {"fleet": r["fleet"]} for n, r in
-                                             evaluate_baselines(sc, network, seeds).items()}}
+        res: dict[str, Any] = {
+            "key": key,
+            "seeds": seeds,
+            "n_uavs": network.n_uavs,
+            "baselines": {
+                n: {"fleet": r["fleet"]} for n, r in evaluate_baselines(sc, network, seeds).items()
+            },
+        }
         if sc.train.reset_seed is not None:
             res["training_episode"] = {
                 "seeds": [sc.train.reset_seed],
-                "baselines": {n: {"fleet": r["fleet"]} for n, r in
-                              evaluate_baselines(sc, network, [sc.train.reset_seed]).items()}}
+                "baselines": {
+                    n: {"fleet": r["fleet"]}
+                    for n, r in evaluate_baselines(sc, network, [sc.train.reset_seed]).items()
+                },
+            }
         write_json(path, res)
         found[name] = res
     return found
@@ -190,7 +213,9 @@ class StudyProgress:
     def finish(self, key: str, status: str, wall_s: float) -> None:
         self.done += 1
         self.walls.append(wall_s)
-        self.emit(f"[{self.done}/{self.total}] {key}: {status} in {duration_text(wall_s)} ({self.eta()})")
+        self.emit(
+            f"[{self.done}/{self.total}] {key}: {status} in {duration_text(wall_s)} ({self.eta()})"
+        )
 
 
 @dataclass
@@ -213,9 +238,17 @@ def _configurations(cells: list[Cell]) -> list[list[Cell]]:
     return list(groups.values())
 
 
-def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
-              backend: str = "local", address: str | None = None, report_only: bool = False,
-              command: str | None = None, emit=None) -> StudyOutcome:
+def run_study(
+    study: Study,
+    out: str | Path,
+    *,
+    only: list[Cell] | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    report_only: bool = False,
+    command: str | None = None,
+    emit=None,
+) -> StudyOutcome:
     """Train the cells still to do (or the ``only`` ones, anew), then write the report."""
     from multiswipt.orchestration.run.folder import check_root
     from multiswipt.orchestration.stop import STOP
@@ -223,8 +256,16 @@ def run_study(study: Study, out: str | Path, *, only: list[Cell] | None = None,
     out = check_root(out)
     STOP.clear()
     with _lock(out):
-        return _run_locked(study, out, only=only, backend=backend, address=address,
-                           report_only=report_only, command=command, emit=emit)
+        return _run_locked(
+            study,
+            out,
+            only=only,
+            backend=backend,
+            address=address,
+            report_only=report_only,
+            command=command,
+            emit=emit,
+        )
 
 
 @contextlib.contextmanager
@@ -240,9 +281,17 @@ def _lock(out: Path):
         lock.release()
 
 
-def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: str,
-                address: str | None, report_only: bool, command: str | None, emit
-                ) -> StudyOutcome:
+def _run_locked(
+    study: Study,
+    out: Path,
+    *,
+    only: list[Cell] | None,
+    backend: str,
+    address: str | None,
+    report_only: bool,
+    command: str | None,
+    emit,
+) -> StudyOutcome:
     from multiswipt.orchestration.experiments import report as study_report
     from multiswipt.orchestration.stop import STOP
 
@@ -280,8 +329,10 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
             where = backends.backend(backend, address)
             done_before = sum(states[c.key] in FINISHED for c in study.cells)
             progress = StudyProgress(len(study.cells), done_before, where.parallel, emit)
-            emit(f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
-                 f"({backend} backend) into {out}")
+            emit(
+                f"study {study.spec.name}: {len(todo)} of {len(study.cells)} cells to train "
+                f"({backend} backend) into {out}"
+            )
             groups = _configurations(todo)
             results = run_configurations(where, groups, out, progress)
             for r in results:
@@ -297,14 +348,16 @@ def _run_locked(study: Study, out: Path, *, only: list[Cell] | None, backend: st
     return StudyOutcome(out, code, results, states)
 
 
-def run_configurations(where: Any, groups: list[list[Cell]], out: Path,
-                       progress: StudyProgress) -> list[CellResult]:
+def run_configurations(
+    where: Any, groups: list[list[Cell]], out: Path, progress: StudyProgress
+) -> list[CellResult]:
     """Each configuration (the seeds of one scenario x algorithm) one task of the backend
     ``where`` (``Backend.map``: its stop and retry policy). In this process each cell is reported
     as it starts and ends; on Ray as its configuration's task returns (a configuration that failed
     is read from its cells' folders)."""
     results: list[CellResult] = []
     if where.in_process:
+
         def one(group: list[Cell]) -> None:
             def on_cell(i: int, r: SeedOutcome | None) -> None:
                 if r is None:
@@ -313,7 +366,9 @@ def run_configurations(where: Any, groups: list[list[Cell]], out: Path,
                     results.append(CellResult(group[i], r))
                     progress.finish(group[i].key, r.status, r.wall_s)
 
-            _train_configuration([c.spec for c in group], [cell_root(out, c) for c in group], on_cell)
+            _train_configuration(
+                [c.spec for c in group], [cell_root(out, c) for c in group], on_cell
+            )
 
         where.map(one, groups)
         return results
@@ -323,8 +378,9 @@ def run_configurations(where: Any, groups: list[list[Cell]], out: Path,
         if outcome.status == "done":
             res = outcome.value
         else:
-            progress.emit(f"{group[0].scenario}/{group[0].algorithm}: Ray task failed "
-                          f"({outcome.error})")
+            progress.emit(
+                f"{group[0].scenario}/{group[0].algorithm}: Ray task failed ({outcome.error})"
+            )
             res = [SeedOutcome(*cell_run(cell_root(out, c))) for c in group]
         for c, r in zip(group, res, strict=True):
             if r is not None:
@@ -333,10 +389,13 @@ def run_configurations(where: Any, groups: list[list[Cell]], out: Path,
 
     for g in groups:
         progress.emit(f"queued {g[0].scenario}/{g[0].algorithm} ({len(g)} seeds)")
-    where.map(_ConfigurationTask(), [([c.spec for c in g], [str(cell_root(out, c)) for c in g])
-                                     for g in groups],
-              on_result=on_result, stop_dir=out, labels=[f"{g[0].scenario}-{g[0].algorithm}"
-                                                         for g in groups])
+    where.map(
+        _ConfigurationTask(),
+        [([c.spec for c in g], [str(cell_root(out, c)) for c in g]) for g in groups],
+        on_result=on_result,
+        stop_dir=out,
+        labels=[f"{g[0].scenario}-{g[0].algorithm}" for g in groups],
+    )
     return results
 
 

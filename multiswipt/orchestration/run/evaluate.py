@@ -44,14 +44,17 @@ def _check_checkpoints(run_dir: Path, jobs) -> None:
     for j in jobs:
         where = latest_dir(folder / j.name)
         if where is None and held and not set(held) & {x.name for x in jobs}:
-            raise UserError(f"{folder}: checkpoints do not match the run's scenario.yaml (they hold "
-                            f"{', '.join(held)}; the scenario needs {', '.join(x.name for x in jobs)})")
+            raise UserError(
+                f"{folder}: checkpoints do not match the run's scenario.yaml (they hold "
+                f"{', '.join(held)}; the scenario needs {', '.join(x.name for x in jobs)})"
+            )
         if where is None:
             raise UserError(f"{folder / j.name}: missing checkpoint")
 
 
-def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
-                 policy: dict[str, Any]) -> dict[str, np.ndarray]:
+def cross_matrix(
+    scenario, network, run_dir: Path, jobs, seeds: list[int], policy: dict[str, Any]
+) -> dict[str, np.ndarray]:
     """Figures of cluster j's policy (rows) on cluster k (columns), each k simulated alone."""
     n = network.n_uavs
     keys = ("return", "mean_energy_uj")
@@ -68,8 +71,9 @@ def cross_matrix(scenario, network, run_dir: Path, jobs, seeds: list[int],
         src_ctrl = factory(_OneCore(src))
         for dst in range(n):
             # The one-row controller acts on cluster dst as it is (its row keeps src's policy).
-            res = evaluate_controller(scenario, network, lambda core, c=src_ctrl: c, seeds,
-                                      clusters=[dst])
+            res = evaluate_controller(
+                scenario, network, lambda core, c=src_ctrl: c, seeds, clusters=[dst]
+            )
             for k in keys:
                 out[k][src, dst] = res["clusters"][0][k]
     return out
@@ -89,7 +93,9 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
     from multiswipt.orchestration.run import report
 
     frames: list[np.ndarray] = []
-    evaluate_controller(scenario, network, factory, [seed], frames=lambda core: frames.append(top_view_rgb(core)))
+    evaluate_controller(
+        scenario, network, factory, [seed], frames=lambda core: frames.append(top_view_rgb(core))
+    )
     fdir = out_dir / "frames"
     fdir.mkdir()
     for i, f in enumerate(frames):
@@ -98,9 +104,16 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
     return len(frames)
 
 
-def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool = False,
-                 render: bool = False, console=None, paper: bool = False,
-                 baselines: list[str] | None = None, torch_threads: int | None = None) -> Path:
+def evaluate_run(
+    run_dir: str | Path,
+    episodes: int | None = None,
+    cross: bool = False,
+    render: bool = False,
+    console=None,
+    paper: bool = False,
+    baselines: list[str] | None = None,
+    torch_threads: int | None = None,
+) -> Path:
     """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder.
 
     ``paper``: also write ``paper.csv`` (and print it): our figures beside the paper's Fig. 8
@@ -115,8 +128,11 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     network = build_network(scenario)
     jobs = make_jobs(scenario, run_dir, network)
     _check_checkpoints(run_dir, jobs)
-    seeds = (scenario.eval.seed_list if episodes is None
-             else [scenario.eval.seed + k for k in range(episodes)])
+    seeds = (
+        scenario.eval.seed_list
+        if episodes is None
+        else [scenario.eval.seed + k for k in range(episodes)]
+    )
     factory = policy_factory(scenario, network, run_dir, jobs)
     t0 = time.perf_counter()
     policy = evaluate_controller(scenario, network, factory, seeds)
@@ -124,20 +140,28 @@ def evaluate_run(run_dir: str | Path, episodes: int | None = None, cross: bool =
     found = evaluate_baselines(scenario, network, seeds)
     timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
-    result: dict[str, Any] = {"run": run_dir.name, "run_status": run_status(run_dir),
-                              "seeds": seeds, "policy": policy,
-                              "baselines": found, "margins": margins(policy["fleet"], found)}
+    result: dict[str, Any] = {
+        "run": run_dir.name,
+        "run_status": run_status(run_dir),
+        "seeds": seeds,
+        "policy": policy,
+        "baselines": found,
+        "margins": margins(policy["fleet"], found),
+    }
     write_csv(out / "clusters.csv", cluster_table(policy, found, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
     if cross:
         t_cross = time.perf_counter()
         mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)
         for key, mat in mats.items():
-            rows = [{"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
-                    for j in range(len(labels))]
+            rows = [
+                {"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
+                for j in range(len(labels))
+            ]
             write_csv(out / f"cross_{key}.csv", rows)
-            report.heatmap(mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png",
-                           CROSS_UNITS[key])
+            report.heatmap(
+                mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png", CROSS_UNITS[key]
+            )
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
         timing["cross_s"] = time.perf_counter() - t_cross
     if render:
@@ -173,7 +197,9 @@ def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | 
     if baselines:
         bad = [b for b in baselines if b not in HEURISTICS]
         if bad:
-            raise UserError(f"--baselines: unknown baseline {bad[0]!r} (choose from {', '.join(HEURISTICS)})")
+            raise UserError(
+                f"--baselines: unknown baseline {bad[0]!r} (choose from {', '.join(HEURISTICS)})"
+            )
         ev = ev.model_copy(update={"baselines": list(dict.fromkeys([*ev.baselines, *baselines]))})
     return with_torch_threads(scenario.model_copy(update={"eval": ev}), torch_threads)
 
@@ -185,12 +211,31 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
     def of(b, c):
         return next(x for x in b["clusters"] if x["cluster"] == c["cluster"])
 
-    rows = [(str(c["cluster"]), str(c["n_terminals"]), f"{c['return']:.1f}", f"{c['mean_energy_uj']:.1f}",
-             *[f"{of(b, c)['return']:.1f}" for b in baselines.values()]) for c in policy["clusters"]]
-    console.print(fitted_table(console, f"{scenario.name}: {scenario.agent.algorithm} per cluster",
-                               ("cluster", "terminals", "return", "mean uJ",
-                                *[f"{HEURISTIC_LABELS.get(b, b)} return" for b in baselines]),
-                               rows, keep=3))
+    rows = [
+        (
+            str(c["cluster"]),
+            str(c["n_terminals"]),
+            f"{c['return']:.1f}",
+            f"{c['mean_energy_uj']:.1f}",
+            *[f"{of(b, c)['return']:.1f}" for b in baselines.values()],
+        )
+        for c in policy["clusters"]
+    ]
+    console.print(
+        fitted_table(
+            console,
+            f"{scenario.name}: {scenario.agent.algorithm} per cluster",
+            (
+                "cluster",
+                "terminals",
+                "return",
+                "mean uJ",
+                *[f"{HEURISTIC_LABELS.get(b, b)} return" for b in baselines],
+            ),
+            rows,
+            keep=3,
+        )
+    )
     for line in margin_lines(result["margins"], timing):
         console.print(line)
     if result["run_status"] != "done":
@@ -198,8 +243,16 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
     cross = result.get("cross")
     if cross is not None:
         rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]
-        console.print(fitted_table(console, "cross evaluation: return (row: policy of cluster, "
-                                   "column: cluster)", ("policy", *labels), rows))
-        console.print(f"cross evaluation: {timing['cross_s']:.1f} s on "
-                      f"{scenario.train.torch_threads} torch thread(s)")
+        console.print(
+            fitted_table(
+                console,
+                "cross evaluation: return (row: policy of cluster, column: cluster)",
+                ("policy", *labels),
+                rows,
+            )
+        )
+        console.print(
+            f"cross evaluation: {timing['cross_s']:.1f} s on "
+            f"{scenario.train.torch_threads} torch thread(s)"
+        )
     console.print(f"evaluation folder: {out}")

@@ -23,8 +23,9 @@ class RowsController:
         self.parts = parts
         self.n_rows = n_rows
 
-    def act(self, obs: np.ndarray, deterministic: bool = True,
-            episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act(
+        self, obs: np.ndarray, deterministic: bool = True, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         out = np.zeros((self.n_rows, 2), dtype=np.float32)
         for rows, ctrl in self.parts:
             start = None if episode_start is None else np.asarray(episode_start)[rows]
@@ -37,8 +38,13 @@ class RowsController:
                 ctrl.reset()
 
 
-def run_episodes(core, controller, seeds: list[int], keep_trails: bool = False,
-                 frames: Callable[[Any], None] | None = None) -> dict[str, Any]:
+def run_episodes(
+    core,
+    controller,
+    seeds: list[int],
+    keep_trails: bool = False,
+    frames: Callable[[Any], None] | None = None,
+) -> dict[str, Any]:
     """Run one deterministic episode per seed on ``core``; per-episode cluster and fleet figures."""
     horizon = core.scenario.physics.horizon_slots
     clusters: list[dict[str, np.ndarray]] = []
@@ -87,15 +93,23 @@ def summarise(network: Network, cluster_ids: list[int], raw: dict[str, Any]) -> 
     return {"clusters": rows, "fleet": fleet}
 
 
-def evaluate_controller(scenario: Scenario, network: Network, make_controller: Callable[[Any], Any],
-                        seeds: list[int], clusters: list[int] | None = None,
-                        keep_trails: bool = False, frames: Callable[[Any], None] | None = None
-                        ) -> dict[str, Any]:
+def evaluate_controller(
+    scenario: Scenario,
+    network: Network,
+    make_controller: Callable[[Any], Any],
+    seeds: list[int],
+    clusters: list[int] | None = None,
+    keep_trails: bool = False,
+    frames: Callable[[Any], None] | None = None,
+) -> dict[str, Any]:
     """Evaluate the controller ``make_controller(core)`` on a fresh env over ``clusters``."""
     from multiswipt.envs.fleet_v0 import FleetEnv
 
-    env = FleetEnv(scenario, network=network,
-                   clusters=None if clusters is None else np.asarray(clusters, dtype=np.int64))
+    env = FleetEnv(
+        scenario,
+        network=network,
+        clusters=None if clusters is None else np.asarray(clusters, dtype=np.int64),
+    )
     core = env.core
     ctrl = make_controller(core)
     raw = run_episodes(core, ctrl, seeds, keep_trails=keep_trails, frames=frames)
@@ -106,8 +120,12 @@ def evaluate_controller(scenario: Scenario, network: Network, make_controller: C
     if planned:
         # Wall time, so kept apart (``pop_plan_times``) from the reproducible figures.
         per_episode = float(np.sum(planned)) / len(seeds)
-        out["plan_s"] = {"per_episode": per_episode, "per_uav_episode": per_episode / core.n_uavs,
-                         "episodes": len(seeds), "n_uavs": int(core.n_uavs)}
+        out["plan_s"] = {
+            "per_episode": per_episode,
+            "per_uav_episode": per_episode / core.n_uavs,
+            "episodes": len(seeds),
+            "n_uavs": int(core.n_uavs),
+        }
     return out
 
 
@@ -123,13 +141,21 @@ def heuristic_factory(name: str, seed: int) -> Callable[[Any], Any]:
     return lambda core: make_heuristic(name, core, seed=seed)
 
 
-def evaluate_baselines(scenario: Scenario, network: Network, seeds: list[int],
-                       names: list[str] | None = None, keep_trails: bool = False
-                       ) -> dict[str, dict[str, Any]]:
+def evaluate_baselines(
+    scenario: Scenario,
+    network: Network,
+    seeds: list[int],
+    names: list[str] | None = None,
+    keep_trails: bool = False,
+) -> dict[str, dict[str, Any]]:
     """Every baseline of ``eval.baselines`` on the fleet, on the same seeds."""
     names = list(scenario.eval.baselines if names is None else names)
-    return {n: evaluate_controller(scenario, network, heuristic_factory(n, seeds[0]), seeds,
-                                   keep_trails=keep_trails) for n in names}
+    return {
+        n: evaluate_controller(
+            scenario, network, heuristic_factory(n, seeds[0]), seeds, keep_trails=keep_trails
+        )
+        for n in names
+    }
 
 
 #: Figures compared against the baselines (summary, clusters.csv, margins).
@@ -163,8 +189,9 @@ def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]
     return out
 
 
-def cluster_table(policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
-                  statuses: dict[int, str]) -> list[dict[str, Any]]:
+def cluster_table(
+    policy: dict[str, Any], baselines: dict[str, dict[str, Any]], statuses: dict[int, str]
+) -> list[dict[str, Any]]:
     """``clusters.csv``: one row per cluster (its status from ``statuses``, done when absent),
     the policy's figures, each baseline's, and the policy's difference to each."""
     from multiswipt.metrics import ENERGY_PARTS
@@ -175,14 +202,22 @@ def cluster_table(policy: dict[str, Any], baselines: dict[str, dict[str, Any]],
         row: dict[str, Any] = {"cluster": k, "status": statuses.get(k, "done")}
         c = by.get(k)
         if c is not None:
-            row.update({
-                "n_terminals": c["n_terminals"], "return": c["return"],
-                "mean_energy_uj": c["mean_energy_uj"], "final_energy_uj": c["final_energy_uj"],
-                "jain": c["jain"], "final_jain": c["final_jain"], "energy_total_j": c["energy_total_j"],
-                **{f"energy_{p}": c[f"energy_{p}"] for p in ENERGY_PARTS},
-                "tasks_offloaded": c["tasks_offloaded"], "tasks_local": c["tasks_local"],
-                "tasks_dropped": c["tasks_dropped"], "out_of_bound_slots": c["out_of_bound_slots"],
-            })
+            row.update(
+                {
+                    "n_terminals": c["n_terminals"],
+                    "return": c["return"],
+                    "mean_energy_uj": c["mean_energy_uj"],
+                    "final_energy_uj": c["final_energy_uj"],
+                    "jain": c["jain"],
+                    "final_jain": c["final_jain"],
+                    "energy_total_j": c["energy_total_j"],
+                    **{f"energy_{p}": c[f"energy_{p}"] for p in ENERGY_PARTS},
+                    "tasks_offloaded": c["tasks_offloaded"],
+                    "tasks_local": c["tasks_local"],
+                    "tasks_dropped": c["tasks_dropped"],
+                    "out_of_bound_slots": c["out_of_bound_slots"],
+                }
+            )
         for name, res in baselines.items():
             b = next((x for x in res["clusters"] if x["cluster"] == k), None)
             if b is None:

@@ -27,8 +27,12 @@ def run_name(scenario: Scenario, stamp: str | None = None) -> str:
     """``<scenario>__<algo>__<sharing>__n<uavs>__s<seed>__<time>``."""
     stamp = stamp or time.strftime("%Y%m%d-%H%M%S")
     a = scenario.agent
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in scenario.name[:80]) or "scenario"
-    return f"{safe}__{a.algorithm}__{a.sharing}__n{scenario.fleet.n_uavs}__s{scenario.train.seed}__{stamp}"
+    safe = (
+        "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in scenario.name[:80])
+        or "scenario"
+    )
+    fleet = f"n{scenario.fleet.n_uavs}__s{scenario.train.seed}"
+    return f"{safe}__{a.algorithm}__{a.sharing}__{fleet}__{stamp}"
 
 
 def check_root(root: str | os.PathLike[str]) -> Path:
@@ -37,7 +41,9 @@ def check_root(root: str | os.PathLike[str]) -> Path:
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise UserError(f"{root}: cannot create the output folder ({err.strerror or err})") from None
+        raise UserError(
+            f"{root}: cannot create the output folder ({err.strerror or err})"
+        ) from None
     if not root.is_dir():
         raise UserError(f"{root}: is not a folder")
     if not os.access(root, os.W_OK | os.X_OK):
@@ -55,7 +61,9 @@ def create_unique_dir(root: str | os.PathLike[str], name: str) -> Path:
         except FileExistsError:
             continue
         except OSError as err:
-            raise UserError(f"{path}: cannot create the run folder ({err.strerror or err})") from None
+            raise UserError(
+                f"{path}: cannot create the run folder ({err.strerror or err})"
+            ) from None
         return path
     raise UserError(f"{root}: too many run folders named {name}")
 
@@ -113,8 +121,11 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         raise UserError(f"{path}: corrupt (not valid JSON)") from None
 
 
-def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
-              columns: list[str] | None = None) -> None:
+def write_csv(
+    path: str | os.PathLike[str],
+    rows: Iterable[Mapping[str, Any]],
+    columns: list[str] | None = None,
+) -> None:
     """Write rows (dicts) as CSV atomically; columns default to the union of keys, in order."""
     rows = list(rows)
     if columns is None:
@@ -131,8 +142,9 @@ def write_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
     atomic_write_text(path, buf.getvalue())
 
 
-def append_csv(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]],
-               columns: list[str]) -> None:
+def append_csv(
+    path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: list[str]
+) -> None:
     """Append rows to a CSV file written by ``write_csv`` with the same columns (not atomic: a
     reader may see a last line being written, never a changed one)."""
     buf = io.StringIO()
@@ -191,8 +203,10 @@ def open_run(run_dir: str | os.PathLike[str]) -> tuple[Path, Scenario]:
     """A run folder and its resolved scenario, with one-line errors."""
     run_dir = Path(run_dir)
     if run_dir.is_file() and run_dir.suffix in (".yaml", ".yml"):
-        raise UserError(f"{run_dir}: is a scenario file, not a run folder; train it with "
-                        f"'multiswipt run {run_dir}', then give the run folder that prints")
+        raise UserError(
+            f"{run_dir}: is a scenario file, not a run folder; train it with "
+            f"'multiswipt run {run_dir}', then give the run folder that prints"
+        )
     if run_dir.is_file():
         raise UserError(f"{run_dir}: is a file, not a run folder (runs/<run>/)")
     if not run_dir.is_dir():
@@ -231,7 +245,9 @@ def log_traceback(run_dir: Path | None) -> Path | None:
         return path  # the run's own log has it already (``log.logging_to``)
     try:
         with open(path, "a", encoding="utf-8") as fh:
-            fh.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} internal error\n{traceback.format_exc()}\n")
+            fh.write(
+                f"{time.strftime('%Y-%m-%d %H:%M:%S')} internal error\n{traceback.format_exc()}\n"
+            )
     except OSError:
         return None
     return path
@@ -270,7 +286,9 @@ class RunLock:
         try:
             self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as err:
-            raise UserError(f"{self.path}: cannot lock the {what} ({err.strerror or err})") from None
+            raise UserError(
+                f"{self.path}: cannot lock the {what} ({err.strerror or err})"
+            ) from None
         try:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -334,7 +352,9 @@ def reading_run(run_dir: Path) -> Iterator[None]:
             try:
                 fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
             except OSError:
-                raise UserError(f"{run_dir}: another multiswipt process is using this run folder") from None
+                raise UserError(
+                    f"{run_dir}: another multiswipt process is using this run folder"
+                ) from None
         yield
     finally:
         if fd >= 0:

@@ -91,8 +91,16 @@ class TrainProgress:
     """Steps done over every job, shown as a rich bar (terminal), a plain line every
     ``PROGRESS_INTERVAL_S`` seconds (elsewhere), and always a line in the run log."""
 
-    def __init__(self, total_steps: int, n_jobs: int, horizon: int, console=None, quiet: bool = False,
-                 log: RunLog | None = None, interval_s: float | None = None) -> None:
+    def __init__(
+        self,
+        total_steps: int,
+        n_jobs: int,
+        horizon: int,
+        console=None,
+        quiet: bool = False,
+        log: RunLog | None = None,
+        interval_s: float | None = None,
+    ) -> None:
         self.total = total_steps
         self.horizon = horizon
         self.n_jobs = n_jobs
@@ -119,12 +127,23 @@ class TrainProgress:
         )
 
         # Narrow enough for 80 columns: rich cuts what does not fit.
-        self.bar = Progress(TextColumn("train"), BarColumn(bar_width=10), MofNCompleteColumn(),
-                            TextColumn("{task.fields[jobs]}"), TextColumn("{task.fields[rate]} steps/s"),
-                            TextColumn("ret {task.fields[ret]}"), TimeElapsedColumn(), TextColumn("eta"),
-                            TimeRemainingColumn(), console=self.console, transient=False,
-                            get_time=time.perf_counter)
-        self._task = self.bar.add_task("train", total=self.total, jobs=self._jobs(), rate="-", ret="-")
+        self.bar = Progress(
+            TextColumn("train"),
+            BarColumn(bar_width=10),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[jobs]}"),
+            TextColumn("{task.fields[rate]} steps/s"),
+            TextColumn("ret {task.fields[ret]}"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+            console=self.console,
+            transient=False,
+            get_time=time.perf_counter,
+        )
+        self._task = self.bar.add_task(
+            "train", total=self.total, jobs=self._jobs(), rate="-", ret="-"
+        )
         self.bar.start()
 
     def elapsed_s(self) -> float:
@@ -144,8 +163,11 @@ class TrainProgress:
         n, rate = self.steps(), self.rate()
         pct = 100.0 * n / self.total if self.total else 100.0
         eta = _clock((self.total - n) / rate) if rate > 0 else "-"
-        return (f"train: {n}/{self.total} steps ({pct:.0f} %), {self._jobs()} done, {rate:.0f} steps/s, "
-                f"elapsed {_clock(self.elapsed_s())}, ETA {eta}")
+        return (
+            f"train: {n}/{self.total} steps ({pct:.0f} %), {self._jobs()} done, "
+            f"{rate:.0f} steps/s, "
+            f"elapsed {_clock(self.elapsed_s())}, ETA {eta}"
+        )
 
     def __call__(self, job: str, steps: int, job_total: int, ret: float) -> None:
         """The training callback: ``job`` has done ``steps`` of its ``job_total``."""
@@ -158,8 +180,13 @@ class TrainProgress:
             self.finished.add(job)
         ret_text = f"{job} return {ret:.0f}"
         if self.bar is not None:
-            self.bar.update(self._task, completed=self.steps(), jobs=self._jobs(),
-                            rate=f"{self.rate():.0f}", ret=f"{ret:.0f}")
+            self.bar.update(
+                self._task,
+                completed=self.steps(),
+                jobs=self._jobs(),
+                rate=f"{self.rate():.0f}",
+                ret=f"{ret:.0f}",
+            )
         now = time.perf_counter()
         if now - self.last_line >= self.interval_s:
             self.last_line = now
@@ -172,7 +199,8 @@ class TrainProgress:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
 
     def stop(self) -> float:
-        """End the bar, write a last line; the elapsed seconds (the training time of the summary)."""
+        """End the bar, write a last line; the elapsed seconds (the training time of the
+        summary)."""
         elapsed = self.elapsed_s()
         if self.bar is not None:
             self.bar.stop()

@@ -56,8 +56,9 @@ def _layers_params(in_dim: int, widths: tuple[int, ...], out_dim: int, per_edge:
     return sum(a * b for a, b in zip(dims[:-1], dims[1:])) * per_edge
 
 
-def _learner_bytes(cfg: Any, algo: str, num_envs: int, obs_dim: int, horizon: int,
-                   act_dim: int = 2) -> dict[str, float]:
+def _learner_bytes(
+    cfg: Any, algo: str, num_envs: int, obs_dim: int, horizon: int, act_dim: int = 2
+) -> dict[str, float]:
     """Replay or rollout storage, and networks with optimizer state and one batch of activations."""
     from agents import has_buffer
 
@@ -105,16 +106,19 @@ def _network_shape(cfg: Any, obs_dim: int, act_dim: int) -> tuple[int, int, floa
     edge = 1 if cfg.network == "sru_mlp" else cfg.kan_grid_size + 4
     sru = cfg.network != "kan"
     a_h, c_h = cfg.actor_sru_hidden, cfg.critic_sru_hidden
-    actor = (sru * _sru_params(obs_dim, a_h, cfg.actor_sru_layers)
-             + _layers_params(a_h if sru else obs_dim, tuple(cfg.actor_kan), 2 * act_dim, edge))
-    critic = (sru * _sru_params(obs_dim + act_dim, c_h, cfg.critic_sru_layers)
-              + _layers_params(c_h if sru else obs_dim + act_dim, tuple(cfg.critic_kan), 1, edge))
+    actor = sru * _sru_params(obs_dim, a_h, cfg.actor_sru_layers) + _layers_params(
+        a_h if sru else obs_dim, tuple(cfg.actor_kan), 2 * act_dim, edge
+    )
+    critic = sru * _sru_params(obs_dim + act_dim, c_h, cfg.critic_sru_layers) + _layers_params(
+        c_h if sru else obs_dim + act_dim, tuple(cfg.critic_kan), 1, edge
+    )
     widest = max((*cfg.actor_kan, *cfg.critic_kan, *((a_h, c_h) if sru else ())))
     return actor, critic, float(widest * edge), sru
 
 
-def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
-                   training: bool = True) -> dict[str, float]:
+def estimate_bytes(
+    scenario: Scenario, configs: list[tuple[Any, int]] | None = None, training: bool = True
+) -> dict[str, float]:
     """Bytes of each big part of a run; ``configs`` are the learners' (config, num_envs);
     ``training=False``: an evaluation only (no training curves)."""
     n = scenario.fleet.n_uavs
@@ -123,14 +127,21 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
     parts: dict[str, float] = {
         # arrivals drawn at reset and per-slot records (battery, flags) of one episode
         "world": n * width * (horizon * 19.0 + 200.0),
-        "evaluation": len(scenario.eval.seed_list) * horizon * n * 3 * 8.0 * (1 + len(scenario.eval.baselines)),
+        "evaluation": len(scenario.eval.seed_list)
+        * horizon
+        * n
+        * 3
+        * 8.0
+        * (1 + len(scenario.eval.baselines)),
     }
     if "oracle" in scenario.eval.baselines:
         # Its planning world: a row per UAV, beam state and move, each with the episode's task
         # arrivals and its terminals' state (``multiswipt.planner``), and the rollout's actions.
         o = scenario.eval.oracle
         rows = n * o.beam_width * (2 + width * len(o.speeds))
-        parts["oracle planning"] = rows * (width * (horizon + 1) * 1.0 + width * 56.0 + horizon * 8.0)
+        parts["oracle planning"] = rows * (
+            width * (horizon + 1) * 1.0 + width * 56.0 + horizon * 8.0
+        )
     if scenario.agent.learned and training:
         episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
         parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
@@ -139,17 +150,23 @@ def estimate_bytes(scenario: Scenario, configs: list[tuple[Any, int]] | None = N
         if scenario.agent.id_in_obs and scenario.agent.sharing == "shared":
             obs_dim += n
         for cfg, num_envs in configs or []:
-            for key, b in _learner_bytes(cfg, scenario.agent.algorithm, num_envs, obs_dim,
-                                         horizon).items():
+            for key, b in _learner_bytes(
+                cfg, scenario.agent.algorithm, num_envs, obs_dim, horizon
+            ).items():
                 parts[key] = parts.get(key, 0.0) + b
     return parts
 
 
 #: The key a user changes to shrink each part.
-_PART_KEYS = {"world": "physics.horizon_slots", "evaluation": "eval.episodes",
-              "oracle planning": "eval.oracle.beam_width",
-              "training curves": "train.steps", "replay buffer": "agent.hyperparameters.buffer_size",
-              "rollout": "agent.hyperparameters.n_steps", "networks": "agent.hyperparameters"}
+_PART_KEYS = {
+    "world": "physics.horizon_slots",
+    "evaluation": "eval.episodes",
+    "oracle planning": "eval.oracle.beam_width",
+    "training curves": "train.steps",
+    "replay buffer": "agent.hyperparameters.buffer_size",
+    "rollout": "agent.hyperparameters.n_steps",
+    "networks": "agent.hyperparameters",
+}
 
 
 def gib(n_bytes: float) -> str:
@@ -157,8 +174,12 @@ def gib(n_bytes: float) -> str:
     return f"{n_bytes / 2**30:.1f} GiB" if n_bytes >= 2**30 else f"{n_bytes / 2**20:.0f} MiB"
 
 
-def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = None,
-                 training: bool = True, copies: int = 1) -> dict[str, float]:
+def check_memory(
+    scenario: Scenario,
+    configs: list[tuple[Any, int]] | None = None,
+    training: bool = True,
+    copies: int = 1,
+) -> dict[str, float]:
     """Refuse a run whose estimate exceeds the memory available; returns the estimate.
     ``copies``: runs of this size held at once in this process (seeds trained together)."""
     parts = {k: v * copies for k, v in estimate_bytes(scenario, configs, training).items()}
@@ -169,6 +190,8 @@ def check_memory(scenario: Scenario, configs: list[tuple[Any, int]] | None = Non
         key = _PART_KEYS[part]
         if part == "replay buffer" and "buffer_size" not in scenario.agent.hyperparameters:
             key = "train.steps"  # the buffer is sized to the run unless buffer_size is set
-        raise UserError(f"{key}: the run needs about {gib(total)} of memory ({part}: {gib(parts[part])}), "
-                        f"more than the {gib(avail)} available")
+        raise UserError(
+            f"{key}: the run needs about {gib(total)} of memory ({part}: {gib(parts[part])}), "
+            f"more than the {gib(avail)} available"
+        )
     return parts

@@ -35,15 +35,19 @@ ROWS: tuple[tuple[str, str, str, str | None, bool], ...] = (
 )
 
 
-def paper_rows(algorithm: str, n_uavs: int, columns: dict[str, dict[str, float]]
-               ) -> list[dict[str, Any]]:
+def paper_rows(
+    algorithm: str, n_uavs: int, columns: dict[str, dict[str, float]]
+) -> list[dict[str, Any]]:
     """One row per figure: the paper's value for ``algorithm`` and ours per column
     (``{column name: fleet figures}``); energies per UAV."""
     paper = PAPER_FIG8.get(algorithm, {})
     rows = []
     for label, unit, ours, theirs, per_uav in ROWS:
-        row: dict[str, Any] = {"figure": label, "unit": unit,
-                               "paper": paper.get(theirs) if theirs else None}
+        row: dict[str, Any] = {
+            "figure": label,
+            "unit": unit,
+            "paper": paper.get(theirs) if theirs else None,
+        }
         for name, fleet in columns.items():
             value = fleet[ours]
             row[name] = value / max(n_uavs, 1) if per_uav else value
@@ -56,8 +60,9 @@ def print_paper_table(console, algorithm: str, n_uavs: int, rows: list[dict[str,
 
     where = f"Fig. 8 row '{algorithm}'" if algorithm in PAPER_FIG8 else "no Fig. 8 row"
     per = f", energies per UAV of {n_uavs}" if n_uavs > 1 else ""
-    t = Table(title=f"{algorithm} beside the paper ({where}; final or time mean not stated "
-                    f"there{per})")
+    t = Table(
+        title=f"{algorithm} beside the paper ({where}; final or time mean not stated there{per})"
+    )
     names = [k for k in rows[0] if k not in ("figure", "unit", "paper")]
     for col in ("figure", "unit", "paper", *names):
         t.add_column(col, justify="left" if col == "figure" else "right", overflow="fold")

@@ -1,6 +1,7 @@
 """From a scenario's ``agent`` section to the thing that acts: a ``PolicyMap`` of learners, or a
 heuristic bound to an env's core; the checkpoints' restore and the torch thread count. (It builds
-every learner; ``memory``, ``seed_batch``, ``state`` and ``experiments.study`` read ``agents`` too.)"""
+every learner; ``memory``, ``seed_batch``, ``state`` and ``experiments.study`` read ``agents``
+too.)"""
 
 from __future__ import annotations
 
@@ -55,18 +56,37 @@ def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_
 
     def make(num_envs: int):
         s = seed if sharing == "shared" else agent_seed(scenario, next(lone))
-        return make_learner(a.algorithm, space, action_space, num_envs=num_envs, seed=s,
-                            overrides=learner_overrides(scenario, num_envs), **common)
+        return make_learner(
+            a.algorithm,
+            space,
+            action_space,
+            num_envs=num_envs,
+            seed=s,
+            overrides=learner_overrides(scenario, num_envs),
+            **common,
+        )
 
     def make_members(agents: list[str]):
-        return make_learner(a.algorithm, space, action_space, num_envs=1, members=len(agents),
-                            seeds=[agent_seed(scenario, x) for x in agents],
-                            overrides=learner_overrides(scenario, 1), **common)
+        return make_learner(
+            a.algorithm,
+            space,
+            action_space,
+            num_envs=1,
+            members=len(agents),
+            seeds=[agent_seed(scenario, x) for x in agents],
+            overrides=learner_overrides(scenario, 1),
+            **common,
+        )
 
     try:
         batched = sharing == "independent" and supports_members(a.algorithm)
-        return PolicyMap(agent_ids, sharing=sharing, make=make, id_in_obs=id_in_obs,
-                         make_members=make_members if batched else None)
+        return PolicyMap(
+            agent_ids,
+            sharing=sharing,
+            make=make,
+            id_in_obs=id_in_obs,
+            make_members=make_members if batched else None,
+        )
     except (ValueError, TypeError) as err:
         raise _hyperparameter_error(err, scenario) from None
 
@@ -101,8 +121,10 @@ def learner_configs(scenario: Scenario) -> list[tuple[Any, int]]:
     # A window reaches back at most over the whole episode, which the bootstrap window of the last
     # transition sees as T + 1 observations; None (where the learner allows it) means exactly that.
     if getattr(cfg, "window", None) is not None and cfg.window > horizon + 1:
-        raise UserError(f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
-                        f"and its bootstrap step (physics.horizon_slots + 1 = {horizon + 1})")
+        raise UserError(
+            f"agent.hyperparameters.window: {cfg.window} observations exceed an episode "
+            f"and its bootstrap step (physics.horizon_slots + 1 = {horizon + 1})"
+        )
     return [(cfg, num_envs)] * (1 if shared else n)
 
 
@@ -114,7 +136,9 @@ def hyperparameter_names(scenario: Scenario) -> list[str]:
 
     if not scenario.agent.learned:
         return []
-    return [f.name for f in dataclasses.fields(preset(scenario.agent.algorithm, scenario.agent.profile))]
+    return [
+        f.name for f in dataclasses.fields(preset(scenario.agent.algorithm, scenario.agent.profile))
+    ]
 
 
 def _nearest_hyperparameter(key: str, scenario: Scenario) -> str:
@@ -127,13 +151,21 @@ def _load_error(directory: Path, err: Exception) -> UserError:
     """A checkpoint that loads but does not fit this scenario's networks is mismatched, not
     corrupt: say so, with the first differing shape torch names."""
     text = str(err)
-    shapes = re.search(r"size mismatch for ([\w.]+): copying a param with shape torch.Size\((\[.*?\])\) "
-                       r"from checkpoint, the shape in current model is torch.Size\((\[.*?\])\)", text)
+    shapes = re.search(
+        r"size mismatch for ([\w.]+): copying a param with shape torch.Size\((\[.*?\])\) "
+        r"from checkpoint, the shape in current model is torch.Size\((\[.*?\])\)",
+        text,
+    )
     if shapes or "Missing key" in text or "Unexpected key" in text or "does not fit" in text:
-        what = (f"{shapes[1]} is {shapes[2]} in the checkpoint, {shapes[3]} for this scenario"
-                if shapes else text.strip().splitlines()[0])
-        return UserError(f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
-                         "it was trained on another scenario or learner")
+        what = (
+            f"{shapes[1]} is {shapes[2]} in the checkpoint, {shapes[3]} for this scenario"
+            if shapes
+            else text.strip().splitlines()[0]
+        )
+        return UserError(
+            f"{directory}: checkpoint does not match the run's scenario.yaml ({what}); "
+            "it was trained on another scenario or learner"
+        )
     return UserError(f"{directory}: corrupt checkpoint ({cause(err)})")
 
 
@@ -147,8 +179,10 @@ def check_agent(scenario: Scenario) -> None:
         try:
             import torch.utils.tensorboard  # noqa: F401
         except ImportError:
-            raise UserError("train.tensorboard: TensorBoard is not installed "
-                            "(pip install 'multiswipt[tensorboard]')") from None
+            raise UserError(
+                "train.tensorboard: TensorBoard is not installed "
+                "(pip install 'multiswipt[tensorboard]')"
+            ) from None
     configs = learner_configs(scenario) if scenario.agent.learned else []
     check_memory(scenario, configs)
     if not scenario.agent.learned:
@@ -177,19 +211,23 @@ def check_budget(scenario: Scenario, n_uavs: int) -> None:
     cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
     if not has_buffer(a.algorithm):  # a rollout learner (PPO): one rollout before a step
         if steps < cfg.n_steps:
-            raise UserError(f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
-                            f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
-                            f"would be taken; set train.steps to at least {cfg.n_steps} or lower "
-                            "n_steps")
+            raise UserError(
+                f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
+                f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
+                f"would be taken; set train.steps to at least {cfg.n_steps} or lower "
+                "n_steps"
+            )
         return
     transitions = steps * streams
     if transitions < cfg.learning_starts:
         need = -(-cfg.learning_starts // streams)
         who = f"{streams} UAVs sharing one learner" if streams > 1 else "one UAV per learner"
-        raise UserError(f"train.steps: {steps} env steps x {who} = {transitions} transitions, "
-                        f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
-                        f"so no gradient step would be taken; set train.steps to at least {need} "
-                        "or lower learning_starts")
+        raise UserError(
+            f"train.steps: {steps} env steps x {who} = {transitions} transitions, "
+            f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
+            f"so no gradient step would be taken; set train.steps to at least {need} "
+            "or lower learning_starts"
+        )
 
 
 class PolicyController:
@@ -199,11 +237,15 @@ class PolicyController:
         self.pm = policy_map
         self.agent_ids = list(agent_ids)
 
-    def act(self, obs: np.ndarray, deterministic: bool = True,
-            episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act(
+        self, obs: np.ndarray, deterministic: bool = True, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         d = dict(zip(self.agent_ids, obs))
-        starts = (False if episode_start is None
-                  else {a: bool(s) for a, s in zip(self.agent_ids, np.asarray(episode_start).reshape(-1))})
+        starts = (
+            False
+            if episode_start is None
+            else {a: bool(s) for a, s in zip(self.agent_ids, np.asarray(episode_start).reshape(-1))}
+        )
         out = self.pm.act(d, deterministic=deterministic, episode_start=starts)
         return np.stack([np.asarray(out[a], dtype=np.float32) for a in self.agent_ids])
 
@@ -222,14 +264,21 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
     ckpt = run_dir / "checkpoints"
 
     def load(job: Job):
-        env = FleetEnv(scenario, network=network,
-                       clusters=None if job.clusters is None else np.asarray(job.clusters))
+        env = FleetEnv(
+            scenario,
+            network=network,
+            clusters=None if job.clusters is None else np.asarray(job.clusters),
+        )
         where = latest_dir(ckpt / job.name)
         if where is None:
             raise UserError(f"{ckpt / job.name}: missing checkpoint")
-        pm = load_policy_map(scenario, where, list(env.possible_agents),
-                             env.observation_space(env.possible_agents[0]),
-                             env.action_space(env.possible_agents[0]))
+        pm = load_policy_map(
+            scenario,
+            where,
+            list(env.possible_agents),
+            env.observation_space(env.possible_agents[0]),
+            env.action_space(env.possible_agents[0]),
+        )
         return pm
 
     loaded: dict[str, Any] = {}
@@ -291,14 +340,17 @@ def with_torch_threads(scenario: Scenario, threads: int | None) -> Scenario:
     if threads is None:
         return scenario
     try:
-        train = type(scenario.train).model_validate({**scenario.train.model_dump(), "torch_threads": threads})
+        train = type(scenario.train).model_validate(
+            {**scenario.train.model_dump(), "torch_threads": threads}
+        )
     except ValueError:
         raise UserError(f"torch_threads: {threads!r} is not a thread count in 1..1024") from None
     return scenario.model_copy(update={"train": train})
 
 
-def load_policy_map(scenario: Scenario, directory: Path, agent_ids: list[str], obs_space,
-                    action_space):
+def load_policy_map(
+    scenario: Scenario, directory: Path, agent_ids: list[str], obs_space, action_space
+):
     """A policy map restored from a checkpoint folder, with one-line errors; torch then runs on
     the scenario's ``train.torch_threads``."""
     use_torch_threads(scenario)
@@ -310,8 +362,11 @@ def missing_buffers(pm, directory: Path) -> list[Path]:
     """The replay-buffer files of ``pm``'s learners that are not in the checkpoint ``directory``."""
     from agents.base import buffer_path
 
-    return [buffer_path(directory / f"{name}.pt") for name, learner in pm.learners.items()
-            if learner.has_buffer and not buffer_path(directory / f"{name}.pt").is_file()]
+    return [
+        buffer_path(directory / f"{name}.pt")
+        for name, learner in pm.learners.items()
+        if learner.has_buffer and not buffer_path(directory / f"{name}.pt").is_file()
+    ]
 
 
 def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
@@ -329,16 +384,24 @@ def restore_policy_map(pm, directory: Path, need_buffers: bool = False):
     except Exception:  # damaged JSON: reported as corrupt below by pm.load
         meta = None
     ids = meta.get("agent_ids") if isinstance(meta, dict) else None
-    if (isinstance(meta, dict) and isinstance(meta.get("sharing"), str) and isinstance(ids, list)
-            and all(isinstance(a, str) for a in ids)
-            and (meta["sharing"], ids) != (pm.sharing, pm.agent_ids)):
-        raise UserError(f"{directory}: checkpoint does not match the run's scenario.yaml (it holds "
-                        f"{meta['sharing'][:40]} policies for {', '.join(ids)[:200]}; the scenario asks "
-                        f"for {pm.sharing} policies for {', '.join(pm.agent_ids)})")
+    if (
+        isinstance(meta, dict)
+        and isinstance(meta.get("sharing"), str)
+        and isinstance(ids, list)
+        and all(isinstance(a, str) for a in ids)
+        and (meta["sharing"], ids) != (pm.sharing, pm.agent_ids)
+    ):
+        raise UserError(
+            f"{directory}: checkpoint does not match the run's scenario.yaml (it holds "
+            f"{meta['sharing'][:40]} policies for {', '.join(ids)[:200]}; the scenario asks "
+            f"for {pm.sharing} policies for {', '.join(pm.agent_ids)})"
+        )
     missing = missing_buffers(pm, directory)
     if need_buffers and missing:
-        raise UserError(f"{missing[0]}: the replay buffer is missing, so a resumed run would not be "
-                        "exact (--without-buffer continues anyway)")
+        raise UserError(
+            f"{missing[0]}: the replay buffer is missing, so a resumed run would not be "
+            "exact (--without-buffer continues anyway)"
+        )
     try:
         pm.load(directory)
     except CheckpointError as err:

@@ -84,10 +84,17 @@ class RunOutcome:
 
 def write_partition(network: Network, path: Path) -> None:
     part = network.partition
-    rows = [{"terminal": i, "cluster": int(part.labels[i]), "x_m": float(p[0]), "y_m": float(p[1]),
-             "initial_battery_uj": float(network.initial_battery_j[i] * 1e6),
-             "weight": float(part.weights[i])}
-            for i, p in enumerate(network.layout.positions_m)]
+    rows = [
+        {
+            "terminal": i,
+            "cluster": int(part.labels[i]),
+            "x_m": float(p[0]),
+            "y_m": float(p[1]),
+            "initial_battery_uj": float(network.initial_battery_j[i] * 1e6),
+            "weight": float(part.weights[i]),
+        }
+        for i, p in enumerate(network.layout.positions_m)
+    ]
     write_csv(path, rows)
 
 
@@ -126,10 +133,20 @@ def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
     return curves, losses, evals
 
 
-def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "local",
-            address: str | None = None, quiet: bool = False, console=None,
-            plots: bool = True, network: Network | None = None,
-            without_buffer: bool = False, parent: Path | None = None) -> RunOutcome:
+def execute(
+    scenario: Scenario,
+    run_dir: Path,
+    *,
+    resume: bool,
+    backend: str = "local",
+    address: str | None = None,
+    quiet: bool = False,
+    console=None,
+    plots: bool = True,
+    network: Network | None = None,
+    without_buffer: bool = False,
+    parent: Path | None = None,
+) -> RunOutcome:
     """Train (or continue), evaluate and report in ``run_dir`` (``plots=False``: no PNGs);
     everything it tells, warnings and a traceback that ends it go to ``run_dir/run.log``.
     ``network``: the scenario's, when the caller has built it already; ``without_buffer``: a
@@ -140,38 +157,83 @@ def execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str = "
     log = RunLog(run_dir / "run.log")
     try:
         with logging_to(log):
-            how = (f"continue {parent} to {scenario.train.steps} steps" if parent is not None
-                   else "resume" if resume else "run")
-            log.line(f"multiswipt {__version__}: {how}: {scenario.name} ({scenario.agent.algorithm}, "
-                     f"{scenario.agent.sharing}, {backend} backend) in {run_dir}")
-            outcome = _execute(scenario, run_dir, resume=resume, backend=backend, address=address,
-                               quiet=quiet, console=console, plots=plots, log=log, parent=parent,
-                               network=network, without_buffer=without_buffer)
+            how = (
+                f"continue {parent} to {scenario.train.steps} steps"
+                if parent is not None
+                else "resume"
+                if resume
+                else "run"
+            )
+            log.line(
+                f"multiswipt {__version__}: {how}: {scenario.name} ({scenario.agent.algorithm}, "
+                f"{scenario.agent.sharing}, {backend} backend) in {run_dir}"
+            )
+            outcome = _execute(
+                scenario,
+                run_dir,
+                resume=resume,
+                backend=backend,
+                address=address,
+                quiet=quiet,
+                console=console,
+                plots=plots,
+                log=log,
+                parent=parent,
+                network=network,
+                without_buffer=without_buffer,
+            )
             for m in outcome.messages:
                 log.line(m)
             if outcome.metrics.get("eval"):
-                log.block(lambda c: summary_table(outcome.metrics, c, title="held-out evaluation",
-                                                  timing=outcome.timing))
-                log.block(lambda c: summary_table(outcome.metrics, c, key="eval_training_seed",
-                                                  title="training episode (train.reset_seed)"))
+                log.block(
+                    lambda c: summary_table(
+                        outcome.metrics, c, title="held-out evaluation", timing=outcome.timing
+                    )
+                )
+                log.block(
+                    lambda c: summary_table(
+                        outcome.metrics,
+                        c,
+                        key="eval_training_seed",
+                        title="training episode (train.reset_seed)",
+                    )
+                )
             log.line(f"status: {outcome.status}; run folder: {run_dir}")
             return outcome
     finally:
         log.close()
 
 
-def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, address: str | None,
-             quiet: bool, console, plots: bool, log: RunLog, parent: Path | None,
-             network: Network | None, without_buffer: bool) -> RunOutcome:
+def _execute(
+    scenario: Scenario,
+    run_dir: Path,
+    *,
+    resume: bool,
+    backend: str,
+    address: str | None,
+    quiet: bool,
+    console,
+    plots: bool,
+    log: RunLog,
+    parent: Path | None,
+    network: Network | None,
+    without_buffer: bool,
+) -> RunOutcome:
     """Train, evaluate and record one run in ``run_dir`` (the folder is locked)."""
     STOP.clear()
     network = build_network(scenario) if network is None else network
     jobs = make_jobs(scenario, run_dir, network)
     for j in jobs:
         j.without_buffer = without_buffer
-    run_info = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
-                "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs, "backend": backend,
-                "status": "running", "jobs": [j.name for j in jobs]}
+    run_info = {
+        "scenario": scenario.name,
+        "algorithm": scenario.agent.algorithm,
+        "sharing": scenario.agent.sharing,
+        "n_uavs": network.n_uavs,
+        "backend": backend,
+        "status": "running",
+        "jobs": [j.name for j in jobs],
+    }
     if parent is not None:
         run_info["parent"] = str(parent)  # the run this one continues
     write_json(run_dir / "run.json", run_info)
@@ -179,25 +241,48 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
         write_partition(network, run_dir / "partition.csv")
     (run_dir / "plots").mkdir(exist_ok=True)
 
-    results, curves, train_s = _train(scenario, network, jobs, run_dir, resume=resume,
-                                      backend=backend, address=address, quiet=quiet,
-                                      console=console, plots=plots, log=log)
+    results, curves, train_s = _train(
+        scenario,
+        network,
+        jobs,
+        run_dir,
+        resume=resume,
+        backend=backend,
+        address=address,
+        quiet=quiet,
+        console=console,
+        plots=plots,
+        log=log,
+    )
     statuses, messages, notes = _job_reports(results, network, log, run_info)
-    base = {"scenario": scenario.name, "algorithm": scenario.agent.algorithm,
-            "sharing": scenario.agent.sharing, "n_uavs": network.n_uavs,
-            "n_terminals": int(network.layout.n_terminals), "train_seed": scenario.train.seed,
-            "train": {r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps}
-                      for r in results}}
-    timing: dict[str, Any] = {"train_wall_s": sum(r.wall_s for r in results), "train_elapsed_s": train_s}
+    base = {
+        "scenario": scenario.name,
+        "algorithm": scenario.agent.algorithm,
+        "sharing": scenario.agent.sharing,
+        "n_uavs": network.n_uavs,
+        "n_terminals": int(network.layout.n_terminals),
+        "train_seed": scenario.train.seed,
+        "train": {
+            r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
+        },
+    }
+    timing: dict[str, Any] = {
+        "train_wall_s": sum(r.wall_s for r in results),
+        "train_elapsed_s": train_s,
+    }
 
     if any(r.status == "interrupted" for r in results) or STOP:
         base["status"] = "interrupted"
         base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
-        base["checkpoints"] = [j.name for j in jobs
-                               if latest_dir(run_dir / "checkpoints" / j.name) is not None]
+        base["checkpoints"] = [
+            j.name for j in jobs if latest_dir(run_dir / "checkpoints" / j.name) is not None
+        ]
         write_json(run_dir / "metrics.json", base)
         write_json(run_dir / "timing.json", timing)
-        write_json(run_dir / "run.json", {**run_info, "status": "interrupted", "messages": messages + notes})
+        write_json(
+            run_dir / "run.json",
+            {**run_info, "status": "interrupted", "messages": messages + notes},
+        )
         return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
 
     t_eval = time.perf_counter()
@@ -209,12 +294,15 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     metrics = dict(base)
     ok = sum(r.status == "done" for r in results)
     metrics["status"] = "done" if ok == len(results) else ("failed" if not ok else "partial")
-    bad = _non_finite({"policy": policy["fleet"] or {},
-                       **{name: res["fleet"] for name, res in baselines.items()}})
+    bad = _non_finite(
+        {"policy": policy["fleet"] or {}, **{name: res["fleet"] for name, res in baselines.items()}}
+    )
     if bad:
         # A figure that overflowed is never reported as a result.
         metrics["status"] = "failed"
-        messages.append(f"evaluation: {bad} is not finite (the scenario's values overflow a figure)")
+        messages.append(
+            f"evaluation: {bad} is not finite (the scenario's values overflow a figure)"
+        )
     metrics["eval"] = {"seeds": scenario.eval.seed_list, "policy": policy, "baselines": baselines}
     if ev["training_seed"] is not None:
         metrics["eval_training_seed"] = ev["training_seed"]
@@ -227,16 +315,29 @@ def _execute(scenario: Scenario, run_dir: Path, *, resume: bool, backend: str, a
     write_csv(run_dir / "clusters.csv", cluster_table(policy, baselines, statuses))
 
     if plots:
-        _plots(scenario, network, policy, baselines, ev["trails"], ev["batteries"], run_dir / "plots")
+        _plots(
+            scenario, network, policy, baselines, ev["trails"], ev["batteries"], run_dir / "plots"
+        )
     status = metrics["status"]
     write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
     code = 0 if status == "done" else EXIT_FAILED
     return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
 
 
-def _train(scenario: Scenario, network: Network, jobs: list[Job], run_dir: Path, *, resume: bool,
-           backend: str, address: str | None, quiet: bool, console, plots: bool, log: RunLog
-           ) -> tuple[list[JobResult], list[dict[str, Any]], float]:
+def _train(
+    scenario: Scenario,
+    network: Network,
+    jobs: list[Job],
+    run_dir: Path,
+    *,
+    resume: bool,
+    backend: str,
+    address: str | None,
+    quiet: bool,
+    console,
+    plots: bool,
+    log: RunLog,
+) -> tuple[list[JobResult], list[dict[str, Any]], float]:
     """Every job trained (rows appended to curves.csv and losses.csv as episodes end), then the
     sorted tables and the learning curves written; (results, curve rows, elapsed seconds)."""
     from multiswipt.orchestration.jobs import episodes_for
@@ -245,15 +346,23 @@ def _train(scenario: Scenario, network: Network, jobs: list[Job], run_dir: Path,
     horizon = scenario.physics.horizon_slots
     n_episodes = episodes_for(scenario.train.steps, horizon)
     if jobs and n_episodes * horizon != scenario.train.steps:
-        tell(f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole episodes "
-             f"of {horizon} slots = {n_episodes * horizon} steps per UAV", log, console, quiet)
+        tell(
+            f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole "
+            "episodes "
+            f"of {horizon} slots = {n_episodes * horizon} steps per UAV",
+            log,
+            console,
+            quiet,
+        )
     total = n_episodes * horizon * len(jobs)
     tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
     live_curves = LiveCsv(run_dir / "curves.csv", ["episode", "step", "cluster", *CURVE_FIGURES])
     live_losses = LiveCsv(run_dir / "losses.csv")
     whole_fleet = {j.name for j in jobs if j.clusters is None}
 
-    def on_rows(job: str, curve_rows: list[dict[str, Any]], loss_rows: list[dict[str, Any]]) -> None:
+    def on_rows(
+        job: str, curve_rows: list[dict[str, Any]], loss_rows: list[dict[str, Any]]
+    ) -> None:
         # A job over the whole fleet has every cluster of an episode: its fleet row too.
         extra = _fleet_curves(curve_rows, network) if job in whole_fleet else []
         live_curves.append(curve_rows + extra)
@@ -261,31 +370,46 @@ def _train(scenario: Scenario, network: Network, jobs: list[Job], run_dir: Path,
 
     progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
     try:
-        results = train_jobs(backends.backend(backend, address), scenario, network, jobs,
-                             resume=resume, progress=progress, tb_dir=tb_dir, on_rows=on_rows)
+        results = train_jobs(
+            backends.backend(backend, address),
+            scenario,
+            network,
+            jobs,
+            resume=resume,
+            progress=progress,
+            tb_dir=tb_dir,
+            on_rows=on_rows,
+        )
     finally:
         train_s = progress.stop()
     curves, losses, evals = _merge_results(results)
-    write_csv(run_dir / "curves.csv", curves + _fleet_curves(curves, network),
-              ["episode", "step", "cluster", *CURVE_FIGURES])
+    write_csv(
+        run_dir / "curves.csv",
+        curves + _fleet_curves(curves, network),
+        ["episode", "step", "cluster", *CURVE_FIGURES],
+    )
     if losses:
         write_csv(run_dir / "losses.csv", losses)
     if evals:
         write_csv(run_dir / "evals.csv", evals)
     if plots:
-        report.learning_curves(curves + _fleet_curves(curves, network),
-                               run_dir / "plots" / "learning_curves.png", evals)
+        report.learning_curves(
+            curves + _fleet_curves(curves, network),
+            run_dir / "plots" / "learning_curves.png",
+            evals,
+        )
     return results, curves, train_s
 
 
-def _job_reports(results: list[JobResult], network: Network, log: RunLog,
-                 run_info: dict[str, Any]) -> tuple[dict[int, str], list[str], list[str]]:
+def _job_reports(
+    results: list[JobResult], network: Network, log: RunLog, run_info: dict[str, Any]
+) -> tuple[dict[int, str], list[str], list[str]]:
     """Each cluster's job status, the jobs' messages (their Ray reports go to the log) and the
     notes on retried Ray tasks (recorded in ``run_info``)."""
     statuses = {}
     messages = []
     for r in results:
-        for c in (r.clusters if r.clusters is not None else range(network.n_uavs)):
+        for c in r.clusters if r.clusters is not None else range(network.n_uavs):
             statuses[int(c)] = r.status
         if r.message:
             messages.append(r.message)
@@ -294,13 +418,16 @@ def _job_reports(results: list[JobResult], network: Network, log: RunLog,
     retries = {r.name: r.attempts - 1 for r in results if r.attempts > 1}
     if retries:
         run_info["retries"] = retries
-    notes = [f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
-             for name, k in retries.items()]
+    notes = [
+        f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
+        for name, k in retries.items()
+    ]
     return statuses, messages, notes
 
 
-def _evaluate(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job],
-              results: list[JobResult]) -> dict[str, Any]:
+def _evaluate(
+    scenario: Scenario, network: Network, run_dir: Path, jobs: list[Job], results: list[JobResult]
+) -> dict[str, Any]:
     """The trained policy and the baselines on the evaluation seeds (and on the training episode
     with ``train.reset_seed``): ``policy``, ``baselines``, ``training_seed``, and the first
     episode's ``trails`` and ``batteries`` for the plots."""
@@ -309,16 +436,26 @@ def _evaluate(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Jo
     failed = len(ok_jobs) < len(jobs)
     trails = batteries = None
     if not failed:
-        policy = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, jobs),
-                                     seeds, keep_trails=True)
+        policy = evaluate_controller(
+            scenario,
+            network,
+            policy_factory(scenario, network, run_dir, jobs),
+            seeds,
+            keep_trails=True,
+        )
         trails, batteries = policy.pop("trails"), policy.pop("batteries")
     else:
         # Some clusters have no policy: evaluate the others, each on its own cluster.
         rows = []
         for j in ok_jobs:
             ids = j.clusters if j.clusters is not None else list(range(network.n_uavs))
-            r = evaluate_controller(scenario, network, policy_factory(scenario, network, run_dir, ok_jobs),
-                                    seeds, clusters=ids)
+            r = evaluate_controller(
+                scenario,
+                network,
+                policy_factory(scenario, network, run_dir, ok_jobs),
+                seeds,
+                clusters=ids,
+            )
             rows += r["clusters"]
         policy = {"clusters": rows, "fleet": None}
     baselines = evaluate_baselines(scenario, network, seeds)
@@ -327,14 +464,26 @@ def _evaluate(scenario: Scenario, network: Network, run_dir: Path, jobs: list[Jo
         # The paper's reset trains on one episode: report on it too, labelled apart from the
         # held-out evaluation seeds.
         train_seeds = [scenario.train.reset_seed]
-        own = (evaluate_controller(scenario, network,
-                                   policy_factory(scenario, network, run_dir, jobs), train_seeds)
-               if not failed else {"clusters": [], "fleet": None})
-        on_training_seed = {"seeds": train_seeds, "policy": own,
-                            "baselines": evaluate_baselines(scenario, network, train_seeds)}
+        own = (
+            evaluate_controller(
+                scenario, network, policy_factory(scenario, network, run_dir, jobs), train_seeds
+            )
+            if not failed
+            else {"clusters": [], "fleet": None}
+        )
+        on_training_seed = {
+            "seeds": train_seeds,
+            "policy": own,
+            "baselines": evaluate_baselines(scenario, network, train_seeds),
+        }
         pop_plan_times(on_training_seed["baselines"])
-    return {"policy": policy, "baselines": baselines, "training_seed": on_training_seed,
-            "trails": trails, "batteries": batteries}
+    return {
+        "policy": policy,
+        "baselines": baselines,
+        "training_seed": on_training_seed,
+        "trails": trails,
+        "batteries": batteries,
+    }
 
 
 def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
@@ -346,23 +495,37 @@ def _non_finite(figures: dict[str, dict[str, Any]]) -> str:
     return ""
 
 
-def _plots(scenario: Scenario, network: Network, policy, baselines, trails, batteries,
-           where: Path) -> None:
+def _plots(
+    scenario: Scenario, network: Network, policy, baselines, trails, batteries, where: Path
+) -> None:
     from multiswipt.orchestration.run import report
 
     if policy["clusters"]:
-        report.cluster_bars(policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png")
+        report.cluster_bars(
+            policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png"
+        )
     all_ids = list(range(network.n_uavs))
     report.fleet_top_view(network, trails, all_ids, where / "fleet_top_view.png")
     sizes = network.partition.sizes()
-    focus = scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
+    focus = (
+        scenario.eval.cluster_3d if scenario.eval.cluster_3d is not None else int(np.argmax(sizes))
+    )
     p = scenario.physics
-    report.cluster_trajectory(network, trails, batteries, all_ids, min(focus, network.n_uavs - 1),
-                              p.battery_min_j, p.slot_s, where / "cluster_trajectory.png")
+    report.cluster_trajectory(
+        network,
+        trails,
+        batteries,
+        all_ids,
+        min(focus, network.n_uavs - 1),
+        p.battery_min_j,
+        p.slot_s,
+        where / "cluster_trajectory.png",
+    )
 
 
-def _locked_execute(scenario: Scenario, run_dir: Path, lock: RunLock, resume: bool,
-                    **kwargs: Any) -> RunOutcome:
+def _locked_execute(
+    scenario: Scenario, run_dir: Path, lock: RunLock, resume: bool, **kwargs: Any
+) -> RunOutcome:
     """``execute`` while holding the folder's lock; the folder is the CLI's to mark on failure."""
     set_active_run(run_dir)
     try:
@@ -393,15 +556,22 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     before = run_status(run_dir)
     lock = RunLock(run_dir)
     if before == STOPPED:
-        tell(f"{run_dir}: {STOPPED}: its process ended without recording it; resuming from its "
-             "last checkpoints", None, kwargs.get("console"), kwargs.get("quiet", False))
+        tell(
+            f"{run_dir}: {STOPPED}: its process ended without recording it; resuming from its "
+            "last checkpoints",
+            None,
+            kwargs.get("console"),
+            kwargs.get("quiet", False),
+        )
     try:
         info = read_json(run_dir / "run.json")
         if not isinstance(info, dict) or not isinstance(info.get("status"), str):
             raise UserError(f"{run_dir / 'run.json'}: corrupt (not a run record)")
         if info["status"] == "done":
-            raise UserError(f"{run_dir}: the run is already complete; to train it further, add "
-                            f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)")
+            raise UserError(
+                f"{run_dir}: the run is already complete; to train it further, add "
+                f"--set train.steps=N with N above {scenario.train.steps} (a new run folder)"
+            )
         parent = info.get("parent")
         if parent is not None and not isinstance(parent, str):
             raise UserError(f"{run_dir / 'run.json'}: corrupt (parent is not a folder name)")
@@ -410,8 +580,14 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     except BaseException:
         lock.release()
         raise
-    return _locked_execute(scenario, run_dir, lock, resume=True,
-                           parent=None if parent is None else Path(parent), **kwargs)
+    return _locked_execute(
+        scenario,
+        run_dir,
+        lock,
+        resume=True,
+        parent=None if parent is None else Path(parent),
+        **kwargs,
+    )
 
 
 def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> RunOutcome:
@@ -427,13 +603,17 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
     keys = {".".join(parse_override(o)[0]) for o in overrides}
     if keys != {"train.steps"}:
         other = sorted(keys - {"train.steps"}) or ["(none)"]
-        raise UserError(f"--resume --set: only train.steps can change when continuing a run "
-                        f"(got {', '.join(other)})")
+        raise UserError(
+            f"--resume --set: only train.steps can change when continuing a run "
+            f"(got {', '.join(other)})"
+        )
     scenario = load_scenario(parent / "scenario.yaml", overrides)
     horizon = scenario.physics.horizon_slots
     if episodes_for(scenario.train.steps, horizon) <= episodes_for(old.train.steps, horizon):
-        raise UserError(f"--set train.steps={scenario.train.steps}: the run in {parent} already has "
-                        f"{old.train.steps} steps; give a larger budget to continue it")
+        raise UserError(
+            f"--set train.steps={scenario.train.steps}: the run in {parent} already has "
+            f"{old.train.steps} steps; give a larger budget to continue it"
+        )
     if not (parent / "checkpoints").is_dir():
         raise UserError(f"{parent}: no checkpoints to continue from")
     check_agent(scenario)
@@ -457,5 +637,6 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
         except BaseException:
             lock.release()
             raise
-    return _locked_execute(scenario, run_dir, lock, resume=True, parent=parent, network=network,
-                           **kwargs)
+    return _locked_execute(
+        scenario, run_dir, lock, resume=True, parent=parent, network=network, **kwargs
+    )

@@ -49,9 +49,12 @@ def batchable(scenarios: list[Scenario]) -> bool:
         d["train"].pop("seed")
         return d
 
-    return (first.agent.learned and supports_members(first.agent.algorithm)
-            and (first.agent.sharing == "shared" or first.train.jobs == 1)
-            and all(key(sc) == key(first) for sc in scenarios[1:]))
+    return (
+        first.agent.learned
+        and supports_members(first.agent.algorithm)
+        and (first.agent.sharing == "shared" or first.train.jobs == 1)
+        and all(key(sc) == key(first) for sc in scenarios[1:])
+    )
 
 
 #: A training callback: (job, steps done, the job's steps, last episode's return).
@@ -61,22 +64,35 @@ Progress = Callable[[str, int, int, float], None]
 class SeedBatch:
     """K trainers (one job each) whose learners train as members of one batched learner."""
 
-    def __init__(self, scenarios: list[Scenario], network: Network, jobs: list[Job],
-                 progress: Progress | list[Progress | None] | None = None) -> None:
+    def __init__(
+        self,
+        scenarios: list[Scenario],
+        network: Network,
+        jobs: list[Job],
+        progress: Progress | list[Progress | None] | None = None,
+    ) -> None:
         """``progress``: one training callback for every seed, or one per seed."""
         from agents import make_learner
         from agents.config import config_to_dict
 
         each = progress if isinstance(progress, list) else [progress] * len(scenarios)
-        self.trainers = [Trainer(sc, network, job, progress=cb)
-                         for sc, job, cb in zip(scenarios, jobs, each, strict=True)]
+        self.trainers = [
+            Trainer(sc, network, job, progress=cb)
+            for sc, job, cb in zip(scenarios, jobs, each, strict=True)
+        ]
         lone = [t.pm.learner_for(t.agents[0]) for t in self.trainers]
         first = lone[0]
         self.per_seed = first.members  # members of each seed: 1 (shared) or one per cluster
         self.learner = make_learner(
-            first.algo, first.observation_space, first.action_space, num_envs=first.num_envs,
-            profile=first.profile, overrides=config_to_dict(first.config),
-            members=len(lone) * self.per_seed, seeds=[s for lr in lone for s in lr.seeds])
+            first.algo,
+            first.observation_space,
+            first.action_space,
+            num_envs=first.num_envs,
+            profile=first.profile,
+            overrides=config_to_dict(first.config),
+            members=len(lone) * self.per_seed,
+            seeds=[s for lr in lone for s in lr.seeds],
+        )
         self.horizon = self.trainers[0].horizon
 
     def _members(self, k: int) -> list[int]:
@@ -90,16 +106,18 @@ class SeedBatch:
         start = True
         for _ in range(self.horizon):
             rows = np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, obs)])
-            actions = learner.act(rows, deterministic=False,
-                                  episode_start=np.full(len(rows), start))
+            actions = learner.act(
+                rows, deterministic=False, episode_start=np.full(len(rows), start)
+            )
             start = False
             steps = []
             for k, t in enumerate(trainers):
-                part = actions[k * len(t.agents):(k + 1) * len(t.agents)]
+                part = actions[k * len(t.agents) : (k + 1) * len(t.agents)]
                 steps.append(t.env.step(dict(zip(t.agents, part, strict=True))))
             nxt = [s[0] for s in steps]
             learner.observe(
-                rows, actions,
+                rows,
+                actions,
                 np.concatenate([t.pm.stack(s[1], "rewards") for t, s in zip(trainers, steps)]),
                 np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, nxt)]),
                 np.concatenate([t.pm.stack(s[2], "terminations") for t, s in zip(trainers, steps)]),
@@ -124,7 +142,7 @@ class SeedBatch:
             prefix = f"{m}/"
             for key, value in losses.items():
                 if key.startswith(prefix):
-                    rest = key[len(prefix):]
+                    rest = key[len(prefix) :]
                     out[rest if self.per_seed == 1 else f"{agents[i]}/{rest}"] = value
         return out
 
@@ -159,9 +177,15 @@ class SeedBatch:
         return [t.finish() for t in trainers]
 
 
-def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | Path], *,
-                   quiet: bool = True, console=None, plots: bool = True,
-                   progress: Callable[[str, int, int, float], None] | None = None) -> list[Any]:
+def run_seed_batch(
+    scenarios: list[Scenario],
+    out_root: str | Path | list[str | Path],
+    *,
+    quiet: bool = True,
+    console=None,
+    plots: bool = True,
+    progress: Callable[[str, int, int, float], None] | None = None,
+) -> list[Any]:
     """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
     one after another, and evaluate each as its own run folder (in ``out_root``, or in
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
@@ -172,8 +196,10 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):
-        return [start_run(sc, root, quiet=quiet, console=console, plots=plots)
-                for sc, root in zip(scenarios, roots, strict=True)]
+        return [
+            start_run(sc, root, quiet=quiet, console=console, plots=plots)
+            for sc, root in zip(scenarios, roots, strict=True)
+        ]
     for sc in scenarios:
         check_agent(sc)
         check_budget(sc, sc.fleet.n_uavs)
@@ -186,20 +212,36 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
             run_dir = create_unique_dir(root, run_name(sc))
             locks.append(RunLock(run_dir))
             atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
-            write_json(run_dir / "run.json", {"scenario": sc.name, "algorithm": sc.agent.algorithm,
-                                              "sharing": sc.agent.sharing, "status": "running",
-                                              "seed_batch": len(scenarios)})
+            write_json(
+                run_dir / "run.json",
+                {
+                    "scenario": sc.name,
+                    "algorithm": sc.agent.algorithm,
+                    "sharing": sc.agent.sharing,
+                    "status": "running",
+                    "seed_batch": len(scenarios),
+                },
+            )
             run_dirs.append(run_dir)
             (job,) = make_jobs(sc, run_dir, network)
             jobs.append(job)
             # the batch's progress goes to each seed's run.log, as a lone run's does
             logs.append(RunLog(run_dir / "run.log"))
-            logs[-1].line(f"multiswipt {__version__}: run: {sc.name} ({sc.agent.algorithm}, "
-                          f"{sc.agent.sharing}, train.seed {sc.train.seed}) in a batch of "
-                          f"{len(scenarios)} seeds, in {run_dir}")
+            logs[-1].line(
+                f"multiswipt {__version__}: run: {sc.name} ({sc.agent.algorithm}, "
+                f"{sc.agent.sharing}, train.seed {sc.train.seed}) in a batch of "
+                f"{len(scenarios)} seeds, in {run_dir}"
+            )
             horizon = sc.physics.horizon_slots
-            bars.append(TrainProgress(episodes_for(sc.train.steps, horizon) * horizon, 1, horizon,
-                                      quiet=True, log=logs[-1]))
+            bars.append(
+                TrainProgress(
+                    episodes_for(sc.train.steps, horizon) * horizon,
+                    1,
+                    horizon,
+                    quiet=True,
+                    log=logs[-1],
+                )
+            )
         callbacks = [_both(bar, progress) for bar in bars]
         results = SeedBatch(scenarios, network, jobs, progress=callbacks).run()
     finally:
@@ -210,8 +252,12 @@ def run_seed_batch(scenarios: list[Scenario], out_root: str | Path | list[str | 
             lock.release()
     if STOP or any(r.status != "done" for r in results):
         # the seeds keep their checkpoints; ``run --resume`` continues each one alone
-        return [resume_run(d, quiet=quiet, console=console, plots=plots) if r.status == "done"
-                else _unfinished(d, r) for d, r in zip(run_dirs, results, strict=True)]
+        return [
+            resume_run(d, quiet=quiet, console=console, plots=plots)
+            if r.status == "done"
+            else _unfinished(d, r)
+            for d, r in zip(run_dirs, results, strict=True)
+        ]
     return [resume_run(d, quiet=quiet, console=console, plots=plots) for d in run_dirs]
 
 
@@ -222,6 +268,7 @@ def _both(first: Progress, second: Progress | None) -> Progress:
     def call(job: str, steps: int, total: int, ret: float) -> None:
         first(job, steps, total, ret)
         second(job, steps, total, ret)
+
     return call
 
 
@@ -229,7 +276,14 @@ def _unfinished(run_dir: Path, result: Any) -> Any:
     from multiswipt.orchestration.run.runner import EXIT_FAILED, EXIT_INTERRUPTED, RunOutcome
 
     status = result.status
-    write_json(run_dir / "run.json", {"status": status, "reason": result.message,
-                                      "messages": [result.message], "seed_batch": True})
+    write_json(
+        run_dir / "run.json",
+        {
+            "status": status,
+            "reason": result.message,
+            "messages": [result.message],
+            "seed_batch": True,
+        },
+    )
     code = EXIT_INTERRUPTED if status == "interrupted" else EXIT_FAILED
     return RunOutcome(run_dir, status, code, {"status": status}, [result.message], {})

@@ -26,10 +26,14 @@ OLD_FILE = "trainer.pkl"
 def _rng_to_data(rng: dict[str, Any]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     version, internal, gauss = rng["python"]
     kind, keys, pos, has_gauss, cached = rng["numpy"]
-    plain = {"python": [version, list(internal), gauss],
-             "numpy": [kind, int(pos), int(has_gauss), float(cached)]}
-    arrays = {"numpy_keys": np.asarray(keys, dtype=np.uint32),
-              "torch": rng["torch"].numpy().astype(np.uint8)}
+    plain = {
+        "python": [version, list(internal), gauss],
+        "numpy": [kind, int(pos), int(has_gauss), float(cached)],
+    }
+    arrays = {
+        "numpy_keys": np.asarray(keys, dtype=np.uint32),
+        "torch": rng["torch"].numpy().astype(np.uint8),
+    }
     return plain, arrays
 
 
@@ -38,10 +42,17 @@ def _rng_from_data(plain: dict[str, Any], arrays: dict[str, np.ndarray]) -> dict
 
     version, internal, gauss = plain["python"]
     kind, pos, has_gauss, cached = plain["numpy"]
-    return {"python": (int(version), tuple(int(v) for v in internal), gauss),
-            "numpy": (str(kind), np.asarray(arrays["numpy_keys"], dtype=np.uint32), int(pos),
-                      int(has_gauss), float(cached)),
-            "torch": torch.from_numpy(np.asarray(arrays["torch"], dtype=np.uint8).copy())}
+    return {
+        "python": (int(version), tuple(int(v) for v in internal), gauss),
+        "numpy": (
+            str(kind),
+            np.asarray(arrays["numpy_keys"], dtype=np.uint32),
+            int(pos),
+            int(has_gauss),
+            float(cached),
+        ),
+        "torch": torch.from_numpy(np.asarray(arrays["torch"], dtype=np.uint8).copy()),
+    }
 
 
 def write_trainer_state(where: Path, state: dict[str, Any]) -> None:
@@ -57,8 +68,15 @@ def write_trainer_state(where: Path, state: dict[str, Any]) -> None:
 
 
 def _check_keys(where: Path, data: Any) -> dict[str, Any]:
-    need = {"episodes": int, "steps": int, "wall_s": (int, float), "curves": list, "losses": list,
-            "evals": list, "rng": dict}
+    need = {
+        "episodes": int,
+        "steps": int,
+        "wall_s": (int, float),
+        "curves": list,
+        "losses": list,
+        "evals": list,
+        "rng": dict,
+    }
     if not isinstance(data, dict):
         raise UserError(f"{where / STATE_FILE}: corrupt trainer state (not a mapping)")
     for key, kind in need.items():
@@ -76,8 +94,10 @@ def read_trainer_state(where: Path) -> dict[str, Any]:
     path = where / STATE_FILE
     if not path.is_file():
         if (where / OLD_FILE).exists():
-            raise UserError(f"{where / OLD_FILE}: old checkpoint format (a pickle, which this version "
-                            "never loads); start the run again")
+            raise UserError(
+                f"{where / OLD_FILE}: old checkpoint format (a pickle, which this version "
+                "never loads); start the run again"
+            )
         raise UserError(f"{where}: corrupt checkpoint (no {STATE_FILE})")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))

@@ -8,8 +8,9 @@ from collections.abc import Sequence
 from typing import Any
 
 
-def fitted_table(console, title: str, headers: Sequence[str], rows: Sequence[Sequence[str]],
-                 keep: int = 2):
+def fitted_table(
+    console, title: str, headers: Sequence[str], rows: Sequence[Sequence[str]], keep: int = 2
+):
     """A rich ``Table`` of ``rows`` under ``headers`` (the first column left-aligned text, the
     others right-aligned numbers) as wide as fits ``console``; at least ``keep`` columns stay."""
     from rich.measure import Measurement
@@ -30,8 +31,13 @@ def fitted_table(console, title: str, headers: Sequence[str], rows: Sequence[Seq
         n -= 1
 
 
-def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
-                  key: str = "eval", timing: dict[str, Any] | None = None) -> None:
+def summary_table(
+    metrics: dict[str, Any],
+    console,
+    title: str = "evaluation",
+    key: str = "eval",
+    timing: dict[str, Any] | None = None,
+) -> None:
     """The short summary printed at the end of a run: fleet figures (of ``metrics[key]``) and,
     for the held-out evaluation, the margins over every rule, the share of the upper reference
     (``oracle``) and, from ``timing``, how long the oracle planned."""
@@ -44,13 +50,28 @@ def summary_table(metrics: dict[str, Any], console, title: str = "evaluation",
     if ev["policy"]["fleet"] is not None:
         named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
     named += list((HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items())
-    rows = [(name, f"{f['return']:.1f}", f"{f['mean_energy_uj']:.1f}", f"{f['final_energy_uj']:.1f}",
-             f"{f['jain']:.3f}", f"{f['energy_total_j']:.0f}", f"{f['tasks_offloaded']:.0f}",
-             f"{f['tasks_dropped']:.0f}") for name, f in named]
-    console.print(fitted_table(
-        console, f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
-                 f"{metrics['n_terminals']} terminals, seeds {_seed_range(ev['seeds'])})",
-        ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"), rows))
+    rows = [
+        (
+            name,
+            f"{f['return']:.1f}",
+            f"{f['mean_energy_uj']:.1f}",
+            f"{f['final_energy_uj']:.1f}",
+            f"{f['jain']:.3f}",
+            f"{f['energy_total_j']:.0f}",
+            f"{f['tasks_offloaded']:.0f}",
+            f"{f['tasks_dropped']:.0f}",
+        )
+        for name, f in named
+    ]
+    console.print(
+        fitted_table(
+            console,
+            f"{title}: {metrics['scenario']} ({metrics['n_uavs']} UAVs, "
+            f"{metrics['n_terminals']} terminals, seeds {_seed_range(ev['seeds'])})",
+            ("policy", "return", "mean uJ", "final uJ", "Jain", "energy J", "offload", "drop"),
+            rows,
+        )
+    )
     if key != "eval":
         return
     for line in margin_lines(metrics.get("margins") or {}, timing):
@@ -69,17 +90,27 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
             continue
         r, e = m["return"], m["mean_energy_uj"]
         rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
-        ep = f" ({m['mean_energy_uj_pct']:+.1f} %)" if m.get("mean_energy_uj_pct") is not None else ""
+        ep = (
+            f" ({m['mean_energy_uj_pct']:+.1f} %)"
+            if m.get("mean_energy_uj_pct") is not None
+            else ""
+        )
         verdict = "beats" if r > 0 and e > 0 else "does not beat"
-        lines.append(f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}")
+        lines.append(
+            f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}"
+        )
     if BOUND in margins:
         m = margins[BOUND]
-        lines.append(f"share of {HEURISTIC_LABELS[BOUND]}: return {_pct(m.get('return_share_pct'))}, "
-                     f"mean battery {_pct(m.get('mean_energy_uj_share_pct'))}")
+        lines.append(
+            f"share of {HEURISTIC_LABELS[BOUND]}: return {_pct(m.get('return_share_pct'))}, "
+            f"mean battery {_pct(m.get('mean_energy_uj_share_pct'))}"
+        )
     planned = (timing or {}).get("plan_s", {}).get(BOUND)
     if planned:
-        lines.append(f"{BOUND} planning: {planned['per_episode']:.2f} s per episode, "
-                     f"{planned['per_uav_episode']:.3f} s per UAV and episode")
+        lines.append(
+            f"{BOUND} planning: {planned['per_episode']:.2f} s per episode, "
+            f"{planned['per_uav_episode']:.3f} s per UAV and episode"
+        )
     return lines
 
 

@@ -41,13 +41,18 @@ from multiswipt.orchestration.run.state import read_trainer_state, write_trainer
 from multiswipt.orchestration.stop import STOP, StopFlag
 
 #: Per-episode figures written to curves.csv (return, every reward term, batteries, fairness).
-CURVE_FIGURES = ("return", *[f for f in FIGURES if f.startswith("reward_")], "mean_energy_uj",
-                 "final_energy_uj", "jain", "final_jain", "energy_total_j", "served_slots",
-                 "out_of_bound_slots", "tasks_dropped")
-
-
-
-
+CURVE_FIGURES = (
+    "return",
+    *[f for f in FIGURES if f.startswith("reward_")],
+    "mean_energy_uj",
+    "final_energy_uj",
+    "jain",
+    "final_jain",
+    "energy_total_j",
+    "served_slots",
+    "out_of_bound_slots",
+    "tasks_dropped",
+)
 
 
 def _seed_globals(seed: int) -> None:
@@ -61,8 +66,11 @@ def _seed_globals(seed: int) -> None:
 def _global_rng_state() -> dict[str, Any]:
     import torch
 
-    return {"python": random.getstate(), "numpy": np.random.get_state(),
-            "torch": torch.get_rng_state()}
+    return {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+    }
 
 
 def _set_global_rng_state(state: dict[str, Any]) -> None:
@@ -90,10 +98,16 @@ def finite(losses: dict[str, float]) -> tuple[bool, str]:
 class Trainer:
     """Runs one job to the end (or to a stop), checkpointing at episode boundaries."""
 
-    def __init__(self, scenario: Scenario, network: Network, job: Job,
-                 progress: Callable[[str, int, int, float], None] | None = None,
-                 stop: StopFlag | None = None, tb_dir: str | None = None,
-                 on_rows: RowsCallback | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        network: Network,
+        job: Job,
+        progress: Callable[[str, int, int, float], None] | None = None,
+        stop: StopFlag | None = None,
+        tb_dir: str | None = None,
+        on_rows: RowsCallback | None = None,
+    ) -> None:
         from multiswipt.envs.fleet_v0 import FleetEnv
         from multiswipt.orchestration.run.policies import make_policy_map, use_torch_threads
 
@@ -108,8 +122,13 @@ class Trainer:
         clusters = None if job.clusters is None else np.asarray(job.clusters, dtype=np.int64)
         self.env = FleetEnv(scenario, network=network, clusters=clusters)
         self.agents = list(self.env.possible_agents)
-        self.pm = make_policy_map(scenario, self.agents, self.env.observation_space(self.agents[0]),
-                                  self.env.action_space(self.agents[0]), seed=job.seed)
+        self.pm = make_policy_map(
+            scenario,
+            self.agents,
+            self.env.observation_space(self.agents[0]),
+            self.env.action_space(self.agents[0]),
+            seed=job.seed,
+        )
         self.horizon = scenario.physics.horizon_slots
         self.n_episodes = episodes_for(scenario.train.steps, self.horizon)
         self.ckpt_every = interval_episodes(scenario.train.checkpoint_interval, self.horizon)
@@ -135,12 +154,26 @@ class Trainer:
             tmp.mkdir(parents=True)
             self.pm.save(tmp, include_buffer=True)
             r = self.result
-            state = {"episodes": r.episodes, "steps": r.steps, "wall_s": r.wall_s, "curves": r.curves,
-                     "losses": r.losses, "evals": r.evals, "rng": _global_rng_state()}
+            state = {
+                "episodes": r.episodes,
+                "steps": r.steps,
+                "wall_s": r.wall_s,
+                "curves": r.curves,
+                "losses": r.losses,
+                "evals": r.evals,
+                "rng": _global_rng_state(),
+            }
             write_trainer_state(tmp, state)
-            write_json(tmp / "trainer.json", {"job": self.job.name, "clusters": self.job.clusters,
-                                              "episodes": r.episodes, "steps": r.steps,
-                                              "of_episodes": self.n_episodes})
+            write_json(
+                tmp / "trainer.json",
+                {
+                    "job": self.job.name,
+                    "clusters": self.job.clusters,
+                    "episodes": r.episodes,
+                    "steps": r.steps,
+                    "of_episodes": self.n_episodes,
+                },
+            )
             replace_dir(tmp, final)
         except (OSError, UserError) as err:
             import shutil
@@ -161,8 +194,10 @@ class Trainer:
         lost = missing_buffers(self.pm, where)
         restore_policy_map(self.pm, where, need_buffers=not self.job.without_buffer)
         if lost:
-            self.result.message = (f"{self.job.name}: resumed without its replay buffer, so the result "
-                                   "is no longer the one an uninterrupted run gives")
+            self.result.message = (
+                f"{self.job.name}: resumed without its replay buffer, so the result "
+                "is no longer the one an uninterrupted run gives"
+            )
         try:
             _set_global_rng_state(state["rng"])
         except (TypeError, ValueError, RuntimeError) as err:
@@ -192,8 +227,10 @@ class Trainer:
     def fail(self, why: str) -> None:
         r = self.result
         r.status = "failed"
-        r.message = (f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
-                     f"stopped, {self._kept()}")
+        r.message = (
+            f"{self.job.name}: non-finite loss ({why}) in episode {r.episodes + 1}; "
+            f"stopped, {self._kept()}"
+        )
 
     def finish(self) -> JobResult:
         self.result.status = "done"
@@ -205,8 +242,11 @@ class Trainer:
         """Whether ending episode ``episodes`` (counted from 1) brings an evaluation, and a
         checkpoint."""
         evaluate = bool(self.eval_every and episodes % self.eval_every == 0)
-        checkpoint = bool(episodes >= self.n_episodes or self.stop
-                          or (self.ckpt_every and episodes % self.ckpt_every == 0))
+        checkpoint = bool(
+            episodes >= self.n_episodes
+            or self.stop
+            or (self.ckpt_every and episodes % self.ckpt_every == 0)
+        )
         return evaluate, checkpoint
 
     def policy_due(self) -> bool:
@@ -224,10 +264,11 @@ class Trainer:
         if evaluate:
             self._evaluate()
         if self.on_rows is not None:
-            self.on_rows(self.job.name, r.curves[n_rows[0]:], r.losses[n_rows[1]:])
+            self.on_rows(self.job.name, r.curves[n_rows[0] :], r.losses[n_rows[1] :])
         if self.progress is not None:
-            self.progress(self.job.name, r.steps, self.n_episodes * self.horizon,
-                          r.curves[-1]["return"])
+            self.progress(
+                self.job.name, r.steps, self.n_episodes * self.horizon, r.curves[-1]["return"]
+            )
         if checkpoint:
             self.save_checkpoint()
         if self.stop and r.episodes < self.n_episodes:
@@ -239,7 +280,11 @@ class Trainer:
     def reset_episode(self) -> dict:
         """Reset the env for the next training episode (the paper's fixed seed, or a fresh one)."""
         tr = self.scenario.train
-        seed = tr.reset_seed if tr.reset_seed is not None else episode_seed(tr.seed, self.result.episodes)
+        seed = (
+            tr.reset_seed
+            if tr.reset_seed is not None
+            else episode_seed(tr.seed, self.result.episodes)
+        )
         return self.env.reset(seed=seed)[0]
 
     def _kept(self) -> str:
@@ -302,13 +347,25 @@ class Trainer:
 
         sc = self.scenario
         seeds = [sc.eval.seed_list[0] + k for k in range(sc.train.eval_episodes)]
-        res = evaluate_controller(sc, self.network, lambda core: PolicyController(self.pm, self.agents),
-                                  seeds, clusters=self.job.clusters)
+        res = evaluate_controller(
+            sc,
+            self.network,
+            lambda core: PolicyController(self.pm, self.agents),
+            seeds,
+            clusters=self.job.clusters,
+        )
         step = self.result.steps
         for c in res["clusters"]:
-            self.result.evals.append({"episode": self.result.episodes, "step": step,
-                                      "cluster": c["cluster"], "return": c["return"],
-                                      "mean_energy_uj": c["mean_energy_uj"], "jain": c["jain"]})
+            self.result.evals.append(
+                {
+                    "episode": self.result.episodes,
+                    "step": step,
+                    "cluster": c["cluster"],
+                    "return": c["return"],
+                    "mean_energy_uj": c["mean_energy_uj"],
+                    "jain": c["jain"],
+                }
+            )
         if self.tb is not None:
             self.tb.add_scalar("eval/episodic_return", res["fleet"]["return"], step)
 
@@ -317,18 +374,28 @@ def _tensorboard(tb_dir: str, name: str):
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:
-        raise UserError("train.tensorboard: TensorBoard is not installed "
-                        "(pip install 'multiswipt[tensorboard]')") from None
+        raise UserError(
+            "train.tensorboard: TensorBoard is not installed "
+            "(pip install 'multiswipt[tensorboard]')"
+        ) from None
     return SummaryWriter(str(Path(tb_dir) / name))
 
 
-def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False,
-            progress: Callable[[str, int, int, float], None] | None = None,
-            stop: StopFlag | None = None, tb_dir: str | None = None,
-            carry_checkpoint: bool = False, on_rows: RowsCallback | None = None) -> JobResult:
+def run_job(
+    scenario: Scenario,
+    network: Network,
+    job: Job,
+    resume: bool = False,
+    progress: Callable[[str, int, int, float], None] | None = None,
+    stop: StopFlag | None = None,
+    tb_dir: str | None = None,
+    carry_checkpoint: bool = False,
+    on_rows: RowsCallback | None = None,
+) -> JobResult:
     """Build the trainer of ``job``, resume it when asked and a checkpoint exists, run it."""
-    trainer = Trainer(scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir,
-                      on_rows=on_rows)
+    trainer = Trainer(
+        scenario, network, job, progress=progress, stop=stop, tb_dir=tb_dir, on_rows=on_rows
+    )
     if resume:
         trainer.try_resume()
     STOP.deferring = True
@@ -339,8 +406,11 @@ def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False
     if carry_checkpoint and result.status == "done" and trainer.ckpt_path is not None:
         where = latest_dir(trainer.ckpt_path)
         if where is not None:
-            result.checkpoint = {p.name: p.read_bytes() for p in where.iterdir()
-                                 if p.is_file() and not p.name.endswith(".buffer.npz")}
+            result.checkpoint = {
+                p.name: p.read_bytes()
+                for p in where.iterdir()
+                if p.is_file() and not p.name.endswith(".buffer.npz")
+            }
     return result
 
 
@@ -349,9 +419,16 @@ def run_job(scenario: Scenario, network: Network, job: Job, resume: bool = False
 FAIL_ENV = "MULTISWIPT_FAIL_JOBS"
 
 
-def train_jobs(where: Any, scenario: Scenario, network: Network, jobs: list[Job],
-               resume: bool = False, progress: Callable[[str, int, int, float], None] | None = None,
-               tb_dir: str | None = None, on_rows: RowsCallback | None = None) -> list[JobResult]:
+def train_jobs(
+    where: Any,
+    scenario: Scenario,
+    network: Network,
+    jobs: list[Job],
+    resume: bool = False,
+    progress: Callable[[str, int, int, float], None] | None = None,
+    tb_dir: str | None = None,
+    on_rows: RowsCallback | None = None,
+) -> list[JobResult]:
     """Every training job of a run through the backend ``where`` (``Backend.map``), one result
     each in the order of ``jobs``. In this process (or a single job) each episode's rows and
     progress reach the driver as the episode ends; on Ray, each job's as its task returns, with
@@ -360,8 +437,17 @@ def train_jobs(where: Any, scenario: Scenario, network: Network, jobs: list[Job]
 
     if where.in_process or len(jobs) <= 1:  # nothing to run side by side: no Ray start-up for it
         outcomes = backends.LocalBackend().map(
-            lambda job: run_job(scenario, network, job, resume=resume, progress=progress,
-                                tb_dir=tb_dir, on_rows=on_rows), jobs)
+            lambda job: run_job(
+                scenario,
+                network,
+                job,
+                resume=resume,
+                progress=progress,
+                tb_dir=tb_dir,
+                on_rows=on_rows,
+            ),
+            jobs,
+        )
         return [_job_result(job, o) for job, o in zip(jobs, outcomes)]
 
     def on_result(i: int, outcome: Any) -> None:
@@ -377,8 +463,9 @@ def train_jobs(where: Any, scenario: Scenario, network: Network, jobs: list[Job]
     failing = _failures()
     task = _RemoteJob(scenario, network, resume, failing)
     stop_dir = None if jobs[0].ckpt_dir is None else Path(jobs[0].ckpt_dir)
-    outcomes = where.map(task, jobs, on_result=on_result, stop_dir=stop_dir,
-                         labels=[j.name for j in jobs])
+    outcomes = where.map(
+        task, jobs, on_result=on_result, stop_dir=stop_dir, labels=[j.name for j in jobs]
+    )
     return [_job_result(job, o) for job, o in zip(jobs, outcomes)]
 
 
@@ -390,23 +477,35 @@ def _job_result(job: Job, outcome: Any) -> JobResult:
         outcome.value.attempts = outcome.attempts
         return outcome.value
     if outcome.status == "failed":
-        return JobResult(job.name, job.clusters, status="failed", attempts=outcome.attempts,
-                         message=f"{job.name}: Ray task failed "
-                                 f"{'twice' if RETRIES == 1 else f'{RETRIES + 1} times'} ({outcome.error})",
-                         traceback=outcome.report)
+        return JobResult(
+            job.name,
+            job.clusters,
+            status="failed",
+            attempts=outcome.attempts,
+            message=f"{job.name}: Ray task failed "
+            f"{'twice' if RETRIES == 1 else f'{RETRIES + 1} times'} ({outcome.error})",
+            traceback=outcome.report,
+        )
     if outcome.status == "cancelled":
-        return JobResult(job.name, job.clusters, status="interrupted",
-                         message=f"{job.name}: cancelled after {STOP_GRACE_S:.0f} s without "
-                                 "answering the stop (its last checkpoint is kept)")
-    return JobResult(job.name, job.clusters, status="interrupted", message=f"{job.name}: not started")
+        return JobResult(
+            job.name,
+            job.clusters,
+            status="interrupted",
+            message=f"{job.name}: cancelled after {STOP_GRACE_S:.0f} s without "
+            "answering the stop (its last checkpoint is kept)",
+        )
+    return JobResult(
+        job.name, job.clusters, status="interrupted", message=f"{job.name}: not started"
+    )
 
 
 class _RemoteJob:
     """A run's job as a Ray task: ``run_job`` with its final checkpoint carried back, and the
     failures ``FAIL_ENV`` injects for the tests."""
 
-    def __init__(self, scenario: Scenario, network: Network, resume: bool,
-                 failing: dict[str, str]) -> None:
+    def __init__(
+        self, scenario: Scenario, network: Network, resume: bool, failing: dict[str, str]
+    ) -> None:
         self.scenario, self.network, self.resume, self.failing = scenario, network, resume, failing
 
     def __call__(self, job: Job) -> JobResult:

@@ -34,8 +34,11 @@ def write_report(study, out: Path, emit=None) -> Path:
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
     rows = cell_rows(study, out, info.get("commands"))
     write_csv(out / "cells.csv", rows, cell_columns(rows))
-    baselines = {name: read_json(out / "baselines" / f"{name}.json") for name in study.scenarios
-                 if (out / "baselines" / f"{name}.json").exists()}
+    baselines = {
+        name: read_json(out / "baselines" / f"{name}.json")
+        for name in study.scenarios
+        if (out / "baselines" / f"{name}.json").exists()
+    }
     summary = summary_rows(study, rows, baselines)
     write_csv(out / "summary.csv", summary)
     claims = paper_claims(study, rows)
@@ -44,13 +47,15 @@ def write_report(study, out: Path, emit=None) -> Path:
     plots = []
     for name in study.scenarios:
         n_uavs = next(c.spec.fleet.n_uavs for c in study.cells if c.scenario == name)
-        if learning_plot(out, rows, study, name, baselines.get(name, {}),
-                         out / "plots" / f"learning_{name}.png"):
+        if learning_plot(
+            out, rows, study, name, baselines.get(name, {}), out / "plots" / f"learning_{name}.png"
+        ):
             plots.append(f"learning_{name}.png")
         if fig8_plot(study, summary, name, n_uavs, out / "plots" / f"fig8_{name}.png"):
             plots.append(f"fig8_{name}.png")
-    atomic_write_text(out / "report.md", render_report(study, rows, summary, claims, extras,
-                                                       plots, info))
+    atomic_write_text(
+        out / "report.md", render_report(study, rows, summary, claims, extras, plots, info)
+    )
     if emit is not None:
         done = sum(r["status"] == "done" for r in rows)
         emit(f"report: {out / 'report.md'} ({done}/{len(rows)} cells done)")

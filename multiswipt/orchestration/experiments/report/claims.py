@@ -18,11 +18,17 @@ SUPPORTED, CONTRADICTED, OPEN = "supported", "contradicted", "not resolved at th
 
 # -- claims -------------------------------------------------------------------------------------
 
-def paired_bootstrap(a: np.ndarray, b: np.ndarray, relative: bool,
-                     resamples: int = BOOTSTRAP_RESAMPLES, seed: int = BOOTSTRAP_SEED
-                     ) -> tuple[float, float, float]:
+
+def paired_bootstrap(
+    a: np.ndarray,
+    b: np.ndarray,
+    relative: bool,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[float, float, float]:
     """Point estimate and 95 % percentile interval of ``mean(a) - mean(b)`` (in percent of
     ``|mean(b)|`` when ``relative``), resampling the paired seeds together."""
+
     def stat(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         d = x - y
         return 100.0 * d / np.abs(y) if relative else d
@@ -64,8 +70,11 @@ class Comparison:
         self.n = len(seeds)
         if self.n < 2:
             missing = [x for x, v in ((self.a, va), (self.b, vb)) if len(v) < 2]
-            self.note = (f"fewer than 2 finished seeds of {', '.join(missing)}" if missing
-                         else "fewer than 2 paired seeds")
+            self.note = (
+                f"fewer than 2 finished seeds of {', '.join(missing)}"
+                if missing
+                else "fewer than 2 paired seeds"
+            )
             return self
         scale = 1.0 / n_uavs if self.per_uav else 1.0
         a = np.array([va[s] for s in seeds]) * scale
@@ -134,43 +143,92 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
         return Claim(text, rule, [c.compute(rows, n_uavs[c.scenario]) for c in comps])
 
     claims = [
-        claim("SAC-SK retains +47.86 % more mean terminal energy than SAC (final mean battery)",
-              "relative difference sac_sk vs sac > 0 on every layout", ["sac_sk", "sac"],
-              [Comparison(s, "sac_sk", "sac", "final_energy_uj", True, 0.0, 47.86) for s in names]),
-        claim("SAC-SK's Jain fairness is +65.15 % above SAC's (final Jain index)",
-              "relative difference sac_sk vs sac > 0 on every layout", ["sac_sk", "sac"],
-              [Comparison(s, "sac_sk", "sac", "final_jain", True, 0.0, 65.15) for s in names]),
-        claim("SAC-SK uses 109.252 J less energy than SAC (E_total per UAV)",
-              "difference sac - sac_sk in J > 0 on every layout", ["sac_sk", "sac"],
-              [Comparison(s, "sac", "sac_sk", "energy_total_j", False, 0.0, 109.252, per_uav=True)
-               for s in names]),
+        claim(
+            "SAC-SK retains +47.86 % more mean terminal energy than SAC (final mean battery)",
+            "relative difference sac_sk vs sac > 0 on every layout",
+            ["sac_sk", "sac"],
+            [Comparison(s, "sac_sk", "sac", "final_energy_uj", True, 0.0, 47.86) for s in names],
+        ),
+        claim(
+            "SAC-SK's Jain fairness is +65.15 % above SAC's (final Jain index)",
+            "relative difference sac_sk vs sac > 0 on every layout",
+            ["sac_sk", "sac"],
+            [Comparison(s, "sac_sk", "sac", "final_jain", True, 0.0, 65.15) for s in names],
+        ),
+        claim(
+            "SAC-SK uses 109.252 J less energy than SAC (E_total per UAV)",
+            "difference sac - sac_sk in J > 0 on every layout",
+            ["sac_sk", "sac"],
+            [
+                Comparison(s, "sac", "sac_sk", "energy_total_j", False, 0.0, 109.252, per_uav=True)
+                for s in names
+            ],
+        ),
     ]
-    behind = [Comparison(s, "sac_sk", b, k, True, 0.0, _paper_rel("sac_sk", b, pk))
-              for s in names for b in ("td3", "ddpg", "ppo") if b in labels
-              for k, pk in (("final_energy_uj", "energy_uj"), ("final_jain", "jain"))]
-    claims.append(claim("TD3, DDPG and PPO are behind SAC-SK (final mean energy and Jain)",
-                        "relative difference sac_sk vs each > 0, both figures, every layout",
-                        ["sac_sk", "td3", "ddpg", "ppo"], behind))
-    worst = [Comparison(s, a, "ppo", "final_energy_uj", True, 0.0, _paper_rel(a, "ppo", "energy_uj"))
-             for s in names for a in ("sac_sk", "sac", "td3", "ddpg") if a in labels]
-    claims.append(claim("PPO is the worst (final mean energy below every other learner's)",
-                        "relative difference of each learner vs ppo > 0, every layout",
-                        ["ppo", "sac_sk"], worst))
+    behind = [
+        Comparison(s, "sac_sk", b, k, True, 0.0, _paper_rel("sac_sk", b, pk))
+        for s in names
+        for b in ("td3", "ddpg", "ppo")
+        if b in labels
+        for k, pk in (("final_energy_uj", "energy_uj"), ("final_jain", "jain"))
+    ]
+    claims.append(
+        claim(
+            "TD3, DDPG and PPO are behind SAC-SK (final mean energy and Jain)",
+            "relative difference sac_sk vs each > 0, both figures, every layout",
+            ["sac_sk", "td3", "ddpg", "ppo"],
+            behind,
+        )
+    )
+    worst = [
+        Comparison(s, a, "ppo", "final_energy_uj", True, 0.0, _paper_rel(a, "ppo", "energy_uj"))
+        for s in names
+        for a in ("sac_sk", "sac", "td3", "ddpg")
+        if a in labels
+    ]
+    claims.append(
+        claim(
+            "PPO is the worst (final mean energy below every other learner's)",
+            "relative difference of each learner vs ppo > 0, every layout",
+            ["ppo", "sac_sk"],
+            worst,
+        )
+    )
     best = [Comparison(s, "sac_sk", b, "return", False, 0.0, None) for s in names for b in others]
-    claims.append(claim("SAC-SK is the best on all three layouts (average return)",
-                        "difference of returns sac_sk - each of sac, td3, ddpg, ppo > 0, every "
-                        "layout", ["sac_sk", "sac"], best))
-    gap = claim("SAC-SK's return is about 4000 above SAC's on the hardest layout and over 10000 "
-                "on the others", "difference of returns sac_sk - sac > 0 on the hardest layout "
-                "(the lowest SAC-SK mean return here), > 10000 on the others", ["sac_sk", "sac"], [])
+    claims.append(
+        claim(
+            "SAC-SK is the best on all three layouts (average return)",
+            "difference of returns sac_sk - each of sac, td3, ddpg, ppo > 0, every layout",
+            ["sac_sk", "sac"],
+            best,
+        )
+    )
+    gap = claim(
+        "SAC-SK's return is about 4000 above SAC's on the hardest layout and over 10000 "
+        "on the others",
+        "difference of returns sac_sk - sac > 0 on the hardest layout "
+        "(the lowest SAC-SK mean return here), > 10000 on the others",
+        ["sac_sk", "sac"],
+        [],
+    )
     if not gap.absent:
-        means = {s: np.mean(list(done_values(rows, s, "sac_sk", "return").values()) or [np.inf])
-                 for s in names}
+        means = {
+            s: np.mean(list(done_values(rows, s, "sac_sk", "return").values()) or [np.inf])
+            for s in names
+        }
         hardest = min(means, key=means.get)
-        gap.comparisons = [Comparison(s, "sac_sk", "sac", "return", False,
-                                      0.0 if s == hardest else 10_000.0,
-                                      4000.0 if s == hardest else 10_000.0).compute(rows, n_uavs[s])
-                           for s in names]
+        gap.comparisons = [
+            Comparison(
+                s,
+                "sac_sk",
+                "sac",
+                "return",
+                False,
+                0.0 if s == hardest else 10_000.0,
+                4000.0 if s == hardest else 10_000.0,
+            ).compute(rows, n_uavs[s])
+            for s in names
+        ]
         for c in gap.comparisons:
             c.tag = "hardest layout" if c.scenario == hardest else ""
     claims.append(gap)
@@ -200,8 +258,9 @@ def extra_comparisons(study, rows: list[dict[str, Any]]) -> list[Comparison]:
     """The study's ``report.comparisons``, then the ablations' pairs."""
     pairs = list(study.spec.report.comparisons) + ablation_pairs(study)
     n_uavs = {c.scenario: c.spec.fleet.n_uavs for c in study.cells}
-    return [Comparison(s, a, b, k, rel, 0.0, None).compute(rows, n_uavs[s])
-            for a, b in pairs for s in study.scenarios
-            for k, rel in (("return", False), ("final_energy_uj", True), ("final_jain", True))]
-
-
+    return [
+        Comparison(s, a, b, k, rel, 0.0, None).compute(rows, n_uavs[s])
+        for a, b in pairs
+        for s in study.scenarios
+        for k, rel in (("return", False), ("final_energy_uj", True), ("final_jain", True))
+    ]

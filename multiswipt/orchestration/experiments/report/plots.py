@@ -12,14 +12,18 @@ from multiswipt.orchestration.run.folder import read_csv
 from multiswipt.orchestration.run.paper_table import PAPER_FIG8
 
 #: The Fig. 8 panels: (our figure, the paper's key, axis label, per UAV).
-FIG8 = (("final_energy_uj", "energy_uj", "final mean terminal energy (uJ)", False),
-        ("final_jain", "jain", "final Jain fairness index", False),
-        ("energy_total_j", "energy_total_j", "E_total over the episode, per UAV (J)", True))
+FIG8 = (
+    ("final_energy_uj", "energy_uj", "final mean terminal energy (uJ)", False),
+    ("final_jain", "jain", "final Jain fairness index", False),
+    ("energy_total_j", "energy_total_j", "E_total over the episode, per UAV (J)", True),
+)
 
 # -- plots --------------------------------------------------------------------------------------
 
-def _curves(out: Path, rows: list[dict[str, Any]], scenario: str, label: str
-            ) -> list[tuple[np.ndarray, np.ndarray]]:
+
+def _curves(
+    out: Path, rows: list[dict[str, Any]], scenario: str, label: str
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """(episodes, fleet returns) of each done cell of one configuration."""
     got = []
     for r in rows:
@@ -30,8 +34,12 @@ def _curves(out: Path, rows: list[dict[str, Any]], scenario: str, label: str
             continue
         fleet = [x for x in read_csv(path) if x["cluster"] == "fleet"]
         if fleet:
-            got.append((np.array([int(x["episode"]) for x in fleet]),
-                        np.array([float(x["return"]) for x in fleet])))
+            got.append(
+                (
+                    np.array([int(x["episode"]) for x in fleet]),
+                    np.array([float(x["return"]) for x in fleet]),
+                )
+            )
     return got
 
 
@@ -40,11 +48,22 @@ _HEURISTIC_LINES = (":", "--", "-.", (0, (6, 2, 1, 2, 1, 2)), (0, (1, 4)), (0, (
 
 def _heuristic_style(j: int) -> dict[str, Any]:
     """The j-th heuristic's reference line: black, one dash pattern each."""
-    return {"color": "k", "lw": 1.0, "alpha": 0.8, "ls": _HEURISTIC_LINES[j % len(_HEURISTIC_LINES)]}
+    return {
+        "color": "k",
+        "lw": 1.0,
+        "alpha": 0.8,
+        "ls": _HEURISTIC_LINES[j % len(_HEURISTIC_LINES)],
+    }
 
 
-def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
-                  baselines: dict[str, Any], path: Path) -> bool:
+def learning_plot(
+    out: Path,
+    rows: list[dict[str, Any]],
+    study,
+    scenario: str,
+    baselines: dict[str, Any],
+    path: Path,
+) -> bool:
     """Mean training return per episode over seeds with a 95 % t-band, per algorithm, and the
     heuristics on the training episode (or the evaluation seeds) as dashed lines."""
     from multiswipt.orchestration.run.report import _colour, _figure, _save, _smooth, t_half_width
@@ -71,8 +90,11 @@ def learning_plot(out: Path, rows: list[dict[str, Any]], study, scenario: str,
     ref = baselines.get("training_episode") or baselines
     where = "training episode" if baselines.get("training_episode") else "evaluation seeds"
     for j, (h, res) in enumerate(ref.get("baselines", {}).items()):
-        ax.axhline(res["fleet"]["return"], label=f"{HEURISTIC_LABELS.get(h, h)} ({where})",
-                   **_heuristic_style(j))
+        ax.axhline(
+            res["fleet"]["return"],
+            label=f"{HEURISTIC_LABELS.get(h, h)} ({where})",
+            **_heuristic_style(j),
+        )
     ax.set_xlabel("training episode")
     ax.set_ylabel("fleet return per episode (reward units)")
     ax.set_title(f"{scenario}: training return, mean over seeds with 95 % t-band")
@@ -95,8 +117,7 @@ def paper_row(study, scenario: str, label: str) -> dict[str, float] | None:
     return PAPER_FIG8.get(label)
 
 
-def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, path: Path
-              ) -> bool:
+def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, path: Path) -> bool:
     """The Fig. 8 figures per algorithm: our mean over seeds with its 95 % t-interval, the
     paper's value beside it (black cross), the heuristics as dashed lines."""
     from multiswipt.orchestration.run.report import _colour, _figure, _save
@@ -120,10 +141,23 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
             ax.errorbar(i, m, yerr=np.clip(err, 0, None), color="k", capsize=3, lw=1)
             paper = paper_row(study, scenario, a)
             if paper is not None:
-                ax.plot(i + 0.38, paper[theirs], marker="x", color="k", ms=7, mew=1.6,
-                        ls="none", label="paper, Fig. 8")
-        heur = sorted({r["algorithm"] for r in summary if r["scenario"] == scenario
-                       and r["kind"] == "heuristic" and r["figure"] == ours})
+                ax.plot(
+                    i + 0.38,
+                    paper[theirs],
+                    marker="x",
+                    color="k",
+                    ms=7,
+                    mew=1.6,
+                    ls="none",
+                    label="paper, Fig. 8",
+                )
+        heur = sorted(
+            {
+                r["algorithm"]
+                for r in summary
+                if r["scenario"] == scenario and r["kind"] == "heuristic" and r["figure"] == ours
+            }
+        )
         for j, h in enumerate(heur):
             v = look[(h, ours)]["mean"] * scale
             ax.axhline(v, label=HEURISTIC_LABELS.get(h, h), **_heuristic_style(j))
@@ -137,9 +171,9 @@ def fig8_plot(study, summary: list[dict[str, Any]], scenario: str, n_uavs: int, 
             ax.legend(uniq.values(), uniq.keys(), fontsize=7, loc="best")
     fig.subplots_adjust(wspace=0.38)
     marks = " (x: the paper's value)" if paper_layout(study, scenario) else ""
-    fig.suptitle(f"{scenario}: held-out evaluation, mean over training seeds with 95 % "
-                 f"t-interval{marks}", fontsize=10)
+    fig.suptitle(
+        f"{scenario}: held-out evaluation, mean over training seeds with 95 % t-interval{marks}",
+        fontsize=10,
+    )
     _save(fig, path)
     return True
-
-

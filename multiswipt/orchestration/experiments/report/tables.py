@@ -16,8 +16,17 @@ from multiswipt.orchestration.run.folder import read_json
 #: Training-episode figures carry this prefix in cells.csv (the paper's reset evaluates there).
 TRAIN_EP = "train_episode_"
 _UNIT_RANGE = {"jain", "final_jain", "jain_above_min", "final_jain_above_min", "alive_share"}
-_NON_NEGATIVE = {"mean_energy_uj", "final_energy_uj", "slots", "tasks_offloaded", "tasks_local",
-                 "tasks_dropped", "served_slots", "out_of_bound_slots", "timing_violations"}
+_NON_NEGATIVE = {
+    "mean_energy_uj",
+    "final_energy_uj",
+    "slots",
+    "tasks_offloaded",
+    "tasks_local",
+    "tasks_dropped",
+    "served_slots",
+    "out_of_bound_slots",
+    "timing_violations",
+}
 
 
 def _bounds(figure: str) -> tuple[float, float]:
@@ -31,8 +40,10 @@ def _bounds(figure: str) -> tuple[float, float]:
 
 # -- cells.csv and summary.csv ------------------------------------------------------------------
 
-def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
-              ) -> list[dict[str, Any]]:
+
+def cell_rows(
+    study, out: Path, commands: list[dict[str, Any]] | None = None
+) -> list[dict[str, Any]]:
     """One row per cell: its state and, when done, the code version that finished it (from
     ``commands``, study.json's) and every evaluation figure (held-out seeds, and the training
     episode under ``train.reset_seed`` with the ``train_episode_`` prefix)."""
@@ -41,10 +52,16 @@ def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
     rows = []
     for c in study.cells:
         status, run = cell_run(cell_root(out, c))
-        row: dict[str, Any] = {"scenario": c.scenario, "algorithm": c.algorithm,
-                               "learner": c.spec.agent.algorithm, "seed": c.seed, "status": status,
-                               "n_uavs": c.spec.fleet.n_uavs, "train_steps": c.spec.train.steps,
-                               "run": "" if run is None else str(run.relative_to(out))}
+        row: dict[str, Any] = {
+            "scenario": c.scenario,
+            "algorithm": c.algorithm,
+            "learner": c.spec.agent.algorithm,
+            "seed": c.seed,
+            "status": status,
+            "n_uavs": c.spec.fleet.n_uavs,
+            "train_steps": c.spec.train.steps,
+            "run": "" if run is None else str(run.relative_to(out)),
+        }
         if run is not None and status == "done":
             m = read_json(run / "metrics.json")
             timing = read_json(run / "timing.json") if (run / "timing.json").exists() else {}
@@ -59,23 +76,40 @@ def cell_rows(study, out: Path, commands: list[dict[str, Any]] | None = None
 
 
 def cell_columns(rows: list[dict[str, Any]]) -> list[str]:
-    head = ["scenario", "algorithm", "learner", "seed", "status", "n_uavs", "train_steps",
-            "train_wall_s", "version", "run"]
+    head = [
+        "scenario",
+        "algorithm",
+        "learner",
+        "seed",
+        "status",
+        "n_uavs",
+        "train_steps",
+        "train_wall_s",
+        "version",
+        "run",
+    ]
     tail = [*FIGURES, *(TRAIN_EP + k for k in FIGURES)]
     have = {k for r in rows for k in r}
     return head + [k for k in tail if k in have]
 
 
-def done_values(rows: list[dict[str, Any]], scenario: str, algorithm: str, figure: str
-                ) -> dict[int, float]:
+def done_values(
+    rows: list[dict[str, Any]], scenario: str, algorithm: str, figure: str
+) -> dict[int, float]:
     """``{seed: value}`` of a figure over the done cells of one configuration."""
-    return {int(r["seed"]): float(r[figure]) for r in rows
-            if r["scenario"] == scenario and r["algorithm"] == algorithm and r["status"] == "done"
-            and r.get(figure) is not None}
+    return {
+        int(r["seed"]): float(r[figure])
+        for r in rows
+        if r["scenario"] == scenario
+        and r["algorithm"] == algorithm
+        and r["status"] == "done"
+        and r.get(figure) is not None
+    }
 
 
-def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]]
-                 ) -> list[dict[str, Any]]:
+def summary_rows(
+    study, rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]]
+) -> list[dict[str, Any]]:
     """Long format: per scenario, algorithm and figure the mean over seeds, its 95 % t-interval
     and n; the heuristics as references (their mean over the evaluation episodes, n blank)."""
     from multiswipt.orchestration.run.report import mean_interval
@@ -87,9 +121,19 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
             for k in figures:
                 v = np.array(list(done_values(rows, name, label, k).values()), float)
                 m, lo, hi = mean_interval(v, _bounds(k))
-                out.append({"scenario": name, "algorithm": label, "kind": "learner", "figure": k,
-                            "n": int(v.size), "mean": m, "ci95_low": lo, "ci95_high": hi,
-                            "std": float(v.std(ddof=1)) if v.size > 1 else None})
+                out.append(
+                    {
+                        "scenario": name,
+                        "algorithm": label,
+                        "kind": "learner",
+                        "figure": k,
+                        "n": int(v.size),
+                        "mean": m,
+                        "ci95_low": lo,
+                        "ci95_high": hi,
+                        "std": float(v.std(ddof=1)) if v.size > 1 else None,
+                    }
+                )
         b = baselines.get(name, {})
         held_out = b.get("baselines", {})
         on_training = (b.get("training_episode") or {}).get("baselines", {})
@@ -97,9 +141,19 @@ def summary_rows(study, rows: list[dict[str, Any]], baselines: dict[str, dict[st
             for h, res in found.items():
                 for k in FIGURES:
                     if k in res["fleet"]:
-                        out.append({"scenario": name, "algorithm": h, "kind": "heuristic",
-                                    "figure": prefix + k, "n": "", "mean": res["fleet"][k],
-                                    "ci95_low": "", "ci95_high": "", "std": ""})
+                        out.append(
+                            {
+                                "scenario": name,
+                                "algorithm": h,
+                                "kind": "heuristic",
+                                "figure": prefix + k,
+                                "n": "",
+                                "mean": res["fleet"][k],
+                                "ci95_low": "",
+                                "ci95_high": "",
+                                "std": "",
+                            }
+                        )
     return out
 
 
@@ -144,5 +198,3 @@ def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
     timed = [c for c in commands if c.get("ended")]
     wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in timed)
     return wall, len(timed), len(commands) - len(timed)
-
-
