@@ -21,9 +21,10 @@ run: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest tests
 
-# The developer loop: the lint, then the tests not marked slow (the end-to-end ones are).
+# The developer loop: the lint, then the tests not marked slow (the end-to-end ones are), on
+# every core (pytest-xdist).
 test-fast: lint
-	$(BIN)/python -m pytest tests -m "not slow"
+	$(BIN)/python -m pytest tests -m "not slow" -n auto
 
 lint: $(STAMP)
 	$(BIN)/ruff check multiswipt agents tests benchmarks

@@ -26,9 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from multiswipt.config import (
-    Scenario,
-)
+from multiswipt.config import Scenario
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.experiments.cells import (
