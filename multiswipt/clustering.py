@@ -200,6 +200,131 @@ def cluster_graph(centres_m: np.ndarray, regions_m: np.ndarray, sizes: np.ndarra
     return g
 
 
+# --------------------------------------------------------------------------- arguments
+
+
+def _check_terminals(
+    positions_m: np.ndarray, n_clusters: int, area_m: Area
+) -> tuple[Area, np.ndarray, int]:
+    """The area, the ``(I, 2)`` positions inside it and N as an int, or a ``ValueError``.
+
+    A scenario's config already bounds N by the terminal count, but direct callers pass
+    raw arguments, and duplicate positions (which cap N) are only seen here.
+    """
+    area = _check_area(area_m)
+    pos = _check_positions(positions_m, "positions_m")
+    n_terms = pos.shape[0]
+    if n_terms < 1:
+        raise ValueError("positions_m: no terminals")
+    _check_inside(pos, area, "positions_m")
+    if isinstance(n_clusters, bool) or int(n_clusters) != n_clusters:
+        raise ValueError(f"n_clusters: must be an integer, got {n_clusters!r}")
+    n_clusters = int(n_clusters)
+    if n_clusters < 1:
+        raise ValueError(f"n_clusters: must be >= 1, got {n_clusters}")
+    if n_clusters > n_terms:
+        raise ValueError(f"n_clusters: {n_clusters} clusters for {n_terms} terminals")
+    n_distinct = np.unique(pos, axis=0).shape[0]
+    if n_clusters > n_distinct:
+        raise ValueError(
+            f"n_clusters: {n_clusters} clusters for {n_distinct} distinct terminal positions"
+        )
+    return area, pos, n_clusters
+
+
+def _check_options(
+    method: str,
+    start: str,
+    margin_m: float,
+    min_half_width_m: float,
+    n_init: int,
+    max_balance_iter: int,
+    depot_m: Sequence[float],
+    uses_depot: bool,
+    area: Area,
+) -> np.ndarray:
+    """The depot as a ``(2,)`` array once every option is valid, or a ``ValueError`` naming it
+    (the checks of ``FleetConfig``, for callers that pass raw arguments)."""
+    if method not in METHODS:
+        raise ValueError(f"method: unknown method {method!r}, valid are {list(METHODS)}")
+    if start not in STARTS:
+        raise ValueError(f"start: unknown start {start!r}, valid are {list(STARTS)}")
+    for name, val in (("margin_m", margin_m), ("min_half_width_m", min_half_width_m)):
+        if not (math.isfinite(val) and val >= 0):
+            raise ValueError(f"{name}: must be finite and >= 0, got {val!r}")
+    if int(n_init) != n_init or n_init < 1:
+        raise ValueError(f"n_init: must be an integer >= 1, got {n_init!r}")
+    if int(max_balance_iter) != max_balance_iter or max_balance_iter < 0:
+        raise ValueError(f"max_balance_iter: must be an integer >= 0, got {max_balance_iter!r}")
+    depot = np.asarray(depot_m, dtype=np.float64)
+    if uses_depot:
+        if depot.shape != (2,) or not np.all(np.isfinite(depot)):
+            raise ValueError(f"depot_m: expected 2 finite numbers, got {depot_m!r}")
+        _check_inside(depot[None, :], area, "depot_m")
+    return depot
+
+
+# --------------------------------------------------------------------------- steps
+
+
+def _assign(
+    pos: np.ndarray,
+    n_clusters: int,
+    method: str,
+    seed: int,
+    n_init: int,
+    max_balance_iter: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Labels and centres of the clusters by ``method``, renumbered by centre x, then y."""
+    if n_clusters == 1:
+        # One cluster holds every terminal whatever the method: no k-means, no scikit-learn import.
+        labels = np.zeros(pos.shape[0], dtype=np.int64)
+        centres = _member_means(pos, labels, n_clusters)
+    elif method == "kmeans":
+        labels, _ = _kmeans(pos, n_clusters, int(seed), int(n_init))
+        # The members' means: k-means' own centres up to rounding, but exact (a one-terminal
+        # cluster's centre is that terminal), so a centre start gives that terminal w = 0.
+        centres = _member_means(pos, labels, n_clusters)
+    else:
+        labels, centres = _balanced(pos, n_clusters, int(seed), int(n_init), int(max_balance_iter))
+    return _renumber(labels, centres)
+
+
+def _regions_and_starts(
+    pos: np.ndarray,
+    labels: np.ndarray,
+    centres: np.ndarray,
+    area: Area,
+    margin_m: float,
+    min_half_width_m: float,
+    start: str,
+    depot: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each UAV's flight region ``(N, 4)`` and start ``(N, 2)``, the start inside its region."""
+    if centres.shape[0] == 1:
+        return np.array([area], dtype=np.float64), depot[None, :].copy()
+    regions = _regions(pos, labels, centres, area, float(margin_m), float(min_half_width_m))
+    starts = np.tile(depot, (centres.shape[0], 1)) if start == "depot" else centres.copy()
+    # A start must lie in its region: grow the region to include it (always the case for a
+    # centre start; a depot may need it).
+    regions[:, :2] = np.minimum(regions[:, :2], starts)
+    regions[:, 2:] = np.maximum(regions[:, 2:], starts)
+    return regions, starts
+
+
+def _start_weights(
+    pos: np.ndarray, labels: np.ndarray, starts: np.ndarray, n_clusters: int
+) -> np.ndarray:
+    """The reward weights ``w_i`` of ``R_w``: each terminal's distance from its UAV's start over
+    the largest in its cluster, in [0, 1] (0 across a cluster whose farthest is within 1e-9 m)."""
+    dist = np.linalg.norm(pos - starts[labels], axis=1)
+    far = np.zeros(n_clusters)
+    np.maximum.at(far, labels, dist)
+    far_i = far[labels]
+    weights = np.divide(dist, far_i, out=np.zeros(pos.shape[0]), where=far_i > _ZERO_DISTANCE_M)
+    return np.clip(weights, 0.0, 1.0)
+
+
 # --------------------------------------------------------------------------- entry point
 
 
@@ -243,79 +368,28 @@ def partition_terminals(
     Raises:
         ValueError: one line naming the bad argument.
     """
-    area = _check_area(area_m)
-    pos = _check_positions(positions_m, "positions_m")
-    n_terms = pos.shape[0]
-    if n_terms < 1:
-        raise ValueError("positions_m: no terminals")
-    _check_inside(pos, area, "positions_m")
-    if isinstance(n_clusters, bool) or int(n_clusters) != n_clusters:
-        raise ValueError(f"n_clusters: must be an integer, got {n_clusters!r}")
-    n_clusters = int(n_clusters)
-    if n_clusters < 1:
-        raise ValueError(f"n_clusters: must be >= 1, got {n_clusters}")
-    if n_clusters > n_terms:
-        raise ValueError(f"n_clusters: {n_clusters} clusters for {n_terms} terminals")
-    n_distinct = np.unique(pos, axis=0).shape[0]
-    if n_clusters > n_distinct:
-        raise ValueError(
-            f"n_clusters: {n_clusters} clusters for {n_distinct} distinct terminal positions"
-        )
-    if method not in METHODS:
-        raise ValueError(f"method: unknown method {method!r}, valid are {list(METHODS)}")
-    if start not in STARTS:
-        raise ValueError(f"start: unknown start {start!r}, valid are {list(STARTS)}")
-    for name, val in (("margin_m", margin_m), ("min_half_width_m", min_half_width_m)):
-        if not (math.isfinite(val) and val >= 0):
-            raise ValueError(f"{name}: must be finite and >= 0, got {val!r}")
-    if int(n_init) != n_init or n_init < 1:
-        raise ValueError(f"n_init: must be an integer >= 1, got {n_init!r}")
-    if int(max_balance_iter) != max_balance_iter or max_balance_iter < 0:
-        raise ValueError(f"max_balance_iter: must be an integer >= 0, got {max_balance_iter!r}")
-    depot = np.asarray(depot_m, dtype=np.float64)
-    uses_depot = start == "depot" or n_clusters == 1
-    if uses_depot:
-        if depot.shape != (2,) or not np.all(np.isfinite(depot)):
-            raise ValueError(f"depot_m: expected 2 finite numbers, got {depot_m!r}")
-        _check_inside(depot[None, :], area, "depot_m")
-
-    if n_clusters == 1:
-        # One cluster holds every terminal whatever the method: no k-means, no scikit-learn import.
-        labels = np.zeros(n_terms, dtype=np.int64)
-        centres = _member_means(pos, labels, n_clusters)
-    elif method == "kmeans":
-        labels, _ = _kmeans(pos, n_clusters, int(seed), int(n_init))
-        # The members' means: k-means' own centres up to rounding, but exact (a one-terminal
-        # cluster's centre is that terminal), so a centre start gives that terminal w = 0.
-        centres = _member_means(pos, labels, n_clusters)
-    else:
-        labels, centres = _balanced(pos, n_clusters, int(seed), int(n_init), int(max_balance_iter))
-    labels, centres = _renumber(labels, centres)
-
-    if n_clusters == 1:
-        regions = np.array([area], dtype=np.float64)
-        starts = depot[None, :].copy()
-    else:
-        regions = _regions(pos, labels, centres, area, float(margin_m), float(min_half_width_m))
-        starts = np.tile(depot, (n_clusters, 1)) if start == "depot" else centres.copy()
-        # A start must lie in its region: grow the region to include it (always the case for a
-        # centre start; a depot may need it).
-        regions[:, :2] = np.minimum(regions[:, :2], starts)
-        regions[:, 2:] = np.maximum(regions[:, 2:], starts)
-
-    dist = np.linalg.norm(pos - starts[labels], axis=1)
-    far = np.zeros(n_clusters)
-    np.maximum.at(far, labels, dist)
-    far_i = far[labels]
-    weights = np.divide(dist, far_i, out=np.zeros(n_terms), where=far_i > _ZERO_DISTANCE_M)
-    weights = np.clip(weights, 0.0, 1.0)
-
+    area, pos, n_clusters = _check_terminals(positions_m, n_clusters, area_m)
+    depot = _check_options(
+        method,
+        start,
+        margin_m,
+        min_half_width_m,
+        n_init,
+        max_balance_iter,
+        depot_m,
+        start == "depot" or n_clusters == 1,
+        area,
+    )
+    labels, centres = _assign(pos, n_clusters, method, seed, n_init, max_balance_iter)
+    regions, starts = _regions_and_starts(
+        pos, labels, centres, area, margin_m, min_half_width_m, start, depot
+    )
     sizes = np.bincount(labels, minlength=n_clusters)
     return Partition(
         labels=labels,
         centres_m=centres,
         regions_m=regions,
         starts_m=starts,
-        weights=weights,
+        weights=_start_weights(pos, labels, starts, n_clusters),
         graph=cluster_graph(centres, regions, sizes),
     )

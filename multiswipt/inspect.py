@@ -211,14 +211,17 @@ def _f(x: float | None, digits: int = 3) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
 
-def inspect_report(
-    scenario: Scenario, network: Network | None = None, figures: dict[str, Any] | None = None
-) -> list[Any]:
-    """The report as ``rich`` renderables (tables), in print order."""
-    fig = figures if figures is not None else inspect_figures(scenario, network)
-    phys, part = fig["physics"], fig["partition"]
-    p = scenario.physics
+def _figure_table(title: str) -> Table:
+    """A headerless two-column table of named figures."""
+    table = Table(title=title, show_header=False)
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    return table
 
+
+def _link_tables(phys: dict[str, Any], p: PhysicsConfig) -> list[Table]:
+    """The link budget over distance (path loss eq. (2), R_down eq. (5), R_up eq. (6), harvest
+    eqs. (7)-(8)) and the radio figures (beam radius, noise, gain eq. (3), service radius)."""
     link = Table(
         title=f"Link budget (H = {p.altitude_m:g} m, beta = {np.degrees(p.beamwidth_rad):.1f} deg)"
     )
@@ -233,9 +236,7 @@ def inspect_report(
             _f(row["uplink_bps"] / 1e6, 2),
             _f(row["harvest_w"] * 1e6, 2),
         )
-    radio = Table(title="Radio", show_header=False)
-    radio.add_column("figure")
-    radio.add_column("value", justify="right")
+    radio = _figure_table("Radio")
     reach = phys["max_service_distance_m"]
     radio.add_row("beam radius r = H tan(beta)", f"{phys['beam_radius_m']:.4f} m")
     radio.add_row("noise power sigma^2", f"{phys['noise_w']:.4g} W")
@@ -244,22 +245,25 @@ def inspect_report(
         f"largest distance meeting R_min = {p.min_rate_bps / 1e6:g} Mbit/s (both links)",
         "none" if reach is None else f"{reach:.4f} m",
     )
+    return [link, radio]
 
-    prop = phys["propulsion"]
-    motion = Table(title="Propulsion", show_header=False)
-    motion.add_column("figure")
-    motion.add_column("value", justify="right")
+
+def _propulsion_table(prop: dict[str, Any]) -> Table:
+    """Propulsion power P(v) (E_u-move of eq. (12)) at hover, its best speed and v_max."""
+    motion = _figure_table("Propulsion")
     motion.add_row("hover P(0)", f"{prop['hover_w']:.2f} W  ({prop['hover_slot_j']:.2f} J/slot)")
     motion.add_row(
         f"best speed {prop['best_speed_mps']:.2f} m/s",
         f"{prop['best_w']:.2f} W  ({prop['best_slot_j']:.2f} J/slot)",
     )
     motion.add_row(f"v_max {prop['max_speed_mps']:g} m/s", f"{prop['max_speed_w']:.2f} W")
+    return motion
 
-    per = phys["per_slot"]
-    energy = Table(title=f"Energy per slot (tau = {p.slot_s:g} s)", show_header=False)
-    energy.add_column("figure")
-    energy.add_column("value", justify="right")
+
+def _energy_table(per: dict[str, Any], slot_s: float) -> Table:
+    """Energies of one slot: computing (eqs. (9), (11)), offloading, UAV transmit (E_u_tran of
+    eq. (12)), drain and best harvest (eq. (15)), and how many terminals a parked UAV sustains."""
+    energy = _figure_table(f"Energy per slot (tau = {slot_s:g} s)")
     for label, key, scale, unit in (
         ("UAV compute, per task", "uav_compute_j", 1e6, "uJ"),
         ("local compute, per task", "local_compute_j", 1e6, "uJ"),
@@ -274,7 +278,11 @@ def inspect_report(
         energy.add_row(label, f"{per[key] * scale:.4g} {unit}")
     be = per["break_even_terminals"]
     energy.add_row("terminals a parked UAV can sustain", "-" if be is None else f"{be:.2f}")
+    return energy
 
+
+def _balance_table(rows: list[dict[str, Any]]) -> Table:
+    """Drain against harvest per slot for each cluster size of the partition."""
     balance = Table(title="Cluster balance per slot (uJ)")
     for col in (
         "terminals",
@@ -285,7 +293,7 @@ def inspect_report(
         "parked margin",
     ):
         balance.add_column(col, justify="right")
-    for b in phys["balance"]:
+    for b in rows:
         balance.add_row(
             str(b["n_terminals"]),
             _f(b["daily_drain_j"] * 1e6, 1),
@@ -294,7 +302,11 @@ def inspect_report(
             _f(b["best_margin_j"] * 1e6, 1),
             _f(b["parked_margin_j"] * 1e6, 1),
         )
+    return balance
 
+
+def _partition_table(part: dict[str, Any]) -> Table:
+    """One row per cluster: size, centre, region, start and graph degree."""
     clusters = Table(
         title=(
             f"Partition: {part['n_clusters']} clusters over {part['n_terminals']} terminals; "
@@ -316,7 +328,23 @@ def inspect_report(
             f"({sx:.1f}, {sy:.1f})",
             str(c["degree"]),
         )
-    return [link, radio, motion, energy, balance, clusters]
+    return clusters
+
+
+def inspect_report(
+    scenario: Scenario, network: Network | None = None, figures: dict[str, Any] | None = None
+) -> list[Any]:
+    """The report as ``rich`` renderables (tables), in print order."""
+    fig = figures if figures is not None else inspect_figures(scenario, network)
+    phys, part = fig["physics"], fig["partition"]
+    p = scenario.physics
+    return [
+        *_link_tables(phys, p),
+        _propulsion_table(phys["propulsion"]),
+        _energy_table(phys["per_slot"], p.slot_s),
+        _balance_table(phys["balance"]),
+        _partition_table(part),
+    ]
 
 
 def print_inspect(

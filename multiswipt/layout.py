@@ -115,6 +115,61 @@ def _as_rng(rng: np.random.Generator | int) -> np.random.Generator:
 # --------------------------------------------------------------------------- Poisson-disk
 
 
+class _DiskGrid:
+    """The points placed so far and Bridson's background grid over them.
+
+    Cells have side ``r / sqrt(2)``, so a cell holds at most one point and every point closer than
+    r to a candidate lies in the 5x5 cells around the candidate's. The grid is padded by 2 cells
+    each side so that lookup never leaves the array.
+    """
+
+    def __init__(self, area: Area, r: float) -> None:
+        self.area = area
+        x0, y0, x1, y1 = area
+        self.r2 = r * r
+        self.cell = r / math.sqrt(2.0)
+        self.nx_cells = max(1, int(math.ceil((x1 - x0) / self.cell)))
+        self.ny_cells = max(1, int(math.ceil((y1 - y0) / self.cell)))
+        self.grid = np.full((self.nx_cells + 4, self.ny_cells + 4), -1, dtype=np.int64)
+        #: one point per cell at most, so the cell count bounds the points
+        self.capacity = self.nx_cells * self.ny_cells
+        self.pts = np.empty((self.capacity, 2), dtype=np.float64)
+        self.n = 0
+        offs = np.arange(-2, 3)
+        dgx, dgy = np.meshgrid(offs, offs, indexing="ij")
+        self._dgx, self._dgy = dgx.ravel(), dgy.ravel()
+
+    def cell_of(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Padded grid indices of the cells of points ``p`` (..., 2) in the area."""
+        x0, y0 = self.area[:2]
+        cx = np.minimum(((p[..., 0] - x0) / self.cell).astype(np.int64), self.nx_cells - 1) + 2
+        cy = np.minimum(((p[..., 1] - y0) / self.cell).astype(np.int64), self.ny_cells - 1) + 2
+        return cx, cy
+
+    def add(self, p: np.ndarray) -> int:
+        """Place point ``p`` (2,); returns its index."""
+        self.pts[self.n] = p
+        gx, gy = self.cell_of(p)
+        self.grid[gx, gy] = self.n
+        self.n += 1
+        return self.n - 1
+
+    def acceptable(self, cand: np.ndarray, centre: np.ndarray) -> np.ndarray:
+        """``(k,)`` bool: candidates ``cand`` (k, 2) inside the area and at least r from every
+        point placed (``centre``, the proposing point, stands in for those outside)."""
+        x0, y0, x1, y1 = self.area
+        inside = (cand[:, 0] >= x0) & (cand[:, 0] <= x1) & (cand[:, 1] >= y0) & (cand[:, 1] <= y1)
+        ok = inside.copy()
+        if np.any(inside):
+            ccx, ccy = self.cell_of(np.where(inside[:, None], cand, centre))
+            # (k, 25) point indices or -1
+            neigh = self.grid[ccx[:, None] + self._dgx, ccy[:, None] + self._dgy]
+            has = neigh >= 0
+            d2 = np.sum((self.pts[np.where(has, neigh, 0)] - cand[:, None, :]) ** 2, axis=-1)
+            ok &= ~np.any(has & (d2 < self.r2), axis=1)
+        return ok
+
+
 def poisson_disk_m(
     area_m: Area,
     min_spacing_m: float,
@@ -144,7 +199,7 @@ def poisson_disk_m(
     Raises:
         ValueError: bad arguments, or ``n_points`` more than the sampling placed at that spacing.
     """
-    x0, y0, x1, y1 = _check_area(area_m)
+    x0, y0, x1, y1 = area = _check_area(area_m)
     r = float(min_spacing_m)
     if not (math.isfinite(r) and r > 0):
         raise ValueError(f"min_spacing_m: must be a positive finite number, got {min_spacing_m!r}")
@@ -157,63 +212,30 @@ def poisson_disk_m(
     if n_points == 0:
         return np.empty((0, 2), dtype=np.float64)
 
-    cell = r / math.sqrt(2.0)
-    nx_cells = max(1, int(math.ceil((x1 - x0) / cell)))
-    ny_cells = max(1, int(math.ceil((y1 - y0) / cell)))
-    # Padded by 2 cells each side so the 5x5 neighbourhood lookup never leaves the array.
-    grid = np.full((nx_cells + 4, ny_cells + 4), -1, dtype=np.int64)
-    cap = nx_cells * ny_cells
-    pts = np.empty((cap, 2), dtype=np.float64)
-    offs = np.arange(-2, 3)
-    dgx, dgy = np.meshgrid(offs, offs, indexing="ij")
-    dgx, dgy = dgx.ravel(), dgy.ravel()
-    r2 = r * r
-
-    def cell_of(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cx = np.minimum(((p[..., 0] - x0) / cell).astype(np.int64), nx_cells - 1) + 2
-        cy = np.minimum(((p[..., 1] - y0) / cell).astype(np.int64), ny_cells - 1) + 2
-        return cx, cy
-
-    first = np.array([gen.uniform(x0, x1), gen.uniform(y0, y1)])
-    pts[0] = first
-    cx, cy = cell_of(first)
-    grid[cx, cy] = 0
-    n = 1
+    disk = _DiskGrid(area, r)
+    disk.add(np.array([gen.uniform(x0, x1), gen.uniform(y0, y1)]))
     active = [0]
-    target = cap if n_points is None else int(n_points)
-
-    while active and n < target:
+    target = disk.capacity if n_points is None else int(n_points)
+    while active and disk.n < target:
         j = int(gen.integers(len(active)))
-        centre = pts[active[j]]
+        centre = disk.pts[active[j]]
         # Uniform by area in the annulus [r, 2r]: radius^2 uniform in [r^2, 4 r^2].
-        rad = np.sqrt(gen.uniform(r2, 4.0 * r2, size=k))
+        rad = np.sqrt(gen.uniform(disk.r2, 4.0 * disk.r2, size=k))
         ang = gen.uniform(0.0, 2.0 * math.pi, size=k)
         cand = centre + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
-        inside = (cand[:, 0] >= x0) & (cand[:, 0] <= x1) & (cand[:, 1] >= y0) & (cand[:, 1] <= y1)
-        ok = inside.copy()
-        if np.any(inside):
-            ccx, ccy = cell_of(np.where(inside[:, None], cand, centre))
-            neigh = grid[ccx[:, None] + dgx, ccy[:, None] + dgy]  # (k, 25) point indices or -1
-            has = neigh >= 0
-            d2 = np.sum((pts[np.where(has, neigh, 0)] - cand[:, None, :]) ** 2, axis=-1)
-            ok &= ~np.any(has & (d2 < r2), axis=1)
+        ok = disk.acceptable(cand, centre)
         if np.any(ok):
-            c = int(np.argmax(ok))
-            pts[n] = cand[c]
-            gx, gy = cell_of(cand[c])
-            grid[gx, gy] = n
-            active.append(n)
-            n += 1
+            active.append(disk.add(cand[int(np.argmax(ok))]))
         else:
             active[j] = active[-1]
             active.pop()
 
-    if n_points is not None and n < n_points:
+    if n_points is not None and disk.n < n_points:
         raise ValueError(
-            f"n_points: only {n} points fit in area {(x0, y0, x1, y1)} at min_spacing_m={r}, "
+            f"n_points: only {disk.n} points fit in area {(x0, y0, x1, y1)} at min_spacing_m={r}, "
             f"asked for {n_points}"
         )
-    return pts[:n].copy()
+    return disk.pts[: disk.n].copy()
 
 
 # --------------------------------------------------------------------------- paper layouts
@@ -329,6 +351,76 @@ def _blob_centres(area: Area, n_blobs: int, inset_m: float, rng: np.random.Gener
     raise RuntimeError("gaussian_blobs_layout: could not place blob centres")  # pragma: no cover
 
 
+def _check_blob_args(
+    blob_counts: Sequence[int],
+    blob_std_m: float | Sequence[float],
+    n_background: int,
+    min_spacing_m: float,
+) -> tuple[np.ndarray, np.ndarray, int, float]:
+    """Blob sizes (int64) and stds (one per blob), the background count and the minimum spacing
+    of ``gaussian_blobs_layout``, or a ``ValueError`` naming the bad argument."""
+    counts = np.asarray(blob_counts)
+    if counts.ndim != 1 or (counts.size and not np.issubdtype(counts.dtype, np.integer)):
+        raise ValueError(f"blob_counts: expected a sequence of integers, got {blob_counts!r}")
+    counts = counts.astype(np.int64)
+    if np.any(counts < 0):
+        raise ValueError(f"blob_counts: counts must be >= 0, got {counts.tolist()}")
+    n_blobs = int(counts.size)
+    stds = np.asarray(blob_std_m, dtype=np.float64)
+    if stds.ndim == 0:
+        stds = np.full(n_blobs, float(stds))
+    if stds.shape != (n_blobs,):
+        raise ValueError(f"blob_std_m: expected one value or {n_blobs} values, got {stds.shape[0]}")
+    if not np.all(np.isfinite(stds)) or np.any(stds < 0):
+        raise ValueError(f"blob_std_m: must be finite and >= 0, got {stds.tolist()}")
+    if int(n_background) != n_background or n_background < 0:
+        raise ValueError(f"n_background: must be an integer >= 0, got {n_background!r}")
+    n_background = int(n_background)
+    if int(counts.sum()) + n_background < 1:
+        raise ValueError("blob_counts: no terminals (all counts and n_background are 0)")
+    spacing = float(min_spacing_m)
+    if not (math.isfinite(spacing) and spacing >= 0):
+        raise ValueError(f"min_spacing_m: must be finite and >= 0, got {min_spacing_m!r}")
+    return counts, stds, n_background, spacing
+
+
+def _spaced_groups(
+    area: Area,
+    groups: list[tuple[np.ndarray | None, float, int]],
+    spacing: float,
+    gen: np.random.Generator,
+) -> np.ndarray:
+    """The points of ``groups`` (centre, std, count; a ``None`` centre is uniform over the area)
+    with no two closer than ``spacing``: rejection sampling, each group in batches."""
+    lo, hi = np.array(area[:2]), np.array(area[2:])
+    taken = np.empty((sum(count for _, _, count in groups), 2), dtype=np.float64)
+    n_have = 0
+    s2 = spacing * spacing
+    for centre, std, count in groups:
+        goal = n_have + count
+        for _ in range(_MAX_TRIES):
+            if n_have >= goal:
+                break
+            batch = max(8, 2 * (goal - n_have))
+            if centre is None:
+                cand = gen.uniform(lo, hi, size=(batch, 2))
+            else:
+                cand = np.clip(centre + std * gen.standard_normal((batch, 2)), lo, hi)
+            for c in cand:  # sequential rejection: each accepted point constrains the next
+                if n_have and np.min(np.sum((taken[:n_have] - c) ** 2, axis=1)) < s2:
+                    continue
+                taken[n_have] = c
+                n_have += 1
+                if n_have >= goal:
+                    break
+        if n_have < goal:
+            raise ValueError(
+                f"min_spacing_m: cannot place {count} points of a group at spacing {spacing} m "
+                f"(placed {count - (goal - n_have)})"
+            )
+    return taken
+
+
 def gaussian_blobs_layout(
     area_m: Area,
     blob_counts: Sequence[int],
@@ -353,29 +445,10 @@ def gaussian_blobs_layout(
         ValueError: bad arguments, or the points cannot be placed at ``min_spacing_m``.
     """
     area = _check_area(area_m)
-    x0, y0, x1, y1 = area
-    counts = np.asarray(blob_counts)
-    if counts.ndim != 1 or (counts.size and not np.issubdtype(counts.dtype, np.integer)):
-        raise ValueError(f"blob_counts: expected a sequence of integers, got {blob_counts!r}")
-    counts = counts.astype(np.int64)
-    if np.any(counts < 0):
-        raise ValueError(f"blob_counts: counts must be >= 0, got {counts.tolist()}")
+    counts, stds, n_background, spacing = _check_blob_args(
+        blob_counts, blob_std_m, n_background, min_spacing_m
+    )
     n_blobs = int(counts.size)
-    stds = np.asarray(blob_std_m, dtype=np.float64)
-    if stds.ndim == 0:
-        stds = np.full(n_blobs, float(stds))
-    if stds.shape != (n_blobs,):
-        raise ValueError(f"blob_std_m: expected one value or {n_blobs} values, got {stds.shape[0]}")
-    if not np.all(np.isfinite(stds)) or np.any(stds < 0):
-        raise ValueError(f"blob_std_m: must be finite and >= 0, got {stds.tolist()}")
-    if int(n_background) != n_background or n_background < 0:
-        raise ValueError(f"n_background: must be an integer >= 0, got {n_background!r}")
-    n_background = int(n_background)
-    if int(counts.sum()) + n_background < 1:
-        raise ValueError("blob_counts: no terminals (all counts and n_background are 0)")
-    spacing = float(min_spacing_m)
-    if not (math.isfinite(spacing) and spacing >= 0):
-        raise ValueError(f"min_spacing_m: must be finite and >= 0, got {min_spacing_m!r}")
     gen = _as_rng(rng)
 
     if blob_centres_m is None:
@@ -387,44 +460,18 @@ def gaussian_blobs_layout(
             raise ValueError(f"blob_centres_m: {centres.shape[0]} centres for {n_blobs} blobs")
         _check_inside(centres, area, "blob_centres_m")
 
-    lo, hi = np.array([x0, y0]), np.array([x1, y1])
+    if spacing > 0.0:
+        groups = [(centres[b], float(stds[b]), int(counts[b])) for b in range(n_blobs)]
+        groups.append((None, 0.0, n_background))
+        taken = _spaced_groups(area, groups, spacing, gen)
+        return Layout(name="blobs", positions_m=taken, area_m=area)
+    lo, hi = np.array(area[:2]), np.array(area[2:])
     parts: list[np.ndarray] = []
-    if spacing == 0.0:
-        for b in range(n_blobs):
-            draw = centres[b] + stds[b] * gen.standard_normal((int(counts[b]), 2))
-            parts.append(np.clip(draw, lo, hi))
-        parts.append(gen.uniform(lo, hi, size=(n_background, 2)))
-        return Layout(name="blobs", positions_m=np.vstack(parts), area_m=area)
-
-    total = int(counts.sum()) + n_background
-    taken = np.empty((total, 2), dtype=np.float64)
-    n_have = 0
-    s2 = spacing * spacing
-    groups = [(centres[b], float(stds[b]), int(counts[b])) for b in range(n_blobs)]
-    groups.append((None, 0.0, n_background))
-    for centre, std, count in groups:
-        goal = n_have + count
-        for _ in range(_MAX_TRIES):
-            if n_have >= goal:
-                break
-            batch = max(8, 2 * (goal - n_have))
-            if centre is None:
-                cand = gen.uniform(lo, hi, size=(batch, 2))
-            else:
-                cand = np.clip(centre + std * gen.standard_normal((batch, 2)), lo, hi)
-            for c in cand:  # sequential rejection: each accepted point constrains the next
-                if n_have and np.min(np.sum((taken[:n_have] - c) ** 2, axis=1)) < s2:
-                    continue
-                taken[n_have] = c
-                n_have += 1
-                if n_have >= goal:
-                    break
-        if n_have < goal:
-            raise ValueError(
-                f"min_spacing_m: cannot place {count} points of a group at spacing {spacing} m "
-                f"(placed {count - (goal - n_have)})"
-            )
-    return Layout(name="blobs", positions_m=taken, area_m=area)
+    for b in range(n_blobs):
+        draw = centres[b] + stds[b] * gen.standard_normal((int(counts[b]), 2))
+        parts.append(np.clip(draw, lo, hi))
+    parts.append(gen.uniform(lo, hi, size=(n_background, 2)))
+    return Layout(name="blobs", positions_m=np.vstack(parts), area_m=area)
 
 
 def explicit_layout(coords_m: object, area_m: Area | None = None) -> Layout:

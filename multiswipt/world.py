@@ -274,28 +274,53 @@ class World:
             local,
             dropped,
         )
-        outcome = SlotOutcome(
-            self.slot,
-            position,
-            table,
-            self.battery_j,
-            battery,
-            self.tasks,
-            offloaded,
-            local,
-            dropped,
-            self.mask,
-        )
-        self.position_m = position
-        self.battery_j = battery
-        self.slot += 1
-        self.tasks = self._task_plan[min(self.slot, self.physics.horizon_slots)]
-        return outcome
+        return self._finish_slot(position, table, battery, offloaded, local, dropped)
 
     def step_numpy(self, speed_mps: np.ndarray, heading_rad: np.ndarray) -> SlotOutcome:
         """The same slot in plain numpy: the readable reference, the step where numba is missing and
         the step of ``exact_links``. Tested against the kernel over the same link table (to
         rounding) and, separately, with the table against exact links (tests/test_world.py)."""
+        p = self.physics
+        speed, heading, position, out_of_bound = self._motion(speed_mps, heading_rad)
+        battery, tasks = self.battery_j, self.tasks
+        budget_j = battery - (p.battery_min_j + p.reserve_j)
+        pick, flat, served, d_s = self._greedy_pick(position, budget_j)
+        on = served.astype(float)
+        b_s = battery.ravel()[flat]
+        link = self._served_link(d_s, b_s, served, on)
+        lowest_j = np.minimum.reduce(np.where(self.mask, battery, np.inf), axis=1)
+
+        # Where each task went: offloaded to the UAV, computed locally if affordable, or dropped.
+        offloaded = np.zeros(battery.shape, dtype=bool)
+        offloaded.ravel()[flat] = served
+        local = tasks & ~offloaded & (budget_j > self.local_compute_j)
+        dropped = tasks & ~offloaded & ~local
+        energy, new_battery = self._slot_energy(speed, served, on, flat, local, link)
+
+        per_uav = dict(
+            speed_mps=speed,
+            heading_rad=np.mod(heading, 2 * np.pi),
+            out_of_bound=out_of_bound,
+            served=served,
+            served_index=np.where(served, pick, -1),
+            served_was_lowest=served & (b_s <= lowest_j),
+            served_weight=self.weights.ravel()[flat] * on,
+            served_distance_m=np.where(served, d_s, -1.0),
+            **link,
+            **energy,
+            tasks_offloaded=offloaded.sum(axis=1),
+            tasks_local=local.sum(axis=1),
+            tasks_dropped=dropped.sum(axis=1),
+            energy_objective_uj=ph.energy_objective_uj(new_battery, self.mask),  # eq. (17)
+        )
+        table = np.stack([np.asarray(per_uav[f], dtype=float) for f in UAV_FIELDS])
+        return self._finish_slot(position, table, new_battery, offloaded, local, dropped)
+
+    def _motion(
+        self, speed_mps: np.ndarray, heading_rad: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The move of the slot: speed clipped to [0, v_max] and heading (N,), the new position
+        (N, 2) clamped to each UAV's flight region, and whether the clamp bit (N,)."""
         p = self.physics
         speed = np.minimum(
             np.maximum(np.asarray(speed_mps, dtype=float).reshape(self.n_uavs), 0.0),
@@ -308,38 +333,71 @@ class World:
         wanted = self.position_m + direction * (speed * p.slot_s)[:, None]
         position = np.minimum(np.maximum(wanted, self._region_lo), self._region_hi)
         out_of_bound = np.logical_or.reduce(position != wanted, axis=1)
+        return speed, heading, position, out_of_bound
 
+    def _greedy_pick(
+        self, position: np.ndarray, budget_j: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The greedy rule: each UAV serves the nearest terminal with a task that the beam, R_min
+        on both links (together: the service radius) and its own energy (eq. (14)) allow.
+
+        ``budget_j`` (N, M) is E_i - (E_min + delta_e). Returns, per UAV (N,): the picked column,
+        its flat index into the (N, M) arrays, whether it is served, and its horizontal distance.
+        """
         # Horizontal distance from each UAV to its own cluster's terminals, (N, M).
         diff = self.terminal_xy_m - position[:, None, :]
         dist = np.hypot(diff[..., 0], diff[..., 1])
-        battery = self.battery_j
-        budget_j = battery - (p.battery_min_j + p.reserve_j)
-        tasks = self.tasks
-        # The greedy rule: serve the nearest terminal with a task that the beam, R_min on both links
-        # (together: the service radius) and its own energy allow.
-        servable = tasks & (dist <= self.serve_radius_m)
+        servable = self.tasks & (dist <= self.serve_radius_m)
         tight = servable & (budget_j <= self.max_offload_j)
         if tight.any():
             # Rare: a terminal near its reserve; check its own offloading energy.
-            servable &= ~tight | self.can_pay_offload(battery, dist)
+            servable &= ~tight | self.can_pay_offload(self.battery_j, dist)
         pick = np.where(servable, dist, np.inf).argmin(axis=1)
         flat = self._flat_base + pick
-        served = servable.ravel()[flat]
-        b_s = battery.ravel()[flat]
-        d_s = dist.ravel()[flat]
-        on = served.astype(float)
+        return pick, flat, servable.ravel()[flat], dist.ravel()[flat]
 
-        # The served terminal's link, SWIPT timing and harvest, (N,); zero where nobody is served.
+    def _served_link(
+        self, d_s: np.ndarray, b_s: np.ndarray, served: np.ndarray, on: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """The served terminal's link, SWIPT timing and harvest, (N,); zero where nobody is served.
+
+        Rates R_down, R_up (eqs. (5), (6)), the EH rate (eqs. (7), (8)), tau_up, t_id, t_eh and
+        tau_S = max(t_c, t_eh, t_id), with eq. (1)'s tau_up + tau_S <= tau checked. Keyed by
+        ``UAV_FIELDS`` names; ``terminal_transmit_j`` is the served terminal's offloading energy.
+        """
+        p = self.physics
         down, up, tau_up, offload_j, t_id, harvest_w = (
             self.link_figures(np.minimum(d_s, self.serve_radius_m)) * on[None, :]
         )
         t_eh = ph.harvest_time_s(b_s, p.battery_max_j, harvest_w, p.slot_s, tau_up) * on
         tau_s = ph.swipt_time_s(self.uav_compute_s * on, t_eh, t_id)
-        violation = served & (tau_up + tau_s > p.slot_s * (1.0 + 1e-12))
-        charged_j = harvest_w * t_eh
-        lowest_j = np.minimum.reduce(np.where(self.mask, battery, np.inf), axis=1)
+        return dict(
+            downlink_bps=down,
+            uplink_bps=up,
+            harvest_w=harvest_w,
+            offload_s=tau_up,
+            harvest_s=t_eh,
+            info_s=t_id,
+            swipt_s=tau_s,
+            timing_violation=served & (tau_up + tau_s > p.slot_s * (1.0 + 1e-12)),
+            charged_j=harvest_w * t_eh,
+            terminal_transmit_j=offload_j,
+        )
 
-        # Energies of the slot.
+    def _slot_energy(
+        self,
+        speed: np.ndarray,
+        served: np.ndarray,
+        on: np.ndarray,
+        flat: np.ndarray,
+        local: np.ndarray,
+        link: dict[str, np.ndarray],
+    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Energies of the slot, (N,) keyed by ``UAV_FIELDS`` names, and the batteries after it
+        (N, M): the UAV's E_u-move, E_u_tran and E_u_com (eq. (12); computing by eqs. (9), (11)),
+        the terminals' local computing and offloading, E_total, and the battery update
+        E_i(t+1) (eq. (15))."""
+        p = self.physics
         move_j = (
             ph.propulsion_power_w(
                 speed,
@@ -354,16 +412,16 @@ class World:
             )
             * p.slot_s
         )
-        uav_tx_j = ph.uav_transmit_energy_j(p.uav_transmit_power_w, t_id, t_eh, served)
-        offloaded = np.zeros(servable.shape, dtype=bool)
-        offloaded.ravel()[flat] = served
-        local = tasks & ~offloaded & (budget_j > self.local_compute_j)
-        dropped = tasks & ~offloaded & ~local
+        uav_tx_j = ph.uav_transmit_energy_j(
+            p.uav_transmit_power_w, link["info_s"], link["harvest_s"], served
+        )
+        battery = self.battery_j
         term_com = local * self.local_compute_j
+        # Only the served terminal (one per cluster) transmits and harvests.
         term_tx = np.zeros(battery.shape)
-        term_tx.ravel()[flat] = offload_j
+        term_tx.ravel()[flat] = link["terminal_transmit_j"]
         gain_j = np.zeros(battery.shape)
-        gain_j.ravel()[flat] = charged_j
+        gain_j.ravel()[flat] = link["charged_j"]
         new_battery = (
             ph.battery_update_j(
                 battery, self.drain_j, term_com, term_tx, gain_j, p.battery_min_j, p.battery_max_j
@@ -371,47 +429,35 @@ class World:
             * self.mask
         )
         term_com_sum = np.add.reduce(term_com, axis=1)
-        term_tx_sum = offload_j
         uav_com_j = self.uav_compute_j * on
-        total_j = move_j + uav_tx_j + uav_com_j + term_com_sum + term_tx_sum
-
-        per_uav = dict(
-            speed_mps=speed,
-            heading_rad=np.mod(heading, 2 * np.pi),
-            out_of_bound=out_of_bound,
-            served=served,
-            served_index=np.where(served, pick, -1),
-            served_was_lowest=served & (b_s <= lowest_j),
-            served_weight=self.weights.ravel()[flat] * on,
-            served_distance_m=np.where(served, d_s, -1.0),
-            downlink_bps=down,
-            uplink_bps=up,
-            harvest_w=harvest_w,
-            offload_s=tau_up,
-            harvest_s=t_eh,
-            info_s=t_id,
-            swipt_s=tau_s,
-            timing_violation=violation,
-            charged_j=charged_j,
+        total_j = move_j + uav_tx_j + uav_com_j + term_com_sum + link["terminal_transmit_j"]
+        energy = dict(
             move_j=move_j,
             uav_transmit_j=uav_tx_j,
             uav_compute_j=uav_com_j,
             terminal_compute_j=term_com_sum,
-            terminal_transmit_j=term_tx_sum,
             total_j=total_j,
-            tasks_offloaded=offloaded.sum(axis=1),
-            tasks_local=local.sum(axis=1),
-            tasks_dropped=dropped.sum(axis=1),
-            energy_objective_uj=ph.energy_objective_uj(new_battery, self.mask),
         )
-        table = np.stack([np.asarray(per_uav[f], dtype=float) for f in UAV_FIELDS])
+        return energy, new_battery
+
+    def _finish_slot(
+        self,
+        position: np.ndarray,
+        table: np.ndarray,
+        new_battery: np.ndarray,
+        offloaded: np.ndarray,
+        local: np.ndarray,
+        dropped: np.ndarray,
+    ) -> SlotOutcome:
+        """The slot's outcome (read before the state moves on), then the world at the next slot:
+        the new positions and batteries and the next slot's task arrivals."""
         outcome = SlotOutcome(
             self.slot,
             position,
             table,
-            battery,
+            self.battery_j,
             new_battery,
-            tasks,
+            self.tasks,
             offloaded,
             local,
             dropped,
@@ -420,7 +466,7 @@ class World:
         self.position_m = position
         self.battery_j = new_battery
         self.slot += 1
-        self.tasks = self._task_plan[min(self.slot, p.horizon_slots)]
+        self.tasks = self._task_plan[min(self.slot, self.physics.horizon_slots)]
         return outcome
 
     @property

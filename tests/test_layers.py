@@ -19,6 +19,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         "core",
         (
             "multiswipt.yaml_safe",
+            "multiswipt.scenario_input",
             "multiswipt.config",
             "multiswipt.streams",
             "multiswipt.layout",
