@@ -16,15 +16,20 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
 from multiswipt import __version__
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
 from multiswipt.orchestration.backends import BACKENDS
+
+if TYPE_CHECKING:  # the runner's imports are heavy: a command loads it only once its input is good
+    from multiswipt.config import Scenario
+    from multiswipt.orchestration.run.runner import RunOutcome
 
 app = typer.Typer(
     add_completion=False,
@@ -163,6 +168,104 @@ def _load(scenario: Path, overrides: list[str] | None):
     return load_scenario(scenario, overrides or [])
 
 
+@contextmanager
+def _stopping_on_signals() -> Iterator[None]:
+    """Within the block, Ctrl-C and SIGTERM ask the work to stop at its next safe point (so
+    checkpoints and metrics get written); the previous handlers come back after it."""
+    from multiswipt.orchestration.stop import install_signal_handlers
+
+    restore = install_signal_handlers()
+    try:
+        yield
+    finally:
+        restore()
+
+
+def _run_scenario(
+    scenario: Path | None,
+    set_: list[str] | None,
+    out: Path,
+    resume: Path | None,
+    without_buffer: bool,
+) -> Scenario | None:
+    """Check ``run``'s arguments; the scenario to start, or None with ``--resume``.
+
+    The scenario and the output folder are checked before the heavy imports, so their errors
+    come at once."""
+    from multiswipt.orchestration.run.folder import open_run
+
+    if resume is not None:
+        if scenario is not None:
+            _fail("--resume: give the run folder only, no SCENARIO (its scenario.yaml is used)")
+        open_run(resume)
+    elif scenario is None:
+        _fail("run: missing SCENARIO (or --resume RUN_DIR)")
+    if without_buffer and resume is None:
+        _fail("--without-buffer: only with --resume RUN_DIR")
+    if resume is not None:
+        return None
+    sc = _load(scenario, set_)
+    from multiswipt.orchestration.run.folder import check_root
+
+    check_root(out)
+    return sc
+
+
+def _start_or_resume(
+    sc: Scenario | None,
+    out: Path,
+    resume: Path | None,
+    set_: list[str] | None,
+    without_buffer: bool,
+    **common: Any,
+) -> RunOutcome:
+    """Start a run of ``sc`` under ``out``, or go on with the one in ``resume``: to a larger
+    budget when ``set_`` has overrides, else in place; ``common`` are the runner's options."""
+    from multiswipt.orchestration.run.runner import continue_run, resume_run, start_run
+
+    if resume is not None and set_:
+        return continue_run(resume, set_, **common, without_buffer=without_buffer)
+    if resume is not None:
+        return resume_run(resume, **common, without_buffer=without_buffer)
+    return start_run(sc, out, **common)
+
+
+def _print_run_outcome(outcome: RunOutcome, out_console) -> None:
+    """The runner's messages on stderr, then how to continue an interrupted run, or the
+    summary tables of a finished one."""
+    from multiswipt.orchestration.run.tables import summary_table
+
+    kind = "error" if outcome.status in ("failed", "partial") else "note"
+    for m in outcome.messages:
+        print(f"{kind}: {m}", file=sys.stderr)
+    if outcome.status == "interrupted":
+        kept = outcome.metrics.get("checkpoints", [])
+        jobs = outcome.metrics.get("train", {})
+        what = (
+            f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
+            if kept
+            else "no checkpoint yet (a resume trains from the start), the metrics so far"
+        )
+        print(
+            f"interrupted: {what} in {outcome.run_dir}; "
+            f"continue with: multiswipt run --resume {outcome.run_dir}",
+            file=sys.stderr,
+        )
+        return
+    summary_table(outcome.metrics, out_console, title="held-out evaluation", timing=outcome.timing)
+    summary_table(
+        outcome.metrics,
+        out_console,
+        title="training episode (train.reset_seed)",
+        key="eval_training_seed",
+    )
+    t = outcome.timing
+    out_console.print(
+        f"run folder: {outcome.run_dir}  (train {t.get('train_elapsed_s', 0):.1f} s, "
+        f"eval {t.get('eval_s', 0):.1f} s)"
+    )
+
+
 @app.command(epilog=KEYS_EPILOG)
 def run(
     scenario: Path | None = typer.Argument(None, help="scenario YAML file"),
@@ -188,95 +291,23 @@ def run(
     """Partition, train, evaluate and report into a new run folder."""
 
     def body() -> int:
-        from multiswipt.orchestration.run.folder import open_run
-
         b = _backend(backend, address)
-        if resume is not None:
-            if scenario is not None:
-                _fail("--resume: give the run folder only, no SCENARIO (its scenario.yaml is used)")
-            open_run(resume)
-        elif scenario is None:
-            _fail("run: missing SCENARIO (or --resume RUN_DIR)")
-        if without_buffer and resume is None:
-            _fail("--without-buffer: only with --resume RUN_DIR")
-        # The scenario and the output folder are checked before the heavy imports, so their
-        # errors come at once.
-        sc = None if resume is not None else _load(scenario, set_)
-        if sc is not None:
-            from multiswipt.orchestration.run.folder import check_root
-
-            check_root(out)
-        from multiswipt.orchestration.run.runner import continue_run, resume_run, start_run
-        from multiswipt.orchestration.run.tables import summary_table
-        from multiswipt.orchestration.stop import install_signal_handlers
-
+        sc = _run_scenario(scenario, set_, out, resume, without_buffer)
         out_console, err_console = _consoles(quiet)
-        restore = install_signal_handlers()
-        try:
-            if resume is not None and set_:
-                outcome = continue_run(
-                    resume,
-                    set_,
-                    backend=b,
-                    address=address,
-                    quiet=quiet,
-                    console=err_console,
-                    plots=plots,
-                    without_buffer=without_buffer,
-                )
-            elif resume is not None:
-                outcome = resume_run(
-                    resume,
-                    backend=b,
-                    address=address,
-                    quiet=quiet,
-                    console=err_console,
-                    plots=plots,
-                    without_buffer=without_buffer,
-                )
-            else:
-                outcome = start_run(
-                    sc,
-                    out,
-                    backend=b,
-                    address=address,
-                    quiet=quiet,
-                    console=err_console,
-                    plots=plots,
-                )
-        finally:
-            restore()
-        kind = "error" if outcome.status in ("failed", "partial") else "note"
-        for m in outcome.messages:
-            print(f"{kind}: {m}", file=sys.stderr)
-        if outcome.status == "interrupted":
-            kept = outcome.metrics.get("checkpoints", [])
-            jobs = outcome.metrics.get("train", {})
-            what = (
-                f"checkpoints of {len(kept)} of {len(jobs)} training jobs and the metrics so far"
-                if kept
-                else "no checkpoint yet (a resume trains from the start), the metrics so far"
+        with _stopping_on_signals():
+            outcome = _start_or_resume(
+                sc,
+                out,
+                resume,
+                set_,
+                without_buffer,
+                backend=b,
+                address=address,
+                quiet=quiet,
+                console=err_console,
+                plots=plots,
             )
-            print(
-                f"interrupted: {what} in {outcome.run_dir}; "
-                f"continue with: multiswipt run --resume {outcome.run_dir}",
-                file=sys.stderr,
-            )
-        else:
-            summary_table(
-                outcome.metrics, out_console, title="held-out evaluation", timing=outcome.timing
-            )
-            summary_table(
-                outcome.metrics,
-                out_console,
-                title="training episode (train.reset_seed)",
-                key="eval_training_seed",
-            )
-            t = outcome.timing
-            out_console.print(
-                f"run folder: {outcome.run_dir}  (train {t.get('train_elapsed_s', 0):.1f} s, "
-                f"eval {t.get('eval_s', 0):.1f} s)"
-            )
+        _print_run_outcome(outcome, out_console)
         if quiet:
             print(outcome.run_dir)
         return outcome.exit_code
@@ -314,11 +345,8 @@ def scale(
         from multiswipt.orchestration.run.folder import check_root
 
         check_root(out)
-        from multiswipt.orchestration.stop import install_signal_handlers
-
         out_console, err_console = _consoles(quiet)
-        restore = install_signal_handlers()
-        try:
+        with _stopping_on_signals():
             outcome = run_scale(
                 sc,
                 counts,
@@ -330,13 +358,30 @@ def scale(
                 console=out_console,
                 plots=plots,
             )
-        finally:
-            restore()
         if quiet:
             print(outcome.run_dir)
         return outcome.exit_code
 
     _guard(body)
+
+
+def _study_command(
+    study_file: Path, set_: list[str] | None, where: Path, only: str | None, backend: str
+) -> str:
+    """This invocation as one shell-quoted line for study.json's list of commands, with the
+    study folder as resolved (a --report-only invocation records none, so it has no flag)."""
+    import shlex
+
+    parts = [
+        "multiswipt",
+        "study",
+        str(study_file),
+        *(f"--set={s}" for s in set_ or []),
+        f"--out={where}",
+        *([f"--only={only}"] if only else []),
+        *([f"--backend={backend}"] if backend != "local" else []),
+    ]
+    return shlex.join(parts)
 
 
 @app.command(
@@ -388,23 +433,9 @@ def study(
         from multiswipt.orchestration.run.folder import check_root
 
         check_root(where)
-        import shlex
-
         from multiswipt.orchestration.experiments.study import run_study
-        from multiswipt.orchestration.stop import install_signal_handlers
 
-        parts = [
-            "multiswipt",
-            "study",
-            str(study_file),
-            *(f"--set={s}" for s in set_ or []),
-            f"--out={where}",
-            *([f"--only={only}"] if only else []),
-            *([f"--backend={b}"] if b != "local" else []),
-        ]
-        command = shlex.join(parts)
-        restore = install_signal_handlers()
-        try:
+        with _stopping_on_signals():
             outcome = run_study(
                 st,
                 where,
@@ -412,10 +443,8 @@ def study(
                 backend=b,
                 address=address,
                 report_only=report_only,
-                command=command,
+                command=_study_command(study_file, set_, where, only, b),
             )
-        finally:
-            restore()
         if outcome.exit_code == 130:
             print(
                 f"interrupted: continue with: multiswipt study {study_file} --out {where}",

@@ -79,6 +79,22 @@ def cross_matrix(
     return out
 
 
+def _write_cross(mats: dict[str, np.ndarray], labels: list[str], out: Path) -> None:
+    """Each cross-evaluation matrix as ``cross_<figure>.csv`` (a row per policy's cluster) and
+    its heatmap ``cross_<figure>.png``."""
+    from multiswipt.orchestration.run import report
+
+    for key, mat in mats.items():
+        rows = [
+            {"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
+            for j in range(len(labels))
+        ]
+        write_csv(out / f"cross_{key}.csv", rows)
+        report.heatmap(
+            mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png", CROSS_UNITS[key]
+        )
+
+
 class _OneCore:
     """The minimal core a policy factory needs to build cluster ``k``'s controller."""
 
@@ -104,6 +120,22 @@ def render_episode(scenario, network, factory, seed: int, out_dir: Path) -> int:
     return len(frames)
 
 
+def _paper_comparison(
+    scenario, network, factory, seeds: list[int], policy: dict[str, Any]
+) -> list[dict[str, Any]]:
+    """The rows of paper.csv: the paper's Fig. 8 row beside our fleet figures on the held-out
+    seeds and, with ``train.reset_seed``, on the training episode (the paper's figures come
+    from one training run)."""
+    from multiswipt.orchestration.run.paper_table import paper_rows
+
+    columns = {f"ours, held-out seeds {seeds[0]}..{seeds[-1]}": policy["fleet"]}
+    reset_seed = scenario.train.reset_seed
+    if reset_seed is not None:
+        own = evaluate_controller(scenario, network, factory, [reset_seed])
+        columns[f"ours, training episode (seed {reset_seed})"] = own["fleet"]
+    return paper_rows(scenario.agent.algorithm, network.n_uavs, columns)
+
+
 def evaluate_run(
     run_dir: str | Path,
     episodes: int | None = None,
@@ -121,8 +153,6 @@ def evaluate_run(
     ``baselines``: rules evaluated besides the run's own ``eval.baselines`` (e.g. ``triage`` and
     ``oracle`` for a run made before they existed). ``torch_threads``: instead of the run's
     ``train.torch_threads``."""
-    from multiswipt.orchestration.run import report
-
     run_dir, scenario = open_run(run_dir)
     scenario = with_evaluation(scenario, baselines, torch_threads)
     network = build_network(scenario)
@@ -153,28 +183,14 @@ def evaluate_run(
     if cross:
         t_cross = time.perf_counter()
         mats = cross_matrix(scenario, network, run_dir, jobs, seeds, policy)
-        for key, mat in mats.items():
-            rows = [
-                {"policy_cluster": j, **{labels[k]: float(mat[j, k]) for k in range(len(labels))}}
-                for j in range(len(labels))
-            ]
-            write_csv(out / f"cross_{key}.csv", rows)
-            report.heatmap(
-                mat, labels, f"cross evaluation: {key}", out / f"cross_{key}.png", CROSS_UNITS[key]
-            )
+        _write_cross(mats, labels, out)
         result["cross"] = {k: v.tolist() for k, v in mats.items()}
         timing["cross_s"] = time.perf_counter() - t_cross
     if render:
         result["rendered_frames"] = render_episode(scenario, network, factory, seeds[0], out)
     paper_rows_ = None
     if paper:
-        from multiswipt.orchestration.run.paper_table import paper_rows
-
-        columns = {f"ours, held-out seeds {seeds[0]}..{seeds[-1]}": policy["fleet"]}
-        if scenario.train.reset_seed is not None:
-            own = evaluate_controller(scenario, network, factory, [scenario.train.reset_seed])
-            columns[f"ours, training episode (seed {scenario.train.reset_seed})"] = own["fleet"]
-        paper_rows_ = paper_rows(scenario.agent.algorithm, network.n_uavs, columns)
+        paper_rows_ = _paper_comparison(scenario, network, factory, seeds, policy)
         write_csv(out / "paper.csv", paper_rows_)
         result["paper"] = paper_rows_
     write_json(out / "evaluation.json", result)

@@ -128,34 +128,27 @@ def _paper_rel(a: str, b: str, key: str) -> float:
     return 100.0 * (PAPER_FIG8[a][key] - PAPER_FIG8[b][key]) / abs(PAPER_FIG8[b][key])
 
 
-def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
-    """The paper's headline claims (docs/STUDIES.md), each over every scenario of the study that
-    holds the algorithms it names (by their plain names: ``sac_sk``, ``sac``, ...)."""
-    labels = set(study.spec.algorithms)
-    names = list(study.scenarios)
-    n_uavs = {c.scenario: c.spec.fleet.n_uavs for c in study.cells}
-    others = [x for x in ("sac", "td3", "ddpg", "ppo") if x in labels]
+#: A claim before its comparisons are computed: its text, its rule, the algorithms (plain
+#: names) it needs, and its comparisons.
+_ClaimSpec = tuple[str, str, list[str], list[Comparison]]
 
-    def claim(text: str, rule: str, needs: list[str], comps: list[Comparison]) -> Claim:
-        lacking = [x for x in needs if x not in labels]
-        if lacking:
-            return Claim(text, rule, [], absent=f"{', '.join(lacking)} not in this study")
-        return Claim(text, rule, [c.compute(rows, n_uavs[c.scenario]) for c in comps])
 
-    claims = [
-        claim(
+def _sac_sk_vs_sac_claims(names: list[str]) -> list[_ClaimSpec]:
+    """The claims of SAC-SK against SAC on the figures of the paper's Fig. 8."""
+    return [
+        (
             "SAC-SK retains +47.86 % more mean terminal energy than SAC (final mean battery)",
             "relative difference sac_sk vs sac > 0 on every layout",
             ["sac_sk", "sac"],
             [Comparison(s, "sac_sk", "sac", "final_energy_uj", True, 0.0, 47.86) for s in names],
         ),
-        claim(
+        (
             "SAC-SK's Jain fairness is +65.15 % above SAC's (final Jain index)",
             "relative difference sac_sk vs sac > 0 on every layout",
             ["sac_sk", "sac"],
             [Comparison(s, "sac_sk", "sac", "final_jain", True, 0.0, 65.15) for s in names],
         ),
-        claim(
+        (
             "SAC-SK uses 109.252 J less energy than SAC (E_total per UAV)",
             "difference sac - sac_sk in J > 0 on every layout",
             ["sac_sk", "sac"],
@@ -165,6 +158,11 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
             ],
         ),
     ]
+
+
+def _ranking_claims(names: list[str], labels: set[str]) -> list[_ClaimSpec]:
+    """The claims that rank the learners: the others behind SAC-SK, PPO the worst, SAC-SK the
+    best; each compares only the learners of the study."""
     behind = [
         Comparison(s, "sac_sk", b, k, True, 0.0, _paper_rel("sac_sk", b, pk))
         for s in names
@@ -172,37 +170,76 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
         if b in labels
         for k, pk in (("final_energy_uj", "energy_uj"), ("final_jain", "jain"))
     ]
-    claims.append(
-        claim(
-            "TD3, DDPG and PPO are behind SAC-SK (final mean energy and Jain)",
-            "relative difference sac_sk vs each > 0, both figures, every layout",
-            ["sac_sk", "td3", "ddpg", "ppo"],
-            behind,
-        )
-    )
     worst = [
         Comparison(s, a, "ppo", "final_energy_uj", True, 0.0, _paper_rel(a, "ppo", "energy_uj"))
         for s in names
         for a in ("sac_sk", "sac", "td3", "ddpg")
         if a in labels
     ]
-    claims.append(
-        claim(
+    others = [x for x in ("sac", "td3", "ddpg", "ppo") if x in labels]
+    best = [Comparison(s, "sac_sk", b, "return", False, 0.0, None) for s in names for b in others]
+    return [
+        (
+            "TD3, DDPG and PPO are behind SAC-SK (final mean energy and Jain)",
+            "relative difference sac_sk vs each > 0, both figures, every layout",
+            ["sac_sk", "td3", "ddpg", "ppo"],
+            behind,
+        ),
+        (
             "PPO is the worst (final mean energy below every other learner's)",
             "relative difference of each learner vs ppo > 0, every layout",
             ["ppo", "sac_sk"],
             worst,
-        )
-    )
-    best = [Comparison(s, "sac_sk", b, "return", False, 0.0, None) for s in names for b in others]
-    claims.append(
-        claim(
+        ),
+        (
             "SAC-SK is the best on all three layouts (average return)",
             "difference of returns sac_sk - each of sac, td3, ddpg, ppo > 0, every layout",
             ["sac_sk", "sac"],
             best,
+        ),
+    ]
+
+
+def _return_gaps(names: list[str], rows: list[dict[str, Any]]) -> list[Comparison]:
+    """SAC-SK against SAC in return on each layout: > 0 on the hardest one (the lowest SAC-SK
+    mean return in ``rows``; the paper's gap there is about 4000), > 10000 on the others."""
+    means = {
+        s: np.mean(list(done_values(rows, s, "sac_sk", "return").values()) or [np.inf])
+        for s in names
+    }
+    hardest = min(means, key=means.get)
+    gaps = []
+    for s in names:
+        c = Comparison(
+            s,
+            "sac_sk",
+            "sac",
+            "return",
+            False,
+            0.0 if s == hardest else 10_000.0,
+            4000.0 if s == hardest else 10_000.0,
         )
-    )
+        c.tag = "hardest layout" if s == hardest else ""
+        gaps.append(c)
+    return gaps
+
+
+def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
+    """The paper's headline claims (docs/STUDIES.md), each over every scenario of the study that
+    holds the algorithms it names (by their plain names: ``sac_sk``, ``sac``, ...)."""
+    labels = set(study.spec.algorithms)
+    names = list(study.scenarios)
+    n_uavs = {c.scenario: c.spec.fleet.n_uavs for c in study.cells}
+
+    def claim(text: str, rule: str, needs: list[str], comps: list[Comparison]) -> Claim:
+        lacking = [x for x in needs if x not in labels]
+        if lacking:
+            return Claim(text, rule, [], absent=f"{', '.join(lacking)} not in this study")
+        return Claim(text, rule, [c.compute(rows, n_uavs[c.scenario]) for c in comps])
+
+    claims = [
+        claim(*spec) for spec in (*_sac_sk_vs_sac_claims(names), *_ranking_claims(names, labels))
+    ]
     gap = claim(
         "SAC-SK's return is about 4000 above SAC's on the hardest layout and over 10000 "
         "on the others",
@@ -212,25 +249,7 @@ def paper_claims(study, rows: list[dict[str, Any]]) -> list[Claim]:
         [],
     )
     if not gap.absent:
-        means = {
-            s: np.mean(list(done_values(rows, s, "sac_sk", "return").values()) or [np.inf])
-            for s in names
-        }
-        hardest = min(means, key=means.get)
-        gap.comparisons = [
-            Comparison(
-                s,
-                "sac_sk",
-                "sac",
-                "return",
-                False,
-                0.0 if s == hardest else 10_000.0,
-                4000.0 if s == hardest else 10_000.0,
-            ).compute(rows, n_uavs[s])
-            for s in names
-        ]
-        for c in gap.comparisons:
-            c.tag = "hardest layout" if c.scenario == hardest else ""
+        gap.comparisons = [c.compute(rows, n_uavs[c.scenario]) for c in _return_gaps(names, rows)]
     claims.append(gap)
     return claims
 
