@@ -88,11 +88,11 @@ def run(
     """``multiswipt run``: partition, train, evaluate and report into a new run folder under
     ``out``; ``overrides`` are ``{"train.steps": 300}`` or ``["train.steps=300"]``."""
     from multiswipt.orchestration.run.folder import check_root
-    from multiswipt.orchestration.run.policies import check_agent
+    from multiswipt.orchestration.run.plan import plan_run
     from multiswipt.orchestration.run.runner import start_run
 
     sc = _scenario(scenario, overrides)
-    check_agent(sc)
+    plan_run(sc)
     check_root(out)
     console = None
     if not quiet:

@@ -11,7 +11,7 @@ from rich.console import Console
 
 from multiswipt.config import ScenarioError, scenario_from_dict
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.run.policies import check_agent
+from multiswipt.orchestration.run.plan import plan_run
 from multiswipt.orchestration.run.tables import summary_table
 from tests.helpers import cli
 
@@ -37,7 +37,7 @@ def test_unknown_keys_suggest_the_nearest(data, expected) -> None:
 def test_unknown_hyperparameter_suggests_the_nearest() -> None:
     sc = scenario_from_dict({"agent": {"algorithm": "sac", "hyperparameters": {"batch_sise": 2}}})
     with pytest.raises(UserError, match=r"agent.batch_sise: .*\(did you mean batch_size\?\)"):
-        check_agent(sc)
+        plan_run(sc)
 
 
 def _error(res) -> str:

@@ -14,7 +14,7 @@ from multiswipt.config import load_scenario
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.run.paper_table import PAPER_FIG8
-from multiswipt.orchestration.run.policies import check_budget
+from multiswipt.orchestration.run.plan import plan_run
 from tests.helpers import multiswipt
 
 pytestmark = pytest.mark.slow  # the paper's set-up trained end to end
@@ -78,14 +78,14 @@ def test_metrics_record_nothing_gives_zeros():
 def test_budgets_without_a_gradient_step_are_refused(tiny_yaml, sets, fragment):
     sc = load_scenario(tiny_yaml, sets)
     with pytest.raises(UserError, match="no gradient step would be taken") as err:
-        check_budget(sc, sc.fleet.n_uavs)
+        plan_run(sc)
     assert fragment in str(err.value)
 
 
 def test_smallest_budget_that_learns_is_accepted(tiny_yaml):
     # 2 UAVs share one learner: 10 steps (two episodes of 5) give 20 = learning_starts transitions
     sc = load_scenario(tiny_yaml, ["train.steps=10"])
-    check_budget(sc, 2)
+    assert plan_run(sc).streams == 2
 
 
 def test_cli_refuses_a_budget_that_never_learns(tiny_yaml, tmp_path):

@@ -186,6 +186,65 @@ def warm_up(scenario: Scenario) -> None:
         )
 
 
+def _checked_points(scenario: Scenario, counts: list[int], seeds: list[int]) -> list[Scenario]:
+    """Every (UAV count, seed) point's scenario, count-major; refused before anything is
+    written when a count has more UAVs than terminals or a point's plan (its learners, budget
+    and memory, which depend on the UAV count and not on the seed) does not hold."""
+    from multiswipt.orchestration.run.plan import plan_run
+
+    n_terminals = scenario.layout.terminal_count
+    too_many = [n for n in counts if n > n_terminals]
+    if too_many:
+        raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
+    points = [point_scenario(scenario, n, s) for n in counts for s in seeds]
+    for i in range(0, len(points), len(seeds)):
+        plan_run(points[i])
+    return points
+
+
+def _scale_folder(scenario: Scenario, out_root: str | Path) -> Path:
+    """A new scale folder under ``out_root`` holding the scenario and an empty ``points/``."""
+    a = scenario.agent
+    name = (
+        f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
+        f"{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    root = create_unique_dir(out_root, name)
+    atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
+    (root / "points").mkdir()
+    return root
+
+
+def _per_point(
+    by_count: list[list[Scenario]], outcomes: list[backends.Outcome]
+) -> list[dict[str, Any] | Exception]:
+    """The backend's outcome of each UAV count spread over its points: their rows, or the
+    count's error for every one of them."""
+    results: list[Any] = []
+    for group, o in zip(by_count, outcomes):
+        res = o.value if o.status == "done" else RuntimeError(o.error or o.status)
+        results += res if isinstance(res, list) else [res] * len(group)
+    return results
+
+
+def _failed_row(point: Scenario, err: Exception) -> dict[str, Any]:
+    """The row of scaling.csv of a point that raised: its first line says why."""
+    return {
+        "n_uavs": point.fleet.n_uavs,
+        "seed": point.train.seed,
+        "status": "failed",
+        "error": str(err).splitlines()[0] if str(err) else type(err).__name__,
+    }
+
+
+def _point_line(row: dict[str, Any]) -> str:
+    """A point's line on the console: its status, and its fleet return when it has one."""
+    fleet_return = row.get("fleet_return")
+    return f"  n={row['n_uavs']} seed={row['seed']}: {row['status']}" + (
+        f", fleet return {fleet_return:.1f}" if fleet_return is not None else ""
+    )
+
+
 def run_scale(
     scenario: Scenario,
     counts: list[int],
@@ -198,25 +257,10 @@ def run_scale(
     plots: bool = True,
 ) -> ScaleOutcome:
     from multiswipt.orchestration.run import report
-    from multiswipt.orchestration.run.policies import check_agent, check_budget
 
-    n_terminals = scenario.layout.terminal_count
-    too_many = [n for n in counts if n > n_terminals]
-    if too_many:
-        raise UserError(f"--uavs: {too_many[0]} UAVs for {n_terminals} terminals")
-    points = [point_scenario(scenario, n, s) for n in counts for s in seeds]
-    check_agent(scenario)
-    for n in counts:
-        check_budget(scenario, n)
-    a = scenario.agent
-    name = (
-        f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
-        f"{time.strftime('%Y%m%d-%H%M%S')}"
-    )
-    root = create_unique_dir(out_root, name)
-    atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
+    points = _checked_points(scenario, counts, seeds)
+    root = _scale_folder(scenario, out_root)
     points_dir = root / "points"
-    points_dir.mkdir()
     by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
     shown = console if not quiet else None  # the console the points are reported on, if any
     if shown is not None:
@@ -233,37 +277,14 @@ def run_scale(
         stop_dir=points_dir,
         labels=[f"n{n}" for n in counts],
     )
-    results: list[Any] = []
-    for group, o in zip(by_count, outcomes):
-        res = o.value if o.status == "done" else RuntimeError(o.error or o.status)
-        results += res if isinstance(res, list) else [res] * len(group)
     rows = []
     code = 0
-    for p, r in zip(points, results):
-        if isinstance(r, Exception):
-            rows.append(
-                {
-                    "n_uavs": p.fleet.n_uavs,
-                    "seed": p.train.seed,
-                    "status": "failed",
-                    "error": str(r).splitlines()[0] if str(r) else type(r).__name__,
-                }
-            )
+    for p, r in zip(points, _per_point(by_count, outcomes)):
+        rows.append(_failed_row(p, r) if isinstance(r, Exception) else r)
+        if rows[-1]["status"] != "done":
             code = 1
-        else:
-            rows.append(r)
-            if r["status"] != "done":
-                code = 1
         if shown is not None:
-            last = rows[-1]
-            shown.print(
-                f"  n={last['n_uavs']} seed={last['seed']}: {last['status']}"
-                + (
-                    f", fleet return {last['fleet_return']:.1f}"
-                    if last.get("fleet_return") is not None
-                    else ""
-                )
-            )
+            shown.print(_point_line(rows[-1]))
     if STOP:
         code = 130
     write_csv(root / "scaling.csv", rows)

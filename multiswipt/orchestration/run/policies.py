@@ -1,7 +1,7 @@
 """From a scenario's ``agent`` section to the thing that acts: a ``PolicyMap`` of learners, or a
-heuristic bound to an env's core; the checkpoints' restore and the torch thread count. (It builds
-every learner; ``memory``, ``seed_batch``, ``state`` and ``experiments.study`` read ``agents``
-too.)"""
+heuristic bound to an env's core; the learners' checked configs (``plan`` resolves a run's once);
+the checkpoints' restore and the torch thread count. (It builds every learner; ``plan``,
+``memory``, ``seed_batch``, ``state`` and ``experiments.spec`` read ``agents`` too.)"""
 
 from __future__ import annotations
 
@@ -167,67 +167,6 @@ def _load_error(directory: Path, err: Exception) -> UserError:
             "it was trained on another scenario or learner"
         )
     return UserError(f"{directory}: corrupt checkpoint ({cause(err)})")
-
-
-def check_agent(scenario: Scenario) -> None:
-    """Check the scenario's hyperparameters and its memory estimate, then build its learner once
-    on a dummy space, so that bad settings fail before any work; check that TensorBoard is
-    importable when the scenario asks for it."""
-    from multiswipt.orchestration.run.memory import check_memory
-
-    if scenario.train.tensorboard:
-        try:
-            import torch.utils.tensorboard  # noqa: F401
-        except ImportError:
-            raise UserError(
-                "train.tensorboard: TensorBoard is not installed "
-                "(pip install 'multiswipt[tensorboard]')"
-            ) from None
-    configs = learner_configs(scenario) if scenario.agent.learned else []
-    check_memory(scenario, configs)
-    if not scenario.agent.learned:
-        return
-    from gymnasium import spaces
-
-    box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-    make_policy_map(scenario, ["uav_0"], box, box, seed=0)
-
-
-def check_budget(scenario: Scenario, n_uavs: int) -> None:
-    """Refuse a training budget under which a learner would take no gradient step.
-
-    An off-policy learner starts after ``learning_starts`` transitions (all the UAVs it serves
-    together); PPO after one rollout of ``n_steps`` steps per UAV. Budgets round up to whole
-    episodes, as training does."""
-    a = scenario.agent
-    if not a.learned:
-        return
-    from agents import has_buffer, preset
-    from multiswipt.orchestration.jobs import episodes_for
-
-    horizon = scenario.physics.horizon_slots
-    steps = episodes_for(scenario.train.steps, horizon) * horizon
-    streams = n_uavs if a.sharing == "shared" else 1
-    cfg = preset(a.algorithm, a.profile, learner_overrides(scenario, streams))
-    if not has_buffer(a.algorithm):  # a rollout learner (PPO): one rollout before a step
-        if steps < cfg.n_steps:
-            raise UserError(
-                f"train.steps: {steps} env steps per UAV fill no PPO rollout of "
-                f"agent.hyperparameters.n_steps = {cfg.n_steps}, so no gradient step "
-                f"would be taken; set train.steps to at least {cfg.n_steps} or lower "
-                "n_steps"
-            )
-        return
-    transitions = steps * streams
-    if transitions < cfg.learning_starts:
-        need = -(-cfg.learning_starts // streams)
-        who = f"{streams} UAVs sharing one learner" if streams > 1 else "one UAV per learner"
-        raise UserError(
-            f"train.steps: {steps} env steps x {who} = {transitions} transitions, "
-            f"below agent.hyperparameters.learning_starts = {cfg.learning_starts}, "
-            f"so no gradient step would be taken; set train.steps to at least {need} "
-            "or lower learning_starts"
-        )
 
 
 class PolicyController:

@@ -33,7 +33,6 @@ import numpy as np
 
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
-from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import Job, JobResult, make_jobs
 from multiswipt.orchestration.run.evaluation import (
@@ -59,11 +58,12 @@ from multiswipt.orchestration.run.folder import (
     write_csv,
     write_json,
 )
-from multiswipt.orchestration.run.log import LiveCsv, RunLog, TrainProgress, logging_to, tell
-from multiswipt.orchestration.run.policies import check_agent, check_budget, policy_factory
+from multiswipt.orchestration.run.log import RunLog, logging_to, tell
+from multiswipt.orchestration.run.plan import plan_run
+from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.state import read_trainer_state
 from multiswipt.orchestration.run.tables import summary_table
-from multiswipt.orchestration.run.training import CURVE_FIGURES, train_jobs
+from multiswipt.orchestration.run.train_phase import job_reports, train_run
 from multiswipt.orchestration.stop import STOP
 
 EXIT_INTERRUPTED = 130
@@ -96,41 +96,6 @@ def write_partition(network: Network, path: Path) -> None:
         for i, p in enumerate(network.layout.positions_m)
     ]
     write_csv(path, rows)
-
-
-def _fleet_curves(curves: list[dict[str, Any]], network: Network) -> list[dict[str, Any]]:
-    """Per-episode fleet rows: sums of returns and terms, terminal-weighted mean battery."""
-    sizes = network.partition.sizes()
-    by_ep: dict[int, list[dict[str, Any]]] = {}
-    for r in curves:
-        by_ep.setdefault(int(r["episode"]), []).append(r)
-    out = []
-    for ep in sorted(by_ep):
-        rows = by_ep[ep]
-        if len(rows) != network.n_uavs:
-            continue
-        f: dict[str, Any] = {"episode": ep, "step": rows[0]["step"], "cluster": "fleet"}
-        w = np.array([sizes[int(r["cluster"])] for r in rows], float)
-        for k in CURVE_FIGURES:
-            vals = np.array([float(r[k]) for r in rows])
-            if k in ("mean_energy_uj", "final_energy_uj"):
-                f[k] = float((vals * w).sum() / w.sum())
-            elif k in ("jain", "final_jain"):
-                f[k] = ""
-            else:
-                f[k] = float(vals.sum())
-        out.append(f)
-    return out
-
-
-def _merge_results(results: list[JobResult]) -> tuple[list, list, list]:
-    curves, losses, evals = [], [], []
-    for r in results:
-        curves += r.curves
-        losses += r.losses
-        evals += r.evals
-    curves.sort(key=lambda r: (int(r["episode"]), int(r["cluster"])))
-    return curves, losses, evals
 
 
 def execute(
@@ -225,6 +190,85 @@ def _execute(
     jobs = make_jobs(scenario, run_dir, network)
     for j in jobs:
         j.without_buffer = without_buffer
+    run_info = _record_start(scenario, network, jobs, run_dir, backend, parent)
+    results, curves, train_s = train_run(
+        scenario,
+        network,
+        jobs,
+        run_dir,
+        resume=resume,
+        backend=backend,
+        address=address,
+        quiet=quiet,
+        console=console,
+        plots=plots,
+        log=log,
+    )
+    statuses, messages, notes = job_reports(results, network, log, run_info)
+    base = _run_record(scenario, network, results)
+    timing: dict[str, Any] = {
+        "train_wall_s": sum(r.wall_s for r in results),
+        "train_elapsed_s": train_s,
+    }
+    if any(r.status == "interrupted" for r in results) or STOP:
+        base["status"] = "interrupted"
+        base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
+        base["checkpoints"] = [
+            j.name for j in jobs if latest_dir(run_dir / "checkpoints" / j.name) is not None
+        ]
+        _write_figures(run_dir, base, timing)
+        _write_status(run_dir, run_info, "interrupted", messages + notes)
+        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
+
+    t_eval = time.perf_counter()
+    ev = _evaluate(scenario, network, run_dir, jobs, results)
+    timing["eval_s"] = time.perf_counter() - t_eval
+    timing["plan_s"] = pop_plan_times(ev["baselines"])
+    ok = sum(r.status == "done" for r in results)
+    base["status"] = "done" if ok == len(results) else ("failed" if not ok else "partial")
+    metrics = _metrics(scenario, base, ev, messages)
+    _write_figures(run_dir, metrics, timing)
+    write_csv(run_dir / "clusters.csv", cluster_table(ev["policy"], ev["baselines"], statuses))
+    if plots:
+        _plots(
+            scenario,
+            network,
+            ev["policy"],
+            ev["baselines"],
+            ev["trails"],
+            ev["batteries"],
+            run_dir / "plots",
+        )
+    status = metrics["status"]
+    _write_status(run_dir, run_info, status, messages + notes)
+    code = 0 if status == "done" else EXIT_FAILED
+    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
+
+
+def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str, Any]:
+    """What ``metrics.json`` says of the run before its figures: who, where, each job's state."""
+    return {
+        "scenario": scenario.name,
+        "algorithm": scenario.agent.algorithm,
+        "sharing": scenario.agent.sharing,
+        "n_uavs": network.n_uavs,
+        "n_terminals": int(network.layout.n_terminals),
+        "train_seed": scenario.train.seed,
+        "train": {
+            r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
+        },
+    }
+
+
+def _record_start(
+    scenario: Scenario,
+    network: Network,
+    jobs: list[Job],
+    run_dir: Path,
+    backend: str,
+    parent: Path | None,
+) -> dict[str, Any]:
+    """``run.json`` as "running", the partition and the plots folder; the run record."""
     run_info = {
         "scenario": scenario.name,
         "algorithm": scenario.agent.algorithm,
@@ -240,60 +284,16 @@ def _execute(
     if not (run_dir / "partition.csv").exists():
         write_partition(network, run_dir / "partition.csv")
     (run_dir / "plots").mkdir(exist_ok=True)
+    return run_info
 
-    results, curves, train_s = _train(
-        scenario,
-        network,
-        jobs,
-        run_dir,
-        resume=resume,
-        backend=backend,
-        address=address,
-        quiet=quiet,
-        console=console,
-        plots=plots,
-        log=log,
-    )
-    statuses, messages, notes = _job_reports(results, network, log, run_info)
-    base = {
-        "scenario": scenario.name,
-        "algorithm": scenario.agent.algorithm,
-        "sharing": scenario.agent.sharing,
-        "n_uavs": network.n_uavs,
-        "n_terminals": int(network.layout.n_terminals),
-        "train_seed": scenario.train.seed,
-        "train": {
-            r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
-        },
-    }
-    timing: dict[str, Any] = {
-        "train_wall_s": sum(r.wall_s for r in results),
-        "train_elapsed_s": train_s,
-    }
 
-    if any(r.status == "interrupted" for r in results) or STOP:
-        base["status"] = "interrupted"
-        base["curves_so_far"] = {"episodes": len({int(c["episode"]) for c in curves})}
-        base["checkpoints"] = [
-            j.name for j in jobs if latest_dir(run_dir / "checkpoints" / j.name) is not None
-        ]
-        write_json(run_dir / "metrics.json", base)
-        write_json(run_dir / "timing.json", timing)
-        write_json(
-            run_dir / "run.json",
-            {**run_info, "status": "interrupted", "messages": messages + notes},
-        )
-        return RunOutcome(run_dir, "interrupted", EXIT_INTERRUPTED, base, messages + notes, timing)
-
-    t_eval = time.perf_counter()
-    ev = _evaluate(scenario, network, run_dir, jobs, results)
-    timing["eval_s"] = time.perf_counter() - t_eval
-    timing["plan_s"] = pop_plan_times(ev["baselines"])
-
+def _metrics(
+    scenario: Scenario, base: dict[str, Any], ev: dict[str, Any], messages: list[str]
+) -> dict[str, Any]:
+    """``metrics.json``: the run's record, the evaluation and the margins; a non-finite figure
+    fails the run (``messages`` gets why)."""
     policy, baselines = ev["policy"], ev["baselines"]
     metrics = dict(base)
-    ok = sum(r.status == "done" for r in results)
-    metrics["status"] = "done" if ok == len(results) else ("failed" if not ok else "partial")
     bad = _non_finite(
         {"policy": policy["fleet"] or {}, **{name: res["fleet"] for name, res in baselines.items()}}
     )
@@ -310,119 +310,18 @@ def _execute(
         metrics["margins"] = margins(policy["fleet"], baselines)
     if messages:
         metrics["messages"] = messages
+    return metrics
+
+
+def _write_figures(run_dir: Path, metrics: dict[str, Any], timing: dict[str, Any]) -> None:
     write_json(run_dir / "metrics.json", metrics)
     write_json(run_dir / "timing.json", timing)
-    write_csv(run_dir / "clusters.csv", cluster_table(policy, baselines, statuses))
-
-    if plots:
-        _plots(
-            scenario, network, policy, baselines, ev["trails"], ev["batteries"], run_dir / "plots"
-        )
-    status = metrics["status"]
-    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages + notes})
-    code = 0 if status == "done" else EXIT_FAILED
-    return RunOutcome(run_dir, status, code, metrics, messages + notes, timing)
 
 
-def _train(
-    scenario: Scenario,
-    network: Network,
-    jobs: list[Job],
-    run_dir: Path,
-    *,
-    resume: bool,
-    backend: str,
-    address: str | None,
-    quiet: bool,
-    console,
-    plots: bool,
-    log: RunLog,
-) -> tuple[list[JobResult], list[dict[str, Any]], float]:
-    """Every job trained (rows appended to curves.csv and losses.csv as episodes end), then the
-    sorted tables and the learning curves written; (results, curve rows, elapsed seconds)."""
-    from multiswipt.orchestration.jobs import episodes_for
-    from multiswipt.orchestration.run import report
-
-    horizon = scenario.physics.horizon_slots
-    n_episodes = episodes_for(scenario.train.steps, horizon)
-    if jobs and n_episodes * horizon != scenario.train.steps:
-        tell(
-            f"note: train.steps={scenario.train.steps} is rounded up to {n_episodes} whole "
-            "episodes "
-            f"of {horizon} slots = {n_episodes * horizon} steps per UAV",
-            log,
-            console,
-            quiet,
-        )
-    total = n_episodes * horizon * len(jobs)
-    tb_dir = str(run_dir / "tensorboard") if scenario.train.tensorboard else None
-    live_curves = LiveCsv(run_dir / "curves.csv", ["episode", "step", "cluster", *CURVE_FIGURES])
-    live_losses = LiveCsv(run_dir / "losses.csv")
-    whole_fleet = {j.name for j in jobs if j.clusters is None}
-
-    def on_rows(
-        job: str, curve_rows: list[dict[str, Any]], loss_rows: list[dict[str, Any]]
-    ) -> None:
-        # A job over the whole fleet has every cluster of an episode: its fleet row too.
-        extra = _fleet_curves(curve_rows, network) if job in whole_fleet else []
-        live_curves.append(curve_rows + extra)
-        live_losses.append(loss_rows)
-
-    progress = TrainProgress(total, len(jobs), horizon, console=console, quiet=quiet, log=log)
-    try:
-        results = train_jobs(
-            backends.backend(backend, address),
-            scenario,
-            network,
-            jobs,
-            resume=resume,
-            progress=progress,
-            tb_dir=tb_dir,
-            on_rows=on_rows,
-        )
-    finally:
-        train_s = progress.stop()
-    curves, losses, evals = _merge_results(results)
-    write_csv(
-        run_dir / "curves.csv",
-        curves + _fleet_curves(curves, network),
-        ["episode", "step", "cluster", *CURVE_FIGURES],
-    )
-    if losses:
-        write_csv(run_dir / "losses.csv", losses)
-    if evals:
-        write_csv(run_dir / "evals.csv", evals)
-    if plots:
-        report.learning_curves(
-            curves + _fleet_curves(curves, network),
-            run_dir / "plots" / "learning_curves.png",
-            evals,
-        )
-    return results, curves, train_s
-
-
-def _job_reports(
-    results: list[JobResult], network: Network, log: RunLog, run_info: dict[str, Any]
-) -> tuple[dict[int, str], list[str], list[str]]:
-    """Each cluster's job status, the jobs' messages (their Ray reports go to the log) and the
-    notes on retried Ray tasks (recorded in ``run_info``)."""
-    statuses = {}
-    messages = []
-    for r in results:
-        for c in r.clusters if r.clusters is not None else range(network.n_uavs):
-            statuses[int(c)] = r.status
-        if r.message:
-            messages.append(r.message)
-        if r.traceback:  # the one line above keeps the cause; the log keeps the whole report
-            log.line(f"{r.name}: {r.traceback}")
-    retries = {r.name: r.attempts - 1 for r in results if r.attempts > 1}
-    if retries:
-        run_info["retries"] = retries
-    notes = [
-        f"{name}: its Ray task was retried {k} time{'s' if k > 1 else ''} after a failed attempt"
-        for name, k in retries.items()
-    ]
-    return statuses, messages, notes
+def _write_status(
+    run_dir: Path, run_info: dict[str, Any], status: str, messages: list[str]
+) -> None:
+    write_json(run_dir / "run.json", {**run_info, "status": status, "messages": messages})
 
 
 def _evaluate(
@@ -538,8 +437,7 @@ def _locked_execute(
 
 def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOutcome:
     """A new run folder for ``scenario`` (never an existing one), then ``execute``."""
-    check_agent(scenario)
-    check_budget(scenario, scenario.fleet.n_uavs)
+    plan_run(scenario)
     network = build_network(scenario)  # a layout or partition that cannot be made leaves no folder
     run_dir = create_unique_dir(out_root, run_name(scenario))
     lock = RunLock(run_dir)
@@ -575,7 +473,7 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
         parent = info.get("parent")
         if parent is not None and not isinstance(parent, str):
             raise UserError(f"{run_dir / 'run.json'}: corrupt (parent is not a folder name)")
-        check_agent(scenario)
+        plan_run(scenario)
         clean_temporaries(run_dir)
     except BaseException:
         lock.release()
@@ -616,8 +514,7 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
         )
     if not (parent / "checkpoints").is_dir():
         raise UserError(f"{parent}: no checkpoints to continue from")
-    check_agent(scenario)
-    check_budget(scenario, scenario.fleet.n_uavs)
+    plan_run(scenario)
     network = build_network(scenario)
     with reading_run(parent):  # refused while another process works in the parent
         for job in make_jobs(scenario, parent, network):

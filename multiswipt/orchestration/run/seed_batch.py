@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +30,8 @@ from multiswipt.orchestration.run.folder import (
     run_name,
     write_json,
 )
-from multiswipt.orchestration.run.memory import check_memory
-from multiswipt.orchestration.run.policies import check_agent, check_budget, learner_configs
-from multiswipt.orchestration.run.training import Trainer, accumulate, finite
+from multiswipt.orchestration.run.plan import plan_run
+from multiswipt.orchestration.run.training import Trainer, accumulate, play_training_episode
 from multiswipt.orchestration.stop import STOP
 
 
@@ -99,43 +99,14 @@ class SeedBatch:
         return list(range(k * self.per_seed, (k + 1) * self.per_seed))
 
     def _episode(self) -> tuple[bool, str]:
-        trainers, learner = self.trainers, self.learner
-        obs = [t.reset_episode() for t in trainers]
-        sums: list[dict[str, float]] = [{} for _ in trainers]
-        counts: list[dict[str, int]] = [{} for _ in trainers]
-        start = True
-        for _ in range(self.horizon):
-            rows = np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, obs)])
-            actions = learner.act(
-                rows, deterministic=False, episode_start=np.full(len(rows), start)
-            )
-            start = False
-            steps = []
-            for k, t in enumerate(trainers):
-                part = actions[k * len(t.agents) : (k + 1) * len(t.agents)]
-                steps.append(t.env.step(dict(zip(t.agents, part, strict=True))))
-            nxt = [s[0] for s in steps]
-            learner.observe(
-                rows,
-                actions,
-                np.concatenate([t.pm.stack(s[1], "rewards") for t, s in zip(trainers, steps)]),
-                np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, nxt)]),
-                np.concatenate([t.pm.stack(s[2], "terminations") for t, s in zip(trainers, steps)]),
-                np.concatenate([t.pm.stack(s[3], "truncations") for t, s in zip(trainers, steps)]),
-            )
-            losses = learner.update()
-            if losses:
-                ok, why = finite(losses)
-                if not ok:
-                    return False, why
-                for k, t in enumerate(trainers):
-                    accumulate(sums[k], counts[k], self._seed_losses(losses, k, t.agents))
-            obs = nxt
-        for t, s, c in zip(trainers, sums, counts, strict=True):
-            t.record_episode(s, c)
-        return True, ""
+        steps = _BatchSteps(self)
+        ok, why = play_training_episode(steps, self.horizon)
+        if ok:
+            for t, sums, counts in zip(self.trainers, steps.sums, steps.counts, strict=True):
+                t.record_episode(sums, counts)
+        return ok, why
 
-    def _seed_losses(self, losses: dict[str, float], k: int, agents: list[str]) -> dict[str, float]:
+    def seed_losses(self, losses: dict[str, float], k: int, agents: list[str]) -> dict[str, float]:
         """Seed k's losses with the keys its lone policy map would report."""
         out = {}
         for i, m in enumerate(self._members(k)):
@@ -177,6 +148,55 @@ class SeedBatch:
         return [t.finish() for t in trainers]
 
 
+class _BatchSteps:
+    """``EpisodeSteps`` of a seed batch: the K envs' observations stacked into the rows of one
+    batched learner (seed k's UAVs are rows ``k * n .. (k + 1) * n``); each seed's loss sums."""
+
+    def __init__(self, batch: SeedBatch) -> None:
+        self.batch = batch
+        self.trainers = batch.trainers
+        self.sums: list[dict[str, float]] = [{} for _ in self.trainers]
+        self.counts: list[dict[str, int]] = [{} for _ in self.trainers]
+        self.rows = np.zeros((0,))
+
+    def reset(self) -> list[dict]:
+        return [t.reset_episode() for t in self.trainers]
+
+    def act(self, obs: list[dict], start: bool) -> np.ndarray:
+        self.rows = np.concatenate([t.pm.stack_obs(o) for t, o in zip(self.trainers, obs)])
+        return self.batch.learner.act(
+            self.rows, deterministic=False, episode_start=np.full(len(self.rows), start)
+        )
+
+    def step_and_observe(self, obs: list[dict], actions: np.ndarray) -> list[dict]:
+        trainers = self.trainers
+        steps = []
+        for k, t in enumerate(trainers):
+            part = actions[k * len(t.agents) : (k + 1) * len(t.agents)]
+            steps.append(t.env.step(dict(zip(t.agents, part, strict=True))))
+        nxt = [s[0] for s in steps]
+
+        def stacked(i: int, key: str) -> np.ndarray:
+            return np.concatenate([t.pm.stack(s[i], key) for t, s in zip(trainers, steps)])
+
+        self.batch.learner.observe(
+            self.rows,
+            actions,
+            stacked(1, "rewards"),
+            np.concatenate([t.pm.stack_obs(o) for t, o in zip(trainers, nxt)]),
+            stacked(2, "terminations"),
+            stacked(3, "truncations"),
+        )
+        return nxt
+
+    def update(self) -> dict[str, float]:
+        return self.batch.learner.update()
+
+    def add_losses(self, losses: dict[str, float]) -> None:
+        for k, t in enumerate(self.trainers):
+            accumulate(self.sums[k], self.counts[k], self.batch.seed_losses(losses, k, t.agents))
+
+
 def run_seed_batch(
     scenarios: list[Scenario],
     out_root: str | Path | list[str | Path],
@@ -189,9 +209,6 @@ def run_seed_batch(
     """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
     one after another, and evaluate each as its own run folder (in ``out_root``, or in
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
-    from multiswipt import __version__
-    from multiswipt.orchestration.jobs import episodes_for, make_jobs
-    from multiswipt.orchestration.run.log import RunLog, TrainProgress
     from multiswipt.orchestration.run.runner import resume_run, start_run
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
@@ -200,56 +217,19 @@ def run_seed_batch(
             start_run(sc, root, quiet=quiet, console=console, plots=plots)
             for sc, root in zip(scenarios, roots, strict=True)
         ]
-    for sc in scenarios:
-        check_agent(sc)
-        check_budget(sc, sc.fleet.n_uavs)
-    # the seeds train in this one process: all of them must fit at once
-    check_memory(scenarios[0], learner_configs(scenarios[0]), copies=len(scenarios))
+    # the seeds differ only in train.seed and train in this one process: all must fit at once
+    plan_run(scenarios[0], copies=len(scenarios))
     network = build_network(scenarios[0])
-    run_dirs, jobs, locks, logs, bars = [], [], [], [], []
+    folders: list[_SeedFolder] = []
     try:
         for sc, root in zip(scenarios, roots, strict=True):
-            run_dir = create_unique_dir(root, run_name(sc))
-            locks.append(RunLock(run_dir))
-            atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
-            write_json(
-                run_dir / "run.json",
-                {
-                    "scenario": sc.name,
-                    "algorithm": sc.agent.algorithm,
-                    "sharing": sc.agent.sharing,
-                    "status": "running",
-                    "seed_batch": len(scenarios),
-                },
-            )
-            run_dirs.append(run_dir)
-            (job,) = make_jobs(sc, run_dir, network)
-            jobs.append(job)
-            # the batch's progress goes to each seed's run.log, as a lone run's does
-            logs.append(RunLog(run_dir / "run.log"))
-            logs[-1].line(
-                f"multiswipt {__version__}: run: {sc.name} ({sc.agent.algorithm}, "
-                f"{sc.agent.sharing}, train.seed {sc.train.seed}) in a batch of "
-                f"{len(scenarios)} seeds, in {run_dir}"
-            )
-            horizon = sc.physics.horizon_slots
-            bars.append(
-                TrainProgress(
-                    episodes_for(sc.train.steps, horizon) * horizon,
-                    1,
-                    horizon,
-                    quiet=True,
-                    log=logs[-1],
-                )
-            )
-        callbacks = [_both(bar, progress) for bar in bars]
-        results = SeedBatch(scenarios, network, jobs, progress=callbacks).run()
+            folders.append(_SeedFolder.open(sc, root, network, len(scenarios)))
+        callbacks = [_both(f.bar, progress) for f in folders]
+        results = SeedBatch(scenarios, network, [f.job for f in folders], callbacks).run()
     finally:
-        for bar, log in zip(bars, logs, strict=True):
-            bar.stop()
-            log.close()
-        for lock in locks:  # each seed is then evaluated (or resumed) as a run of its own
-            lock.release()
+        for f in folders:  # each seed is then evaluated (or resumed) as a run of its own
+            f.close()
+    run_dirs = [f.run_dir for f in folders]
     if STOP or any(r.status != "done" for r in results):
         # the seeds keep their checkpoints; ``run --resume`` continues each one alone
         return [
@@ -259,6 +239,58 @@ def run_seed_batch(
             for d, r in zip(run_dirs, results, strict=True)
         ]
     return [resume_run(d, quiet=quiet, console=console, plots=plots) for d in run_dirs]
+
+
+@dataclass
+class _SeedFolder:
+    """A seed's run folder while its batch trains: locked, its ``run.json`` saying "running",
+    its job, and its ``run.log`` with the progress a lone run's would have."""
+
+    run_dir: Path
+    lock: RunLock
+    job: Job
+    log: Any
+    bar: Any
+
+    @classmethod
+    def open(cls, sc: Scenario, root: str | Path, network: Network, batch: int) -> _SeedFolder:
+        from multiswipt import __version__
+        from multiswipt.orchestration.jobs import episodes_for, make_jobs
+        from multiswipt.orchestration.run.log import RunLog, TrainProgress
+
+        run_dir = create_unique_dir(root, run_name(sc))
+        lock = RunLock(run_dir)
+        try:
+            atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
+            a = sc.agent
+            write_json(
+                run_dir / "run.json",
+                {
+                    "scenario": sc.name,
+                    "algorithm": a.algorithm,
+                    "sharing": a.sharing,
+                    "status": "running",
+                    "seed_batch": batch,
+                },
+            )
+            (job,) = make_jobs(sc, run_dir, network)
+            log = RunLog(run_dir / "run.log")
+        except BaseException:
+            lock.release()
+            raise
+        log.line(
+            f"multiswipt {__version__}: run: {sc.name} ({a.algorithm}, {a.sharing}, "
+            f"train.seed {sc.train.seed}) in a batch of {batch} seeds, in {run_dir}"
+        )
+        horizon = sc.physics.horizon_slots
+        steps = episodes_for(sc.train.steps, horizon) * horizon
+        bar = TrainProgress(steps, 1, horizon, quiet=True, log=log)
+        return cls(run_dir, lock, job, log, bar)
+
+    def close(self) -> None:
+        self.bar.stop()
+        self.log.close()
+        self.lock.release()
 
 
 def _both(first: Progress, second: Progress | None) -> Progress:

@@ -20,7 +20,7 @@ import random
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -93,6 +93,65 @@ def finite(losses: dict[str, float]) -> tuple[bool, str]:
         if not math.isfinite(v):
             return False, f"{k} = {v}"
     return True, ""
+
+
+class EpisodeSteps(Protocol):
+    """What a training episode steps, slot by slot: a lone trainer's policy map over its env
+    (``LoneSteps``), or a seed batch's one batched learner over K envs."""
+
+    def reset(self) -> Any: ...
+
+    def act(self, obs: Any, start: bool) -> Any: ...
+
+    def step_and_observe(self, obs: Any, actions: Any) -> Any: ...
+
+    def update(self) -> dict[str, float]: ...
+
+    def add_losses(self, losses: dict[str, float]) -> None: ...
+
+
+def play_training_episode(steps: EpisodeSteps, horizon: int) -> tuple[bool, str]:
+    """One training episode of ``horizon`` slots: act, step the env and store the transition,
+    then update, at every slot; ``(False, why)`` at the first non-finite loss."""
+    obs = steps.reset()
+    for t in range(horizon):
+        actions = steps.act(obs, start=t == 0)
+        next_obs = steps.step_and_observe(obs, actions)
+        losses = steps.update()
+        if losses:
+            ok, why = finite(losses)
+            if not ok:
+                return False, why
+            steps.add_losses(losses)
+        obs = next_obs
+    return True, ""
+
+
+class LoneSteps:
+    """``EpisodeSteps`` of one trainer: its policy map acting on its env's observation dicts; the
+    episode's loss sums and counts."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        self.trainer = trainer
+        self.sums: dict[str, float] = {}
+        self.counts: dict[str, int] = {}
+
+    def reset(self) -> dict:
+        return self.trainer.reset_episode()
+
+    def act(self, obs: dict, start: bool) -> dict:
+        return self.trainer.pm.act(obs, deterministic=False, episode_start=start)
+
+    def step_and_observe(self, obs: dict, actions: dict) -> dict:
+        next_obs, rewards, terms, truncs, _ = self.trainer.env.step(actions)
+        self.trainer.pm.observe(obs, actions, rewards, next_obs, terms, truncs)
+        return next_obs
+
+    def update(self) -> dict[str, float]:
+        return self.trainer.pm.update()
+
+    def add_losses(self, losses: dict[str, float]) -> None:
+        accumulate(self.sums, self.counts, losses)
 
 
 class Trainer:
@@ -300,25 +359,11 @@ class Trainer:
         return f"the checkpoint after episode {episodes} is kept"
 
     def _episode(self) -> tuple[bool, str]:
-        env, pm = self.env, self.pm
-        obs = self.reset_episode()
-        start = True
-        sums: dict[str, float] = {}
-        counts: dict[str, int] = {}
-        for _ in range(self.horizon):
-            actions = pm.act(obs, deterministic=False, episode_start=start)
-            start = False
-            next_obs, rewards, terms, truncs, _ = env.step(actions)
-            pm.observe(obs, actions, rewards, next_obs, terms, truncs)
-            losses = pm.update()
-            if losses:
-                ok, why = finite(losses)
-                if not ok:
-                    return False, why
-                accumulate(sums, counts, losses)
-            obs = next_obs
-        self.record_episode(sums, counts)
-        return True, ""
+        steps = LoneSteps(self)
+        ok, why = play_training_episode(steps, self.horizon)
+        if ok:
+            self.record_episode(steps.sums, steps.counts)
+        return ok, why
 
     def record_episode(self, sums: dict[str, float], counts: dict[str, int]) -> None:
         """Curves (per cluster) and mean losses of the episode just played, and TensorBoard."""

@@ -1,0 +1,37 @@
+"""Seeds trained as one batched learner give the numbers of their lone runs (docs/AGENTS.md:
+batched members match lone learners to 1e-5), through the same episode loop."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from multiswipt.config import load_scenario
+from multiswipt.orchestration.run.runner import start_run
+from multiswipt.orchestration.run.seed_batch import batchable, run_seed_batch
+
+pytestmark = pytest.mark.slow
+
+
+def _returns(run_dir) -> list[float]:
+    with open(run_dir / "curves.csv") as f:
+        return [float(r["return"]) for r in csv.DictReader(f) if r["cluster"] == "fleet"]
+
+
+@pytest.mark.parametrize("sharing", ["shared", "independent"])
+def test_a_seed_batch_equals_its_seeds_run_alone(tiny_yaml, tmp_path, sharing) -> None:
+    sets = ["train.steps=60", "train.eval_interval=0", f"agent.sharing={sharing}"]
+    scenarios = [load_scenario(tiny_yaml, [*sets, f"train.seed={s}"]) for s in (3, 4)]
+    assert batchable(scenarios)
+    batch = run_seed_batch(scenarios, tmp_path / "batch", plots=False)
+    lone = [start_run(sc, tmp_path / "lone", quiet=True, plots=False) for sc in scenarios]
+    for b, one in zip(batch, lone, strict=True):
+        assert b.status == one.status == "done"
+        assert _returns(b.run_dir) == pytest.approx(_returns(one.run_dir), rel=1e-5, abs=1e-6)
+        fleet_b = b.metrics["eval"]["policy"]["fleet"]
+        fleet_one = one.metrics["eval"]["policy"]["fleet"]
+        assert fleet_b["return"] == pytest.approx(fleet_one["return"], rel=1e-5)
+        assert fleet_b["mean_energy_uj"] == pytest.approx(fleet_one["mean_energy_uj"], rel=1e-5)
+    # the seeds differ: the test compares two different trainings, not one twice
+    assert _returns(batch[0].run_dir) != _returns(batch[1].run_dir)
