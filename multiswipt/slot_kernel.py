@@ -193,6 +193,12 @@ def slot(
     out_local,
     out_dropped,
 ):
+    """One slot of every UAV (motion, pick, link, energies, battery update; the phases
+    ``world.step_numpy`` names one function each), writing the ``out_*`` arrays.
+
+    The one function over the project's 80-line limit, on purpose: numba compiles it into one
+    loop nest over UAVs and terminals whose temporaries stay in registers, and the slot is the
+    hot path of every episode. ``tests/test_world.py`` holds it equal to ``step_numpy``."""
     n_uavs, width = battery.shape
     max_speed_mps, slot_s = prm[P_MAX_SPEED_MPS], prm[P_SLOT_S]
     floor_j, local_compute_j = prm[P_BATTERY_FLOOR_J], prm[P_LOCAL_COMPUTE_J]

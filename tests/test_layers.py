@@ -192,3 +192,24 @@ def test_the_cycle_check_finds_a_planted_cycle() -> None:
     cycle = _a_cycle(graph)
     assert cycle is not None and cycle[0] == cycle[-1]
     assert {"multiswipt.physics", "multiswipt.orchestration.run.runner"} <= set(cycle)
+
+
+#: The longest function and the largest file the code allows (the numba slot is the exception:
+#: its docstring says why).
+MAX_FUNCTION_LINES = 80
+MAX_FILE_LINES = 600
+LONG_ON_PURPOSE = {("multiswipt.slot_kernel", "slot")}
+
+
+def test_no_function_over_80_lines_and_no_file_over_600() -> None:
+    too_long = []
+    for module, path in MODULES.items():
+        text = path.read_text()
+        if len(text.splitlines()) > MAX_FILE_LINES:
+            too_long.append(f"{module}: {len(text.splitlines())} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES and (module, node.name) not in LONG_ON_PURPOSE:
+                    too_long.append(f"{module}.{node.name}: {lines} lines")
+    assert not too_long, too_long
