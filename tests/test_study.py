@@ -521,3 +521,21 @@ def test_code_version_is_dirty_for_code_and_not_for_results(tmp_path):
     assert code_version(tmp_path) == clean
     (tmp_path / "code.py").write_text("a = 2\n")
     assert code_version(tmp_path).split(" ")[0] == clean.split(" ")[0] + "-dirty"
+
+
+def test_a_variant_trains_on_a_budget_of_its_own(tmp_path):
+    from multiswipt.orchestration.experiments.spec import load_study
+
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "scenarios: [paper_uniform]\nalgorithms: [sac, td3_short]\nseeds: 1\n"
+        "agent: {profile: cpu, hyperparameters: {reward_scale: 0.1}}\n"
+        "train: {steps: 9000}\n"
+        "variants:\n  td3_short: {algorithm: td3, train: {steps: 6000}}\n"
+    )
+    cells = {c.algorithm: c.spec for c in load_study(path).cells}
+    assert (cells["sac"].train.steps, cells["td3_short"].train.steps) == (9000, 6000)
+    assert cells["td3_short"].agent.algorithm == "td3"
+    # the study's agent section reaches the variant; the variant's train does not reach its agent
+    assert cells["td3_short"].agent.hyperparameters["reward_scale"] == 0.1
+    assert "train" not in cells["td3_short"].agent.hyperparameters

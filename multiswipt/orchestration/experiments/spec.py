@@ -39,6 +39,11 @@ class VariantSpec(_Section):
     profile: str | None = None
     id_in_obs: bool | None = None
     hyperparameters: dict[str, Any] = Field(default_factory=dict)
+    train: dict[str, Any] = Field(
+        default_factory=dict,
+        description="train overrides of this variant's cells, after the study's (a budget of "
+        "its own: {steps: 15000})",
+    )
 
     @field_validator("algorithm")
     @classmethod
@@ -156,7 +161,7 @@ def _agent_section(spec: StudySpec, label: str) -> dict[str, Any]:
     merged key by key)."""
     out = copy.deepcopy(spec.agent)
     if label in spec.variants:
-        v = spec.variants[label].model_dump(exclude_none=True)
+        v = spec.variants[label].model_dump(exclude_none=True, exclude={"train"})
         out = _deep_merge(out, v)
     out["algorithm"] = spec.base_algorithm(label)
     return out
@@ -165,11 +170,14 @@ def _agent_section(spec: StudySpec, label: str) -> dict[str, Any]:
 def cell_scenario_data(
     base: dict[str, Any], spec: StudySpec, label: str, seed: int
 ) -> dict[str, Any]:
-    """The raw scenario of a cell: the scenario file, the study's sections, the variant, the
-    seed; no baselines (the study evaluates them once per scenario)."""
+    """The raw scenario of a cell: the scenario file, the study's sections, the variant (its agent
+    overrides and its train overrides), the seed; no baselines (the study evaluates them once
+    per scenario)."""
     data = copy.deepcopy(base)
     for section in ("train", "eval"):
         data[section] = _deep_merge(data.get(section) or {}, getattr(spec, section))
+    if label in spec.variants:
+        data["train"] = _deep_merge(data["train"], spec.variants[label].train)
     agent = copy.deepcopy(data.get("agent") or {})
     ours = _agent_section(spec, label)
     if agent.get("algorithm") != ours["algorithm"] and agent.get("hyperparameters"):
@@ -245,12 +253,11 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
 def _check_cells(cells: list[Cell], source: Path) -> None:
     """Hyperparameter names and budgets of every configuration (the seed changes neither),
     before anything trains."""
-    from multiswipt.orchestration.run.policies import check_agent, check_budget
+    from multiswipt.orchestration.run.plan import plan_run
 
     for c in {(c.scenario, c.algorithm): c for c in cells}.values():
         try:
-            check_agent(c.spec)
-            check_budget(c.spec, c.spec.fleet.n_uavs)
+            plan_run(c.spec)
         except UserError as err:
             raise ScenarioError(f"{source}: cell {c.key}: {err}") from None
 
