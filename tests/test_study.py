@@ -148,7 +148,12 @@ def test_report_files_and_every_cell_done(study):
     assert report.count("### ") >= 7 + 2  # seven claims, two layouts
     # no paper layout here: plain figure tables, without the paper's columns
     assert "## Figures" in report and "## Fig. 8 figures" not in report
-    assert "paper energy" not in report and "| algorithm | n | return |" in report
+    assert "paper energy" not in report and "| algorithm | budget | n | return |" in report
+    # the paper's condition (the training episode) leads, the held-out seeds follow
+    assert report.index("**training episode (the paper's condition)**") < report.index(
+        "**held-out evaluation seeds (generalisation)**"
+    )
+    assert "| *triage* (heuristic) |" in report or "triage" not in report
 
 
 def test_summary_intervals_equal_a_direct_t_interval(study):
@@ -159,11 +164,11 @@ def test_summary_intervals_equal_a_direct_t_interval(study):
         (r["scenario"], r["algorithm"], r["figure"]): r
         for r in read_csv(study["out"] / "summary.csv")
     }
-    # An energy's interval is clipped at 0, a Jain index's to [0, 1], a return's not at all.
-    for key, low, high in (
-        (("tiny_a", "sac", "return"), -np.inf, np.inf),
-        (("tiny_b", "sac_sk", "energy_total_j"), 0.0, np.inf),
-        (("tiny_a", "sac_sk", "final_jain"), 0.0, 1.0),
+    # No interval is clipped to its figure's range: a Jain index's may reach below 0.
+    for key in (
+        ("tiny_a", "sac", "return"),
+        ("tiny_b", "sac_sk", "energy_total_j"),
+        ("tiny_a", "sac_sk", "final_jain"),
     ):
         v = np.array(
             [float(r[key[2]]) for r in cells if (r["scenario"], r["algorithm"]) == key[:2]]
@@ -173,35 +178,43 @@ def test_summary_intervals_equal_a_direct_t_interval(study):
         assert int(row["n"]) == 2
         np.testing.assert_allclose(
             [float(row["mean"]), float(row["ci95_low"]), float(row["ci95_high"])],
-            [v.mean(), max(v.mean() - half, low), min(v.mean() + half, high)],
+            [v.mean(), v.mean() - half, v.mean() + half],
             rtol=1e-9,
         )
     assert summary[("tiny_a", "hover", "return")]["kind"] == "heuristic"
 
 
-def test_claim_interval_equals_a_direct_paired_bootstrap(study):
+def test_claim_interval_equals_a_direct_paired_t_interval(study):
     from multiswipt.orchestration.run.folder import read_csv
 
     cells = read_csv(study["out"] / "cells.csv")
 
-    def values(alg: str) -> np.ndarray:
+    def values(alg: str, figure: str) -> np.ndarray:
         rows = sorted(
             (r for r in cells if r["scenario"] == "tiny_a" and r["algorithm"] == alg),
             key=lambda r: int(r["seed"]),
         )
-        return np.array([float(r["return"]) for r in rows])
+        return np.array([float(r[figure]) for r in rows])
 
-    a, b = values("sac_sk"), values("sac")
-    idx = np.random.default_rng(2025).integers(0, 2, (10_000, 2))
-    lo, hi = np.percentile(a[idx].mean(1) - b[idx].mean(1), [2.5, 97.5])
-    line = next(
-        x
-        for x in (study["out"] / "report.md").read_text().splitlines()
-        if x.startswith("| tiny_a | sac_sk vs sac | return |")
-    )
-    assert f"{a.mean() - b.mean():+.1f} [{lo:+.1f}, {hi:+.1f}], n=2" in line
-    verdict = "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved at this budget"
-    assert line.rstrip(" |").endswith(verdict)
+    text = (study["out"] / "report.md").read_text()
+    best = text[text.index("### 6. ") : text.index("### 7. ")]  # SAC-SK the best (return)
+    held_out = best[best.index("**held-out evaluation seeds") :]
+    for figure, prefix in (("return", "train_episode_"), ("return", "")):
+        a, b = values("sac_sk", prefix + figure), values("sac", prefix + figure)
+        d = a - b
+        half = stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size)
+        lo, hi = d.mean() - half, d.mean() + half
+        where = held_out if not prefix else best
+        line = next(
+            x for x in where.splitlines() if x.startswith("| tiny_a | sac_sk vs sac | return |")
+        )
+        assert f"{d.mean():+.1f} [{lo:+.1f}, {hi:+.1f}], n=2" in line
+        verdict = (
+            "supported" if lo > 0 else "contradicted" if hi < 0 else "not resolved at this budget"
+        )
+        assert line.rstrip(" |").endswith(verdict)
+    # the paper's condition and the held-out seeds are judged apart
+    assert "claims.csv" in text and (study["out"] / "claims.csv").exists()
 
 
 def test_only_remakes_the_chosen_cell_and_report_only_trains_nothing(study):
@@ -451,6 +464,7 @@ def test_the_floor_note_names_the_cells_and_the_ties():
                 "seed": k,
                 "final_jain": 1.0 if a == 0 else 0.5,
                 "alive_share": a,
+                "final_energy_uj": 5.0 if a == 0 else 5.0 + 100 * a,
             }
             for k, a in enumerate(alive)
         ]
@@ -460,10 +474,11 @@ def test_the_floor_note_names_the_cells_and_the_ties():
         "t",
         "r",
         [
-            Comparison("s", "a", "b", "final_energy_uj", True, 0.0, None),
-            Comparison("s", "c", "b", "final_energy_uj", True, 0.0, None),
+            Comparison("s", "a", "b", "final_energy_uj", True, 0.0, None).compute(cells, 1),
+            Comparison("s", "c", "b", "final_energy_uj", True, 0.0, None).compute(cells, 1),
         ],
     )
+    assert [x.verdict for x in energy.comparisons] == ["tie", "not resolved at this budget"]
     (note, _) = _floor_note(energy, cells)
     assert "a 2 of 2 on s; b 2 of 2 on s; c 1 of 2 on s" in note
     assert "Both sides of a vs b on s end every seed so" in note and "c vs b" not in note
@@ -539,3 +554,80 @@ def test_a_variant_trains_on_a_budget_of_its_own(tmp_path):
     # the study's agent section reaches the variant; the variant's train does not reach its agent
     assert cells["td3_short"].agent.hyperparameters["reward_scale"] == 0.1
     assert "train" not in cells["td3_short"].agent.hyperparameters
+
+
+def test_claim_rules_ties_bands_and_magnitudes():
+    from multiswipt.orchestration.experiments.report.claims import (
+        CONTRADICTED,
+        OPEN,
+        SUPPORTED,
+        TIE,
+        Claim,
+        Comparison,
+    )
+
+    def cells(label: str, values: list[float], figure: str = "final_energy_uj") -> list[dict]:
+        return [
+            {
+                "scenario": "s",
+                "algorithm": label,
+                "status": "done",
+                "seed": k,
+                figure: v,
+                "final_jain": 1.0,
+                "alive_share": 0.0 if v == 5.0 else 0.4,
+                "version": "v1",
+            }
+            for k, v in enumerate(values)
+        ]
+
+    rows = (
+        cells("ppo", [5.0] * 5) + cells("sac", [5.0] * 5) + cells("sac_sk", [105, 95, 110, 90, 100])
+    )
+    tie = Comparison("s", "sac", "ppo", "final_energy_uj", True, 0.0, 2573.5).compute(rows, 1)
+    assert tie.verdict == TIE and tie.ours().startswith("+0.0 %")
+    # "PPO is the worst": a tie goes against it; elsewhere a tie only fails to support
+    assert Claim("worst", "r", [tie], strict=True).verdict == CONTRADICTED
+    assert Claim("other", "r", [tie]).verdict == OPEN
+    # The relative figure over a side at the floor (5 uJ) is +1900 %; the magnitude is judged on
+    # the plain difference: the paper's +199.3 uJ lies above ours (+95 uJ).
+    gain = Comparison(
+        "s", "sac_sk", "sac", "final_energy_uj", True, 0.0, 47.86, paper_plain=199.33
+    ).compute(rows, 1)
+    assert gain.verdict == SUPPORTED and round(gain.point) == 1900
+    assert gain.plain[0] == pytest.approx(95.0) and gain.b_at_floor == 5
+    assert gain.magnitude() == "paper's above ours"
+    assert "sac at the floor in 5 of 5 seeds" in gain.plain_text()
+    # "About 4000": an interval wholly inside 2000-6000 supports, wholly outside contradicts.
+    ret = cells("a", [9000, 9100, 8900, 9050, 8950], "return") + cells("b", [5000] * 5, "return")
+    about = Comparison("s", "a", "b", "return", False, 0.0, 4000.0, band=(2000.0, 6000.0))
+    assert about.compute(ret, 1).verdict == SUPPORTED
+    far = cells("a", [19000, 19100, 18900, 19050, 18950], "return") + cells(
+        "b", [5000] * 5, "return"
+    )
+    assert (
+        Comparison("s", "a", "b", "return", False, 0.0, 4000.0, band=(2000.0, 6000.0))
+        .compute(far, 1)
+        .verdict
+        == CONTRADICTED
+    )
+
+
+def test_configurations_train_algorithm_by_algorithm(tmp_path):
+    # a study stopped part way has its first algorithms on every layout
+    from multiswipt.orchestration.experiments.spec import load_study
+    from multiswipt.orchestration.experiments.study import _configurations
+
+    path = tmp_path / "s.yaml"
+    path.write_text(
+        "scenarios: [paper_uniform, paper_clustered]\nalgorithms: [td3, sac]\nseeds: 2\n"
+        "agent: {profile: cpu}\ntrain: {steps: 6000}\n"
+    )
+    study = load_study(path)
+    order = [(g[0].algorithm, g[0].scenario, len(g)) for g in _configurations(study.cells)]
+    assert order == [
+        ("td3", "paper_uniform", 2),
+        ("td3", "paper_clustered", 2),
+        ("sac", "paper_uniform", 2),
+        ("sac", "paper_clustered", 2),
+    ]

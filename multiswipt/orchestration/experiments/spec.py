@@ -117,6 +117,8 @@ class Cell:
     algorithm: str
     seed: int
     spec: Scenario
+    #: The algorithm's place in the study's ``algorithms`` (the order configurations train in).
+    algorithm_rank: int = 0
 
     @property
     def key(self) -> str:
@@ -240,7 +242,7 @@ def load_study(path: str | Path, overrides: list[str] | None = None) -> Study:
             for seed in spec.seed_list:
                 data = cell_scenario_data(base, spec, label, seed)
                 sc = scenario_from_dict(data, source=f"{source}: cell {name}/{label}/s{seed}")
-                cells.append(Cell(name, label, seed, sc))
+                cells.append(Cell(name, label, seed, sc, spec.algorithms.index(label)))
         # The scenario the heuristics see: the study's sections, the scenario's own baselines.
         scenarios[name] = scenario_from_dict(
             cell_scenario_data(base, spec, spec.algorithms[0], spec.seed_list[0]),

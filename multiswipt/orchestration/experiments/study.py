@@ -230,8 +230,11 @@ def _cells_done(study: Study, out: Path) -> int:
 
 
 def _configurations(cells: list[Cell]) -> list[list[Cell]]:
+    """The cells by configuration (scenario x algorithm), in training order: algorithm by
+    algorithm as ``algorithms`` lists them, each over every scenario, so that a study stopped
+    part way has its first algorithms on every layout."""
     groups: dict[tuple[str, str], list[Cell]] = {}
-    for c in cells:
+    for c in sorted(cells, key=lambda c: c.algorithm_rank):
         groups.setdefault((c.scenario, c.algorithm), []).append(c)
     return list(groups.values())
 

@@ -1,36 +1,48 @@
 """The report of a study folder, from its finished cells alone: ``cells.csv``, ``summary.csv``,
 plots, and ``report.md`` with a verdict on each of the paper's headline claims.
 
+Conditions: the training episode (``train.reset_seed``, where the paper trained and showed its
+policy) first, then the held-out evaluation seeds (generalisation).
+
 Intervals:
 
 * per (scenario, algorithm), over training seeds: the mean and its 95 % t-interval, from the
-  seeds actually finished (``summary.csv`` states n);
+  seeds actually finished (``summary.csv`` states n), not clipped to the figure's range;
 * a claim compares two algorithms on one scenario, paired by training seed (the same seed and
-  the same evaluation episodes): a percentile bootstrap (``BOOTSTRAP_RESAMPLES`` resamples of the
-  seeds, numpy generator seeded ``BOOTSTRAP_SEED``) of the relative difference of the means,
-  ``(mean a - mean b) / |mean b|``, or of the plain difference for claims in units.
+  the same evaluation episodes): a 95 % paired t-interval of the per-seed differences, in
+  percent of the second algorithm's mean for relative figures;
+* over layouts and seeds (``aggregate``, with rliable): interquartile means with stratified
+  bootstrap intervals, the probability of improvement, performance profiles.
 
 Verdict of one comparison with threshold t (0 for "a is better", 10000 for "over 10000 above"):
 supported when the whole 95 % interval lies beyond t, contradicted when it lies wholly on the
-other side, else not resolved at this budget (also with fewer than 2 paired seeds). A claim made
-of several comparisons (layouts, opponents) is supported when all are, contradicted when any is,
-else not resolved. Whether the paper's own figure lies inside our interval is reported beside.
+other side, a tie when every paired seed scores the same on both sides, else not resolved at
+this budget (also with fewer than 2 paired seeds). A claim of "about x" is supported when the
+interval lies within its band. A claim made of several comparisons (layouts, opponents) is
+supported when all are, contradicted when any is (a tie too, for "the worst"), else not
+resolved. Whether the paper's own figure lies inside our interval is its magnitude verdict.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from multiswipt.orchestration.experiments.report.claims import extra_comparisons, paper_claims
-from multiswipt.orchestration.experiments.report.markdown import render_report
+from multiswipt.orchestration.experiments.report.aggregate import aggregate_section
+from multiswipt.orchestration.experiments.report.claims import (
+    ablation_pairs,
+    claim_pairs,
+    extra_comparisons,
+    paper_claims,
+)
+from multiswipt.orchestration.experiments.report.markdown import conditions, render_report
 from multiswipt.orchestration.experiments.report.plots import fig8_plot, learning_plot
+from multiswipt.orchestration.experiments.report.readme import CLAIM_COLUMNS, claim_rows
 from multiswipt.orchestration.experiments.report.tables import cell_columns, cell_rows, summary_rows
 from multiswipt.orchestration.run.folder import atomic_write_text, read_json, write_csv
 
 
 def write_report(study, out: Path, emit=None) -> Path:
     """Write cells.csv, summary.csv, the plots and report.md into the study folder ``out``."""
-
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
     rows = cell_rows(study, out, info.get("commands"))
     write_csv(out / "cells.csv", rows, cell_columns(rows))
@@ -41,8 +53,9 @@ def write_report(study, out: Path, emit=None) -> Path:
     }
     summary = summary_rows(study, rows, baselines)
     write_csv(out / "summary.csv", summary)
-    claims = paper_claims(study, rows)
-    extras = extra_comparisons(study, rows)
+    found = conditions(rows)
+    claims = [(p, name, paper_claims(study, rows, p)) for p, name in found]
+    extras = [(p, name, extra_comparisons(study, rows, p)) for p, name in found]
     (out / "plots").mkdir(exist_ok=True)
     plots = []
     for name in study.scenarios:
@@ -53,13 +66,17 @@ def write_report(study, out: Path, emit=None) -> Path:
             plots.append(f"learning_{name}.png")
         if fig8_plot(study, summary, name, n_uavs, out / "plots" / f"fig8_{name}.png"):
             plots.append(f"fig8_{name}.png")
-    atomic_write_text(
-        out / "report.md", render_report(study, rows, summary, claims, extras, plots, info)
+    aggregates, profiles = aggregate_section(
+        study, rows, baselines, claim_pairs(claims[0][2]) + ablation_pairs(study), out / "plots"
     )
+    plots += profiles
+    write_csv(out / "claims.csv", claim_rows(claims), list(CLAIM_COLUMNS))
+    text = render_report(study, rows, summary, claims, extras, plots, info, aggregates)
+    atomic_write_text(out / "report.md", text)
     if emit is not None:
         done = sum(r["status"] == "done" for r in rows)
         emit(f"report: {out / 'report.md'} ({done}/{len(rows)} cells done)")
-        for c in claims:
+        for c in claims[0][2]:
             if not c.absent:
-                emit(f"  {c.verdict}: {c.text}")
+                emit(f"  {c.verdict}: {c.text} ({claims[0][1]})")
     return out / "report.md"

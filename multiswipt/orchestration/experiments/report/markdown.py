@@ -11,13 +11,18 @@ import numpy as np
 from multiswipt.heuristics import HEURISTIC_LABELS
 from multiswipt.orchestration.experiments.report.bounds import bounds_section
 from multiswipt.orchestration.experiments.report.claims import (
-    BOOTSTRAP_RESAMPLES,
-    BOOTSTRAP_SEED,
+    INTERVAL_METHOD,
+    TIE,
     Claim,
     ablation_pairs,
 )
 from multiswipt.orchestration.experiments.report.plots import paper_layout, paper_row
-from multiswipt.orchestration.experiments.report.tables import done_values, study_wall
+from multiswipt.orchestration.experiments.report.tables import (
+    TRAIN_EP,
+    done_values,
+    floor_cells,
+    study_wall,
+)
 from multiswipt.orchestration.run.evaluation import BOUND
 
 # -- report.md ----------------------------------------------------------------------------------
@@ -60,30 +65,18 @@ def _budget(study) -> str:
     )
 
 
-def floor_cells(rows: list[dict[str, Any]], scenario: str, algorithm: str) -> tuple[int, int]:
-    """(cells whose batteries all end at the floor, done cells) of one configuration: final
-    Jain 1 with no terminal alive, the fairness of an emptied network."""
-    done = [
-        r
-        for r in rows
-        if r["scenario"] == scenario and r["algorithm"] == algorithm and r["status"] == "done"
-    ]
-    floor = sum(
-        float(r["final_jain"]) > 1.0 - 1e-9 and float(r["alive_share"]) == 0.0 for r in done
-    )
-    return floor, len(done)
-
-
 def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
-    """For a claim on the final Jain index or battery: the cells that emptied every battery."""
-    figures = {x.figure for x in claim.comparisons}
+    """For a claim on the final Jain index or battery: the cells that emptied every battery,
+    and the comparisons that tie there."""
+    prefix = TRAIN_EP if any(x.figure.startswith(TRAIN_EP) for x in claim.comparisons) else ""
+    figures = {x.figure.removeprefix(prefix) for x in claim.comparisons}
     pairs = dict.fromkeys(
         (x.scenario, name)
         for x in claim.comparisons
-        if x.figure in ("final_jain", "final_energy_uj")
+        if x.figure.removeprefix(prefix) in ("final_jain", "final_energy_uj")
         for name in (x.a, x.b)
     )
-    counts = {pair: floor_cells(rows, *pair) for pair in pairs}
+    counts = {pair: floor_cells(rows, *pair, prefix) for pair in pairs}
     found = [f"{a} {k} of {n} on {s}" for (s, a), (k, n) in counts.items() if k]
     if not found:
         return []
@@ -93,20 +86,11 @@ def _floor_note(claim: Claim, rows: list[dict[str, Any]]) -> list[str]:
             "Their final Jain index is 1.000 (every battery equal): the index scores an "
             "emptied network as perfectly fair; `alive_share` in `cells.csv` shows the cost."
         )
-
-    def emptied(scenario: str, label: str) -> bool:
-        k, n = counts[(scenario, label)]
-        return n > 0 and k == n
-
-    ties = [
-        f"{x.a} vs {x.b} on {x.scenario}"
-        for x in claim.comparisons
-        if x.figure == "final_energy_uj" and emptied(x.scenario, x.a) and emptied(x.scenario, x.b)
-    ]
+    ties = [f"{x.a} vs {x.b} on {x.scenario}" for x in claim.comparisons if x.verdict == TIE]
     if ties:
         text.append(
-            f"Both sides of {'; '.join(ties)} end every seed so: they tie at E_min, "
-            "+0.0 % with no spread, not resolved."
+            f"Both sides of {'; '.join(ties)} end every seed so: a tie at E_min"
+            + (" (which goes against this claim)." if claim.strict else ".")
         )
     return [" ".join(text), ""]
 
@@ -193,27 +177,38 @@ def rules_section(study, rows: list[dict[str, Any]], summary: list[dict[str, Any
 
 
 def render_report(
-    study, rows, summary, claims, extras, plots: list[str], info: dict[str, Any]
+    study,
+    rows,
+    summary,
+    claims: list[tuple[str, str, list[Claim]]],
+    extras: list[tuple[str, str, list]],
+    plots: list[str],
+    info: dict[str, Any],
+    aggregates: list[str] | None = None,
 ) -> str:
-    """The whole of ``report.md``, section by section."""
+    """The whole of ``report.md``, section by section; ``claims`` and ``extras`` per condition
+    (its figures' prefix, its name), the paper's condition first."""
     lines = _head(study, rows, info)
     lines += _missing(rows)
+    lines += _figures_section(study, summary, rows)
     claims_lines, tested = _claims_section(claims, rows)
     lines += claims_lines
+    lines += aggregates or []
     lines += rules_section(study, rows, summary)
     lines += bounds_section(study, rows, summary)
     lines += _agree_note(study, rows)
     lines += _extras_section(study, extras, bool(tested))
-    lines += _figures_section(study, summary)
     if plots:
         lines += ["## Plots", "", *(f"![{p}](plots/{p})" for p in plots), ""]
     lines += [
         "## Files",
         "",
-        "- `cells.csv`: one row per cell (status, run folder, every evaluation figure, "
-        "final and time mean; `train_episode_*` on the training episode)",
-        "- `summary.csv`: per scenario, algorithm and figure: n, mean, 95 % t-interval "
-        "(heuristics: their mean, as references)",
+        "- `cells.csv`: one row per cell (status, run folder, code version, every evaluation "
+        "figure, final and time mean; `train_episode_*` on the training episode)",
+        "- `claims.csv`: every comparison of the paper's claims, per condition (what the "
+        "README's tables are made from)",
+        "- `summary.csv`: per scenario, algorithm and figure: n, mean, 95 % t-interval (not "
+        "clipped to the figure's range; heuristics: their mean, as references)",
         "- `cells/<scenario>/<algorithm>/s<seed>/<run>/`: each cell's run folder",
         "",
     ]
@@ -280,21 +275,48 @@ def _missing(rows) -> list[str]:
 
 #: How every comparison of the report is made and judged.
 METHOD = (
-    "Figures of the held-out evaluation (fleet-wide, mean over the evaluation episodes "
-    "of each cell). Each comparison pairs the two algorithms by training seed; its "
-    f"interval is a 95 % percentile bootstrap of the seeds ({BOOTSTRAP_RESAMPLES} "
-    f"resamples, numpy generator seed {BOOTSTRAP_SEED}) of the relative difference of "
-    "the means (% of the second algorithm's mean) or, for figures in units, of the "
-    "difference. A comparison is **supported** when the whole interval lies beyond its "
-    "threshold, **contradicted** when it lies wholly on the other side, else **not "
-    "resolved at this budget**"
+    "Fleet-wide figures, mean over each cell's evaluation episodes. Each comparison pairs the "
+    f"two algorithms by training seed; its interval is a {INTERVAL_METHOD} of the per-seed "
+    "differences, given in percent of the second algorithm's mean for relative figures (the "
+    "plain difference beside it) and in units otherwise; no resampling, so no verdict depends "
+    "on a generator's seed. With n = 5 (n = 3) seeds a t-interval is wide, and it is the "
+    "honest one: a percentile bootstrap over so few seeds is about their [min, max] and "
+    "too narrow. A comparison is **supported** when the whole interval lies beyond its "
+    "threshold, **contradicted** when it lies wholly on the other side, a **tie** when every "
+    "paired seed scores the same on both sides, else **not resolved at this budget**"
 )
 
 
-def _claims_section(claims, rows) -> tuple[list[str], list]:
-    """The paper's headline claims, each with its comparisons; and the claims tested here."""
+def _claim_table(c: Claim, rows) -> list[str]:
+    lines = [
+        "| layout | comparison | figure | ours [95 % CI] | plain difference | paper "
+        "| magnitude | verdict |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for x in c.comparisons:
+        tag = f" ({x.tag})" if x.tag else ""
+        lines.append(
+            f"| {x.scenario}{tag} | {x.a} vs {x.b} | {x.figure.removeprefix(TRAIN_EP)}"
+            f"{' per UAV' if x.per_uav else ''} | {x.ours()} | {x.plain_text()} | "
+            f"{x.paper_text()} | {x.magnitude()} | {x.verdict} |"
+        )
+    lines.append("")
+    mixed = sorted({v for x in c.comparisons if len(x.versions) > 1 for v in x.versions})
+    if mixed:
+        lines += [
+            f"Cells of these comparisons were finished by {len(mixed)} code versions "
+            f"({', '.join(f'`{v}`' for v in mixed)}): a possible confound.",
+            "",
+        ]
+    return lines + _floor_note(c, rows)
+
+
+def _claims_section(claims: list[tuple[str, str, list[Claim]]], rows) -> tuple[list[str], list]:
+    """The paper's headline claims, each with its comparisons per condition (the paper's
+    first); and the claims tested here."""
     lines = ["## The paper's headline claims", ""]
-    if claims and all(c.absent for c in claims):
+    first = claims[0][2] if claims else []
+    if first and all(c.absent for c in first):
         return lines + [
             "None is tested here: the claims compare the plain learners `sac_sk`, "
             "`sac`, `td3`, `ddpg` and `ppo`, and this study names none of them.",
@@ -302,34 +324,26 @@ def _claims_section(claims, rows) -> tuple[list[str], list]:
         ], []
     lines += [
         METHOD + "; a claim is supported when all its comparisons are, contradicted "
-        'when any is. "paper in CI" says whether the paper\'s own figure lies inside '
-        "our interval (the direction and the size of a gain are different questions).",
+        "when any is. The direction of a gain and its size are different questions: "
+        '"magnitude" says whether the paper\'s own figure lies inside our interval.',
         "",
     ]
-    for k, c in enumerate(claims, 1):
-        lines += [f"### {k}. {c.text}: **{c.verdict}**", "", f"Rule: {c.rule}.", ""]
+    for k, c in enumerate(first, 1):
+        lines += [f"### {k}. {c.text}", "", f"Rule: {c.rule}.", ""]
         if c.absent:
             lines += [f"Not tested here: {c.absent}.", ""]
             continue
-        lines += [
-            "| layout | comparison | figure | ours [95 % CI] | paper | paper in CI | verdict |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for x in c.comparisons:
-            tag = f" ({x.tag})" if x.tag else ""
-            lines.append(
-                f"| {x.scenario}{tag} | {x.a} vs {x.b} | {x.figure}"
-                f"{' per UAV' if x.per_uav else ''} | {x.ours()} | {x.paper_text()} | "
-                f"{x.paper_inside()} | {x.verdict} |"
-            )
-        lines.append("")
-        lines += _floor_note(c, rows)
-    return lines, claims
+        for _, condition, found in claims:
+            cc = found[k - 1]
+            size = f"; {cc.magnitude}" if cc.magnitude else ""
+            lines += [f"**{condition}: {cc.verdict}**{size}", ""]
+            lines += _claim_table(cc, rows)
+    return lines, first
 
 
-def _extras_section(study, extras, claims_tested: bool) -> list[str]:
-    """The ablations' and the study's own comparisons."""
-    if not extras:
+def _extras_section(study, extras: list[tuple[str, str, list]], claims_tested: bool) -> list[str]:
+    """The ablations' and the study's own comparisons, per condition."""
+    if not any(found for _, _, found in extras):
         return []
     lines = [
         "## Other comparisons (ablations and the study's own pairs)"
@@ -354,78 +368,121 @@ def _extras_section(study, extras, claims_tested: bool) -> list[str]:
             hp = ", ".join(f"{k}={val}" for k, val in v.hyperparameters.items())
             lines.append(f"- `{label}`: {v.algorithm}" + (f" with {hp}" if hp else ""))
         lines.append("")
-    lines += [
-        "| layout | comparison | figure | ours [95 % CI] | verdict |",
-        "|---|---|---|---|---|",
+    for _, condition, found in extras:
+        if not found:
+            continue
+        lines += [
+            f"**{condition}**",
+            "",
+            "| layout | comparison | figure | ours [95 % CI] | verdict |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {x.scenario} | {x.a} vs {x.b} | {x.figure.removeprefix(TRAIN_EP)} | {x.ours()} "
+            f"| {x.verdict} |"
+            for x in found
+        ]
+        lines.append("")
+    return lines
+
+
+#: The columns of a Fig. 8 table: (figure, header).
+_FIG8_COLUMNS = (
+    ("return", "return"),
+    ("final_energy_uj", "final energy (uJ)"),
+    ("final_jain", "final Jain"),
+    ("final_jain_above_min", "final Jain above E_min"),
+    ("alive_share", "alive at the end"),
+    ("energy_total_j", "E_total per UAV (J)"),
+)
+
+
+def budget_labels(study) -> dict[str, str]:
+    """Each configuration's training budget in episodes, e.g. ``"5000 ep"``."""
+    out = {}
+    for label in study.spec.algorithms:
+        specs = [c.spec for c in study.cells if c.algorithm == label]
+        eps = sorted({-(-sc.train.steps // sc.physics.horizon_slots) for sc in specs})
+        out[label] = " / ".join(f"{e} ep" for e in eps)
+    return out
+
+
+def conditions(rows) -> list[tuple[str, str]]:
+    """The conditions with figures: the training episode (``train.reset_seed``, the paper's)
+    first when the cells have it, then the held-out seeds."""
+    trained = any(r.get(TRAIN_EP + "return") not in (None, "") for r in rows)
+    held = ("", "held-out evaluation seeds (generalisation)")
+    return ([(TRAIN_EP, "training episode (the paper's condition)")] if trained else []) + [held]
+
+
+def _figure_table(study, summary, name: str, prefix: str) -> list[str]:
+    """One layout's table on one condition: every configuration (with its budget) over its
+    seeds, then every heuristic (``triage`` and the ``oracle`` among them)."""
+    n_uavs = next(c.spec.fleet.n_uavs for c in study.cells if c.scenario == name)
+    extra = paper_layout(study, name) and prefix == TRAIN_EP
+    look = {(r["algorithm"], r["figure"]): r for r in summary if r["scenario"] == name}
+    budget = budget_labels(study)
+    lines = [
+        "| algorithm | budget | n | "
+        + " | ".join(h for _, h in _FIG8_COLUMNS)
+        + " |"
+        + (" paper energy | paper Jain | paper E_total |" if extra else ""),
+        "|---|---|---|" + "---|" * len(_FIG8_COLUMNS) + ("---|---|---|" if extra else ""),
     ]
-    lines += [
-        f"| {x.scenario} | {x.a} vs {x.b} | {x.figure} | {x.ours()} | {x.verdict} |" for x in extras
-    ]
+    for label in study.spec.algorithms:
+        r = look.get((label, prefix + "final_energy_uj"))
+        paper = paper_row(study, name, label)
+        cells = [
+            _interval(look.get((label, prefix + k)), 1.0 / n_uavs if k == "energy_total_j" else 1.0)
+            for k, _ in _FIG8_COLUMNS
+        ]
+        p = [_fmt(paper[k], 2) if paper else "-" for k in ("energy_uj", "jain", "energy_total_j")]
+        lines.append(
+            f"| {label} | {budget[label]} | {r['n'] if r else 0} | "
+            + " | ".join(cells)
+            + " |"
+            + (" " + " | ".join(p) + " |" if extra else "")
+        )
+    heur = sorted({a for (a, f), r in look.items() if r["kind"] == "heuristic"})
+    for h in heur:
+        vals = []
+        for k, _ in _FIG8_COLUMNS:
+            v = look.get((h, prefix + k), {}).get("mean")
+            vals.append(
+                _fmt(None if v is None else float(v) / (n_uavs if k == "energy_total_j" else 1))
+            )
+        if all(v == "-" for v in vals):
+            continue
+        lines.append(
+            f"| *{HEURISTIC_LABELS.get(h, h)}* (heuristic) | - | - | "
+            + " | ".join(vals)
+            + " |"
+            + (" - | - | - |" if extra else "")
+        )
     return lines + [""]
 
 
-def _figures_section(study, summary) -> list[str]:
-    """Per layout, every configuration's Fig. 8 figures and the heuristics'."""
+def _figures_section(study, summary, rows) -> list[str]:
+    """Per layout, every configuration's Fig. 8 figures and the heuristics', on the training
+    episode (the paper's condition) first, then on the held-out seeds."""
     paper_any = any(paper_layout(study, name) for name in study.scenarios)
     lines = [
         "## Fig. 8 figures" if paper_any else "## Figures",
         "",
-        "Mean over training seeds [95 % t-interval] of the held-out evaluation"
+        "Mean over training seeds [95 % t-interval, not clipped to the figure's range]"
         + (
-            "; the paper's value (one run, final or time mean not stated) in the last columns"
+            "; the paper's value (one run, final or time mean not stated) in the last columns "
+            "of the paper's condition"
             if paper_any
             else ""
         )
-        + ". Time means and every other figure are in "
-        "`summary.csv`.",
+        + ". The heuristics, `triage` and the `oracle` among them, are evaluated on the same "
+        "episodes. Time means and every other figure are in `summary.csv`.",
         "",
     ]
-    look = {(r["scenario"], r["algorithm"], r["figure"]): r for r in summary}
     for name in study.scenarios:
-        n_uavs = next(c.spec.fleet.n_uavs for c in study.cells if c.scenario == name)
-        extra = paper_layout(study, name)
-        lines += [
-            f"### {name}",
-            "",
-            "| algorithm | n | return | final energy (uJ) | final Jain | alive at the end "
-            "| E_total per UAV (J) |"
-            + (" paper energy | paper Jain | paper E_total |" if extra else ""),
-            "|---|---|---|---|---|---|---|" + ("---|---|---|" if extra else ""),
-        ]
-        for label in study.spec.algorithms:
-            r = look.get((name, label, "final_energy_uj"))
-            paper = paper_row(study, name, label)
-            p = [
-                _fmt(paper[k], 2) if paper else "-" for k in ("energy_uj", "jain", "energy_total_j")
-            ]
-            lines.append(
-                f"| {label} | {r['n'] if r else 0} | "
-                f"{_interval(look.get((name, label, 'return')))} | "
-                f"{_interval(r)} | {_interval(look.get((name, label, 'final_jain')))} | "
-                f"{_interval(look.get((name, label, 'alive_share')))} | "
-                f"{_interval(look.get((name, label, 'energy_total_j')), 1.0 / n_uavs)} |"
-                + (" " + " | ".join(p) + " |" if extra else "")
-            )
-        heur = sorted(
-            {r["algorithm"] for r in summary if r["scenario"] == name and r["kind"] == "heuristic"}
-        )
-        for h in heur:
-            g = {
-                k: look.get((name, h, k), {}).get("mean")
-                for k in (
-                    "return",
-                    "final_energy_uj",
-                    "final_jain",
-                    "alive_share",
-                    "energy_total_j",
-                )
-            }
-            e = None if g["energy_total_j"] is None else g["energy_total_j"] / n_uavs
-            lines.append(
-                f"| *{HEURISTIC_LABELS.get(h, h)}* (heuristic) | - | {_fmt(g['return'])} | "
-                f"{_fmt(g['final_energy_uj'])} | "
-                f"{_fmt(g['final_jain'])} | {_fmt(g['alive_share'])} | {_fmt(e)} |"
-                + (" - | - | - |" if extra else "")
-            )
-        lines.append("")
+        lines += [f"### {name}", ""]
+        for prefix, condition in conditions(rows):
+            lines += [f"**{condition}**", ""]
+            lines += _figure_table(study, summary, name, prefix)
     return lines

@@ -1,5 +1,6 @@
 """A study's tables: ``cells.csv`` (a row per cell) and ``summary.csv`` (means and
-t-intervals per configuration), and the wall time and code version of each cell."""
+t-intervals per configuration, not clipped to a figure's range), and the wall time and code
+version of each cell."""
 
 from __future__ import annotations
 
@@ -15,29 +16,6 @@ from multiswipt.orchestration.run.folder import read_json
 
 #: Training-episode figures carry this prefix in cells.csv (the paper's reset evaluates there).
 TRAIN_EP = "train_episode_"
-_UNIT_RANGE = {"jain", "final_jain", "jain_above_min", "final_jain_above_min", "alive_share"}
-_NON_NEGATIVE = {
-    "mean_energy_uj",
-    "final_energy_uj",
-    "slots",
-    "tasks_offloaded",
-    "tasks_local",
-    "tasks_dropped",
-    "served_slots",
-    "out_of_bound_slots",
-    "timing_violations",
-}
-
-
-def _bounds(figure: str) -> tuple[float, float]:
-    base = figure.removeprefix(TRAIN_EP)
-    if base in _UNIT_RANGE:
-        return 0.0, 1.0
-    if base in _NON_NEGATIVE or base.startswith("energy_"):
-        return 0.0, math.inf
-    return -math.inf, math.inf
-
-
 # -- cells.csv and summary.csv ------------------------------------------------------------------
 
 
@@ -107,6 +85,27 @@ def done_values(
     }
 
 
+def floor_cells(
+    rows: list[dict[str, Any]], scenario: str, algorithm: str, prefix: str = ""
+) -> tuple[int, int]:
+    """(cells whose batteries all end at the floor, done cells) of one configuration, on one
+    condition's figures (``prefix``): final Jain 1 with no terminal alive, the fairness of an
+    emptied network."""
+    done = [
+        r
+        for r in rows
+        if r["scenario"] == scenario
+        and r["algorithm"] == algorithm
+        and r["status"] == "done"
+        and r.get(prefix + "final_jain") not in (None, "")
+    ]
+    floor = sum(
+        float(r[prefix + "final_jain"]) > 1.0 - 1e-9 and float(r[prefix + "alive_share"]) == 0.0
+        for r in done
+    )
+    return floor, len(done)
+
+
 def summary_rows(
     study, rows: list[dict[str, Any]], baselines: dict[str, dict[str, Any]]
 ) -> list[dict[str, Any]]:
@@ -120,7 +119,8 @@ def summary_rows(
         for label in study.spec.algorithms:
             for k in figures:
                 v = np.array(list(done_values(rows, name, label, k).values()), float)
-                m, lo, hi = mean_interval(v, _bounds(k))
+                # not clipped to the figure's range: a lower end below 0 says how wide it is
+                m, lo, hi = mean_interval(v, (-math.inf, math.inf))
                 out.append(
                     {
                         "scenario": name,

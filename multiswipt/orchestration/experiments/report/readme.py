@@ -1,0 +1,154 @@
+"""The README's figures, made from the shipped reports and never typed: each block between
+``<!-- claims: FOLDER -->`` and ``<!-- /claims -->`` is the table of ``FOLDER/claims.csv`` (a study
+report's claims, per condition), each between ``<!-- summary: FOLDER FIGURE PREFIX -->`` and
+``<!-- /summary -->`` a table of ``FOLDER/summary.csv`` (every configuration and rule per layout),
+and ``tests/test_readme_figures.py`` fails when a block and its file differ.
+
+    python -m multiswipt.orchestration.experiments.report.readme README.md   # rewrite the blocks
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+#: One row of claims.csv per (condition, claim, comparison).
+CLAIM_COLUMNS = (
+    "condition",
+    "claim",
+    "text",
+    "claim_verdict",
+    "claim_magnitude",
+    "scenario",
+    "comparison",
+    "figure",
+    "ours",
+    "plain",
+    "paper",
+    "magnitude",
+    "verdict",
+)
+#: A claim with more comparisons than this gives its figures in the report only.
+MAX_SHOWN = 3
+BLOCK = re.compile(
+    r"(<!-- (?P<kind>claims|summary): (?P<args>[^>]+?) -->\n)(?P<body>.*?)(<!-- /(?P=kind) -->)",
+    re.S,
+)
+
+
+def claim_rows(claims: list[tuple[str, str, list[Any]]]) -> list[dict[str, Any]]:
+    """claims.csv's rows from ``write_report``'s claims per condition."""
+    rows = []
+    for _, condition, found in claims:
+        for k, c in enumerate(found, 1):
+            base = {
+                "condition": condition,
+                "claim": k,
+                "text": c.text,
+                "claim_verdict": c.verdict,
+                "claim_magnitude": c.magnitude,
+            }
+            if c.absent:
+                rows.append({**base, "verdict": f"not tested: {c.absent}"})
+            for x in c.comparisons:
+                rows.append(
+                    {
+                        **base,
+                        "scenario": x.scenario + (f" ({x.tag})" if x.tag else ""),
+                        "comparison": f"{x.a} vs {x.b}",
+                        "figure": x.figure,
+                        "ours": x.ours(),
+                        "plain": x.plain_text(),
+                        "paper": x.paper_text(),
+                        "magnitude": x.magnitude(),
+                        "verdict": x.verdict,
+                    }
+                )
+    return rows
+
+
+def claims_table(folder: Path) -> str:
+    """The README's table of one study's claims: a row per claim with its verdict in each
+    condition, the paper's condition first, and our figure on each layout there."""
+    from multiswipt.orchestration.run.folder import read_csv
+
+    rows = read_csv(folder / "claims.csv")
+    conditions = list(dict.fromkeys(r["condition"] for r in rows))
+    claims = list(dict.fromkeys(int(r["claim"]) for r in rows))
+    head = "| paper's claim | " + " | ".join(f"verdict, {c}" for c in conditions)
+    out = [head + f" | ours, {conditions[0]} |", "|---|" + "---|" * (len(conditions) + 1)]
+    for k in claims:
+        mine = [r for r in rows if int(r["claim"]) == k]
+        first = [r for r in mine if r["condition"] == conditions[0]]
+        verdicts = []
+        for cond in conditions:
+            r = next(x for x in mine if x["condition"] == cond)
+            size = f" ({r['claim_magnitude']})" if r["claim_magnitude"] else ""
+            verdicts.append(f"**{r['claim_verdict']}**{size}")
+        found = [r for r in first if r["scenario"]]
+        ours = (
+            "; ".join(f"{r['scenario']}: {r['ours']}" for r in found)
+            if len(found) <= MAX_SHOWN
+            else f"{len(found)} comparisons, in the report"
+        )
+        out.append(f"| {first[0]['text']} | " + " | ".join(verdicts) + f" | {ours or '-'} |")
+    return "\n".join(out) + "\n"
+
+
+def summary_table(folder: Path, figure: str, prefix: str = "") -> str:
+    """One figure of a study's summary.csv: a row per configuration and rule (``triage`` and
+    the ``oracle`` among them), a column per layout; learners as mean [95 % t-interval] (n)."""
+    from multiswipt.heuristics import HEURISTIC_LABELS
+    from multiswipt.orchestration.run.folder import read_csv
+
+    key = prefix + figure
+    rows = [r for r in read_csv(folder / "summary.csv") if r["figure"] == key]
+    layouts = list(dict.fromkeys(r["scenario"] for r in rows))
+    look = {(r["scenario"], r["algorithm"]): r for r in rows}
+    names = list(dict.fromkeys(r["algorithm"] for r in rows if r["kind"] == "learner"))
+    rules = sorted({r["algorithm"] for r in rows if r["kind"] == "heuristic"})
+    out = ["| | " + " | ".join(layouts) + " |", "|---|" + "---|" * len(layouts)]
+    for name in names + rules:
+        cells = []
+        for lay in layouts:
+            r = look.get((lay, name))
+            if r is None or r["mean"] in ("", None):
+                cells.append("-")
+            elif r["kind"] == "heuristic":
+                cells.append(_num(r["mean"]))
+            else:
+                lo, hi = _num(r["ci95_low"]), _num(r["ci95_high"])
+                cells.append(f"{_num(r['mean'])} [{lo}, {hi}] (n={r['n']})")
+        label = f"*{HEURISTIC_LABELS.get(name, name)}*" if name in rules else f"`{name}`"
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _num(text: str) -> str:
+    v = float(text)
+    return f"{v:.1f}" if abs(v) >= 10 else f"{v:.3f}"
+
+
+def refresh(readme: Path, root: Path | None = None) -> str:
+    """``readme``'s text with every block made anew from its folder (relative to ``root``, the
+    README's folder by default)."""
+    root = readme.parent if root is None else root
+
+    def block(m: re.Match) -> str:
+        args = m.group("args").split()
+        folder = root / args[0]
+        body = (
+            claims_table(folder)
+            if m.group("kind") == "claims"
+            else summary_table(folder, *args[1:])
+        )
+        return m.group(1) + body + m.group(5)
+
+    return BLOCK.sub(block, readme.read_text())
+
+
+if __name__ == "__main__":
+    path = Path(sys.argv[1] if len(sys.argv) > 1 else "README.md")
+    path.write_text(refresh(path))

@@ -1,0 +1,31 @@
+"""The README's result tables are made from the shipped reports, never typed: each block equals
+what its report's CSV files give now."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from multiswipt.orchestration.experiments.report.readme import BLOCK, refresh
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_readmes_result_tables_are_the_shipped_reports() -> None:
+    text = (ROOT / "README.md").read_text()
+    kinds = [m.group("kind") for m in BLOCK.finditer(text)]
+    assert "claims" in kinds and "summary" in kinds
+    assert refresh(ROOT / "README.md") == text, (
+        "a README table differs from its report: "
+        "python -m multiswipt.orchestration.experiments.report.readme README.md"
+    )
+
+
+def test_a_retyped_figure_is_caught(tmp_path) -> None:
+    text = (ROOT / "README.md").read_text()
+    m = next(BLOCK.finditer(text))
+    body = m.group("body")
+    digit = next(i for i, ch in enumerate(body) if ch.isdigit())
+    changed = body[:digit] + str((int(body[digit]) + 1) % 10) + body[digit + 1 :]
+    readme = tmp_path / "README.md"
+    readme.write_text(text.replace(body, changed, 1))
+    assert refresh(readme, ROOT) != readme.read_text()
