@@ -63,6 +63,16 @@ class NetArch:
     critic_head: str = "linear"
     """last layer of an SRU -> KAN critic: "linear" (a linear layer to Q) or "kan" (the last KAN
     layer outputs Q directly, the paper's text)"""
+    set_features: int = 0
+    """features per item when the observation holds a set (0: no set encoder): ``set_prefix``
+    global values, then items of this many features, the last a presence flag; a network shared
+    by every item reads it and attention heads pool the present ones (``nets/set_encoder.py``)"""
+    set_prefix: int = 0
+    """global values before the items of a set observation"""
+    set_hidden: int = 64
+    """width of the set encoder's per-item network"""
+    set_heads: int = 4
+    """attention heads of the set encoder's pooling"""
     window: int | None = 1
     """observations the SRU sees: the last W of the episode, left-padded (1 = no memory); None =
     the whole episode so far (resolved from the episode length given to ``make_learner``).

@@ -116,3 +116,18 @@ def test_summary_table_never_cuts_a_number() -> None:
         assert "…" not in text and "-1359880.1" in text and "sac_sk/independent" in text, text
         assert max(len(line) for line in text.splitlines()) <= width
         assert ("left out at this width" in text) == left_out, text
+
+
+@pytest.mark.parametrize(
+    "agent,observation,fragment",
+    [
+        ({"algorithm": "sac_sk"}, {"mode": "paper"}, "needs observation.mode rich"),
+        ({"algorithm": "ppo"}, {"mode": "rich"}, "ppo has no set encoder"),
+    ],
+)
+def test_a_set_encoder_needs_terminals_and_an_off_policy_learner(agent, observation, fragment):
+    sc = scenario_from_dict(
+        {"agent": {**agent, "hyperparameters": {"set_encoder": True}}, "observation": observation}
+    )
+    with pytest.raises(UserError, match=fragment):
+        plan_run(sc)

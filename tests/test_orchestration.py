@@ -92,8 +92,9 @@ def test_shipped_scenarios_load(name) -> None:
         ),
         ("sac", {}),
         ("td3", {}),
+        ("sac_sk", {"window": 1, "set_features": 5, "set_prefix": 3}),
     ],
-    ids=["sac_sk", "sac_sk_2_sru", "sru_mlp", "kan_only", "sac", "td3"],
+    ids=["sac_sk", "sac_sk_2_sru", "sru_mlp", "kan_only", "sac", "td3", "sac_sk_set_encoder"],
 )
 def test_memory_sizes_every_network_kind_by_its_own_shape(algo, hp):
     import gymnasium as gym

@@ -33,6 +33,7 @@ from agents.config import NETWORKS, NetArch
 from agents.nets.kan import KANLayer
 from agents.nets.mlp import MLP, EnsembleLinear
 from agents.nets.sequences import Sequences, gather_states, newest
+from agents.nets.set_encoder import SetEncoder, make_set_encoder
 from agents.nets.sru import SRU
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
@@ -215,6 +216,15 @@ def build_torso(
     raise ValueError(f"unknown network {arch.network!r} (expected one of {', '.join(NETWORKS)})")
 
 
+def _encoded_dim(encoder: SetEncoder | None, obs_dim: int) -> int:
+    return obs_dim if encoder is None else encoder.out_features
+
+
+def _encoded(encoder: SetEncoder | None, obs):
+    """The observation a torso reads: the set encoder's output, when the networks have one."""
+    return obs if encoder is None else encoder(obs)
+
+
 def _log1m_tanh_sq(x: Tensor) -> Tensor:
     """``log(1 - tanh(x)^2)``, computed stably."""
     return 2.0 * (math.log(2.0) - x - F.softplus(-2.0 * x))
@@ -228,12 +238,13 @@ class GaussianActor(nn.Module):
 
     def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, members: int = 1):
         super().__init__()
-        self.torso = build_torso(arch, obs_dim, "actor", members)
+        self.encoder = make_set_encoder(arch, obs_dim, members)
+        self.torso = build_torso(arch, _encoded_dim(self.encoder, obs_dim), "actor", members)
         self.mean = EnsembleLinear(self.torso.out_features, act_dim, members)
         self.log_std = EnsembleLinear(self.torso.out_features, act_dim, members)
 
     def forward(self, obs: Tensor, mask: Tensor) -> tuple[Tensor, Tensor]:
-        z = self.torso(obs, mask)
+        z = self.torso(_encoded(self.encoder, obs), mask)
         log_std = torch.tanh(self.log_std(z))
         log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (log_std + 1.0)
         return self.mean(z), log_std
@@ -274,11 +285,12 @@ class DeterministicActor(nn.Module):
 
     def __init__(self, arch: NetArch, obs_dim: int, act_dim: int, members: int = 1):
         super().__init__()
-        self.torso = build_torso(arch, obs_dim, "actor", members)
+        self.encoder = make_set_encoder(arch, obs_dim, members)
+        self.torso = build_torso(arch, _encoded_dim(self.encoder, obs_dim), "actor", members)
         self.head = EnsembleLinear(self.torso.out_features, act_dim, members)
 
     def forward(self, obs: Tensor, mask: Tensor) -> Tensor:
-        return torch.tanh(self.head(self.torso(obs, mask)))
+        return torch.tanh(self.head(self.torso(_encoded(self.encoder, obs), mask)))
 
 
 class EnsembleCritic(nn.Module):
@@ -294,7 +306,10 @@ class EnsembleCritic(nn.Module):
         super().__init__()
         self.n_critics = n_critics
         self.members = members
-        self.torso = build_torso(arch, obs_dim + act_dim, "critic", members, n_critics)
+        # one set encoder per member, read by its twin critics alike
+        self.encoder = make_set_encoder(arch, obs_dim, members)
+        width = _encoded_dim(self.encoder, obs_dim) + act_dim
+        self.torso = build_torso(arch, width, "critic", members, n_critics)
         width = self.torso.out_features
         ensemble = members * n_critics
         if arch.critic_head == "kan":
@@ -318,5 +333,6 @@ class EnsembleCritic(nn.Module):
         past_actions: Tensor | None = None,
         frozen_prefix: bool = False,
     ) -> Tensor:
+        obs = _encoded(self.encoder, obs)
         q = self.head(self.torso(obs, mask, action, past_actions, frozen_prefix)).squeeze(-1)
         return q.view(self.members, self.n_critics, -1)

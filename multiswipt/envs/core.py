@@ -25,6 +25,8 @@ INFO_KEYS = (
 )
 _INFO_ROWS = np.array([ROW[k] for k in UAV_FIELDS if k != "served_index"])
 _INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
+#: Global values at the head of the rich observation: time left, own position (x, y).
+RICH_GLOBALS = 3
 #: Features per terminal slot in the rich observation (``observation.rank`` appends "rank").
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
 
@@ -124,7 +126,7 @@ class FleetCore:
         # Rich: [time left, own position in the region, then per terminal slot
         # (dx, dy) / scale, battery / E_max, task flag, present flag], zero for padding slots.
         n, m, f = self.n_uavs, w.width, len(self.features)
-        obs = np.empty((n, 3 + f * m), dtype=np.float32)
+        obs = np.empty((n, RICH_GLOBALS + f * m), dtype=np.float32)
         obs[:, 0] = 1.0 - w.slot / w.physics.horizon_slots
         obs[:, 1:3] = (w.position_m - self.region_centre_m) / self.region_half_m
         feats = obs[:, 3:].reshape(n, m, f)

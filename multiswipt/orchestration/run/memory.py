@@ -94,9 +94,29 @@ def network_parameters(cfg: Any, obs_dim: int, act_dim: int = 2) -> int:
     return actor + getattr(cfg, "n_critics", 1) * critic
 
 
+def _set_encoder(cfg: Any, obs_dim: int) -> tuple[int, int, float]:
+    """(weights, output width, widest activation per sample) of one set encoder
+    (``agents.nets.set_encoder``), or (0, obs_dim, 0) without one."""
+    features = getattr(cfg, "set_features", 0)
+    if not features:
+        return 0, obs_dim, 0.0
+    prefix, hidden, heads = cfg.set_prefix, cfg.set_hidden, cfg.set_heads
+    items = (obs_dim - prefix) // features
+    weights = (prefix + features + 1) * hidden + (hidden + 1) * hidden + (hidden + 1) * heads
+    return weights, prefix + heads * (hidden + features), float(items * hidden)
+
+
 def _network_shape(cfg: Any, obs_dim: int, act_dim: int) -> tuple[int, int, float, bool]:
     """(actor weights, one critic's weights, widest activation per sample and step, whether the
-    network runs over the window's steps) of an off-policy learner's torso."""
+    network runs over the window's steps) of an off-policy learner's torso. A set encoder reads
+    the observation first: the actor's and the critics' (one, shared by the twins) are counted
+    with the actor's weights."""
+    encoder, obs_dim, enc_widest = _set_encoder(cfg, obs_dim)
+    actor, critic, widest, per_step = _torso_shape(cfg, obs_dim, act_dim)
+    return actor + 2 * encoder, critic, max(widest, enc_widest), per_step
+
+
+def _torso_shape(cfg: Any, obs_dim: int, act_dim: int) -> tuple[int, int, float, bool]:
     if cfg.network not in ("sru_kan", "sru_mlp", "kan"):
         actor = _layers_params(obs_dim, tuple(cfg.actor_hidden), 2 * act_dim)
         critic = _layers_params(obs_dim + act_dim, tuple(cfg.critic_hidden), 1)

@@ -57,8 +57,12 @@ def plan_run(scenario: Scenario, *, copies: int = 1) -> RunPlan:
     if learners:
         from gymnasium import spaces
 
-        box = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        make_policy_map(scenario, ["uav_0"], box, box, seed=0)
+        cfg = learners[0][0]
+        # a set encoder needs an observation of its globals and at least one item
+        dim = cfg.set_prefix + cfg.set_features if getattr(cfg, "set_features", 0) else 2
+        obs = spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)
+        act = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        make_policy_map(scenario, ["uav_0"], obs, act, seed=0)
     return RunPlan(scenario, learners, memory, copies)
 
 

@@ -32,11 +32,33 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     from agents import has_buffer, preset
 
     hp = dict(scenario.agent.hyperparameters)
+    if hp.pop("set_encoder", False):
+        hp.update(_set_layout(scenario))
     if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
         hp["buffer_size"] = int(min(cap, need))
     return hp
+
+
+def _set_layout(scenario: Scenario) -> dict[str, int]:
+    """``set_encoder: true``: the rich observation's layout for the learner's set encoder (its
+    globals, then one item per terminal slot; a padding slot is all zeros)."""
+    from agents import has_buffer
+    from multiswipt.envs.core import RICH_GLOBALS, rich_terminal_features
+
+    if not has_buffer(scenario.agent.algorithm):
+        raise UserError(
+            f"agent.hyperparameters.set_encoder: {scenario.agent.algorithm} has no set encoder "
+            "(the off-policy learners sac_sk, sac, td3 and ddpg have one)"
+        )
+    if scenario.observation.mode != "rich":
+        raise UserError(
+            "agent.hyperparameters.set_encoder: needs observation.mode rich (the paper's "
+            "observation holds no terminals)"
+        )
+    features = rich_terminal_features(scenario.observation.rank)
+    return {"set_prefix": RICH_GLOBALS, "set_features": len(features)}
 
 
 def make_policy_map(scenario: Scenario, agent_ids: list[str], obs_space, action_space, seed: int):
