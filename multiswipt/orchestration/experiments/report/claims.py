@@ -399,8 +399,12 @@ def paper_claims(study, rows: list[dict[str, Any]], prefix: str = "") -> list[Cl
 
 
 def claim_pairs(claims: list[Claim]) -> list[tuple[str, str]]:
-    """The (a, b) pairs the claims compare, each once, in order."""
-    return list(dict.fromkeys((c.a, c.b) for claim in claims for c in claim.comparisons))
+    """The pairs the claims compare, each once whichever way round, in order."""
+    out: dict[frozenset, tuple[str, str]] = {}
+    for claim in claims:
+        for c in claim.comparisons:
+            out.setdefault(frozenset((c.a, c.b)), (c.a, c.b))
+    return list(out.values())
 
 
 def ablation_pairs(study) -> list[tuple[str, str]]:
