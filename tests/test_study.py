@@ -286,11 +286,21 @@ def test_the_shipped_studies_load_with_their_grids():
 
     root = Path(__file__).resolve().parents[1] / "studies"
     paper = load_study(root / "paper_fig8.yaml")
-    assert len(paper.cells) == 3 * 8 * 5
+    assert len(paper.cells) == 3 * 9 * 5
     cell = {(c.scenario, c.algorithm): c.spec for c in paper.cells if c.seed == 0}
     for name in ("paper_uniform", "paper_clustered", "paper_asymmetric"):
         assert cell[(name, "sac_sk")].train.reset_seed == 0  # the paper's reset
         assert cell[(name, "sac_sk")].agent.profile == "cpu"
+    # the paper's budget for SAC-SK and SAC, 500 episodes for the others; one reward scale for
+    # every learner, the unscaled SAC-SK beside it
+    steps = {a: cell[("paper_uniform", a)].train.steps for a in paper.spec.algorithms}
+    assert steps.pop("sac_sk") == steps.pop("sac") == 150_000
+    assert set(steps.values()) == {15_000}
+    scale = {
+        a: cell[("paper_uniform", a)].agent.hyperparameters["reward_scale"]
+        for a in paper.spec.algorithms
+    }
+    assert scale.pop("sac_sk_unscaled") == 1.0 and set(scale.values()) == {0.01}
     hp = {
         a: cell[("paper_uniform", a)].agent.hyperparameters
         for a in ("sac_sk_w1", "sru_mlp", "kan_only")
@@ -441,6 +451,7 @@ def test_each_ablation_meets_sac_sk_and_the_learner_it_configures():
 
     root = Path(__file__).resolve().parents[1] / "studies"
     assert ablation_pairs(load_study(root / "paper_fig8.yaml")) == [
+        ("sac_sk", "sac_sk_unscaled"),
         ("sac_sk", "sac_sk_w1"),
         ("sac_sk", "sru_mlp"),
         ("sru_mlp", "sac"),
