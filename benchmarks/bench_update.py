@@ -2,7 +2,7 @@
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
     python benchmarks/bench_update.py \
-        --only memory,kan,sb3,updates,shared,window,profiles,members,fleet,seeds
+        --only memory,kan,sb3,updates,shared,window,profiles,members,encoder,fleet,seeds
     python benchmarks/bench_update.py --only memory --device cuda   # the memory cost on a GPU
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
@@ -299,6 +299,25 @@ def bench_memory(device: str = "cpu") -> None:
         )
 
 
+def bench_encoder() -> None:
+    """The main job's learner (SAC-SK, window 1, obs 83 = 3 globals + 16 terminal slots of 5,
+    batch 256, cpu profile) with and without the set encoder, side by side, ms per update over
+    whole update cycles."""
+    print("\n## The set encoder's cost: the main job's learner, ms per update")
+    print("| learner | without the encoder | with it (4 heads, 64 wide) | ratio |")
+    print("|---|---|---|---|")
+    base = {"batch_size": 256, "window": 1}
+    learners = {
+        name: _filled("sac_sk", "cpu", {**base, **ov}, fill=4096, obs_dim=83)
+        for name, ov in (("flat", {}), ("encoder", {"set_features": 5, "set_prefix": 3}))
+    }
+    ms = cycle_ms(learners)
+    print(
+        f"| SAC-SK, window 1 | {ms['flat']:.1f} | {ms['encoder']:.1f} | "
+        f"{ms['encoder'] / ms['flat']:.2f}x |"
+    )
+
+
 def bench_profiles() -> None:
     print("\n## SAC-SK width candidates for the cpu profile (batch 256, ms per update)")
     print("| SRU hidden | KAN widths (actor = critic) | ms per update |")
@@ -513,6 +532,7 @@ SECTIONS = {
     "window": bench_window,
     "shared": bench_shared,
     "members": bench_members,
+    "encoder": bench_encoder,
     "fleet": bench_fleet,
     "seeds": bench_seeds,
 }
