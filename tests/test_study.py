@@ -64,8 +64,9 @@ def _stamps(out: Path) -> dict[str, tuple[str, float]]:
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory) -> dict:
-    """The study stopped by SIGINT while its second configuration (tiny_a/sac, its two seeds
-    trained together as one batch) trains, then continued to the end."""
+    """The study stopped by SIGINT while its third configuration (tiny_a/sac, its two seeds
+    trained together as one batch; configurations train algorithm by algorithm, so sac_sk on
+    both layouts comes first) trains, then continued to the end."""
     where = tmp_path_factory.mktemp("study")
     (where / "tiny_a.yaml").write_text(TINY.format(name="tiny_a", seed=2))
     (where / "tiny_b.yaml").write_text(TINY.format(name="tiny_b", seed=3))
@@ -98,11 +99,12 @@ def test_a_stopped_study_resumes_without_training_a_finished_cell_again(study):
     out = study["out"]
     assert study["first_code"] == 130, study["first_err"]
     assert "continue with: multiswipt study" in study["first_err"]
-    assert {"tiny_a/sac_sk/s0", "tiny_a/sac_sk/s1"} <= set(study["stopped"])
+    first = {f"{s}/sac_sk/s{k}" for s in ("tiny_a", "tiny_b") for k in (0, 1)}
+    assert first <= set(study["stopped"])
     assert not {"tiny_a/sac/s0", "tiny_a/sac/s1"} & set(study["stopped"])
     err = study["resumed"].stderr
-    assert f"6 of {len(CELLS)} cells to train" in err
-    assert "running tiny_a/sac_sk/s0" not in err and "running tiny_a/sac_sk/s1" not in err
+    assert f"4 of {len(CELLS)} cells to train" in err
+    assert not any(f"running {key}" in err for key in first)
     now = _stamps(out)
     assert set(now) == set(CELLS)
     for key, stamp in study["stopped"].items():
