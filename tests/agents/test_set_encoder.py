@@ -72,6 +72,7 @@ def test_a_layout_that_is_not_a_set_is_refused() -> None:
         SetEncoder(PREFIX + 2 * FEATURES + 1, PREFIX, FEATURES, 8, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo,extra", [("sac_sk", {"window": 1}), ("sac_sk", {}), ("td3", {})])
 def test_learners_with_a_set_encoder_act_update_and_reload(algo, extra, tmp_path) -> None:
     import gymnasium as gym
@@ -80,13 +81,20 @@ def test_learners_with_a_set_encoder_act_update_and_reload(algo, extra, tmp_path
 
     obs_space = gym.spaces.Box(-2, 2, (PREFIX + ITEMS * FEATURES,), np.float32)
     act_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+    small = (
+        {"actor_sru_hidden": 8, "actor_kan": [8], "critic_sru_hidden": 8, "critic_kan": [8]}
+        if algo == "sac_sk"
+        else {"actor_hidden": [8], "critic_hidden": [8]}
+    )
     hp = {
         "learning_starts": 8,
         "batch_size": 8,
+        "buffer_size": 64,
         "set_features": FEATURES,
         "set_prefix": PREFIX,
         "set_hidden": 8,
         "set_heads": 2,
+        **small,
         **extra,
     }
     learner = make_learner(algo, obs_space, act_space, num_envs=2, seed=0, overrides=hp, horizon=5)
