@@ -132,7 +132,7 @@ def profile_plot(scores: dict[str, np.ndarray], title: str, path: Path) -> bool:
     )
     ax.set_title(title, fontsize=9)
     ax.legend(
-        [plot_line for plot_line in ax.get_lines()][: len(scores)],
+        ax.get_lines()[: len(scores)],
         list(scores),
         fontsize=7,
         loc="upper left",

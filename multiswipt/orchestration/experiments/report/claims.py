@@ -22,21 +22,23 @@ INTERVAL_METHOD = "paired t-interval (95 %, n - 1 degrees of freedom)"
 # -- claims -------------------------------------------------------------------------------------
 
 
-def paired_t(a: np.ndarray, b: np.ndarray, relative: bool) -> tuple[float, float, float]:
-    """Point estimate and 95 % paired t-interval of ``mean(a - b)`` over paired seeds; with
-    ``relative``, both in percent of ``|mean(b)|`` (the interval of the difference divided by
-    the second side's mean, which is held fixed)."""
+def paired_t(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """Point estimate and 95 % paired t-interval of ``mean(a - b)`` over paired seeds."""
     from scipy import stats
 
     d = a - b
     point = float(d.mean())
     half = float(stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size))
-    if not relative:
-        return point, point - half, point + half
+    return point, point - half, point + half
+
+
+def in_percent_of(plain: tuple[float, float, float], b: np.ndarray) -> tuple[float, float, float]:
+    """A plain difference and its interval in percent of ``|mean(b)|`` (held fixed); NaNs when
+    that mean is 0."""
     scale = abs(float(b.mean()))
     if scale == 0.0:
         return math.nan, math.nan, math.nan
-    return 100.0 * point / scale, 100.0 * (point - half) / scale, 100.0 * (point + half) / scale
+    return tuple(100.0 * x / scale for x in plain)
 
 
 @dataclass
@@ -90,9 +92,10 @@ class Comparison:
             self.point = self.low = self.high = 0.0
             self.verdict = TIE
             return self
-        self.point, self.low, self.high = paired_t(a, b, self.relative)
+        plain = paired_t(a, b)
+        self.point, self.low, self.high = in_percent_of(plain, b) if self.relative else plain
         if self.relative:
-            self.plain = paired_t(a, b, False)
+            self.plain = plain
             if not math.isfinite(self.point):
                 self.note = f"{self.b}'s mean is 0"
             prefix = TRAIN_EP if self.figure.startswith(TRAIN_EP) else ""
