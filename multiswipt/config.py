@@ -307,6 +307,23 @@ class ActionConfig(_Section):
         "polar",
         description="polar: the paper's (speed, heading); velocity: the velocity over v_max",
     )
+    residual: Literal["none", "triage"] = Field(
+        "none",
+        description="none: the agent's action is the motion; triage: the motion is triage's "
+        "action plus residual_scale times the agent's (a rule-started fleet, labelled as such)",
+    )
+    residual_scale: float = Field(
+        0.5, gt=0.0, le=2.0, description="weight of the agent's action added to the rule's"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> ActionConfig:
+        if self.residual != "none" and self.mode != "velocity":
+            raise _field_error(
+                "residual",
+                f"{self.residual!r} adds velocities, so it needs mode: velocity (not {self.mode!r})",
+            )
+        return self
 
 
 #: Learning algorithms (``agent.algorithm``): the names of the ``agents`` registry.

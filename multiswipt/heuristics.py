@@ -84,6 +84,8 @@ class _Controller:
     """Shared plumbing: binding to a core, UAV count checks, episode-start detection."""
 
     name = "controller"
+    #: its actions are motions in the core's coding, never residuals (``FleetCore.step(coded=)``)
+    codes_motion = True
 
     def __init__(self, core: Any) -> None:
         self.bind(core)

@@ -89,6 +89,10 @@ class FleetCore:
         self.action_mode = scenario.action.mode
         self.observation_space = self._make_observation_space()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        #: ``action.residual``: the rule an agent's action is added to (None: the action is the
+        #: motion), and the action's weight
+        self.residual = None if scenario.action.residual == "none" else scenario.action.residual
+        self.residual_scale = float(scenario.action.residual_scale)
         p = scenario.physics
         #: a terminal below this battery cannot pay for an offload even at the best link
         self.alive_j = p.battery_min_j + p.reserve_j + self.world.best_offload_j
@@ -175,9 +179,27 @@ class FleetCore:
         """(N,) reward of each row of a slot's outcome (of this world or of a planning copy)."""
         return reward_terms(outcome, self.scenario.reward).stacked[T_TOTAL]
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
-        """Apply (N, 2) actions; returns (observations, rewards, truncated, info table (N, K))."""
-        speed, heading = self.world.action_to_motion(actions, self.action_mode)
+    def coded_motion(self, actions: np.ndarray) -> np.ndarray:
+        """(N, 2) agent actions -> the motions flown, coded in ``action_mode``.
+
+        With ``action.residual: triage`` (residual policy learning) the motion is ``triage``'s
+        velocity at this state plus ``residual_scale`` times the agent's action, clipped like any
+        action; otherwise the action itself.
+        """
+        if self.residual is None:
+            return actions
+        from multiswipt.heuristics import triage_actions
+
+        a = np.asarray(actions, dtype=float).reshape(self.n_uavs, 2)
+        return triage_actions(self.world, self.action_mode) + self.residual_scale * a
+
+    def step(
+        self, actions: np.ndarray, coded: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, bool, np.ndarray]:
+        """Apply (N, 2) agent actions (``coded``: motions already coded in ``action_mode``, as the
+        heuristics give them); returns (observations, rewards, truncated, info table (N, K))."""
+        motion = actions if coded else self.coded_motion(actions)
+        speed, heading = self.world.action_to_motion(motion, self.action_mode)
         outcome = self.world.step(speed, heading)
         terms = reward_terms(outcome, self.scenario.reward)
         self.metrics.add(outcome, terms)

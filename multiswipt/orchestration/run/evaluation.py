@@ -50,6 +50,7 @@ def run_episodes(
     clusters: list[dict[str, np.ndarray]] = []
     fleets: list[dict[str, float]] = []
     trails = batteries = None
+    coded = bool(getattr(controller, "codes_motion", False))
     for j, s in enumerate(seeds):
         obs = core.reset_seeded(int(s))
         if hasattr(controller, "reseed"):
@@ -63,7 +64,7 @@ def run_episodes(
         for _ in range(horizon):
             act = controller.act(obs, deterministic=True, episode_start=start)
             start = None
-            obs, _, _, _ = core.step(act)
+            obs, _, _, _ = core.step(act, coded=coded)
             if frames is not None and j == 0:
                 frames(core)
             if kept is not None:
