@@ -321,7 +321,7 @@ class ActionConfig(_Section):
         if self.residual != "none" and self.mode != "velocity":
             raise _field_error(
                 "residual",
-                f"{self.residual!r} adds velocities, so it needs mode: velocity (not {self.mode!r})",
+                f"{self.residual!r} adds velocities, so it needs mode: velocity, not {self.mode!r}",
             )
         return self
 
