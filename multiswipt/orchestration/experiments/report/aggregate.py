@@ -10,6 +10,8 @@ runs x layouts matrix rliable's stratified bootstrap resamples within each layou
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -68,19 +70,36 @@ def _rng() -> np.random.RandomState:
     return np.random.RandomState(BOOTSTRAP_SEED)
 
 
+@contextmanager
+def _seeded_global_numpy() -> Iterator[None]:
+    """rliable's stratified bootstraps draw their resamples from numpy's global generator
+    (``np.random.choice`` in ``update_indices``), whatever ``random_state`` says: seed it for the
+    call, and put the caller's state back after."""
+    state = np.random.get_state()
+    np.random.seed(BOOTSTRAP_SEED)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 def iqm_estimates(scores: dict[str, np.ndarray]) -> dict[str, tuple[float, float, float]]:
     """Per configuration: the IQM over seeds and layouts and its 95 % stratified (percentile)
     bootstrap interval."""
     from rliable import library as rly
     from rliable import metrics
 
-    point, ci = rly.get_interval_estimates(
-        scores,
-        lambda x: np.array([metrics.aggregate_iqm(x)]),
-        reps=BOOTSTRAP_REPS,
-        random_state=_rng(),
-    )
-    return {k: (float(point[k][0]), float(ci[k][0][0]), float(ci[k][1][0])) for k in scores}
+    out = {}
+    for k, v in scores.items():  # one seeded call each: a row does not depend on the others
+        with _seeded_global_numpy():
+            point, ci = rly.get_interval_estimates(
+                {k: v},
+                lambda x: np.array([metrics.aggregate_iqm(x)]),
+                reps=BOOTSTRAP_REPS,
+                random_state=_rng(),
+            )
+        out[k] = (float(point[k][0]), float(ci[k][0][0]), float(ci[k][1][0]))
+    return out
 
 
 def improvement_estimates(
@@ -94,17 +113,17 @@ def improvement_estimates(
     have = [(a, b) for a, b in pairs if a in scores and b in scores]
     if not have:
         return {}
-    point, ci = rly.get_interval_estimates(
-        {f"{a}|{b}": [scores[a], scores[b]] for a, b in have},
-        lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
-        reps=POI_REPS,  # each resample runs a Mann-Whitney test per layout
-        random_state=_rng(),
-    )
-    return {
-        (a, b): (float(point[k][0]), float(ci[k][0][0]), float(ci[k][1][0]))
-        for a, b in have
-        for k in [f"{a}|{b}"]
-    }
+    out = {}
+    for a, b in have:
+        with _seeded_global_numpy():
+            point, ci = rly.get_interval_estimates(
+                {"pair": [scores[a], scores[b]]},
+                lambda x, y: np.array([metrics.probability_of_improvement(x, y)]),
+                reps=POI_REPS,  # each resample runs a Mann-Whitney test per layout
+                random_state=_rng(),
+            )
+        out[(a, b)] = (float(point["pair"][0]), float(ci["pair"][0][0]), float(ci["pair"][1][0]))
+    return out
 
 
 def profile_plot(scores: dict[str, np.ndarray], title: str, path: Path) -> bool:
@@ -117,7 +136,8 @@ def profile_plot(scores: dict[str, np.ndarray], title: str, path: Path) -> bool:
 
     from multiswipt.orchestration.run.report import _colour, _figure, _save
 
-    profiles, cis = rly.create_performance_profile(scores, PROFILE_TAUS, reps=PROFILE_REPS)
+    with _seeded_global_numpy():
+        profiles, cis = rly.create_performance_profile(scores, PROFILE_TAUS, reps=PROFILE_REPS)
     fig = _figure((7.5, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     colours = {k: _colour(i) for i, k in enumerate(scores)}
