@@ -148,3 +148,69 @@ def test_rank_feature_is_the_battery_rank_over_the_cluster_size():
         expected = np.argsort(np.argsort(world.battery_j[n, present])) / max(len(present) - 1, 1)
         np.testing.assert_allclose(feats[present, 5], expected, atol=1e-7)
         assert np.all(feats[~world.mask[n], 5] == 0.0)
+
+
+RESIDUAL = {**FLEET, "action": {"mode": "velocity", "residual": "triage", "residual_scale": 0.5}}
+
+
+class _Constant:
+    def __init__(self, n: int, action: tuple[float, float]) -> None:
+        self.action = np.tile(np.asarray(action, dtype=np.float32), (n, 1))
+
+    def act(self, obs, deterministic=True, episode_start=None):
+        return self.action
+
+
+def test_a_zero_residual_flies_triage_exactly():
+    plain = fleet_v0.parallel_env(scenario={**FLEET, "action": {"mode": "velocity"}})
+    residual = fleet_v0.parallel_env(scenario=RESIDUAL)
+    for seed in (0, 1):
+        ret_t, trail_t = _episode(plain, make_heuristic("triage", plain.core, seed=5), seed)
+        ret_z, trail_z = _episode(residual, _Constant(residual.core.n_uavs, (0.0, 0.0)), seed)
+        np.testing.assert_array_equal(trail_z, trail_t)
+        assert ret_z == ret_t
+
+
+def test_the_residual_adds_its_scaled_velocity_to_triages():
+    from multiswipt.heuristics import triage_actions
+
+    env = fleet_v0.parallel_env(scenario=RESIDUAL)
+    env.reset(seed=0)
+    core = env.core
+    start = core.world.position_m.copy()
+    rule = triage_actions(core.world, "velocity").astype(float)
+    nudge = np.array([0.2, -0.1])
+    env.step({a: nudge.astype(np.float32) for a in env.possible_agents})
+    flown = np.clip(rule + 0.5 * nudge, -1.0, 1.0)
+    speed = np.minimum(np.hypot(flown[:, 0], flown[:, 1]), 1.0) * core.world.physics.max_speed_mps
+    heading = np.arctan2(flown[:, 1], flown[:, 0])
+    expect = start + (speed * core.world.physics.slot_s)[:, None] * np.stack(
+        [np.cos(heading), np.sin(heading)], axis=1
+    )
+    regions = core.world.regions_m
+    # A move that would leave its region is refused (an out-of-bound slot): compare the rest.
+    inside = np.all((expect >= regions[:, :2]) & (expect <= regions[:, 2:]), axis=1)
+    assert inside.sum() >= 2
+    np.testing.assert_allclose(core.world.position_m[inside], expect[inside], atol=1e-4)
+
+
+def test_rules_evaluated_on_a_residual_scenario_fly_their_own_motions():
+    from multiswipt.config import scenario_from_dict
+    from multiswipt.network import build_network
+    from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
+
+    plain = scenario_from_dict({**FLEET, "action": {"mode": "velocity"}})
+    residual = scenario_from_dict(RESIDUAL)
+    for name in ("triage", "greedy"):
+        figures = [
+            evaluate_controller(s, build_network(s), heuristic_factory(name, 5), [0, 1])["fleet"]
+            for s in (plain, residual)
+        ]
+        assert figures[1]["return"] == figures[0]["return"]
+
+
+def test_a_residual_needs_velocity_actions():
+    from multiswipt.config import ScenarioError, scenario_from_dict
+
+    with pytest.raises((ScenarioError, ValueError), match=r"action\.residual.*mode: velocity"):
+        scenario_from_dict({**FLEET, "action": {"mode": "polar", "residual": "triage"}})

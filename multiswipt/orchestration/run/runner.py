@@ -247,7 +247,7 @@ def _execute(
 
 def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str, Any]:
     """What ``metrics.json`` says of the run before its figures: who, where, each job's state."""
-    return {
+    record = {
         "scenario": scenario.name,
         "algorithm": scenario.agent.algorithm,
         "sharing": scenario.agent.sharing,
@@ -258,6 +258,10 @@ def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str
             r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
         },
     }
+    if scenario.action.residual != "none":
+        # A fleet that flies a rule plus its actions is labelled as such wherever it is shown.
+        record["residual"] = scenario.action.residual
+    return record
 
 
 def _record_start(

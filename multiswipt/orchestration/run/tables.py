@@ -31,6 +31,13 @@ def fitted_table(
         n -= 1
 
 
+def policy_label(metrics: dict[str, Any]) -> str:
+    """``algorithm/sharing``, with ``+ RULE residual`` for a fleet that flies a rule plus its
+    actions (``action.residual``)."""
+    label = f"{metrics['algorithm']}/{metrics['sharing']}"
+    return f"{label} + {metrics['residual']} residual" if metrics.get("residual") else label
+
+
 def summary_table(
     metrics: dict[str, Any],
     console,
@@ -48,7 +55,7 @@ def summary_table(
         return
     named = []
     if ev["policy"]["fleet"] is not None:
-        named.append((f"{metrics['algorithm']}/{metrics['sharing']}", ev["policy"]["fleet"]))
+        named.append((policy_label(metrics), ev["policy"]["fleet"]))
     named += list((HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items())
     rows = [
         (
