@@ -317,7 +317,7 @@ def run(
 
 @app.command(epilog=KEYS_EPILOG)
 def scale(
-    scenario: Path = typer.Argument(..., help="scenario YAML file"),
+    scenario: Path | None = typer.Argument(None, help="scenario YAML file"),
     uavs: str = typer.Option("1,2,4,8,16", "--uavs", help="comma-separated UAV counts"),
     seeds: str = typer.Option(
         "1",
@@ -331,17 +331,36 @@ def scale(
     backend: str = BackendOpt,
     address: str | None = AddressOpt,
     plots: bool = PlotsOpt,
+    resume: Path | None = typer.Option(
+        None,
+        "--resume",
+        metavar="SCALE_DIR",
+        help="go on in SCALE_DIR: its UAV counts whose points all finished are kept, the others "
+        "train again (scenario, --uavs and --seeds from the folder)",
+    ),
 ) -> None:
-    """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv and
-    plots."""
+    """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv,
+    report.md and plots."""
 
     def body() -> int:
         b = _backend(backend, address)
-        sc = _load(scenario, set_)
-        from multiswipt.orchestration.experiments.scale import parse_counts, parse_seeds, run_scale
+        from multiswipt.orchestration.experiments.scale import (
+            parse_counts,
+            parse_seeds,
+            resumed_scale,
+            run_scale,
+        )
 
-        counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
-        seed_list = parse_seeds(seeds, sc.train.seed)
+        if resume is not None:
+            if scenario is not None or set_:
+                _fail("--resume: give the scale folder only (its scenario.yaml and scale.json)")
+            sc, counts, seed_list = resumed_scale(resume)
+        elif scenario is None:
+            _fail("scale: missing SCENARIO (or --resume SCALE_DIR)")
+        else:
+            sc = _load(scenario, set_)
+            counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
+            seed_list = parse_seeds(seeds, sc.train.seed)
         from multiswipt.orchestration.run.folder import check_root
 
         check_root(out)
@@ -357,6 +376,7 @@ def scale(
                 quiet=quiet,
                 console=out_console,
                 plots=plots,
+                resume=resume,
             )
         if quiet:
             print(outcome.run_dir)

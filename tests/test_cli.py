@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import signal
 import subprocess
@@ -9,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.helpers import TINY_HP, cli_env, multiswipt, popen
@@ -243,6 +245,41 @@ def test_scale_produces_its_files(tiny_yaml, tmp_path) -> None:
     assert (root / "plots" / "scaling_fleet_return.png").exists()
     assert (root / "plots" / "scaling_train_wall_s.png").exists()
     assert len(list((root / "points").iterdir())) == 4
+
+
+def test_scale_reports_against_the_rules_and_resumes_its_unfinished_counts(
+    tiny_yaml, tmp_path
+) -> None:
+    args = ["--quiet", "--set", "train.steps=20", "--set", "train.eval_interval=0"]
+    args += ["--set", "eval.baselines=[hover,triage]"]
+    proc = multiswipt(
+        "scale", tiny_yaml, "--uavs", "1,2", "--seeds", "2", "--out", tmp_path, *args, check=True
+    )
+    root = _run_dir(proc)
+    rows = list(csv.DictReader((root / "scaling.csv").open()))
+    report = (root / "report.md").read_text()
+    for n in (1, 2):
+        mine = [r for r in rows if r["n_uavs"] == str(n)]
+        returns = [float(r["fleet_return"]) for r in mine]
+        triage = float(mine[0]["triage_fleet_return"])
+        # The report's row of this count: each seed, the triage figure and the margin over it.
+        line = next(x for x in report.splitlines() if x.startswith(f"| {n} | 0, 1 | "))
+        assert " / ".join(f"{v:.1f}" for v in returns) in line
+        assert f"| {triage:.1f} |" in line
+        assert f"{np.mean(returns) - triage:+.1f}" in line
+    # The second count loses its figures: --resume keeps the first count's folders, trains the
+    # second again, and the first count's rows come back unchanged.
+    for run in (root / "points").iterdir():
+        if "__n2__" in run.name:
+            (run / "metrics.json").unlink()
+    again = multiswipt("scale", "--resume", root, "--quiet", check=True)
+    assert _run_dir(again) == root
+    rows_again = list(csv.DictReader((root / "scaling.csv").open()))
+    assert [r for r in rows_again if r["n_uavs"] == "1"] == [r for r in rows if r["n_uavs"] == "1"]
+    assert [r["status"] for r in rows_again] == ["done"] * 4
+    assert len(list((root / "points").iterdir())) == 6  # two new folders, for the second count
+    bad = multiswipt("scale", "--resume", tmp_path)
+    assert bad.returncode != 0 and "not a scale folder" in bad.stderr
 
 
 def test_evaluate_cross_and_render(matrix) -> None:

@@ -22,7 +22,12 @@ import numpy as np
 from multiswipt.config import MAX_SEED, Scenario, scenario_from_dict, scenario_to_yaml
 from multiswipt.orchestration import backends
 from multiswipt.orchestration.errors import UserError
-from multiswipt.orchestration.run.folder import atomic_write_text, create_unique_dir, write_csv
+from multiswipt.orchestration.run.folder import (
+    atomic_write_text,
+    create_unique_dir,
+    write_csv,
+    write_json,
+)
 from multiswipt.orchestration.stop import STOP
 
 _ANY = (-np.inf, np.inf)
@@ -38,6 +43,8 @@ PLOTTED = [
     ("cluster_return_mean", "mean return per cluster (reward units)", _ANY),
     ("train_wall_s", "training time (s)", _POSITIVE),
 ]
+#: The rules drawn beside the learned fleet's figures (their columns are ``<rule>_<figure>``).
+REFERENCES = {"fleet_return": ("triage", "oracle"), "fleet_mean_energy_uj": ("triage", "oracle")}
 
 
 @dataclass
@@ -202,8 +209,11 @@ def _checked_points(scenario: Scenario, counts: list[int], seeds: list[int]) -> 
     return points
 
 
-def _scale_folder(scenario: Scenario, out_root: str | Path) -> Path:
-    """A new scale folder under ``out_root`` holding the scenario and an empty ``points/``."""
+def _scale_folder(
+    scenario: Scenario, out_root: str | Path, counts: list[int], seeds: list[int]
+) -> Path:
+    """A new scale folder under ``out_root`` holding the scenario, ``scale.json`` (the UAV
+    counts and seeds, for ``--resume``) and an empty ``points/``."""
     a = scenario.agent
     name = (
         f"{scenario.name}__scale__{a.algorithm}__{a.sharing}__s{scenario.train.seed}__"
@@ -211,6 +221,7 @@ def _scale_folder(scenario: Scenario, out_root: str | Path) -> Path:
     )
     root = create_unique_dir(out_root, name)
     atomic_write_text(root / "scenario.yaml", scenario_to_yaml(scenario))
+    write_json(root / "scale.json", {"uavs": counts, "seeds": seeds})
     (root / "points").mkdir()
     return root
 
@@ -255,31 +266,37 @@ def run_scale(
     quiet: bool = False,
     console=None,
     plots: bool = True,
+    resume: Path | None = None,
 ) -> ScaleOutcome:
-    from multiswipt.orchestration.run import report
-
+    """Train and evaluate every (UAV count, seed) point into a new scale folder, or, with
+    ``resume``, into that folder, keeping the UAV counts whose points all finished there."""
     points = _checked_points(scenario, counts, seeds)
-    root = _scale_folder(scenario, out_root)
+    root = resume if resume is not None else _scale_folder(scenario, out_root, counts, seeds)
     points_dir = root / "points"
+    kept = finished_rows(points_dir) if resume is not None else {}
     by_count = [[p for p in points if p.fleet.n_uavs == n] for n in counts]
+    todo = [g for g in by_count if any(_key(p) not in kept for p in g)]
     shown = console if not quiet else None  # the console the points are reported on, if any
     if shown is not None:
         shown.print(
             f"scale: {len(points)} points ({', '.join(map(str, counts))} UAVs "
             f"x seeds {', '.join(map(str, seeds))})"
+            + (f"; {len(by_count) - len(todo)} UAV count(s) finished before" if kept else "")
         )
     where = backends.backend(backend, address)
-    if where.in_process:
-        warm_up(points[0])
+    if where.in_process and todo:
+        warm_up(todo[0][0])
     outcomes = where.map(
         _ScalePoint(str(points_dir)),
-        by_count,
+        todo,
         stop_dir=points_dir,
-        labels=[f"n{n}" for n in counts],
+        labels=[f"n{g[0].fleet.n_uavs}" for g in todo],
     )
+    fresh = dict(zip([_key(p) for g in todo for p in g], _per_point(todo, outcomes)))
     rows = []
     code = 0
-    for p, r in zip(points, _per_point(by_count, outcomes)):
+    for p in points:
+        r = fresh[_key(p)] if _key(p) in fresh else kept[_key(p)]
         rows.append(_failed_row(p, r) if isinstance(r, Exception) else r)
         if rows[-1]["status"] != "done":
             code = 1
@@ -287,11 +304,75 @@ def run_scale(
             shown.print(_point_line(rows[-1]))
     if STOP:
         code = 130
-    write_csv(root / "scaling.csv", rows)
-    ok = [r for r in rows if r.get("status") == "done"]
-    if ok and plots:
-        (root / "plots").mkdir()
-        report.scaling_plots(ok, PLOTTED, root / "plots")
+    _write_results(root, scenario, rows, plots)
     if shown is not None:
         shown.print(f"scale folder: {root}")
     return ScaleOutcome(root, code, rows)
+
+
+def resumed_scale(root: Path) -> tuple[Scenario, list[int], list[int]]:
+    """The scenario, UAV counts and seeds of the scale folder ``root`` (``--resume``)."""
+    import json
+
+    from multiswipt.config import load_scenario
+
+    spec = root / "scale.json"
+    if not spec.is_file() or not (root / "points").is_dir():
+        raise UserError(f"{root}: not a scale folder (no scale.json and points/)")
+    try:
+        data = json.loads(spec.read_text())
+        counts, seeds = [int(n) for n in data["uavs"]], [int(s) for s in data["seeds"]]
+    except (ValueError, KeyError, TypeError) as err:
+        raise UserError(f"{spec}: unreadable ({type(err).__name__}: {err})") from None
+    return load_scenario(root / "scenario.yaml"), counts, seeds
+
+
+def _key(point: Scenario) -> tuple[int, int]:
+    return point.fleet.n_uavs, point.train.seed
+
+
+def _write_results(root: Path, scenario: Scenario, rows: list[dict[str, Any]], plots: bool) -> None:
+    """scaling.csv, report.md and (``plots``) the plots of the finished points."""
+    from multiswipt.orchestration.experiments.scale_report import scale_report
+    from multiswipt.orchestration.run import report
+
+    write_csv(root / "scaling.csv", rows)
+    ok = [r for r in rows if r.get("status") == "done"]
+    budget = (
+        f"`{scenario.agent.algorithm}`, {scenario.agent.sharing}, {scenario.train.steps} env "
+        f"steps per UAV, evaluation seeds {scenario.eval.seed_list[0]}-"
+        f"{scenario.eval.seed_list[-1]}."
+    )
+    if scenario.action.residual != "none":
+        budget += f" The fleet flies `{scenario.action.residual}` plus its actions (a residual)."
+    atomic_write_text(
+        root / "report.md", scale_report(rows, f"Scaling: {scenario.name} over UAV count", budget)
+    )
+    if ok and plots:
+        (root / "plots").mkdir(exist_ok=True)
+        report.scaling_plots(ok, PLOTTED, root / "plots", references=REFERENCES)
+
+
+def finished_rows(points_dir: Path) -> dict[tuple[int, int], dict[str, Any]]:
+    """``{(UAV count, seed): row}`` of the points that finished in ``points_dir`` (the newest
+    run folder of each), read back from their run folders."""
+    import json
+    from types import SimpleNamespace
+
+    from multiswipt.config import load_scenario
+
+    found: dict[tuple[int, int], tuple[str, dict[str, Any]]] = {}
+    for run_dir in sorted(points_dir.iterdir()) if points_dir.is_dir() else []:
+        metrics_path = run_dir / "metrics.json"
+        if not metrics_path.is_file():
+            continue
+        metrics = json.loads(metrics_path.read_text())
+        if metrics.get("status") != "done":
+            continue
+        sc = load_scenario(run_dir / "scenario.yaml")
+        timing_path = run_dir / "timing.json"
+        timing = json.loads(timing_path.read_text()) if timing_path.is_file() else {}
+        outcome = SimpleNamespace(metrics=metrics, status="done", run_dir=run_dir, timing=timing)
+        # Folder names end in their start time, so the later folder of a point wins.
+        found[_key(sc)] = (run_dir.name, point_row(sc, outcome))
+    return {k: row for k, (_, row) in found.items()}

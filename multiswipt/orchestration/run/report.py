@@ -411,11 +411,16 @@ def mean_interval(values: np.ndarray, bounds: tuple[float, float]) -> tuple[floa
 
 
 def scaling_plots(
-    rows: list[dict[str, Any]], figures: list[tuple[str, str, tuple[float, float]]], out_dir: Path
+    rows: list[dict[str, Any]],
+    figures: list[tuple[str, str, tuple[float, float]]],
+    out_dir: Path,
+    references: dict[str, tuple[str, ...]] | None = None,
 ) -> list[Path]:
     """Each figure against the UAV count: the mean over the seeds actually run with a 95 %
-    t-interval, clipped to the figure's range (a Jain index stays in [0, 1], a time above 0)."""
+    t-interval, clipped to the figure's range (a Jain index stays in [0, 1], a time above 0);
+    ``references[figure]`` names rules whose ``<rule>_<figure>`` columns are drawn beside it."""
     made = []
+    references = references or {}
     counts = sorted({int(r["n_uavs"]) for r in rows})
     n_seeds = len({r["seed"] for r in rows})
     for key, label, (lo_bound, hi_bound) in figures:
@@ -444,6 +449,10 @@ def scaling_plots(
                 else ""
             )
             ax.fill_between(counts, lows, highs, alpha=0.25, label=f"95 % t-interval{clip}")
+        for i, rule in enumerate(references.get(key, ())):
+            ref = [_first(rows, n, f"{rule}_{key}") for n in counts]
+            if all(v is not None for v in ref):
+                ax.plot(counts, ref, linestyle="--", color=_colour(i + 1), label=rule)
         ax.set_xscale("log", base=2)
         ax.set_xticks(counts, [str(c) for c in counts])
         ax.set_xlabel("UAVs (= clusters)")
@@ -454,6 +463,14 @@ def scaling_plots(
         _save(fig, path)
         made.append(path)
     return made
+
+
+def _first(rows: list[dict[str, Any]], n_uavs: int, key: str) -> float | None:
+    """The first row's ``key`` at ``n_uavs`` UAVs (a rule's figure, the same for every seed)."""
+    for r in rows:
+        if int(r["n_uavs"]) == n_uavs and r.get(key) not in (None, ""):
+            return float(r[key])
+    return None
 
 
 def write_gif(frames: list[np.ndarray], path: Path, fps: int = 4) -> None:

@@ -1,0 +1,120 @@
+"""``report.md`` of a scale folder: per UAV count, the learned fleet against ``triage`` and the
+``oracle`` on the same evaluation seeds, its training time and its cost per UAV.
+
+The rules do not depend on the training seed, so each UAV count has one ``triage`` and one
+``oracle`` figure, and the learned fleet's seeds are compared with them: the mean with its 95 %
+t-interval (unclipped, from the seeds run), the share of the oracle, the margin over triage, and
+how many seeds are above triage on both figures.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+#: (column of scaling.csv, the figure's name in the report, its unit)
+FIGURES = (("fleet_return", "return", ""), ("fleet_mean_energy_uj", "mean battery", " (uJ)"))
+
+
+def _mean_half(values: np.ndarray) -> tuple[float, float]:
+    from multiswipt.orchestration.run.report import t_half_width
+
+    return float(values.mean()), float(t_half_width(values)) if values.size >= 2 else 0.0
+
+
+def _reference(rows: list[dict[str, Any]], name: str, key: str) -> float | None:
+    values = [r.get(f"{name}_{key}") for r in rows]
+    values = [float(v) for v in values if v not in (None, "")]
+    return values[0] if values else None
+
+
+def count_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The figures of one UAV count's finished points (``rows`` of scaling.csv)."""
+    out: dict[str, Any] = {
+        "n_uavs": int(rows[0]["n_uavs"]),
+        "seeds": [int(r["seed"]) for r in rows],
+        "train_wall_s": float(np.mean([float(r["train_wall_s"]) for r in rows])),
+    }
+    above_both = np.ones(len(rows), dtype=bool)
+    for key, _, _ in FIGURES:
+        values = np.array([float(r[key]) for r in rows])
+        mean, half = _mean_half(values)
+        triage, oracle = _reference(rows, "triage", key), _reference(rows, "oracle", key)
+        out[key] = {"values": values.tolist(), "mean": mean, "half": half}
+        out[key]["triage"], out[key]["oracle"] = triage, oracle
+        if triage is None:
+            above_both[:] = False
+        else:
+            above_both &= values > triage
+    out["above_triage_on_both"] = int(above_both.sum())
+    return out
+
+
+def _share(value: float, ref: float | None) -> str:
+    return "-" if ref is None or ref == 0 else f"{100.0 * value / ref:.1f} %"
+
+
+def _margin(value: float, ref: float | None) -> str:
+    if ref is None:
+        return "-"
+    pct = f" ({100.0 * (value - ref) / abs(ref):+.1f} %)" if ref else ""
+    return f"{value - ref:+.1f}{pct}"
+
+
+def _row(s: dict[str, Any], key: str) -> list[str]:
+    f = s[key]
+    return [
+        " / ".join(f"{v:.1f}" for v in f["values"]),
+        f"{f['mean']:.1f} +- {f['half']:.1f}",
+        "-" if f["triage"] is None else f"{f['triage']:.1f}",
+        "-" if f["oracle"] is None else f"{f['oracle']:.1f}",
+        _share(f["mean"], f["oracle"]),
+        _margin(f["mean"], f["triage"]),
+    ]
+
+
+def scale_report(rows: list[dict[str, Any]], title: str, budget: str) -> str:
+    """The report's markdown from scaling.csv's rows (finished points only; failed ones are
+    counted)."""
+    done = [r for r in rows if r.get("status") == "done"]
+    failed = len(rows) - len(done)
+    counts = sorted({int(r["n_uavs"]) for r in done})
+    summaries = [count_summary([r for r in done if int(r["n_uavs"]) == n]) for n in counts]
+    lines = [
+        f"# {title}",
+        "",
+        f"{budget} Each UAV count re-partitions the same terminals (k-means) and trains its seeds "
+        "as one batched learner; every figure is a fleet-wide mean over the held-out evaluation "
+        "seeds, and `triage` and the `oracle` (which knows the task arrivals: an upper "
+        "reference, not a policy) are evaluated on the same seeds and partition. Mean +- the "
+        "half-width of the 95 % t-interval over the seeds (unclipped).",
+        "",
+    ]
+    if failed:
+        lines += [f"{failed} point(s) did not finish and are left out (scaling.csv says why).", ""]
+    for key, name, unit in FIGURES:
+        lines += [
+            f"## Fleet {name}{unit}",
+            "",
+            f"| UAVs | seeds | {name}, each seed | mean +- 95 % | triage | oracle | "
+            "share of the oracle | over triage |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for s in summaries:
+            cells = [str(s["n_uavs"]), ", ".join(map(str, s["seeds"])), *_row(s, key)]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
+        "## Above triage, and the cost",
+        "",
+        "| UAVs | seeds above triage on both figures | training s (the batch) | "
+        "training s per UAV |",
+        "|---|---|---|---|",
+    ]
+    for s in summaries:
+        n, t = s["n_uavs"], s["train_wall_s"]
+        lines.append(
+            f"| {n} | {s['above_triage_on_both']} of {len(s['seeds'])} | {t:.0f} | {t / n:.0f} |"
+        )
+    return "\n".join(lines) + "\n"
