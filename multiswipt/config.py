@@ -315,9 +315,16 @@ class ActionConfig(_Section):
     residual_scale: float = Field(
         0.5, gt=0.0, le=2.0, description="weight of the agent's action added to the rule's"
     )
+    snap: Literal["none", "terminal"] = Field(
+        "none",
+        description="none: fly the action's motion; terminal: fly to the cluster's terminal "
+        "nearest the point that motion would reach (arriving exactly when within v_max tau)",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> ActionConfig:
+        if self.residual != "none" and self.snap != "none":
+            raise _field_error("snap", "a residual's motion is triage's: snap needs residual: none")
         if self.residual != "none" and self.mode != "velocity":
             raise _field_error(
                 "residual",

@@ -194,19 +194,59 @@ def test_the_residual_adds_its_scaled_velocity_to_triages():
     np.testing.assert_allclose(core.world.position_m[inside], expect[inside], atol=1e-4)
 
 
-def test_rules_evaluated_on_a_residual_scenario_fly_their_own_motions():
+SNAP = {**FLEET, "action": {"mode": "velocity", "snap": "terminal"}}
+
+
+@pytest.mark.parametrize("mode", ["velocity", "polar"])
+def test_a_snapped_action_flies_onto_the_terminal_nearest_its_aim(mode):
+    env = fleet_v0.parallel_env(scenario={**SNAP, "action": {"mode": mode, "snap": "terminal"}})
+    env.reset(seed=0)
+    w = env.core.world
+    v_tau = w.physics.max_speed_mps * w.physics.slot_s
+    rows = np.arange(w.n_uavs)
+    target = np.argmax(w.mask, axis=1)  # each cluster's first terminal
+    goal = w.terminal_xy_m[rows, target]
+    # Aim 0.4 m off each target (terminals here are at least 3 m apart), within one slot's flight
+    # where the target is that close: the UAV lands on the terminal, not on the aim.
+    aim = goal + 0.4
+    offset = aim - w.position_m
+    dist = np.hypot(offset[:, 0], offset[:, 1])
+    speed, heading = (
+        np.minimum(dist, v_tau) / w.physics.slot_s,
+        np.arctan2(offset[:, 1], offset[:, 0]),
+    )
+    actions = action_from_motion(speed, np.mod(heading, 2 * np.pi), mode, w.physics.max_speed_mps)
+    start = w.position_m.copy()
+    env.step({a: actions[i] for i, a in enumerate(env.possible_agents)})
+    near = dist <= v_tau
+    assert near.any()
+    np.testing.assert_allclose(w.position_m[near], goal[near], atol=1e-4)
+    # A target beyond one slot's flight is approached at v_max along the line to it.
+    far = ~near
+    travelled = np.hypot(*(w.position_m[far] - start[far]).T)
+    np.testing.assert_allclose(travelled, v_tau, rtol=1e-5)
+
+
+def test_snap_and_residual_are_exclusive():
+    from multiswipt.config import ScenarioError, scenario_from_dict
+
+    action = {"mode": "velocity", "snap": "terminal", "residual": "triage"}
+    with pytest.raises((ScenarioError, ValueError), match=r"action\.snap"):
+        scenario_from_dict({**FLEET, "action": action})
+
+
+def test_rules_on_residual_and_snapped_scenarios_fly_their_own_motions():
     from multiswipt.config import scenario_from_dict
     from multiswipt.network import build_network
     from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
 
     plain = scenario_from_dict({**FLEET, "action": {"mode": "velocity"}})
-    residual = scenario_from_dict(RESIDUAL)
     for name in ("triage", "greedy"):
         figures = [
             evaluate_controller(s, build_network(s), heuristic_factory(name, 5), [0, 1])["fleet"]
-            for s in (plain, residual)
+            for s in (plain, scenario_from_dict(RESIDUAL), scenario_from_dict(SNAP))
         ]
-        assert figures[1]["return"] == figures[0]["return"]
+        assert figures[1]["return"] == figures[0]["return"] == figures[2]["return"]
 
 
 def test_a_residual_needs_velocity_actions():

@@ -93,6 +93,9 @@ class FleetCore:
         #: motion), and the action's weight
         self.residual = None if scenario.action.residual == "none" else scenario.action.residual
         self.residual_scale = float(scenario.action.residual_scale)
+        #: ``action.snap: terminal``: the action aims at a point, the UAV flies to the terminal
+        #: nearest it
+        self.snap = scenario.action.snap == "terminal"
         p = scenario.physics
         #: a terminal below this battery cannot pay for an offload even at the best link
         self.alive_j = p.battery_min_j + p.reserve_j + self.world.best_offload_j
@@ -184,14 +187,33 @@ class FleetCore:
 
         With ``action.residual: triage`` (residual policy learning) the motion is ``triage``'s
         velocity at this state plus ``residual_scale`` times the agent's action, clipped like any
-        action; otherwise the action itself.
+        action; with ``action.snap: terminal`` the flight to the terminal the action points at;
+        otherwise the action itself.
         """
+        if self.snap:
+            return self._snapped(actions)
         if self.residual is None:
             return actions
         from multiswipt.heuristics import triage_actions
 
         a = np.asarray(actions, dtype=float).reshape(self.n_uavs, 2)
         return triage_actions(self.world, self.action_mode) + self.residual_scale * a
+
+    def _snapped(self, actions: np.ndarray) -> np.ndarray:
+        """``action.snap: terminal``: the point the action's motion would reach in one slot picks
+        the nearest terminal of the UAV's cluster, and the UAV flies straight at it (at up to
+        v_max, arriving exactly when it is within v_max tau). The beam is a few metres wide, so
+        an action need only point at a terminal, not hit it."""
+        from multiswipt.heuristics import move_towards
+
+        w, p = self.world, self.world.physics
+        speed, heading = w.action_to_motion(actions, self.action_mode)
+        step_m = (speed * p.slot_s)[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
+        aim = w.position_m + step_m
+        gap = np.sum((w.terminal_xy_m - aim[:, None, :]) ** 2, axis=2)
+        nearest = np.argmin(np.where(w.mask, gap, np.inf), axis=1)
+        goal = w.terminal_xy_m[np.arange(self.n_uavs), nearest]
+        return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
 
     def step(
         self, actions: np.ndarray, coded: bool = False
