@@ -344,23 +344,10 @@ def scale(
 
     def body() -> int:
         b = _backend(backend, address)
-        from multiswipt.orchestration.experiments.scale import (
-            parse_counts,
-            parse_seeds,
-            resumed_scale,
-            run_scale,
-        )
+        from multiswipt.orchestration.experiments.scale import run_scale, scale_inputs
 
-        if resume is not None:
-            if scenario is not None or set_:
-                _fail("--resume: give the scale folder only (its scenario.yaml and scale.json)")
-            sc, counts, seed_list = resumed_scale(resume)
-        elif scenario is None:
-            _fail("scale: missing SCENARIO (or --resume SCALE_DIR)")
-        else:
-            sc = _load(scenario, set_)
-            counts = parse_counts(uavs)  # before the output folder is made: a typo leaves nothing
-            seed_list = parse_seeds(seeds, sc.train.seed)
+        # before the output folder is made: a typo leaves nothing
+        sc, counts, seed_list = scale_inputs(scenario, set_, uavs, seeds, resume)
         from multiswipt.orchestration.run.folder import check_root
 
         check_root(out)

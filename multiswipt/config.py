@@ -26,11 +26,11 @@ from multiswipt.heuristics import HEURISTIC_NAMES
 from multiswipt.scenario_input import PRESETS as PRESETS
 from multiswipt.scenario_input import ScenarioError as ScenarioError
 from multiswipt.scenario_input import _deep_merge as _deep_merge
-from multiswipt.scenario_input import _key_text as _key_text
 from multiswipt.scenario_input import _preset_data as _preset_data
 from multiswipt.scenario_input import _shown as _shown
 from multiswipt.scenario_input import apply_overrides as apply_overrides
 from multiswipt.scenario_input import did_you_mean as did_you_mean
+from multiswipt.scenario_input import format_validation_error
 from multiswipt.scenario_input import parse_override as parse_override
 from multiswipt.scenario_input import read_scenario_file as read_scenario_file
 
@@ -550,37 +550,6 @@ def preset(name: str) -> Scenario:
     return Scenario.model_validate({"name": name, **_preset_data(name)})
 
 
-def _keys_of(path: list[str]) -> list[str]:
-    """The valid keys of the section at ``path`` (``[]``: the top level, ``preset`` included)."""
-    model: type[BaseModel] = Scenario
-    for part in path:
-        field = model.model_fields.get(part)
-        ann = None if field is None else field.annotation
-        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
-            return []
-        model = ann
-    return [*model.model_fields, *(["preset"] if not path else [])]
-
-
-def _format_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = [_key_text(p) for p in first["loc"]]
-    msg = str(first["msg"])
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
-    if msg.startswith("@"):
-        field, _, msg = msg[1:].partition(": ")
-        loc.append(field)
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key" + did_you_mean(loc[-1], _keys_of(loc[:-1])) if loc else "unknown key"
-    elif first["type"] == "missing":
-        msg = "required key is missing"
-    key = ".".join(loc) if loc else "(top level)"
-    more = len(err.errors()) - 1
-    tail = f" (and {more} more)" if more else ""
-    return " ".join(f"{source}: {key}: {msg}{tail}".splitlines())  # one line, whatever the input
-
-
 def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     """Validate a mapping as a scenario; errors become one-line ``ScenarioError``s."""
     if not isinstance(data, dict):
@@ -596,7 +565,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     try:
         return Scenario.model_validate(merged)
     except ValidationError as err:
-        raise ScenarioError(_format_error(err, source)) from None
+        raise ScenarioError(format_validation_error(err, source, Scenario)) from None
 
 
 def load_scenario(path: str | os.PathLike[str], overrides: list[str] | None = None) -> Scenario:

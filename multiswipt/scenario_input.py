@@ -13,6 +13,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel, ValidationError
+
 
 class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line naming the key path or file."""
@@ -153,3 +155,36 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
             node = child
         node[path[-1]] = value
     return data
+
+
+def keys_of(model: type[BaseModel], path: list[str]) -> list[str]:
+    """The valid keys of ``model``'s section at ``path`` (``[]``: the top level, ``preset``
+    included)."""
+    for part in path:
+        field = model.model_fields.get(part)
+        ann = None if field is None else field.annotation
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)):
+            return []
+        model = ann
+    return [*model.model_fields, *(["preset"] if not path else [])]
+
+
+def format_validation_error(err: ValidationError, source: str, model: type[BaseModel]) -> str:
+    """pydantic's first error of validating ``model`` as one line: ``SOURCE: KEY.PATH: what``."""
+    first = err.errors()[0]
+    loc = [_key_text(p) for p in first["loc"]]
+    msg = str(first["msg"])
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, ") :]
+    if msg.startswith("@"):
+        field, _, msg = msg[1:].partition(": ")
+        loc.append(field)
+    if first["type"] == "extra_forbidden":
+        known = keys_of(model, loc[:-1]) if loc else []
+        msg = "unknown key" + did_you_mean(loc[-1], known) if loc else "unknown key"
+    elif first["type"] == "missing":
+        msg = "required key is missing"
+    key = ".".join(loc) if loc else "(top level)"
+    more = len(err.errors()) - 1
+    tail = f" (and {more} more)" if more else ""
+    return " ".join(f"{source}: {key}: {msg}{tail}".splitlines())  # one line, whatever the input

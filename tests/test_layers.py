@@ -50,7 +50,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ),
     ("run", ("multiswipt.orchestration.run",)),
     ("experiments", ("multiswipt.orchestration.experiments",)),
-    ("entry", ("multiswipt.cli", "multiswipt.api")),
+    # the entry points, and the integrations with other libraries (BenchMARL), which nothing imports
+    ("entry", ("multiswipt.cli", "multiswipt.api", "multiswipt.integrations")),
 ]
 #: What a module below orchestration may import of ``agents``: the registry's names (no torch).
 REGISTRY_ONLY = {"agents.config"}

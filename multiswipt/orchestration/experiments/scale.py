@@ -310,6 +310,27 @@ def run_scale(
     return ScaleOutcome(root, code, rows)
 
 
+def scale_inputs(
+    scenario: Path | None,
+    overrides: list[str] | None,
+    uavs: str,
+    seeds: str,
+    resume: Path | None,
+) -> tuple[Scenario, list[int], list[int]]:
+    """``scale``'s scenario, UAV counts and seeds: from the arguments, or (``resume``) from the
+    scale folder; a one-line ``UserError`` for a wrong combination."""
+    if resume is not None:
+        if scenario is not None or overrides:
+            raise UserError("--resume: give the scale folder only (its scenario.yaml, scale.json)")
+        return resumed_scale(resume)
+    if scenario is None:
+        raise UserError("scale: missing SCENARIO (or --resume SCALE_DIR)")
+    from multiswipt.config import load_scenario
+
+    sc = load_scenario(scenario, overrides or [])
+    return sc, parse_counts(uavs), parse_seeds(seeds, sc.train.seed)
+
+
 def resumed_scale(root: Path) -> tuple[Scenario, list[int], list[int]]:
     """The scenario, UAV counts and seeds of the scale folder ``root`` (``--resume``)."""
     import json

@@ -1,0 +1,237 @@
+"""The fleet env as a BenchMARL task (``multiswipt.integrations.benchmarl``; the ``marl`` extra).
+
+Skipped where BenchMARL is not installed. The env through TorchRL gives fleet_v0's numbers for
+the same actions, its seeds follow the documented rule, and BenchMARL's IPPO and MASAC train on it.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("benchmarl")
+
+import torch
+from benchmarl.algorithms import IppoConfig, MasacConfig
+from benchmarl.experiment import Experiment, ExperimentConfig
+from benchmarl.models import MlpConfig
+
+from multiswipt.config import scenario_from_dict
+from multiswipt.envs import fleet_v0
+from multiswipt.integrations.benchmarl import (
+    GROUP,
+    INFO,
+    FleetTask,
+    fleet_envs,
+    fleet_task,
+)
+from multiswipt.orchestration.jobs import episode_seed
+
+#: Three UAVs over 15 terminals, eight-slot episodes, rich observations.
+FLEET = {
+    "name": "tiny_fleet",
+    "layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
+    "fleet": {"n_uavs": 3},
+    "observation": {"mode": "rich"},
+    "physics": {"horizon_slots": 8},
+}
+T = 8
+AGENTS = ["uav_0", "uav_1", "uav_2"]
+
+
+def _actions(n_steps: int, n_envs: int, seed: int = 0) -> np.ndarray:
+    """(steps, envs, UAVs, 2) float32 actions in [-1, 1]."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.0, 1.0, size=(n_steps, n_envs, len(AGENTS), 2)).astype(np.float32)
+
+
+def _torchrl_run(env, actions: np.ndarray) -> dict[str, np.ndarray]:
+    """Reset ``env`` (TorchRL), then step it through ``actions``, resetting at each horizon;
+    returns the observations (reset ones at every episode's start), rewards and states."""
+    td = env.reset()
+    obs, rewards, states = [td[GROUP, "observation"].numpy()], [], [td["state"].numpy()]
+    for t, act in enumerate(actions):
+        td[GROUP, "action"] = torch.as_tensor(act)
+        nxt = env.step(td)["next"]
+        rewards.append(nxt[GROUP, "reward"][..., 0].numpy())
+        assert bool(nxt["done"].all()) == ((t + 1) % T == 0)
+        td = env.reset() if (t + 1) % T == 0 else nxt.clone()
+        obs.append(td[GROUP, "observation"].numpy())
+        states.append(td["state"].numpy())
+    return {"obs": np.stack(obs), "reward": np.stack(rewards), "state": np.stack(states)}
+
+
+def _fleet_run(seeds: list[int], actions: np.ndarray) -> dict[str, np.ndarray]:
+    """The same with fleet_v0 itself, episode ``j`` reset with ``seeds[j]``."""
+    env = fleet_v0.parallel_env(scenario=FLEET)
+    first, _ = env.reset(seed=seeds[0])
+    obs, rewards, states = [[first[a] for a in AGENTS]], [], [env.state()]
+    for t, act in enumerate(actions):
+        o, r, _, trunc, _ = env.step(dict(zip(AGENTS, act)))
+        rewards.append([r[a] for a in AGENTS])
+        assert all(trunc.values()) == ((t + 1) % T == 0)
+        if (t + 1) % T == 0:
+            o, _ = env.reset(seed=seeds[(t + 1) // T])
+        obs.append([o[a] for a in AGENTS])
+        states.append(env.state())
+    return {
+        "obs": np.asarray(obs, dtype=np.float32),
+        "reward": np.asarray(rewards),
+        "state": np.asarray(states),
+    }
+
+
+def test_torchrl_env_gives_fleet_v0s_numbers_step_by_step() -> None:
+    # Two copies over two episodes each (and the reset of a third): copy k's episode j is
+    # reset with episode_seed(5, k + 2 j).
+    env = fleet_envs(FLEET, num_envs=2, seed=5)
+    actions = _actions(2 * T, 2)
+    got = _torchrl_run(env, actions)
+    for k in (0, 1):
+        want = _fleet_run([episode_seed(5, k + 2 * j) for j in range(3)], actions[:, k])
+        np.testing.assert_array_equal(got["obs"][:, k], want["obs"])
+        # TorchRL carries rewards in float32: equal to fleet_v0's, rounded to float32.
+        np.testing.assert_array_equal(got["reward"][:, k], want["reward"].astype(np.float32))
+        np.testing.assert_array_equal(got["state"][:, k], want["state"])
+        assert got["state"].shape[-1] == len(AGENTS) * got["obs"].shape[-1] == 99
+    assert np.abs(got["reward"]).max() > 10.0  # the rewards compared are not all zero
+    env.close()
+
+
+def test_infos_hold_each_uavs_reward_and_its_terms() -> None:
+    env = fleet_envs(FLEET, num_envs=1, seed=5)
+    td = env.reset()
+    assert set(td[GROUP, "info"].keys()) == set(INFO)
+    assert all(float(td[GROUP, "info", k].abs().sum()) == 0.0 for k in INFO)
+    td[GROUP, "action"] = torch.as_tensor(_actions(1, 1)[0])
+    nxt = env.step(td)["next"]
+    np.testing.assert_array_equal(nxt[GROUP, "info", "reward"], nxt[GROUP, "reward"][..., 0])
+    terms = sum(nxt[GROUP, "info", k] for k in INFO if k != "reward")
+    np.testing.assert_allclose(terms, nxt[GROUP, "info", "reward"], rtol=1e-5, atol=1e-3)
+    env.close()
+
+
+def test_one_seed_gives_one_stream_and_another_seed_another() -> None:
+    actions = _actions(2 * T, 2, seed=1)
+    a = _torchrl_run(fleet_envs(FLEET, num_envs=2, seed=5), actions)
+    b = _torchrl_run(fleet_envs(FLEET, num_envs=2, seed=5), actions)
+    c = _torchrl_run(fleet_envs(FLEET, num_envs=2, seed=6), actions)
+    for key in ("obs", "reward", "state"):
+        np.testing.assert_array_equal(a[key], b[key])
+    # A different seed draws other episodes (task arrivals and batteries: observations differ
+    # from the first one on); so do the two copies of one batch, and two episodes of one copy.
+    assert not np.array_equal(a["obs"][0], c["obs"][0])
+    assert not np.array_equal(a["reward"], c["reward"])
+    assert not np.array_equal(a["obs"][0, 0], a["obs"][0, 1])
+    assert not np.array_equal(a["obs"][0, 0], a["obs"][T, 0])
+
+
+def test_set_seed_restarts_the_stream_and_no_seed_means_train_seed() -> None:
+    env = fleet_envs(FLEET, num_envs=1, seed=5)
+    first = env.reset()[GROUP, "observation"].clone()
+    _torchrl_run(env, _actions(T, 1))  # plays an episode: the next reset moves on
+    assert not torch.equal(env.reset()[GROUP, "observation"], first)
+    env.set_seed(5)
+    assert torch.equal(env.reset()[GROUP, "observation"], first)
+    # BenchMARL may pass no seed: the scenario's train.seed (0 by default) is used.
+    task = fleet_task(FLEET)
+    unseeded = task.get_env_fun(1, True, None, "cpu")().reset()
+    seeded = fleet_envs(FLEET, num_envs=1, seed=0).reset()
+    assert torch.equal(unseeded[GROUP, "observation"], seeded[GROUP, "observation"])
+    assert not torch.equal(unseeded[GROUP, "observation"], first)
+
+
+def test_train_reset_seed_resets_every_episode_alike() -> None:
+    fixed = {**FLEET, "train": {"reset_seed": 42}}
+    got = _torchrl_run(fleet_envs(fixed, num_envs=2, seed=5), _actions(T, 2))
+    first, _ = fleet_v0.parallel_env(scenario=FLEET).reset(seed=42)
+    for k in (0, 1):
+        np.testing.assert_array_equal(got["obs"][0, k], [first[a] for a in AGENTS])
+        np.testing.assert_array_equal(got["obs"][T, k], got["obs"][0, k])
+
+
+def test_task_holds_the_resolved_scenario_and_benchmarls_specs(tmp_path) -> None:
+    path = tmp_path / "fleet.yaml"
+    path.write_text(json.dumps(FLEET))  # JSON is YAML
+    task = fleet_task(str(path))
+    assert task == fleet_task(FLEET) == fleet_task(scenario_from_dict(FLEET))
+    assert task.scenario == scenario_from_dict(FLEET)
+    assert task.config["scenario"]["physics"]["horizon_slots"] == T
+    assert FleetTask.FLEET_V0.get_task().scenario.fleet.n_uavs == 4  # fleet_v0's default
+    env = task.get_env_fun(3, True, 0, "cpu")()
+    assert env.batch_size == (3,)
+    assert task.group_map(env) == {GROUP: fleet_v0.parallel_env(scenario=FLEET).possible_agents}
+    assert task.max_steps(env) == T
+    assert task.supports_continuous_actions() and not task.supports_discrete_actions()
+    action = task.action_spec(env)[GROUP, "action"]
+    assert action.shape == (3, 2)
+    assert action.space.low.min() == -1.0 and action.space.high.max() == 1.0
+    assert task.observation_spec(env)[GROUP, "observation"].shape == (3, 33)
+    assert list(task.observation_spec(env)[GROUP].keys()) == ["observation"]
+    assert task.state_spec(env)["state"].shape == (99,)
+    assert set(task.info_spec(env)[GROUP, "info"].keys()) == set(INFO)
+    with pytest.raises(ValueError, match="unknown keys \\['n_uavs'\\]"):
+        FleetTask.FLEET_V0.get_task({"scenario": FLEET, "n_uavs": 3})
+
+
+def _experiment(algorithm, tmp_path) -> Experiment:
+    """A tiny BenchMARL experiment: two iterations of 16 frames (two copies, one episode each),
+    an evaluation of two episodes after each, the JSON of marl-eval written to ``tmp_path``."""
+    cfg = ExperimentConfig.get_from_yaml()
+    cfg.save_folder, cfg.loggers, cfg.render = str(tmp_path), [], False
+    cfg.create_json, cfg.checkpoint_interval, cfg.checkpoint_at_end = True, 0, False
+    cfg.max_n_iters, cfg.max_n_frames = 2, None
+    cfg.evaluation_interval, cfg.evaluation_episodes = 16, 2
+    cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = 16
+    cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = 2
+    cfg.on_policy_n_minibatch_iters, cfg.on_policy_minibatch_size = 1, 16
+    cfg.off_policy_n_optimizer_steps, cfg.off_policy_train_batch_size = 2, 16
+    cfg.off_policy_memory_size = 64
+    model = MlpConfig.get_from_yaml()
+    model.num_cells = [16]
+    return Experiment(
+        task=fleet_task(FLEET),
+        algorithm_config=algorithm.get_from_yaml(),
+        model_config=model,
+        seed=0,
+        config=cfg,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algorithm", [IppoConfig, MasacConfig], ids=["ippo", "masac"])
+def test_benchmarl_trains_on_the_fleet(algorithm, tmp_path) -> None:
+    exp = _experiment(algorithm, tmp_path)
+    before = [p.detach().clone() for p in exp.policy.parameters()]
+    exp.run()
+    assert (exp.n_iters_performed, exp.total_frames) == (2, 32)
+    assert np.isfinite(exp.mean_return) and exp.mean_return < 0.0  # the random fleet's return
+    after = list(exp.policy.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(after, before))  # the policy learned
+    # marl-eval's JSON: one evaluation of two episodes after each of the two iterations.
+    (log,) = tmp_path.glob("*/*.json")
+    runs = json.loads(log.read_text())["multiswipt"]["fleet_v0"][exp.algorithm_name]
+    steps = [v for k, v in runs["seed_0"].items() if k.startswith("step_")]
+    assert len(steps) == 2
+    assert all(len(s["return"]) == 2 and np.isfinite(s["return"]).all() for s in steps)
+
+
+def test_import_multiswipt_loads_no_torchrl_and_a_missing_extra_says_how() -> None:
+    lazy = (
+        "import sys, multiswipt, multiswipt.integrations, multiswipt.envs.fleet_v0; "
+        "print(sorted(m for m in ('torchrl', 'benchmarl', 'tensordict') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", lazy], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    missing = (
+        "import sys; sys.modules['benchmarl'] = None; import multiswipt.integrations.benchmarl"
+    )
+    out = subprocess.run([sys.executable, "-c", missing], capture_output=True, text=True)
+    assert out.returncode == 1
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("ImportError: multiswipt.integrations.benchmarl needs BenchMARL")
+    assert last.endswith("pip install 'multiswipt[marl]'")
