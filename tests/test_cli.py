@@ -282,6 +282,32 @@ def test_scale_reports_against_the_rules_and_resumes_its_unfinished_counts(
     assert bad.returncode != 0 and "not a scale folder" in bad.stderr
 
 
+@pytest.mark.parametrize("key", ["sac_sk/shared", "td3/independent"])
+def test_a_packed_run_evaluates_to_its_shipped_metrics_and_loads(matrix, tmp_path, key) -> None:
+    from multiswipt import load
+    from multiswipt.orchestration.run.pack import main as pack
+
+    run, packed = matrix[key], tmp_path / "packed"
+    assert pack([str(run), str(packed)]) == 0
+    files = {p.relative_to(packed).as_posix() for p in packed.rglob("*") if p.is_file()}
+    assert not [f for f in files if f.endswith(".buffer.npz") or "trainer_state" in f]
+    assert {"scenario.yaml", "metrics.json", "run.json", "pack.json"} <= files
+    assert json.loads((packed / "pack.json").read_text())["bytes"] == sum(
+        (packed / f).stat().st_size for f in files if f != "pack.json"
+    )
+    ev = multiswipt("evaluate", packed, check=True)
+    assert "the run's metrics.json (same seeds): reproduced exactly" in ev.stdout
+    fleet = load(packed)
+    env = fleet.env()
+    obs, _ = env.reset(seed=0)
+    fleet.reset()
+    obs, rewards, *_ = env.step(fleet.act(obs))
+    assert set(rewards) == set(env.possible_agents)
+    assert pack([str(run), str(packed)]) == 2  # never over an existing folder
+    resumed = multiswipt("run", "--resume", packed, "--set", "train.steps=400")
+    assert resumed.returncode == 2 and "a packed run" in resumed.stderr
+
+
 def test_evaluate_cross_and_render(matrix) -> None:
     run = matrix["sac_sk/independent"]
     ev = multiswipt(

@@ -8,6 +8,7 @@ episode's frames ``frames/frame_###.png`` and ``episode.gif``.
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -178,6 +179,9 @@ def evaluate_run(
         "baselines": found,
         "margins": margins(policy["fleet"], found),
     }
+    same = against_metrics(run_dir, seeds, policy)
+    if same is not None:
+        result["reproduces_metrics"] = same
     write_csv(out / "clusters.csv", cluster_table(policy, found, {}))
     labels = [f"c{k}" for k in range(network.n_uavs)]
     if cross:
@@ -202,6 +206,18 @@ def evaluate_run(
 
             print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
+
+
+def against_metrics(run_dir: Path, seeds: list[int], policy: dict[str, Any]) -> bool | None:
+    """Whether this evaluation's figures equal, to the bit, those in the run's ``metrics.json``
+    (None when it has none, or was made on other seeds): a shipped or packed run reproduces."""
+    path = run_dir / "metrics.json"
+    if not path.is_file():
+        return None
+    shipped = json.loads(path.read_text()).get("eval") or {}
+    if shipped.get("seeds") != seeds or not shipped.get("policy"):
+        return None
+    return shipped["policy"] == json.loads(json.dumps(policy))
 
 
 def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | None):
@@ -256,6 +272,9 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
         console.print(line)
     if result["run_status"] != "done":
         console.print(f"run status: {result['run_status']} (its latest checkpoints were evaluated)")
+    if "reproduces_metrics" in result:
+        said = "reproduced exactly" if result["reproduces_metrics"] else "NOT reproduced"
+        console.print(f"the run's metrics.json (same seeds): {said}")
     cross = result.get("cross")
     if cross is not None:
         rows = [(labels[j], *[f"{v:.0f}" for v in row]) for j, row in enumerate(cross["return"])]
