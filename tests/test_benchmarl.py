@@ -2,6 +2,9 @@
 
 Skipped where BenchMARL is not installed. The env through TorchRL gives fleet_v0's numbers for
 the same actions, its seeds follow the documented rule, and BenchMARL's IPPO and MASAC train on it.
+The reference runs: a BenchMARL policy acts through our controller interface as it acts in
+BenchMARL, our evaluator's figures for it are a plain fleet_v0 rollout's, and ``train_reference``
+runs the budget asked and logs only where it is told.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,17 +23,26 @@ import torch
 from benchmarl.algorithms import IppoConfig, MasacConfig
 from benchmarl.experiment import Experiment, ExperimentConfig
 from benchmarl.models import MlpConfig
+from tensordict import TensorDict
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from multiswipt.config import scenario_from_dict
 from multiswipt.envs import fleet_v0
 from multiswipt.integrations.benchmarl import (
     GROUP,
     INFO,
+    BenchmarlController,
     FleetTask,
     fleet_envs,
     fleet_task,
+    reference_experiment,
+    reference_settings,
+    train_reference,
 )
+from multiswipt.network import build_network
 from multiswipt.orchestration.jobs import episode_seed
+from multiswipt.orchestration.run.evaluation import evaluate_controller
 
 #: Three UAVs over 15 terminals, eight-slot episodes, rich observations.
 FLEET = {
@@ -235,3 +248,130 @@ def test_import_multiswipt_loads_no_torchrl_and_a_missing_extra_says_how() -> No
     last = out.stderr.strip().splitlines()[-1]
     assert last.startswith("ImportError: multiswipt.integrations.benchmarl needs BenchMARL")
     assert last.endswith("pip install 'multiswipt[marl]'")
+
+
+# --- Reference runs (train_reference, BenchmarlController) -----------------------------------
+
+#: The fleet over six-slot episodes, three evaluation seeds and three baselines.
+TINY = {
+    **FLEET,
+    "physics": {"horizon_slots": 6},
+    "eval": {"episodes": 3, "baselines": ["hover", "triage", "oracle"]},
+}
+
+
+def test_reference_settings_fit_the_budget() -> None:
+    mappo = reference_settings("mappo", 36000)
+    assert mappo["on_policy_collected_frames_per_batch"] == 1800
+    assert mappo["max_n_frames"] == 36000 and mappo["max_n_iters"] is None
+    assert mappo["evaluation"] is False and mappo["loggers"] == ["csv"]
+    masac = reference_settings("masac", 36000)
+    assert masac["off_policy_collected_frames_per_batch"] == 300
+    assert masac["off_policy_n_optimizer_steps"] == 300  # one gradient step per env step
+    small = reference_settings("masac", 60)  # a budget under one batch: one batch of it all
+    assert small["off_policy_collected_frames_per_batch"] == small["off_policy_n_optimizer_steps"]
+    assert small["off_policy_collected_frames_per_batch"] == 60
+    given = reference_settings("masac", 60, {"off_policy_n_optimizer_steps": 7})
+    assert given["off_policy_n_optimizer_steps"] == 7
+    with pytest.raises(ValueError, match="whole batches of 1800"):
+        reference_settings("mappo", 36100)
+    with pytest.raises(ValueError, match="whole steps of the 10 copies"):
+        reference_settings("mappo", 65)
+    with pytest.raises(ValueError, match="not fields"):
+        reference_settings("masac", 600, {"off_policy_batch": 1})
+    with pytest.raises(ValueError, match="not one of"):
+        reference_settings("qmix", 600)
+
+
+def test_reward_scale_scales_the_learners_reward_and_not_the_infos() -> None:
+    assert fleet_task(FLEET).get_env_transforms(None) == []
+    task = fleet_task(FLEET, reward_scale=0.01)
+    scaled = TransformedEnv(fleet_envs(FLEET, num_envs=1, seed=5))
+    scaled.append_transform(Compose(*task.get_env_transforms(scaled)))
+    plain = fleet_envs(FLEET, num_envs=1, seed=5)
+    act = torch.as_tensor(_actions(1, 1)[0])
+    steps = []
+    for env in (scaled, plain):
+        td = env.reset()
+        td[GROUP, "action"] = act
+        steps.append(env.step(td)["next"])
+    np.testing.assert_allclose(steps[0][GROUP, "reward"], 0.01 * steps[1][GROUP, "reward"])
+    np.testing.assert_array_equal(
+        steps[0][GROUP, "info", "reward"], steps[1][GROUP, "reward"][..., 0]
+    )
+    assert float(steps[1][GROUP, "reward"].abs().max()) > 1.0
+    with pytest.raises(ValueError, match="not positive"):
+        fleet_task(FLEET, reward_scale=0.0)
+
+
+@pytest.mark.parametrize("algorithm", ["mappo", "masac"])
+def test_controller_gives_the_policys_deterministic_action(algorithm, tmp_path) -> None:
+    exp = reference_experiment(TINY, algorithm, 0, 60, tmp_path)
+    ctrl = BenchmarlController.from_experiment(exp)
+    obs, _ = fleet_v0.parallel_env(scenario=TINY).reset(seed=3)
+    rows = np.stack([obs[a] for a in AGENTS])
+    got = ctrl.act(rows)
+    assert got.shape == (3, 2) and got.dtype == np.float32
+    # BenchMARL's policy on a batch of one (as its collector and evaluation call it).
+    td = TensorDict(
+        {GROUP: TensorDict({"observation": torch.as_tensor(rows)[None]}, batch_size=[1, 3])},
+        batch_size=[1],
+    )
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        out = exp.policy(td)
+    want = out[GROUP, "action"][0].numpy()
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7)
+    # The distribution's deterministic sample: tanh of the Normal's loc (actions on [-1, 1]).
+    np.testing.assert_allclose(got, torch.tanh(out[GROUP, "loc"][0]).numpy(), atol=1e-6)
+    assert np.abs(got).max() > 1e-3 and not np.allclose(got[0], got[1])
+    torch.manual_seed(0)
+    assert not np.allclose(ctrl.act(rows, deterministic=False), got)  # a sample differs
+    with pytest.raises(ValueError, match="expected \\(3, obs_dim\\)"):
+        ctrl.act(rows[:2])
+
+
+def test_our_evaluator_gives_a_plain_fleet_v0_rollouts_figures(tmp_path) -> None:
+    exp = reference_experiment(TINY, "mappo", 0, 60, tmp_path)  # untrained
+    ctrl = BenchmarlController.from_experiment(exp)
+    sc = scenario_from_dict(TINY)
+    seeds = sc.eval.seed_list
+    res = evaluate_controller(sc, build_network(sc), lambda core: ctrl, seeds)
+    env = fleet_v0.parallel_env(scenario=TINY)
+    returns = []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        total = 0.0
+        for _ in range(6):
+            act = ctrl.act(np.stack([obs[a] for a in AGENTS]))
+            obs, rewards, _, trunc, _ = env.step(dict(zip(AGENTS, act)))
+            total += sum(rewards.values())
+        assert all(trunc.values())
+        returns.append(total)
+    np.testing.assert_allclose(res["fleet"]["episode_returns"], returns, rtol=1e-12)
+    assert res["fleet"]["return"] == pytest.approx(float(np.mean(returns)), rel=1e-12)
+    assert len(set(returns)) == len(seeds) and len(res["clusters"]) == 3
+
+
+@pytest.mark.parametrize("algorithm", ["mappo", "masac"])
+def test_train_reference_runs_the_budget_and_logs_under_out_dir(
+    algorithm, tmp_path, monkeypatch
+) -> None:
+    cwd, out = tmp_path / "cwd", tmp_path / "out"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    res = train_reference(TINY, algorithm, 0, 60, out)
+    assert res["env_steps"] == 60 and res["eval_seeds"] == [10000, 10001, 10002]
+    figures = [res["fleet"][k] for k in ("return", "mean_energy_uj", "jain")]
+    assert np.isfinite(figures).all() and res["train_wall_s"] > 0.0
+    assert res["s_per_env_step"] == pytest.approx(res["train_wall_s"] / 60)
+    assert set(res["baselines"]) == {"hover", "triage", "oracle"}
+    assert all(np.isfinite(b["return"]) for b in res["baselines"].values())
+    json.dumps(res)  # plain data
+    # BenchMARL's csv logs, under out_dir only: nothing in the working directory, no json of
+    # marl-eval, no checkpoints; the frames counted are the budget's.
+    assert list(cwd.iterdir()) == []
+    folder = Path(res["benchmarl_folder"])
+    assert folder.parent == out.resolve() and (out / "policy.pt").is_file()
+    (frames,) = folder.rglob("counters_total_frames.csv")
+    assert frames.read_text().split()[-1].split(",")[-1] in ("60", "60.0")
+    assert not list(out.rglob("*.json")) and not list(out.rglob("checkpoint*"))

@@ -18,6 +18,15 @@ Needs the ``marl`` extra (``pip install 'multiswipt[marl]'``)::
 | Horizon     | ``physics.horizon_slots``; every UAV is truncated at once, none terminates  |
 
 BenchMARL logs the mean of each info entry per batch (``collection/uav/info/reward_energy``, ...).
+The task's ``reward_scale`` (``fleet_task(..., reward_scale=0.01)``) scales the reward the
+learner sees, not the infos.
+
+**Reference runs.** ``train_reference`` trains BenchMARL's MAPPO or MASAC (its MLP) for a budget
+of env steps (fleet slots, BenchMARL's frames) with the settings of ``REFERENCE_SETTINGS`` (the
+choices and their reasons are stated there), then evaluates the deterministic policy through
+``BenchmarlController`` with our evaluator, on the scenario's held-out ``eval`` seeds, beside its
+baselines: the figures our learners and rules get (``benchmarks/benchmarl_reference.py`` runs a
+grid of them and writes the report).
 
 **Seeds.** An env of this task is a TorchRL ``SerialEnv`` of ``num_envs`` copies of the fleet
 (batch size ``(num_envs,)``), made here rather than by BenchMARL, whose copies would all get one
@@ -35,15 +44,26 @@ the training stream, not on the scenario's held-out ``eval`` seeds.
 
 from __future__ import annotations
 
+import dataclasses
+import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 try:
+    import torch
+    from benchmarl.algorithms import MappoConfig, MasacConfig
     from benchmarl.environments.common import Task, TaskClass
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models import MlpConfig
+    from tensordict import TensorDict
     from torchrl.data import Composite
-    from torchrl.envs import EnvBase, SerialEnv
+    from torchrl.envs import EnvBase, RewardScaling, SerialEnv, Transform
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
 except ImportError as err:  # the optional extra is not installed (or is broken: say which)
     raise ImportError(
         f"multiswipt.integrations.benchmarl needs BenchMARL and TorchRL ({err}): "
@@ -147,18 +167,28 @@ def _scenario(scenario: Scenario | dict | str | None) -> Scenario:
 
 
 class FleetTaskClass(TaskClass):
-    """The BenchMARL task of a fleet scenario. Its config is ``{"scenario": ...}``, anything
-    ``fleet_v0.parallel_env(scenario=...)`` takes, stored resolved (every default filled in, as
-    plain data), so BenchMARL's saved config and logged hyperparameters hold the whole scenario.
+    """The BenchMARL task of a fleet scenario. Its config is ``{"scenario": ..., "reward_scale":
+    ...}``: the scenario is anything ``fleet_v0.parallel_env(scenario=...)`` takes, stored
+    resolved (every default filled in, as plain data), so BenchMARL's saved config and logged
+    hyperparameters hold the whole scenario; ``reward_scale`` (1 by default) multiplies every
+    reward the learner sees (TorchRL's ``RewardScaling``), as our learners' ``reward_scale`` does.
+    The infos keep the unscaled reward and terms.
     """
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
         config = dict(config or {})
-        unknown = sorted(set(config) - {"scenario"})
+        unknown = sorted(set(config) - {"scenario", "reward_scale"})
         if unknown:
-            raise ValueError(f"task config: unknown keys {unknown}; the only key is 'scenario'")
+            raise ValueError(
+                f"task config: unknown keys {unknown}; the keys are 'scenario' and 'reward_scale'"
+            )
         resolved = _scenario(config.get("scenario"))
-        super().__init__(name, {"scenario": resolved.model_dump(mode="json")})
+        scale = float(config.get("reward_scale", 1.0))
+        if not scale > 0.0:
+            raise ValueError(f"task config: reward_scale {scale} is not positive")
+        super().__init__(
+            name, {"scenario": resolved.model_dump(mode="json"), "reward_scale": scale}
+        )
 
     @property
     def scenario(self) -> Scenario:
@@ -173,6 +203,12 @@ class FleetTaskClass(TaskClass):
         # which only applies to batch-less envs, has no effect). The actions are always
         # continuous, whatever ``continuous_actions`` says.
         return partial(fleet_envs, self.scenario, num_envs, seed, device)
+
+    def get_env_transforms(self, env: EnvBase) -> list[Transform]:
+        scale = self.config["reward_scale"]
+        if scale == 1.0:
+            return []
+        return [RewardScaling(loc=0.0, scale=scale, in_keys=[(GROUP, "reward")])]
 
     def supports_continuous_actions(self) -> bool:
         return True
@@ -236,7 +272,224 @@ class FleetTask(Task):
         return self.associated_class()(name=self.name, config=config or {})
 
 
-def fleet_task(scenario: Scenario | dict | str | None = None) -> FleetTaskClass:
+def fleet_task(
+    scenario: Scenario | dict | str | None = None, reward_scale: float = 1.0
+) -> FleetTaskClass:
     """The BenchMARL task of a scenario (a YAML path, a mapping, a ``Scenario``; None:
-    ``fleet_v0.parallel_env()``'s default fleet of four UAVs)."""
-    return FleetTask.FLEET_V0.get_task({"scenario": scenario})
+    ``fleet_v0.parallel_env()``'s default fleet of four UAVs), its rewards scaled by
+    ``reward_scale`` for the learner."""
+    return FleetTask.FLEET_V0.get_task({"scenario": scenario, "reward_scale": reward_scale})
+
+
+# --- Reference runs: BenchMARL's MAPPO and MASAC judged by our evaluator ----------------------
+
+
+class BenchmarlController:
+    """A BenchMARL policy as a controller of ours: ``act(obs (N, obs_dim)) -> (N, 2)``, as the
+    rules and our learners act, so ``evaluate_controller`` evaluates it alike.
+
+    ``deterministic`` (the default, and what evaluation asks) runs the policy under TorchRL's
+    ``ExplorationType.DETERMINISTIC``, as BenchMARL evaluates: its ``TanhNormal`` then gives its
+    ``deterministic_sample``, the tanh of the Normal's loc mapped onto the action box (on
+    [-1, 1]: ``tanh(loc)``); otherwise one sample. The actor reads each UAV's observation alone
+    (MAPPO's state is its critic's; BenchMARL's MLP actors are memoryless, so ``episode_start``
+    has nothing to reset)."""
+
+    def __init__(self, policy: Any, n_uavs: int | None = None) -> None:
+        self.policy = policy
+        self.n_uavs = n_uavs
+
+    @classmethod
+    def from_experiment(cls, experiment: Experiment) -> BenchmarlController:
+        """The controller of an experiment's policy (``experiment.policy``)."""
+        return cls(experiment.policy, len(experiment.group_map[GROUP]))
+
+    def act(
+        self, obs: np.ndarray, deterministic: bool = True, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.ndim != 2 or (self.n_uavs is not None and obs.shape[0] != self.n_uavs):
+            raise ValueError(f"obs: shape {obs.shape}, expected ({self.n_uavs}, obs_dim)")
+        n = obs.shape[0]
+        td = TensorDict(
+            {GROUP: TensorDict({"observation": torch.from_numpy(obs)}, batch_size=[n])},
+            batch_size=[],
+        )
+        mode = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+        with torch.no_grad(), set_exploration_type(mode):
+            out = self.policy(td)
+        return out[GROUP, "action"].numpy().astype(np.float32)
+
+
+#: BenchMARL's algorithms ``train_reference`` runs, by name.
+REFERENCE_ALGORITHMS: dict[str, Any] = {"mappo": MappoConfig, "masac": MasacConfig}
+#: Settings of every reference run, over BenchMARL's YAML defaults (its ``base_experiment``).
+#: gamma 0.92: the paper's, our learners' (the objective, not a tuning knob). lr 3e-4 for every
+#: loss: our SAC's actor lr and our PPO's lr (BenchMARL has one lr; its 5e-5 is for budgets of
+#: millions of frames). No evaluation during training (ours follows, on the held-out seeds;
+#: BenchMARL still builds its test env at setup, of ``evaluation_episodes`` = 1 copy), csv logs
+#: only, no json, render or checkpoints. Policies shared by every UAV (BenchMARL's default, our
+#: ``sharing: shared``); MLP 256-256 tanh (BenchMARL's default model, for actor and critic).
+REFERENCE_COMMON: dict[str, Any] = {
+    "gamma": 0.92,
+    "lr": 3e-4,
+    "evaluation": False,
+    "evaluation_episodes": 1,
+    "render": False,
+    "loggers": ["csv"],
+    "create_json": False,
+    "checkpoint_interval": 0,
+    "checkpoint_at_end": False,
+    "share_policy_params": True,
+}
+#: Per algorithm. A frame is one slot of one copy of the fleet (every UAV's transition at once).
+#: MAPPO: 10 copies collect 1800 frames a batch (6 whole 30-slot episodes each on large_area; 20
+#: batches in 36000), 10 epochs over it (our PPO's n_epochs) in minibatches of 10 frames (60 UAV
+#: transitions, our PPO's 64): 1800 gradient steps a batch, one per env step, as our SAC (our
+#: PPO on six UAVs: 2048 x 6 transitions x 10 epochs / 64 = 0.94 per env step). MASAC: 10
+#: copies collect 300 frames a batch (one episode each on large_area), then 300 gradient steps
+#: (one per env step: our SAC's ``gradient_steps`` 1 per fleet step of its shared learner) on
+#: minibatches of 256 frames (our ``batch_size`` 256; MASAC's centralised critic reads the whole
+#: fleet, so its sample is a frame); replay of 1e6 frames (ours 1e6 transitions: either holds
+#: the whole budget); no random frames first (BenchMARL's default: it trains from the first
+#: batch, and its initial policy, alpha 1, already explores widely). Every other algorithm
+#: setting is BenchMARL's YAML default (MAPPO: clip 0.2, GAE lambda 0.9, no entropy bonus;
+#: MASAC: two Q nets, target entropy auto, alpha 1 at first).
+REFERENCE_SETTINGS: dict[str, dict[str, Any]] = {
+    "mappo": {
+        "on_policy_collected_frames_per_batch": 1800,
+        "on_policy_n_envs_per_worker": 10,
+        "on_policy_n_minibatch_iters": 10,
+        "on_policy_minibatch_size": 10,
+    },
+    "masac": {
+        "off_policy_collected_frames_per_batch": 300,
+        "off_policy_n_envs_per_worker": 10,
+        "off_policy_n_optimizer_steps": 300,
+        "off_policy_train_batch_size": 256,
+        "off_policy_memory_size": 1_000_000,
+        "off_policy_init_random_frames": 0,
+    },
+}
+
+
+def reference_settings(
+    algorithm: str, env_steps: int, settings: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The ExperimentConfig fields of a reference run of ``env_steps`` frames: the defaults
+    above, ``settings`` over them. A budget under one batch is one batch of the whole budget
+    (MASAC then still takes one gradient step per frame unless ``settings`` says otherwise).
+    Refuses a budget that is not whole batches, or a batch not whole steps of every copy."""
+    if algorithm not in REFERENCE_ALGORITHMS:
+        raise ValueError(f"algorithm: {algorithm!r} is not one of {list(REFERENCE_ALGORITHMS)}")
+    if env_steps <= 0:
+        raise ValueError(f"env_steps: {env_steps} is not positive")
+    given = dict(settings or {})
+    unknown = sorted(set(given) - {f.name for f in dataclasses.fields(ExperimentConfig)})
+    if unknown:
+        raise ValueError(f"settings: {unknown} are not fields of BenchMARL's ExperimentConfig")
+    values = {**REFERENCE_COMMON, **REFERENCE_SETTINGS[algorithm], **given}
+    on = "on_policy" if algorithm == "mappo" else "off_policy"
+    frames_key, envs = f"{on}_collected_frames_per_batch", values[f"{on}_n_envs_per_worker"]
+    if values[frames_key] > env_steps:
+        values[frames_key] = env_steps
+        if algorithm == "masac" and "off_policy_n_optimizer_steps" not in given:
+            values["off_policy_n_optimizer_steps"] = env_steps
+    frames = values[frames_key]
+    if env_steps % frames or frames % envs:
+        raise ValueError(
+            f"env_steps: {env_steps} is not whole batches of {frames} frames, each whole steps"
+            f" of the {envs} copies"
+        )
+    values.update(max_n_frames=env_steps, max_n_iters=None)
+    return values
+
+
+def reference_experiment(
+    scenario: Scenario | dict | str,
+    algorithm: str,
+    seed: int,
+    env_steps: int,
+    out_dir: str | Path,
+    settings: dict[str, Any] | None = None,
+) -> Experiment:
+    """A BenchMARL experiment of ``algorithm`` on the scenario's task (BenchMARL's MLP, the
+    experiment's ``seed``), ``reference_settings``, saving into ``out_dir`` (made if missing).
+    Rewards are scaled by the scenario's ``agent.hyperparameters.reward_scale`` (1 without),
+    the scale our learner trains with on that scenario."""
+    sc = _scenario(scenario)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = ExperimentConfig.get_from_yaml()
+    for key, value in reference_settings(algorithm, env_steps, settings).items():
+        setattr(cfg, key, value)
+    cfg.save_folder = str(out.resolve())
+    scale = float(sc.agent.hyperparameters.get("reward_scale", 1.0))
+    return Experiment(
+        task=fleet_task(sc, reward_scale=scale),
+        algorithm_config=REFERENCE_ALGORITHMS[algorithm].get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        seed=int(seed),
+        config=cfg,
+    )
+
+
+def train_reference(
+    scenario: Scenario | dict | str,
+    algorithm: str,
+    seed: int,
+    env_steps_per_uav: int,
+    out_dir: str | Path,
+    settings: dict[str, Any] | None = None,
+    baselines: dict[str, dict[str, float]] | None = None,
+) -> dict[str, Any]:
+    """Train BenchMARL's ``algorithm`` ("mappo" or "masac") for ``env_steps_per_uav`` env steps
+    (slots of the whole fleet: BenchMARL's frames, which count steps of the batched env, not of
+    each agent), then evaluate its deterministic policy (``BenchmarlController``) with our
+    evaluator on the scenario's ``eval.seed_list``, beside ``eval.baselines`` on the same seeds
+    (``baselines``: their fleet figures, when already computed). BenchMARL's csv logs go into a
+    folder of ``out_dir``, the policy's weights into ``out_dir/policy.pt`` (a state dict).
+
+    Returns the fleet and per-cluster figures, the baselines' fleet figures, ``train_wall_s``
+    (BenchMARL's ``run``: collection and training; ``train_cpu_s`` its CPU time, a steadier
+    figure on a shared machine), ``setup_s`` (building the experiment), ``env_steps`` (frames
+    collected) and ``s_per_env_step`` (``train_wall_s / env_steps``)."""
+    from multiswipt.orchestration.run.evaluation import evaluate_baselines, evaluate_controller
+
+    sc = _scenario(scenario)
+    start = time.perf_counter()
+    exp = reference_experiment(sc, algorithm, seed, env_steps_per_uav, out_dir, settings)
+    # BenchMARL closes its test env at the end, started or not, and TorchRL refuses to close a
+    # SerialEnv never started (no evaluation starts it here): start it (one reset-less copy).
+    if exp.test_env.base_env.is_closed:
+        exp.test_env.base_env.start()
+    trained, cpu = time.perf_counter(), time.process_time()
+    exp.run()
+    done, cpu = time.perf_counter(), time.process_time() - cpu
+    if exp.total_frames != env_steps_per_uav:
+        raise RuntimeError(f"BenchMARL ran {exp.total_frames} frames, not {env_steps_per_uav}")
+    torch.save(exp.policy.state_dict(), Path(out_dir) / "policy.pt")
+    network, seeds = build_network(sc), sc.eval.seed_list
+    controller = BenchmarlController.from_experiment(exp)
+    res = evaluate_controller(sc, network, lambda core: controller, seeds)
+    if baselines is None:
+        baselines = {n: r["fleet"] for n, r in evaluate_baselines(sc, network, seeds).items()}
+    train_wall_s = done - trained
+    return {
+        "algorithm": algorithm,
+        "seed": int(seed),
+        "scenario": sc.name,
+        "n_uavs": sc.fleet.n_uavs,
+        "env_steps": int(exp.total_frames),
+        "train_wall_s": train_wall_s,
+        "train_cpu_s": cpu,
+        "setup_s": trained - start,
+        "s_per_env_step": train_wall_s / exp.total_frames,
+        "reward_scale": exp.task.config["reward_scale"],
+        "settings": reference_settings(algorithm, env_steps_per_uav, settings),
+        "eval_seeds": seeds,
+        "fleet": res["fleet"],
+        "clusters": res["clusters"],
+        "baselines": baselines,
+        "benchmarl_folder": str(exp.folder_name),
+    }
