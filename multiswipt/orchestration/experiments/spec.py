@@ -15,8 +15,6 @@ from multiswipt.config import (
     Scenario,
     ScenarioError,
     _deep_merge,
-    _format_error,
-    _key_text,
     _Section,
     apply_overrides,
     did_you_mean,
@@ -24,6 +22,7 @@ from multiswipt.config import (
     scenario_from_dict,
 )
 from multiswipt.orchestration.errors import UserError
+from multiswipt.scenario_input import _key_text, format_validation_error
 
 #: Where shipped scenarios live (a name in ``scenarios:`` is ``<name>.yaml`` here).
 SHIPPED_SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
@@ -140,14 +139,15 @@ class Study:
 
 
 def _study_error(err: ValidationError, source: str) -> ScenarioError:
-    """``_format_error``'s one line, with the nearest key of the study's own sections."""
+    """``format_validation_error``'s one line, with the nearest key of the study's own
+    sections."""
     first = err.errors()[0]
     loc = [_key_text(p) for p in first["loc"]]
     if first["type"] == "extra_forbidden" and loc:
         model = {"variants": VariantSpec, "report": ReportSpec}.get(loc[0], StudySpec)
         keys = list(model.model_fields) if len(loc) > 1 or model is StudySpec else []
         return ScenarioError(f"{source}: {'.'.join(loc)}: unknown key{did_you_mean(loc[-1], keys)}")
-    return ScenarioError(_format_error(err, source))
+    return ScenarioError(format_validation_error(err, source, StudySpec))
 
 
 def _scenario_path(entry: str, study_dir: Path) -> Path:

@@ -212,9 +212,12 @@ def against_metrics(run_dir: Path, seeds: list[int], policy: dict[str, Any]) -> 
     """Whether this evaluation's figures equal, to the bit, those in the run's ``metrics.json``
     (None when it has none, or was made on other seeds): a shipped or packed run reproduces."""
     path = run_dir / "metrics.json"
-    if not path.is_file():
+    try:
+        shipped = json.loads(path.read_text(encoding="utf-8")).get("eval") or {}
+    except (OSError, ValueError, AttributeError):  # none, or not a record: nothing to compare
         return None
-    shipped = json.loads(path.read_text()).get("eval") or {}
+    if not isinstance(shipped, dict):
+        return None
     if shipped.get("seeds") != seeds or not shipped.get("policy"):
         return None
     return shipped["policy"] == json.loads(json.dumps(policy))

@@ -2,7 +2,9 @@
 ``<!-- claims: FOLDER -->`` and ``<!-- /claims -->`` is the table of ``FOLDER/claims.csv`` (a study
 report's claims, per condition), each between ``<!-- summary: FOLDER FIGURE PREFIX -->`` and
 ``<!-- /summary -->`` a table of ``FOLDER/summary.csv`` (every configuration and rule per layout),
-and ``tests/test_readme_figures.py`` fails when a block and its file differ.
+each between ``<!-- run: FOLDER -->`` and ``<!-- /run -->`` the held-out evaluation of the run
+folder ``FOLDER`` (a shipped, packed run: ``FOLDER/metrics.json``), and
+``tests/test_readme_figures.py`` fails when a block and its file differ.
 
     python -m multiswipt.orchestration.experiments.report.readme README.md   # rewrite the blocks
 """
@@ -33,7 +35,8 @@ CLAIM_COLUMNS = (
 #: A claim with more comparisons than this gives its figures in the report only.
 MAX_SHOWN = 3
 BLOCK = re.compile(
-    r"(<!-- (?P<kind>claims|summary): (?P<args>[^>]+?) -->\n)(?P<body>.*?)(<!-- /(?P=kind) -->)",
+    r"(<!-- (?P<kind>claims|summary|run): (?P<args>[^>]+?) -->\n)(?P<body>.*?)"
+    r"(<!-- /(?P=kind) -->)",
     re.S,
 )
 
@@ -126,6 +129,61 @@ def summary_table(folder: Path, figure: str, prefix: str = "") -> str:
     return "\n".join(out) + "\n"
 
 
+#: The columns of a run's evaluation table: (metrics key, header, format).
+RUN_COLUMNS = (
+    ("return", "return", "{:.1f}"),
+    ("mean_energy_uj", "mean battery (uJ)", "{:.1f}"),
+    ("final_energy_uj", "final battery (uJ)", "{:.1f}"),
+    ("jain", "Jain", "{:.3f}"),
+    ("jain_above_min", "Jain above E_min", "{:.3f}"),
+    ("alive_share", "alive", "{:.3f}"),
+    ("energy_total_j", "energy (J)", "{:.0f}"),
+    ("tasks_offloaded", "offloaded", "{:.0f}"),
+    ("tasks_dropped", "dropped", "{:.0f}"),
+)
+
+
+def run_table(folder: Path) -> str:
+    """A run's held-out evaluation (its ``metrics.json``): the policy and every rule, fleet-wide,
+    then the policy's margin over ``triage`` and its share of the ``oracle``."""
+    import json
+
+    from multiswipt.heuristics import HEURISTIC_LABELS
+    from multiswipt.orchestration.run.tables import policy_label
+
+    m = json.loads((folder / "metrics.json").read_text())
+    ev = m["eval"]
+    named = [(f"**{policy_label(m)}**", ev["policy"]["fleet"])]
+    named += [(HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items()]
+    out = [
+        "| policy | " + " | ".join(h for _, h, _ in RUN_COLUMNS) + " |",
+        "|---|" + "---|" * len(RUN_COLUMNS),
+    ]
+    for name, f in named:
+        cells = " | ".join(fmt.format(f[k]) for k, _, fmt in RUN_COLUMNS)
+        out.append(f"| {name} | {cells} |")
+    seeds = ev["seeds"]
+    n = len(seeds)
+    lines = [f"\nHeld-out seeds {seeds[0]}-{seeds[-1]}, fleet-wide means over {n} episodes."]
+    for rule, what in (("triage", "Over `triage`"), ("oracle", "Share of the `oracle`")):
+        g = m.get("margins", {}).get(rule)
+        if g is None:
+            continue
+        if rule == "triage":
+            lines.append(
+                f"{what}: return {g['return']:+.1f} ({g['return_pct']:+.1f} %), mean battery "
+                f"{g['mean_energy_uj']:+.1f} uJ ({g['mean_energy_uj_pct']:+.1f} %)."
+            )
+        else:
+            p = ev["policy"]["fleet"]
+            o = ev["baselines"][rule]["fleet"]
+            lines.append(
+                f"{what}: return {100 * p['return'] / o['return']:.1f} %, mean battery "
+                f"{100 * p['mean_energy_uj'] / o['mean_energy_uj']:.1f} %."
+            )
+    return "\n".join(out) + "\n" + " ".join(lines) + "\n"
+
+
 def _num(text: str) -> str:
     v = float(text)
     return f"{v:.1f}" if abs(v) >= 10 else f"{v:.3f}"
@@ -139,11 +197,13 @@ def refresh(readme: Path, root: Path | None = None) -> str:
     def block(m: re.Match) -> str:
         args = m.group("args").split()
         folder = root / args[0]
-        body = (
-            claims_table(folder)
-            if m.group("kind") == "claims"
-            else summary_table(folder, *args[1:])
-        )
+        kind = m.group("kind")
+        if kind == "claims":
+            body = claims_table(folder)
+        elif kind == "run":
+            body = run_table(folder)
+        else:
+            body = summary_table(folder, *args[1:])
         return m.group(1) + body + m.group(5)
 
     return BLOCK.sub(block, readme.read_text())
