@@ -1,9 +1,11 @@
 # large_area: the main job (`make run`). A 300 m x 300 m area with 52 terminals in six uneven
 # groups plus a sparse background, partitioned by k-means into six clusters, one UAV each, all
-# flown by ONE shared SAC-SK policy (SRU + KAN networks, the "cpu" profile) that sees its own
-# cluster through the padded "rich" observation. Sized to install, train, evaluate and report
-# within 15 minutes on two CPU cores. The learner's settings below (velocity actions, reward
-# scale, window 1, the budget) are the levers measured in docs/AGENTS.md ("Beating the rules").
+# flown by ONE shared SAC-SK policy (a set encoder over the terminals, then SRU + KAN networks,
+# the "cpu" profile) that sees its own cluster through the padded "rich" observation and points
+# at the terminal to fly to. Sized to install, train, evaluate and report within 15 minutes on
+# two CPU cores. The learner's settings below (actions that point at a terminal, the set
+# encoder, reward scale, window 1, the budget) are the levers measured in docs/AGENTS.md ("The
+# learned fleet against the rules").
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -31,12 +33,18 @@ observation:
 action:
   mode: velocity             # the action is the velocity over v_max: reaching a terminal is then
                              # linear in its relative position (the paper's polar coding wraps at 0 = 2 pi)
+  snap: terminal             # ... and it points: the UAV flies to the terminal nearest the point that
+                             # velocity reaches (the beam serves 2.89 m around the UAV, a tenth of a
+                             # slot's flight); which terminal, and when, is the policy's
 
 agent:
   algorithm: sac_sk
   sharing: shared            # one learner over every UAV's transitions
   profile: cpu               # actor SRU 1x64 -> KAN (64, 64), critics SRU 1x64 -> KAN 64 -> KAN -> Q, batch 256
   hyperparameters:
+    set_encoder: true        # one network shared by every terminal slot, attention-pooled, before
+                             # the SRU (docs/AGENTS.md, "The per-terminal (set) encoder"): 1.9x the
+                             # cost of an update, +9 % return at equal training time
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (the rich observation shows
@@ -46,9 +54,9 @@ agent:
                              # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
-  steps: 36000               # env steps per UAV (1200 episodes; 216000 transitions in all), about
-                             # 60 updates a second on this machine
-  eval_interval: 6000        # a short deterministic evaluation every 200 episodes
+  steps: 18000               # env steps per UAV (600 episodes; 108000 transitions in all), about
+                             # 30 updates a second on this machine with the set encoder
+  eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
   seed: 0

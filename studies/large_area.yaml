@@ -35,9 +35,12 @@ variants:
   sac_shared: {algorithm: sac, sharing: shared}
   sac_independent: {algorithm: sac, sharing: independent}
 seeds: 3
-# SAC-SK at window 1, the main job's setting and that of the shipped cells, pinned here so the
-# study and its shipped cells stay one whatever the scenario's default becomes.
-agent: {hyperparameters: {window: 1}}
+# The settings of the shipped cells, pinned here so the study and its cells stay one whatever the
+# scenario's defaults become: SAC-SK at window 1, velocity actions that do not point at a
+# terminal, no set encoder (the main job's settings before the pointing actions and the set
+# encoder; docs/AGENTS.md, e27-e29).
+agent: {hyperparameters: {window: 1, set_encoder: false}}
+action: {snap: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 report:
   comparisons:

@@ -71,6 +71,7 @@ class StudySpec(_Section):
     train: dict[str, Any] = Field(default_factory=dict, description="train overrides, every cell")
     agent: dict[str, Any] = Field(default_factory=dict, description="agent overrides, every cell")
     eval: dict[str, Any] = Field(default_factory=dict, description="eval overrides, every cell")
+    action: dict[str, Any] = Field(default_factory=dict, description="action overrides, every cell")
     report: ReportSpec = Field(default_factory=ReportSpec)
 
     @field_validator("seeds")
@@ -176,7 +177,7 @@ def cell_scenario_data(
     overrides and its train overrides), the seed; no baselines (the study evaluates them once
     per scenario)."""
     data = copy.deepcopy(base)
-    for section in ("train", "eval"):
+    for section in ("train", "eval", "action"):
         data[section] = _deep_merge(data.get(section) or {}, getattr(spec, section))
     if label in spec.variants:
         data["train"] = _deep_merge(data["train"], spec.variants[label].train)

@@ -71,12 +71,34 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     return None if a == b else f"{path}: {b!r} there, {a!r} now"
 
 
+def _fill_default_hyperparameters(a: dict[str, Any], b: dict[str, Any]) -> None:
+    """A hyperparameter one side sets to the value the other side leaves to its profile's
+    default is the same setting (a key added to a learner later, set to its default by a study
+    that pins it, does not orphan cells made before it existed): fill each side's missing keys
+    with the default, where the two agents are the same learner and profile."""
+    from agents.config import REGISTRY, config_to_dict, preset
+    from multiswipt.orchestration.run.policies import ORCHESTRATOR_HYPERPARAMETERS
+
+    if (a.get("algorithm"), a.get("profile")) != (b.get("algorithm"), b.get("profile")):
+        return
+    if a.get("algorithm") not in REGISTRY:
+        return
+    defaults = config_to_dict(preset(a["algorithm"], a["profile"]))
+    defaults.update(ORCHESTRATOR_HYPERPARAMETERS)
+    ha, hb = a.setdefault("hyperparameters", {}), b.setdefault("hyperparameters", {})
+    for key in set(ha) ^ set(hb):
+        if key in defaults:
+            side = ha if key not in ha else hb
+            side[key] = defaults[key]
+
+
 def check_same_settings(cell: Cell, run: Path) -> None:
     """A cell's existing run must have been made with the cell's settings now."""
     from multiswipt.config import load_scenario
 
     then = load_scenario(run / "scenario.yaml").model_dump(mode="json")
     now = without_baselines(cell.spec).model_dump(mode="json")
+    _fill_default_hyperparameters(now["agent"], then["agent"])
     diff = _first_difference(now, then)
     if diff:
         raise UserError(

@@ -22,6 +22,11 @@ if TYPE_CHECKING:
     from multiswipt.orchestration.jobs import Job
 
 
+#: The hyperparameters the orchestrator reads itself (they become other ones of the learner's
+#: config), with their defaults.
+ORCHESTRATOR_HYPERPARAMETERS: dict[str, Any] = {"set_encoder": False}
+
+
 def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     """The hyperparameter overrides of a learner, with the replay buffer sized to the run.
 
@@ -32,7 +37,7 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     from agents import has_buffer, preset
 
     hp = dict(scenario.agent.hyperparameters)
-    if hp.pop("set_encoder", False):
+    if hp.pop("set_encoder", ORCHESTRATOR_HYPERPARAMETERS["set_encoder"]):
         hp.update(_set_layout(scenario))
     if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size

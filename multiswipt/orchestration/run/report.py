@@ -68,11 +68,15 @@ def _eval_marks(ax, evals: list[dict[str, Any]], key: str, colour, label: str | 
 
 
 def learning_curves(
-    curves: list[dict[str, Any]], path: Path, evals: list[dict[str, Any]] | None = None
+    curves: list[dict[str, Any]],
+    path: Path,
+    evals: list[dict[str, Any]] | None = None,
+    references: dict[str, float] | None = None,
 ) -> None:
     """The paper's diagnostic curves per training episode: the fleet's return (sum over clusters)
     and each cluster's return, out-of-bound penalty, charging reward and mean battery, with the
-    periodic deterministic evaluations (``evals.csv``) as diamonds."""
+    periodic deterministic evaluations (``evals.csv``) as diamonds; ``references`` (a rule's
+    name: its fleet return on the held-out seeds) are dashed lines on the fleet's panel."""
     fleet = [r for r in curves if str(r["cluster"]) == "fleet"]
     per = [r for r in curves if str(r["cluster"]) != "fleet"]
     if not per:
@@ -95,6 +99,8 @@ def learning_curves(
         {"step": s, "return": sum(v)} for s, v in sorted(by_step.items()) if len(v) == len(clusters)
     ]
     _eval_marks(ax, full, "return", "0.5", "fleet (deterministic evaluation)")
+    for i, (name, value) in enumerate((references or {}).items()):
+        ax.axhline(value, ls="--", lw=1.0, color=_colour(i + 1), label=f"{name}, held-out seeds")
     ax.set_title("fleet return per episode (sum over clusters)", fontsize=9)
     ax.set_ylabel("return (reward units)", fontsize=8)
     ax.legend(fontsize=6)

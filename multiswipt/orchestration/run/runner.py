@@ -407,6 +407,7 @@ def _plots(
         report.cluster_bars(
             policy, baselines, scenario.agent.algorithm, where / "clusters_vs_baselines.png"
         )
+    _curves_against_the_rules(baselines, where)
     all_ids = list(range(network.n_uavs))
     report.fleet_top_view(network, trails, all_ids, where / "fleet_top_view.png")
     sizes = network.partition.sizes()
@@ -424,6 +425,26 @@ def _plots(
         p.slot_s,
         where / "cluster_trajectory.png",
     )
+
+
+def _curves_against_the_rules(baselines: dict[str, Any], where: Path) -> None:
+    """The learning curves drawn again once the rules are evaluated, with ``triage``'s and the
+    oracle's fleet return as references."""
+    from multiswipt.heuristics import HEURISTIC_LABELS
+    from multiswipt.orchestration.run import report
+    from multiswipt.orchestration.run.folder import read_csv
+
+    refs = {
+        HEURISTIC_LABELS.get(n, n): float(b["fleet"]["return"])
+        for n, b in baselines.items()
+        if n in ("triage", "oracle")
+    }
+    run_dir = where.parent
+    if not refs or not (run_dir / "curves.csv").is_file():
+        return
+    evals = read_csv(run_dir / "evals.csv") if (run_dir / "evals.csv").is_file() else []
+    curves = read_csv(run_dir / "curves.csv")
+    report.learning_curves(curves, where / "learning_curves.png", evals, references=refs)
 
 
 def _locked_execute(
