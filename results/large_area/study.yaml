@@ -20,6 +20,12 @@ variants:
     algorithm: sac
     sharing: independent
 seeds: 3
+agent:
+  hyperparameters:
+    window: 1
+    set_encoder: false
+action:
+  snap: none
 train:
   steps: 36000
   eval_interval: 0
