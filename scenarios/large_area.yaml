@@ -54,8 +54,9 @@ agent:
                              # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
-  steps: 18000               # env steps per UAV (600 episodes; 108000 transitions in all), about
-                             # 30 updates a second on this machine with the set encoder
+  steps: 12000               # env steps per UAV (400 episodes; 72000 transitions in all), about
+                             # 17 updates a second on one core of this machine with the set
+                             # encoder: about 12 minutes, so that `make run` stays within 15
   eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
