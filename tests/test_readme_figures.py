@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from multiswipt.orchestration.experiments.report.readme import BLOCK, refresh
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -13,16 +15,17 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_readmes_result_tables_are_the_shipped_reports() -> None:
     text = (ROOT / "README.md").read_text()
     kinds = [m.group("kind") for m in BLOCK.finditer(text)]
-    assert "claims" in kinds and "summary" in kinds
+    assert {"claims", "summary", "run"} <= set(kinds)
     assert refresh(ROOT / "README.md") == text, (
         "a README table differs from its report: "
         "python -m multiswipt.orchestration.experiments.report.readme README.md"
     )
 
 
-def test_a_retyped_figure_is_caught(tmp_path) -> None:
+@pytest.mark.parametrize("kind", ["claims", "summary", "run"])
+def test_a_retyped_figure_is_caught(tmp_path, kind) -> None:
     text = (ROOT / "README.md").read_text()
-    m = next(BLOCK.finditer(text))
+    m = next(b for b in BLOCK.finditer(text) if b.group("kind") == kind)
     body = m.group("body")
     digit = next(i for i, ch in enumerate(body) if ch.isdigit())
     changed = body[:digit] + str((int(body[digit]) + 1) % 10) + body[digit + 1 :]
