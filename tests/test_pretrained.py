@@ -1,0 +1,35 @@
+"""The shipped pretrained fleets: packed run folders that evaluate to their shipped figures
+exactly and load for flying, with no training."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import multiswipt
+
+pytestmark = pytest.mark.slow  # an evaluation each, the oracle's planning included
+
+ROOT = Path(__file__).resolve().parents[1]
+PRETRAINED = sorted(p for p in (ROOT / "pretrained").iterdir() if (p / "pack.json").is_file())
+
+
+def test_the_main_jobs_fleet_is_shipped() -> None:
+    assert ROOT / "pretrained" / "large_area" in PRETRAINED
+
+
+@pytest.mark.parametrize("folder", PRETRAINED, ids=lambda p: p.name)
+def test_a_pretrained_fleet_reproduces_its_metrics(folder: Path, tmp_path) -> None:
+    copy = tmp_path / folder.name  # evaluate writes its folder inside the run: not into the repo
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("evaluations"))
+    packed = json.loads((copy / "pack.json").read_text())
+    assert not any(p.endswith(".buffer.npz") for p in map(str, copy.rglob("*")))
+    assert packed["bytes"] < 20e6
+    ev = multiswipt("evaluate", copy, timeout=300, check=True)
+    assert "the run's metrics.json (same seeds): reproduced exactly" in ev.stdout
+    (result,) = copy.glob("evaluations/*/evaluation.json")
+    shipped = json.loads((copy / "metrics.json").read_text())["eval"]["policy"]["fleet"]
+    assert json.loads(result.read_text())["policy"]["fleet"]["return"] == shipped["return"]
