@@ -23,12 +23,6 @@ def _mean_half(values: np.ndarray) -> tuple[float, float]:
     return float(values.mean()), float(t_half_width(values)) if values.size >= 2 else 0.0
 
 
-def _reference(rows: list[dict[str, Any]], name: str, key: str) -> float | None:
-    values = [r.get(f"{name}_{key}") for r in rows]
-    values = [float(v) for v in values if v not in (None, "")]
-    return values[0] if values else None
-
-
 def count_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The figures of one UAV count's finished points (``rows`` of scaling.csv)."""
     out: dict[str, Any] = {
@@ -36,11 +30,15 @@ def count_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "seeds": [int(r["seed"]) for r in rows],
         "train_wall_s": float(np.mean([float(r["train_wall_s"]) for r in rows])),
     }
+    from multiswipt.orchestration.run.report import first_value
+
     above_both = np.ones(len(rows), dtype=bool)
     for key, _, _ in FIGURES:
         values = np.array([float(r[key]) for r in rows])
         mean, half = _mean_half(values)
-        triage, oracle = _reference(rows, "triage", key), _reference(rows, "oracle", key)
+        n = out["n_uavs"]
+        triage = first_value(rows, n, f"triage_{key}")
+        oracle = first_value(rows, n, f"oracle_{key}")
         out[key] = {"values": values.tolist(), "mean": mean, "half": half}
         out[key]["triage"], out[key]["oracle"] = triage, oracle
         if triage is None:
@@ -52,14 +50,19 @@ def count_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _share(value: float, ref: float | None) -> str:
-    return "-" if ref is None or ref == 0 else f"{100.0 * value / ref:.1f} %"
+    from multiswipt.orchestration.run.evaluation import share_pct
+
+    share = None if ref is None else share_pct(value, ref)
+    return "-" if share is None else f"{share:.1f} %"
 
 
 def _margin(value: float, ref: float | None) -> str:
+    from multiswipt.orchestration.run.evaluation import share_pct
+
     if ref is None:
         return "-"
-    pct = f" ({100.0 * (value - ref) / abs(ref):+.1f} %)" if ref else ""
-    return f"{value - ref:+.1f}{pct}"
+    pct = share_pct(value - ref, abs(ref))
+    return f"{value - ref:+.1f}" + ("" if pct is None else f" ({pct:+.1f} %)")
 
 
 def _row(s: dict[str, Any], key: str) -> list[str]:

@@ -456,7 +456,7 @@ def scaling_plots(
             )
             ax.fill_between(counts, lows, highs, alpha=0.25, label=f"95 % t-interval{clip}")
         for i, rule in enumerate(references.get(key, ())):
-            ref = [_first(rows, n, f"{rule}_{key}") for n in counts]
+            ref = [first_value(rows, n, f"{rule}_{key}") for n in counts]
             if all(v is not None for v in ref):
                 ax.plot(counts, ref, linestyle="--", color=_colour(i + 1), label=rule)
         ax.set_xscale("log", base=2)
@@ -471,7 +471,7 @@ def scaling_plots(
     return made
 
 
-def _first(rows: list[dict[str, Any]], n_uavs: int, key: str) -> float | None:
+def first_value(rows: list[dict[str, Any]], n_uavs: int, key: str) -> float | None:
     """The first row's ``key`` at ``n_uavs`` UAVs (a rule's figure, the same for every seed)."""
     for r in rows:
         if int(r["n_uavs"]) == n_uavs and r.get(key) not in (None, ""):

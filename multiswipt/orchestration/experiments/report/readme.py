@@ -165,22 +165,20 @@ def run_table(folder: Path) -> str:
     seeds = ev["seeds"]
     n = len(seeds)
     lines = [f"\nHeld-out seeds {seeds[0]}-{seeds[-1]}, fleet-wide means over {n} episodes."]
-    for rule, what in (("triage", "Over `triage`"), ("oracle", "Share of the `oracle`")):
-        g = m.get("margins", {}).get(rule)
-        if g is None:
-            continue
-        if rule == "triage":
-            lines.append(
-                f"{what}: return {g['return']:+.1f} ({g['return_pct']:+.1f} %), mean battery "
-                f"{g['mean_energy_uj']:+.1f} uJ ({g['mean_energy_uj_pct']:+.1f} %)."
-            )
-        else:
-            p = ev["policy"]["fleet"]
-            o = ev["baselines"][rule]["fleet"]
-            lines.append(
-                f"{what}: return {100 * p['return'] / o['return']:.1f} %, mean battery "
-                f"{100 * p['mean_energy_uj'] / o['mean_energy_uj']:.1f} %."
-            )
+    # The margins and shares are metrics.json's own (``evaluation.margins``): read, not redone.
+    got = m.get("margins", {})
+    if "triage" in got:
+        g = got["triage"]
+        lines.append(
+            f"Over `triage`: return {g['return']:+.1f} ({g['return_pct']:+.1f} %), mean battery "
+            f"{g['mean_energy_uj']:+.1f} uJ ({g['mean_energy_uj_pct']:+.1f} %)."
+        )
+    if "oracle" in got:
+        g = got["oracle"]
+        lines.append(
+            f"Share of the `oracle`: return {g['return_share_pct']:.1f} %, mean battery "
+            f"{g['mean_energy_uj_share_pct']:.1f} %."
+        )
     return "\n".join(out) + "\n" + " ".join(lines) + "\n"
 
 
