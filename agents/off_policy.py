@@ -304,11 +304,79 @@ class OffPolicyLearner(Learner):
             )
         return out
 
+    @classmethod
+    def join(cls, parts: list[OffPolicyLearner]) -> OffPolicyLearner:
+        """One learner holding the members of ``parts`` in order, each with its exact state
+        (the inverse of ``select``): a stopped seed batch whose seeds were saved apart resumes
+        as a batch. The parts must agree on everything but their members' state, and stand at
+        the same step and update counts (ordinary for the seeds of one batch)."""
+        from agents.factory import make_learner
+
+        first = parts[0]
+        counts = {
+            (p.num_timesteps, p.n_updates, p.pending_steps, p.n_policy_updates) for p in parts
+        }
+        if len(counts) > 1:
+            raise ValueError(f"join: the parts stand at different steps and updates ({counts})")
+        if any(config_to_dict(p.config) != config_to_dict(first.config) for p in parts):
+            raise ValueError("join: the parts have different configurations")
+        out = make_learner(
+            first.algo,
+            first.observation_space,
+            first.action_space,
+            num_envs=first.num_envs,
+            profile=first.profile,
+            seed=first.seeds[0],
+            overrides=config_to_dict(first.config),
+            device=str(first.device),
+            members=sum(p.members for p in parts),
+            seeds=[s for p in parts for s in p.seeds],
+        )
+        states = [p.state_dict() for p in parts]
+        d = dict(states[0])
+        d["nets"] = _join_members([s["nets"] for s in states])
+        d["last_losses"] = _join_members([s["last_losses"] for s in states])
+        d["np_rng"] = [r for s in states for r in s["np_rng"]]
+        d["torch_rng"] = [g for s in states for g in s["torch_rng"]]
+        windows = [s["obs_window"] for s in states]
+        d["obs_window"] = {
+            k: None
+            if any(w[k] is None for w in windows)
+            else np.concatenate([np.asarray(w[k]) for w in windows])
+            for k in windows[0]
+        }
+        out.load_state_dict(d)
+        buffers = [p.buffer.state_dict() for p in parts]
+        if len({(int(b["pos"]), bool(b["full"])) for b in buffers}) > 1:
+            raise ValueError("join: the parts' replay buffers hold different step counts")
+        joined = dict(buffers[0])
+        for k in ReplayBuffer._ARRAYS:
+            joined[k] = np.concatenate([b[k] for b in buffers], axis=1)
+        joined["last_done"] = np.concatenate([b["last_done"] for b in buffers])
+        out.buffer_load_state_dict(joined)
+        return out
+
     def buffer_state_dict(self):
         return self.buffer.state_dict()
 
     def buffer_load_state_dict(self, d):
         self.buffer.load_state_dict(d)
+
+
+def _join_members(parts: list[Any]) -> Any:
+    """``parts`` (nested dicts and lists of one structure) joined member-wise: every tensor of
+    a member-stacked state has the members on its leading axis (``_slice_members``; tested for
+    every network and optimizer tensor), so tensors of one or more axes are concatenated there;
+    scalars (an optimizer's step count) and other values are the first part's."""
+    first = parts[0]
+    if isinstance(first, dict):
+        return {k: _join_members([p[k] for p in parts]) for k in first}
+    if isinstance(first, list):
+        return [_join_members([p[i] for p in parts]) for i in range(len(first))]
+    if isinstance(first, torch.Tensor):
+        # a copy: fused Adam counts its steps in place
+        return torch.cat(parts) if first.dim() >= 1 else first.clone()
+    return first
 
 
 def _slice_members(obj: Any, members: int, keep: list[int]) -> Any:
@@ -326,4 +394,6 @@ def _slice_members(obj: Any, members: int, keep: list[int]) -> Any:
             .reshape(len(keep) * per, *obj.shape[1:])
             .clone()
         )
+    if isinstance(obj, torch.Tensor):
+        return obj.clone()  # not shared with the batch: fused Adam counts its steps in place
     return obj

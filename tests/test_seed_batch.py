@@ -35,3 +35,34 @@ def test_a_seed_batch_equals_its_seeds_run_alone(tiny_yaml, tmp_path, sharing) -
         assert fleet_b["mean_energy_uj"] == pytest.approx(fleet_one["mean_energy_uj"], rel=1e-5)
     # the seeds differ: the test compares two different trainings, not one twice
     assert _returns(batch[0].run_dir) != _returns(batch[1].run_dir)
+
+
+def test_a_stopped_batch_resumes_as_the_batch_it_was(tiny_yaml, tmp_path) -> None:
+    from multiswipt.orchestration.run.seed_batch import checkpoint_episodes, resume_seed_batch
+    from multiswipt.orchestration.stop import STOP
+
+    sets = ["train.steps=60", "train.eval_interval=30", "train.checkpoint_interval=0"]
+    scenarios = [load_scenario(tiny_yaml, [*sets, f"train.seed={s}"]) for s in (3, 4)]
+    whole = run_seed_batch(scenarios, tmp_path / "whole", plots=False)
+
+    def stop_at_step_25(job: str, steps: int, total: int, ret: float) -> None:
+        if steps == 25:
+            STOP.signum = 2  # as SIGINT does: the episode under way ends and checkpoints
+
+    try:
+        stopped = run_seed_batch(
+            scenarios, tmp_path / "parts", plots=False, progress=stop_at_step_25
+        )
+    finally:
+        STOP.clear()
+    assert [o.status for o in stopped] == ["interrupted", "interrupted"]
+    runs = [o.run_dir for o in stopped]
+    # the signal came during the fifth episode's bookkeeping: both seeds stop after the sixth
+    assert [checkpoint_episodes(d) for d in runs] == [6, 6]
+    resumed = resume_seed_batch(runs, plots=False)
+    for w, r, run in zip(whole, resumed, runs, strict=True):
+        assert r.status == "done" and r.run_dir == run
+        # joined again, the seeds trained on as the unstopped batch did: the same numbers
+        assert _returns(r.run_dir) == _returns(w.run_dir)
+        assert r.metrics["eval"]["policy"]["fleet"] == w.metrics["eval"]["policy"]["fleet"]
+        assert "resumed in a batch of 2 seeds" in (r.run_dir / "run.log").read_text()

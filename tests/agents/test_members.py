@@ -1,5 +1,7 @@
 """K learners in one batched update equal K lone learners from the same seeds."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -150,3 +152,21 @@ def test_selected_members_continue_as_they_would_in_the_batch():
     for key in ("losses/qf1_loss", "losses/actor_loss"):
         assert p[f"0/{key}"] == pytest.approx(b[f"2/{key}"], rel=1e-4)
         assert p[f"1/{key}"] == pytest.approx(b[f"0/{key}"], rel=1e-4)
+
+
+@pytest.mark.parametrize("algo", ["sac_sk", "td3"])
+def test_joined_parts_continue_as_the_batch_they_came_from(algo):
+    # a stopped seed batch saves each seed apart; joined again, the seeds train on as the batch
+    torch.set_num_threads(1)
+    batched = _make(algo, members=K, seeds=SEEDS)
+    envs = [Chain(STREAMS, seed=s) for s in SEEDS]
+    _drive(_batched_step(batched), envs, 60)
+    joined = type(batched).join([batched.select([0]), batched.select([1, 2])])
+    assert joined.members == K and joined.seeds == SEEDS
+    assert len(joined.buffer) == len(batched.buffer)
+    copies = copy.deepcopy(envs)
+    want = _drive(_batched_step(batched), envs, 20)
+    got = _drive(_batched_step(joined), copies, 20)
+    assert got == want
+    with pytest.raises(ValueError, match="different steps"):
+        type(batched).join([batched.select([0]), _make(algo, seed=SEEDS[1])])

@@ -117,31 +117,50 @@ def _train_configuration(
     one cell folder per seed in, one ``(status, run folder, wall s)`` per seed out (None for a
     seed not reached because a signal stopped the study). Each seed resumes its run when one is
     left unfinished in its folder, else starts one. ``on_cell(i, None)`` is called as seed i
-    starts and ``on_cell(i, outcome)`` as it ends. Seeds with no run yet train together as one
-    batch (``seed_batch``) when the configuration allows; the others one after another."""
+    starts and ``on_cell(i, outcome)`` as it ends. Where the configuration allows, seeds train
+    together as one batch (``seed_batch``): those with no run yet, and those whose runs stopped
+    at the same checkpoint episode (a stopped batch); the others one after another."""
     from multiswipt.orchestration.run.runner import resume_run, start_run
-    from multiswipt.orchestration.run.seed_batch import batchable, run_seed_batch
+    from multiswipt.orchestration.run.seed_batch import (
+        batchable,
+        checkpoint_episodes,
+        resume_seed_batch,
+        run_seed_batch,
+    )
     from multiswipt.orchestration.stop import STOP
 
-    out: list[SeedOutcome | None] = []
-    # seeds with no run yet train together, as one batched learner over one env per seed
-    fresh = [i for i, root in enumerate(roots) if cell_run(root)[1] is None]
+    states = [cell_run(root) for root in roots]
+    groups: list[list[int]] = [[i for i, (_, run) in enumerate(states) if run is None]]
+    stopped_at: dict[int, list[int]] = {}
+    for i, (status, run) in enumerate(states):
+        if run is not None and status not in FINISHED:
+            episodes = checkpoint_episodes(run)
+            if episodes is not None:
+                stopped_at.setdefault(episodes, []).append(i)
+    groups += list(stopped_at.values())
     batched: dict[int, SeedOutcome] = {}
-    if len(fresh) > 1 and not STOP and batchable([scenarios[i] for i in fresh]):
-        for i in fresh:
+    for group in groups:
+        if len(group) < 2 or STOP or not batchable([scenarios[i] for i in group]):
+            continue
+        for i in group:
             roots[i].mkdir(parents=True, exist_ok=True)
             if on_cell is not None:
                 on_cell(i, None)
         t0 = time.perf_counter()
-        outcomes = run_seed_batch(
-            [without_baselines(scenarios[i]) for i in fresh],
-            [roots[i] for i in fresh],
-            quiet=True,
-            plots=False,
-        )
+        if states[group[0]][1] is None:
+            outcomes = run_seed_batch(
+                [without_baselines(scenarios[i]) for i in group],
+                [roots[i] for i in group],
+                quiet=True,
+                plots=False,
+            )
+        else:
+            runs = [states[i][1] for i in group]
+            outcomes = resume_seed_batch(runs, quiet=True, plots=False)  # type: ignore[arg-type]
         wall = time.perf_counter() - t0  # the batch's: every seed trained in it
-        for i, outcome in zip(fresh, outcomes, strict=True):
+        for i, outcome in zip(group, outcomes, strict=True):
             batched[i] = SeedOutcome(outcome.status, outcome.run_dir, wall)
+    out: list[SeedOutcome | None] = []
     for sc, root in zip(scenarios, roots, strict=True):
         if len(out) in batched:
             out.append(batched[len(out)])

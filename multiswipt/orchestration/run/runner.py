@@ -470,7 +470,8 @@ def start_run(scenario: Scenario, out_root: str | Path, **kwargs: Any) -> RunOut
     return _locked_execute(scenario, run_dir, lock, resume=False, network=network, **kwargs)
 
 
-def _refuse_packed(run_dir: Path) -> None:
+def refuse_packed(run_dir: Path) -> None:
+    """Refuse to train on in a packed run folder (one-line error)."""
     if (run_dir / "pack.json").is_file():
         raise UserError(
             f"{run_dir}: a packed run (its replay buffers and trainer state were left out): it "
@@ -484,7 +485,7 @@ def resume_run(run_dir: str | Path, **kwargs: Any) -> RunOutcome:
     The folder is locked first (a second resume of it is refused), then what an interrupted
     write left behind is removed."""
     run_dir, scenario = open_run(run_dir)
-    _refuse_packed(run_dir)
+    refuse_packed(run_dir)
     before = run_status(run_dir)
     lock = RunLock(run_dir)
     if before == STOPPED:
@@ -532,7 +533,7 @@ def continue_run(parent: str | Path, overrides: list[str], **kwargs: Any) -> Run
     from multiswipt.orchestration.jobs import episodes_for
 
     parent, old = open_run(parent)
-    _refuse_packed(parent)
+    refuse_packed(parent)
     keys = {".".join(parse_override(o)[0]) for o in overrides}
     if keys != {"train.steps"}:
         other = sorted(keys - {"train.steps"}) or ["(none)"]

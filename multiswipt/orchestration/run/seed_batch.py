@@ -8,6 +8,10 @@ its numbers are those of its lone run up to float rounding (``docs/AGENTS.md``: 
 match lone learners to 1e-5). Each seed ends as an ordinary run folder: the batch writes the
 seed's checkpoints (its members, selected with their exact state) and then evaluates it as a
 resumed run with nothing left to train, so ``evaluate``, plots and reports treat it like any run.
+
+A stopped batch leaves each seed's checkpoint at the same episode; ``resume_seed_batch`` joins
+them again (``OffPolicyLearner.join``, the inverse of ``select``) and the batch trains on as it
+would have, unstopped.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 
 from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
+from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import Job
 from multiswipt.orchestration.run.folder import (
     RunLock,
@@ -32,7 +37,7 @@ from multiswipt.orchestration.run.folder import (
 )
 from multiswipt.orchestration.run.plan import plan_run
 from multiswipt.orchestration.run.training import Trainer, accumulate, play_training_episode
-from multiswipt.orchestration.stop import STOP
+from multiswipt.orchestration.stop import STOP, StopFlag
 
 
 def batchable(scenarios: list[Scenario]) -> bool:
@@ -70,19 +75,33 @@ class SeedBatch:
         network: Network,
         jobs: list[Job],
         progress: Progress | list[Progress | None] | None = None,
+        resume: bool = False,
     ) -> None:
-        """``progress``: one training callback for every seed, or one per seed."""
+        """``progress``: one training callback for every seed, or one per seed. ``resume``:
+        every seed continues from its checkpoint, and all must stand at the same episode."""
         from agents import make_learner
         from agents.config import config_to_dict
 
         each = progress if isinstance(progress, list) else [progress] * len(scenarios)
+        # read once per episode, so that every seed stops (and checkpoints) after the same one
+        self.stop = StopFlag()
         self.trainers = [
-            Trainer(sc, network, job, progress=cb)
+            Trainer(sc, network, job, progress=cb, stop=self.stop)
             for sc, job, cb in zip(scenarios, jobs, each, strict=True)
         ]
+        if resume:
+            for t in self.trainers:
+                if not t.try_resume():
+                    raise UserError(f"{t.job.ckpt_dir}: no checkpoint to resume the batch from")
+            if len({t.result.episodes for t in self.trainers}) > 1:
+                raise UserError("a seed batch resumes only seeds stopped at the same episode")
         lone = [t.pm.learner_for(t.agents[0]) for t in self.trainers]
         first = lone[0]
         self.per_seed = first.members  # members of each seed: 1 (shared) or one per cluster
+        self.horizon = self.trainers[0].horizon
+        if resume:
+            self.learner = type(first).join(lone)
+            return
         self.learner = make_learner(
             first.algo,
             first.observation_space,
@@ -93,7 +112,6 @@ class SeedBatch:
             members=len(lone) * self.per_seed,
             seeds=[s for lr in lone for s in lr.seeds],
         )
-        self.horizon = self.trainers[0].horizon
 
     def _members(self, k: int) -> list[int]:
         return list(range(k * self.per_seed, (k + 1) * self.per_seed))
@@ -126,14 +144,16 @@ class SeedBatch:
             STOP.deferring = False
 
     def _run(self) -> list[Any]:
-        t0 = time.perf_counter()
         trainers = self.trainers
+        before = [t.result.wall_s for t in trainers]  # a resumed seed's wall time so far
+        t0 = time.perf_counter()
         while trainers[0].result.episodes < trainers[0].n_episodes:
             marks = [(len(t.result.curves), len(t.result.losses)) for t in trainers]
             ok, why = self._episode()
+            self.stop.signum = STOP.signum
             wall = time.perf_counter() - t0
-            for t in trainers:
-                t.result.wall_s = wall  # the batch's wall time: every seed trained in it
+            for t, b in zip(trainers, before, strict=True):
+                t.result.wall_s = b + wall  # the batch's wall time: every seed trained in it
             if not ok:
                 for t in trainers:
                     t.fail(why)
@@ -209,7 +229,7 @@ def run_seed_batch(
     """Train ``scenarios`` (seeds of one configuration) as one batch when ``batchable``, else
     one after another, and evaluate each as its own run folder (in ``out_root``, or in
     ``out_root[i]`` for seed i when it is a list); the run outcomes, in order."""
-    from multiswipt.orchestration.run.runner import resume_run, start_run
+    from multiswipt.orchestration.run.runner import start_run
 
     roots = list(out_root) if isinstance(out_root, list) else [out_root] * len(scenarios)
     if not batchable(scenarios):
@@ -224,14 +244,86 @@ def run_seed_batch(
     try:
         for sc, root in zip(scenarios, roots, strict=True):
             folders.append(_SeedFolder.open(sc, root, network, len(scenarios)))
+    except BaseException:
+        for f in folders:
+            f.close()
+        raise
+    return _train_and_evaluate(scenarios, network, folders, False, quiet, console, plots, progress)
+
+
+def resume_seed_batch(
+    run_dirs: list[Path],
+    *,
+    quiet: bool = True,
+    console=None,
+    plots: bool = True,
+    progress: Progress | None = None,
+) -> list[Any]:
+    """Continue the unfinished runs ``run_dirs`` (seeds of one configuration, each stopped at
+    the same checkpoint episode: a stopped batch) as one batch again, then evaluate each as its
+    own run folder; the run outcomes, in order. Runs that cannot batch resume one by one."""
+    from multiswipt.orchestration.run.folder import open_run
+    from multiswipt.orchestration.run.runner import resume_run
+
+    scenarios = [open_run(d)[1] for d in run_dirs]
+    episodes = {checkpoint_episodes(d) for d in run_dirs}
+    if not batchable(scenarios) or len(episodes) > 1 or None in episodes:
+        return [resume_run(d, quiet=quiet, console=console, plots=plots) for d in run_dirs]
+    plan_run(scenarios[0], copies=len(scenarios))
+    network = build_network(scenarios[0])
+    folders: list[_SeedFolder] = []
+    try:
+        for sc, d in zip(scenarios, run_dirs, strict=True):
+            folders.append(_SeedFolder.reopen(sc, Path(d), network, len(scenarios)))
+    except BaseException:
+        for f in folders:
+            f.close()
+        raise
+    return _train_and_evaluate(scenarios, network, folders, True, quiet, console, plots, progress)
+
+
+def checkpoint_episodes(run_dir: Path) -> int | None:
+    """The episode a one-job run's latest checkpoint stands at (None: no checkpoint)."""
+    from multiswipt.orchestration.run.folder import latest_dir, read_json
+
+    jobs = Path(run_dir) / "checkpoints"
+    found = [p for p in jobs.iterdir() if p.is_dir()] if jobs.is_dir() else []
+    finals = {jobs / p.name.partition(".")[0] for p in found}  # fleet, fleet.old, fleet.tmp
+    if len(finals) != 1:
+        return None
+    where = latest_dir(finals.pop())
+    if where is None or not (where / "trainer.json").is_file():
+        return None
+    try:
+        episodes = read_json(where / "trainer.json").get("episodes")
+    except (UserError, AttributeError):
+        return None
+    return episodes if isinstance(episodes, int) else None
+
+
+def _train_and_evaluate(
+    scenarios: list[Scenario],
+    network: Network,
+    folders: list[_SeedFolder],
+    resume: bool,
+    quiet: bool,
+    console,
+    plots: bool,
+    progress: Progress | None,
+) -> list[Any]:
+    """Train the seeds in ``folders`` as one batch, then evaluate each as its own run."""
+    from multiswipt.orchestration.run.runner import resume_run
+
+    try:
         callbacks = [_both(f.bar, progress) for f in folders]
-        results = SeedBatch(scenarios, network, [f.job for f in folders], callbacks).run()
+        jobs = [f.job for f in folders]
+        results = SeedBatch(scenarios, network, jobs, callbacks, resume=resume).run()
     finally:
         for f in folders:  # each seed is then evaluated (or resumed) as a run of its own
             f.close()
     run_dirs = [f.run_dir for f in folders]
     if STOP or any(r.status != "done" for r in results):
-        # the seeds keep their checkpoints; ``run --resume`` continues each one alone
+        # the seeds keep their checkpoints, at one episode: ``resume_seed_batch`` joins them
         return [
             resume_run(d, quiet=quiet, console=console, plots=plots)
             if r.status == "done"
@@ -282,6 +374,42 @@ class _SeedFolder:
             f"multiswipt {__version__}: run: {sc.name} ({a.algorithm}, {a.sharing}, "
             f"train.seed {sc.train.seed}) in a batch of {batch} seeds, in {run_dir}"
         )
+        horizon = sc.physics.horizon_slots
+        steps = episodes_for(sc.train.steps, horizon) * horizon
+        bar = TrainProgress(steps, 1, horizon, quiet=True, log=log)
+        return cls(run_dir, lock, job, log, bar)
+
+    @classmethod
+    def reopen(cls, sc: Scenario, run_dir: Path, network: Network, batch: int) -> _SeedFolder:
+        """An unfinished seed's folder, locked and cleaned, to train on in a batch."""
+        from multiswipt.orchestration.jobs import episodes_for, make_jobs
+        from multiswipt.orchestration.run.folder import clean_temporaries, read_json
+        from multiswipt.orchestration.run.log import RunLog, TrainProgress
+        from multiswipt.orchestration.run.runner import refuse_packed
+
+        refuse_packed(run_dir)
+        lock = RunLock(run_dir)
+        try:
+            info = read_json(run_dir / "run.json")
+            if isinstance(info, dict) and info.get("status") == "done":
+                raise UserError(f"{run_dir}: the run is already complete")
+            clean_temporaries(run_dir)
+            write_json(
+                run_dir / "run.json",
+                {
+                    "scenario": sc.name,
+                    "algorithm": sc.agent.algorithm,
+                    "sharing": sc.agent.sharing,
+                    "status": "running",
+                    "seed_batch": batch,
+                },
+            )
+            (job,) = make_jobs(sc, run_dir, network)
+            log = RunLog(run_dir / "run.log")
+        except BaseException:
+            lock.release()
+            raise
+        log.line(f"resumed in a batch of {batch} seeds, from its last checkpoint")
         horizon = sc.physics.horizon_slots
         steps = episodes_for(sc.train.steps, horizon) * horizon
         bar = TrainProgress(steps, 1, horizon, quiet=True, log=log)
