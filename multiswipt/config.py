@@ -298,6 +298,11 @@ class ObservationConfig(_Section):
         description="append each terminal's battery rank in its cluster "
         "(0 = lowest, 1 = highest) to the rich observation",
     )
+    triage: bool = Field(
+        False,
+        description="append a flag on the terminal the triage rule would fly to now (what "
+        "the anchored snap's zero action flies; a rule's reading, labelled as such)",
+    )
 
 
 class ActionConfig(_Section):
@@ -310,7 +315,9 @@ class ActionConfig(_Section):
     residual: Literal["none", "triage"] = Field(
         "none",
         description="none: the agent's action is the motion; triage: the motion is triage's "
-        "action plus residual_scale times the agent's (a rule-started fleet, labelled as such)",
+        "action plus residual_scale times the agent's, or with snap: terminal the point is "
+        "triage's goal moved by residual_scale times the action's (a rule-started fleet, "
+        "labelled as such)",
     )
     residual_scale: float = Field(
         0.5, gt=0.0, le=2.0, description="weight of the agent's action added to the rule's"
@@ -323,8 +330,6 @@ class ActionConfig(_Section):
 
     @model_validator(mode="after")
     def _check(self) -> ActionConfig:
-        if self.residual != "none" and self.snap != "none":
-            raise _field_error("snap", "a residual's motion is triage's: snap needs residual: none")
         if self.residual != "none" and self.mode != "velocity":
             raise _field_error(
                 "residual",

@@ -227,12 +227,66 @@ def test_a_snapped_action_flies_onto_the_terminal_nearest_its_aim(mode):
     np.testing.assert_allclose(travelled, v_tau, rtol=1e-5)
 
 
-def test_snap_and_residual_are_exclusive():
-    from multiswipt.config import ScenarioError, scenario_from_dict
+ANCHORED = {
+    **FLEET,
+    "action": {"mode": "velocity", "snap": "terminal", "residual": "triage", "residual_scale": 1.0},
+}
 
-    action = {"mode": "velocity", "snap": "terminal", "residual": "triage"}
-    with pytest.raises((ScenarioError, ValueError), match=r"action\.snap"):
-        scenario_from_dict({**FLEET, "action": action})
+
+def test_an_anchored_snap_at_zero_flies_triage_exactly():
+    plain = fleet_v0.parallel_env(scenario={**FLEET, "action": {"mode": "velocity"}})
+    anchored = fleet_v0.parallel_env(scenario=ANCHORED)
+    for seed in (0, 1):
+        ret_t, trail_t = _episode(plain, make_heuristic("triage", plain.core, seed=5), seed)
+        ret_z, trail_z = _episode(anchored, _Constant(anchored.core.n_uavs, (0.0, 0.0)), seed)
+        np.testing.assert_array_equal(trail_z, trail_t)
+        assert ret_z == ret_t
+
+
+def test_an_anchored_snap_names_the_terminal_nearest_triages_goal_moved_by_the_action():
+    from multiswipt.heuristics import triage_targets
+
+    env = fleet_v0.parallel_env(scenario=ANCHORED)
+    env.reset(seed=0)
+    w = env.core.world
+    rows = np.arange(w.n_uavs)
+    target = triage_targets(w)
+    assert np.all(target >= 0)
+    v_tau = w.physics.max_speed_mps * w.physics.slot_s
+    # for each UAV, another terminal of its cluster: aim at it from triage's target
+    other = np.array(
+        [np.flatnonzero(w.mask[n] & (np.arange(w.width) != target[n]))[0] for n in rows]
+    )
+    offset = w.terminal_xy_m[rows, other] - w.terminal_xy_m[rows, target]
+    reach = np.hypot(offset[:, 0], offset[:, 1]) < 0.9 * v_tau  # offsets within the action's range
+    assert reach.any()
+    actions = np.where(reach[:, None], offset / v_tau, 0.0).astype(np.float32)
+    start = w.position_m.copy()
+    motion = env.core.coded_motion(actions)
+    speed, heading = w.action_to_motion(motion, "velocity")
+    step = (speed * w.physics.slot_s)[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
+    goal = np.where(reach[:, None], w.terminal_xy_m[rows, other], w.terminal_xy_m[rows, target])
+    # the flight heads for the named terminal (all the way when it is within one slot's reach)
+    gap = goal - start
+    want = gap * np.minimum(1.0, v_tau / np.maximum(np.hypot(gap[:, 0], gap[:, 1]), 1e-9))[:, None]
+    np.testing.assert_allclose(step, want, atol=1e-4)
+
+
+def test_the_triage_feature_flags_the_rules_target():
+    from multiswipt.heuristics import triage_targets
+
+    env = fleet_v0.parallel_env(scenario={**FLEET, "observation": {"mode": "rich", "triage": True}})
+    obs, _ = env.reset(seed=0)
+    core = env.core
+    assert core.features[-1] == "triage"
+    f = len(core.features)
+    target = triage_targets(core.world)
+    for n, agent in enumerate(env.possible_agents):
+        flags = obs[agent][3:].reshape(-1, f)[:, -1]
+        want = np.zeros(core.world.width)
+        if target[n] >= 0:
+            want[target[n]] = 1.0
+        np.testing.assert_array_equal(flags, want)
 
 
 def test_rules_on_residual_and_snapped_scenarios_fly_their_own_motions():

@@ -7,6 +7,7 @@ so with one UAV they produce the same numbers step for step.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -27,13 +28,16 @@ _INFO_ROWS = np.array([ROW[k] for k in UAV_FIELDS if k != "served_index"])
 _INFO_INDEX = {k: i for i, k in enumerate(INFO_KEYS)}
 #: Global values at the head of the rich observation: time left, own position (x, y).
 RICH_GLOBALS = 3
-#: Features per terminal slot in the rich observation (``observation.rank`` appends "rank").
+#: Features per terminal slot in the rich observation (``observation.rank`` appends "rank",
+#: ``observation.triage`` then "triage").
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
 
 
-def rich_terminal_features(rank: bool) -> tuple[str, ...]:
-    """The features of one terminal slot of the rich observation."""
-    return (*RICH_TERMINAL_FEATURES, "rank") if rank else RICH_TERMINAL_FEATURES
+def rich_terminal_features(observation: Any) -> tuple[str, ...]:
+    """The features of one terminal slot of the rich observation (``observation``: the
+    scenario's ``observation`` section)."""
+    extra = ("rank",) * bool(observation.rank) + ("triage",) * bool(observation.triage)
+    return (*RICH_TERMINAL_FEATURES, *extra)
 
 
 class Breakdown(Mapping):
@@ -84,7 +88,7 @@ class FleetCore:
         self._mask3 = self.world.mask[..., None].astype(float)
         self.mode = scenario.observation.mode
         self.order = scenario.observation.order
-        self.features = rich_terminal_features(scenario.observation.rank)
+        self.features = rich_terminal_features(scenario.observation)
         #: the coding of actions (``multiswipt.actions``); heuristics code their motions in it
         self.action_mode = scenario.action.mode
         self.observation_space = self._make_observation_space()
@@ -142,14 +146,24 @@ class FleetCore:
         feats[..., 2] = w.battery_j * (1.0 / w.physics.battery_max_j)
         feats[..., 3] = w.tasks
         feats[..., 4] = w.mask
-        if f > 5:
+        if "rank" in self.features:
             # Battery rank in the cluster over its size minus one: 0 is the lowest (the terminal
             # whose service earns the charging bonus C), 1 the highest; 0 for padding.
             by_battery = np.argsort(np.where(w.mask, w.battery_j, np.inf), axis=1, kind="stable")
             rank = np.empty((n, m))
             np.put_along_axis(rank, by_battery, np.arange(m, dtype=float)[None, :], axis=1)
             size = np.maximum(w.mask.sum(axis=1, keepdims=True) - 1, 1)
-            feats[..., 5] = np.where(w.mask, rank / size, 0.0)
+            feats[..., self.features.index("rank")] = np.where(w.mask, rank / size, 0.0)
+        if "triage" in self.features:
+            # 1 on the terminal ``triage`` would fly to now (none when it would hover): what the
+            # anchored snap's zero action does, so an offset from it reads as a choice
+            from multiswipt.heuristics import triage_targets
+
+            target = triage_targets(w)
+            flag = feats[..., self.features.index("triage")]
+            flag[:] = 0.0
+            rows = np.flatnonzero(target >= 0)
+            flag[rows, target[rows]] = 1.0
         if self.order != "index":
             feats[:] = np.take_along_axis(feats, self.slot_order()[..., None], axis=1)
         return obs
@@ -203,16 +217,33 @@ class FleetCore:
         """``action.snap: terminal``: the point the action's motion would reach in one slot picks
         the nearest terminal of the UAV's cluster, and the UAV flies straight at it (at up to
         v_max, arriving exactly when it is within v_max tau). The beam is a few metres wide, so
-        an action need only point at a terminal, not hit it."""
-        from multiswipt.heuristics import move_towards
+        an action need only point at a terminal, not hit it.
+
+        With ``action.residual: triage`` as well (the anchored snap) the point is ``triage``'s
+        goal (its target terminal, or the UAV's own position where it would hover) moved by
+        ``residual_scale`` times that motion, and the goal itself is one of the candidates: the
+        zero action flies exactly ``triage``, a small one stays with it, and a larger one names
+        another terminal."""
+        from multiswipt.heuristics import move_towards, triage_targets
 
         w, p = self.world, self.world.physics
+        rows = np.arange(self.n_uavs)
         speed, heading = w.action_to_motion(actions, self.action_mode)
         step_m = (speed * p.slot_s)[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
-        aim = w.position_m + step_m
-        gap = np.sum((w.terminal_xy_m - aim[:, None, :]) ** 2, axis=2)
-        nearest = np.argmin(np.where(w.mask, gap, np.inf), axis=1)
-        goal = w.terminal_xy_m[np.arange(self.n_uavs), nearest]
+        candidates, valid = w.terminal_xy_m, w.mask
+        if self.residual is None:
+            aim = w.position_m + step_m
+        else:
+            target = triage_targets(w)
+            anchor = np.where(
+                (target >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(target, 0)], w.position_m
+            )
+            aim = anchor + self.residual_scale * step_m
+            candidates = np.concatenate([candidates, anchor[:, None, :]], axis=1)
+            valid = np.concatenate([valid, np.ones((self.n_uavs, 1), dtype=bool)], axis=1)
+        gap = np.sum((candidates - aim[:, None, :]) ** 2, axis=2)
+        nearest = np.argmin(np.where(valid, gap, np.inf), axis=1)
+        goal = candidates[rows, nearest]
         return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
 
     def step(

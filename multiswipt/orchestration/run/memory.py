@@ -165,7 +165,7 @@ def estimate_bytes(
     if scenario.agent.learned and training:
         episodes = -(-scenario.train.steps // horizon) if scenario.train.steps else 0
         parts["training curves"] = episodes * n * CURVE_ROW_BYTES * 1.0
-        features = len(rich_terminal_features(scenario.observation.rank))
+        features = len(rich_terminal_features(scenario.observation))
         obs_dim = 2 if scenario.observation.mode == "paper" else 3 + features * width
         if scenario.agent.id_in_obs and scenario.agent.sharing == "shared":
             obs_dim += n

@@ -62,7 +62,7 @@ def _set_layout(scenario: Scenario) -> dict[str, int]:
             "agent.hyperparameters.set_encoder: needs observation.mode rich (the paper's "
             "observation holds no terminals)"
         )
-    features = rich_terminal_features(scenario.observation.rank)
+    features = rich_terminal_features(scenario.observation)
     return {"set_prefix": RICH_GLOBALS, "set_features": len(features)}
 
 
