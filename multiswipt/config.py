@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 # anything that reads a scenario, so the schema can read them.
 from agents.config import ALGORITHMS
 from multiswipt import planner
-from multiswipt.heuristics import HEURISTIC_NAMES
+from multiswipt.heuristics import DEFAULT_BASELINES, HEURISTIC_NAMES
 
 # The raw input (file, presets, overrides) and its messages live in scenario_input; the names
 # are re-exported here, where callers look for the scenario's API.
@@ -459,7 +459,7 @@ class EvalConfig(_Section):
         None, description="explicit evaluation seeds (replace seed/episodes)"
     )
     baselines: list[str] = Field(
-        default_factory=lambda: list(HEURISTICS),
+        default_factory=lambda: list(DEFAULT_BASELINES),
         description="heuristics evaluated on the same seeds",
     )
     oracle: OracleConfig = Field(default_factory=OracleConfig, description="the oracle's search")
@@ -584,3 +584,15 @@ def load_scenario(path: str | os.PathLike[str], overrides: list[str] | None = No
 def scenario_to_yaml(scenario: Scenario) -> str:
     """The resolved scenario (every default filled in) as YAML."""
     return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
+
+
+def rule_help(scenario: Scenario) -> str:
+    """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none):
+    ``triage residual`` (it flies the rule's velocity plus its action), ``triage anchor`` (its
+    zero action names the rule's target) and ``sees triage's target`` (``observation.triage``)."""
+    a, parts = scenario.action, []
+    if a.residual != "none":
+        parts.append(f"{a.residual} {'anchor' if a.snap == 'terminal' else 'residual'}")
+    if scenario.observation.mode == "rich" and scenario.observation.triage:
+        parts.append("sees triage's target")
+    return ", ".join(parts)

@@ -24,12 +24,15 @@ privileged information a learned policy with the ``paper`` observation does not 
 | tour   | :class:`TourController`   | TSP tour of the cluster, dwelling at low batteries     |
 | triage | :class:`TriageController` | the neediest terminal that can pay, one with a task    |
 |        |                           | first                                                  |
+| rollout| :class:`RolloutController`| triage improved by one rollout step, arrivals sampled  |
 | oracle | :class:`OracleController` | beam search over the simulator, knowing the arrivals   |
 
 ``triage`` reads only what the ``rich`` observation shows (positions, batteries, this slot's task
 flags) and the world's own affordability test. ``oracle`` is not a policy anyone could deploy: it
 plans each episode with the future task arrivals (``multiswipt.planner``), as an upper reference;
-tables label it ``oracle (knows arrivals)``.
+tables label it ``oracle (knows arrivals)``. ``rollout`` is the reference between them: it plans
+with the simulator too, but on futures it draws itself (only this slot's task flags are the
+episode's), so it is what a planner that knows the model, not the episode, reaches.
 
 All targets lie inside the UAV's region (terminals, or their mean), so no controller but
 ``random`` ever pays the out-of-bound penalty. Per-UAV work is vectorised over UAVs; only the tour
@@ -381,6 +384,72 @@ class TriageController(_Controller):
         return triage_actions(self.world, self.core.action_mode)
 
 
+class RolloutController(_Controller):
+    """``triage`` improved by one step of policy iteration, without knowing the arrivals.
+
+    Each slot, each UAV tries every move of the oracle's move set (``triage``'s move, hover, and
+    "fly to terminal k" at each speed), each followed by ``triage`` to the horizon on ``samples``
+    futures that it draws itself (this slot's task flags are the world's, every later slot's
+    arrivals Bernoulli(p) draws, the same futures for every move), and flies the move of best
+    mean gain over ``triage``'s move among those whose gain exceeds ``z`` standard errors; else
+    ``triage``'s move. With exact means this is never below ``triage`` (the policy-improvement
+    theorem); with ``samples`` draws it is an estimate of it, and the ``z`` test keeps the
+    maximum over tens of noisy means from choosing luck. It reads the
+    model (the task probability) and the world's state, never the episode's future, so it is
+    what a planner that knows the simulator but not the arrivals reaches: the headroom above
+    ``triage`` open to a policy, where ``oracle``'s further gain is knowledge of the future.
+    """
+
+    name = "rollout"
+    label = "rollout (samples arrivals)"
+
+    def __init__(self, core: Any, samples: int = 64, seed: int = 0, z: float = 2.0) -> None:
+        if samples < 1:
+            raise ValueError(f"rollout: samples {samples} is below 1")
+        self.samples, self.seed, self.z = int(samples), int(seed), float(z)
+        super().__init__(core)
+
+    def _build(self) -> None:
+        self.moves = planner.MoveSet(
+            rule=True,
+            hover=True,
+            speeds_mps=planner.speeds_of(self.world.physics, planner.DEFAULT_SPEEDS),
+        )
+
+    def reset(self, rows: np.ndarray | None = None) -> None:
+        super().reset(rows)
+        self.rng = np.random.default_rng(self.seed)  # the same draws for every episode's start
+
+    def _rule(self, world: Any) -> np.ndarray:
+        return triage_actions(world, self.core.action_mode)
+
+    def _act(self) -> np.ndarray:
+        w, mode, k = self.world, self.core.action_mode, self.samples
+        n, m, slot = self.n_uavs, w.width, int(w.slot)
+        acts, valid = planner.move_actions(w, self.moves, self._rule, mode)  # (N, C, 2), (N, C)
+        c = acts.shape[1]
+        trial = w.take(np.repeat(np.arange(n), c * k))  # rows (UAV, move, sample)
+        later = w.physics.horizon_slots - slot
+        u = self.rng.random((later, n, 1, k, m))  # one set of futures per UAV, shared by moves
+        trial.redraw_arrivals(slot, np.broadcast_to(u, (later, n, c, k, m)).reshape(later, -1, m))
+        first = np.repeat(acts.reshape(n * c, 2), k, axis=0)
+        total = self.core.slot_reward(trial.step(*trial.action_to_motion(first, mode)))
+        while trial.slot < w.physics.horizon_slots:
+            total = total + self.core.slot_reward(
+                trial.step(*trial.action_to_motion(self._rule(trial), mode))
+            )
+        # each move against the rule's on the same futures: its mean gain and that gain's
+        # standard error; a move replaces the rule's only where its gain is clear of the noise
+        # (``z`` standard errors), else the maximum over tens of noisy means picks luck
+        gain = total.reshape(n, c, k) - total.reshape(n, c, k)[:, :1]
+        mean = gain.mean(axis=2)
+        error = gain.std(axis=2, ddof=1) / np.sqrt(k) if k > 1 else np.zeros_like(mean)
+        clear = valid & (mean - self.z * error > planner.SCORE_RESOLUTION)
+        best = np.argmax(np.where(clear, mean, -np.inf), axis=1)
+        best = np.where(clear.any(axis=1), best, 0)
+        return acts[np.arange(n), best].astype(np.float32)
+
+
 class OracleController(_Controller):
     """A privileged upper reference: each episode planned with its task arrivals known.
 
@@ -499,10 +568,14 @@ HEURISTICS: dict[str, type[_Controller]] = {
         GreedyController,
         TourController,
         TriageController,
+        RolloutController,
         OracleController,
     )
 }
 HEURISTIC_NAMES: tuple[str, ...] = tuple(HEURISTICS)
+#: The baselines a scenario evaluates unless it names its own (``eval.baselines``): all but
+#: ``rollout``, whose sampled futures cost tens of seconds per ten episodes on ``large_area``.
+DEFAULT_BASELINES: tuple[str, ...] = tuple(n for n in HEURISTIC_NAMES if n != "rollout")
 #: How tables name each heuristic (the privileged one says so).
 HEURISTIC_LABELS: dict[str, str] = {n: getattr(c, "label", n) for n, c in HEURISTICS.items()}
 

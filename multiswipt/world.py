@@ -198,6 +198,16 @@ class World:
         new._flat_base = np.arange(new.n_uavs) * self.width
         return new
 
+    def redraw_arrivals(self, later_than: int, draws: np.ndarray) -> None:
+        """Replace the task arrivals of every slot after ``later_than`` (this slot's stay) with
+        Bernoulli(p) draws from the uniforms ``draws`` (slots after ``later_than``, N, M): a
+        planner's copy that does not know the episode's future."""
+        s = int(later_than) + 1
+        plan = self._task_plan.copy()
+        plan[s:] = (np.asarray(draws) < self.physics.task_probability) & self.mask[None]
+        self._task_plan = plan
+        self.tasks = plan[min(self.slot, self.physics.horizon_slots)]
+
     def set_state(self, slot: int, position_m: np.ndarray, battery_j: np.ndarray) -> None:
         """Put every UAV at ``position_m`` (N, 2) with batteries ``battery_j`` (N, M) at ``slot``
         of the current episode (its task arrivals are kept)."""

@@ -53,14 +53,18 @@ def test_registry_and_factory(fleet):
     assert (
         tuple(HEURISTICS)
         == HEURISTIC_NAMES
-        == ("random", "hover", "greedy", "tour", "triage", "oracle")
+        == ("random", "hover", "greedy", "tour", "triage", "rollout", "oracle")
     )
+    # every rule by default but the rollout, whose sampled futures cost tens of seconds
+    from multiswipt.config import Scenario
+
+    assert Scenario().eval.baselines == ["random", "hover", "greedy", "tour", "triage", "oracle"]
     for name in HEURISTIC_NAMES:
         assert isinstance(make_heuristic(name, fleet.core, seed=1), HEURISTICS[name])
     with pytest.raises(
         ValueError,
         match=r"agent.algorithm: unknown heuristic 'x' "
-        r"\(choose from random, hover, greedy, tour, triage, oracle\)",
+        r"\(choose from random, hover, greedy, tour, triage, rollout, oracle\)",
     ):
         make_heuristic("x", fleet.core)
 

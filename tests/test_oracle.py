@@ -200,3 +200,32 @@ def test_economy_speed_is_the_rotor_minimum():
     sc = load_scenario(ROOT / "scenarios" / "paper_uniform.yaml")
     # docs/MODEL.md, section 7: P(v) has its minimum, about 126 W, near 10.2 m/s.
     assert planner.economy_speed_mps(sc.physics) == pytest.approx(10.2, abs=0.05)
+
+
+# -- rollout -----------------------------------------------------------------------------------
+def test_rollout_does_not_read_the_future_arrivals():
+    # two worlds in the same state with the same task flags now but other arrivals later: the
+    # rollout flies the same move in both (it draws its own futures), the oracle need not
+    env = fleet_v0.parallel_env(scenario=FLEET)
+    env.reset(seed=3)
+    core = env.core
+    w = core.world
+    obs = np.zeros((core.n_uavs, 1))
+    first = make_heuristic("rollout", core, samples=16).act(obs, episode_start=np.ones(3, bool))
+    w.redraw_arrivals(w.slot, np.random.default_rng(7).random((12, 3, w.width)))
+    assert np.array_equal(w.tasks, w._task_plan[0])
+    second = make_heuristic("rollout", core, samples=16).act(obs, episode_start=np.ones(3, bool))
+    np.testing.assert_array_equal(first, second)
+
+
+def test_rollout_improves_on_triage_without_knowing_the_arrivals():
+    sc = load_scenario(ROOT / "scenarios" / "large_area.yaml")
+    seeds = sc.eval.seed_list[:3]
+    res = evaluate_baselines(sc, build_network(sc), seeds, ["triage", "rollout", "oracle"])
+    tri, rol, ora = (res[n]["fleet"] for n in ("triage", "rollout", "oracle"))
+    # one step of policy iteration: above the rule on battery and return, below the oracle's
+    # knowledge of the future on return
+    assert rol["mean_energy_uj"] > tri["mean_energy_uj"] + 5.0
+    assert rol["return"] > tri["return"]
+    assert rol["return"] < ora["return"]
+    assert HEURISTIC_LABELS["rollout"] == "rollout (samples arrivals)"

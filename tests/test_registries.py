@@ -21,7 +21,8 @@ def test_the_schema_and_the_cli_list_the_registries() -> None:
     assert LEARNERS == agents.ALGORITHMS == tuple(REGISTRY)
     assert HEURISTICS == heuristics.HEURISTIC_NAMES == tuple(heuristics.HEURISTICS)
     assert not set(LEARNERS) & set(HEURISTICS)
-    assert EvalConfig().baselines == list(HEURISTICS)
+    assert EvalConfig().baselines == list(heuristics.DEFAULT_BASELINES)
+    assert set(HEURISTICS) - set(heuristics.DEFAULT_BASELINES) == {"rollout"}
     assert get_args(AgentConfig.model_fields["profile"].annotation) == PROFILES
     assert cli.BACKENDS is backends.BACKENDS
     for name in (*LEARNERS, *HEURISTICS):

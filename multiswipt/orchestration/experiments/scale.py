@@ -364,8 +364,10 @@ def _write_results(root: Path, scenario: Scenario, rows: list[dict[str, Any]], p
         f"steps per UAV, evaluation seeds {scenario.eval.seed_list[0]}-"
         f"{scenario.eval.seed_list[-1]}."
     )
-    if scenario.action.residual != "none":
-        budget += f" The fleet flies `{scenario.action.residual}` plus its actions (a residual)."
+    from multiswipt.config import rule_help
+
+    if rule_help(scenario):
+        budget += f" A rule helps the fleet: {rule_help(scenario)}."
     atomic_write_text(
         root / "report.md", scale_report(rows, f"Scaling: {scenario.name} over UAV count", budget)
     )

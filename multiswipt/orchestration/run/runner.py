@@ -258,9 +258,11 @@ def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str
             r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
         },
     }
-    if scenario.action.residual != "none":
-        # A fleet that flies a rule plus its actions is labelled as such wherever it is shown.
-        record["residual"] = scenario.action.residual
+    from multiswipt.config import rule_help
+
+    if rule_help(scenario):
+        # A fleet that a rule helps is labelled as such wherever it is shown.
+        record["rule_help"] = rule_help(scenario)
     return record
 
 

@@ -32,10 +32,14 @@ def fitted_table(
 
 
 def policy_label(metrics: dict[str, Any]) -> str:
-    """``algorithm/sharing``, with ``+ RULE residual`` for a fleet that flies a rule plus its
-    actions (``action.residual``)."""
+    """``algorithm/sharing``, with ``+ what a rule gives it`` for a fleet a rule helps
+    (``config.rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``)."""
     label = f"{metrics['algorithm']}/{metrics['sharing']}"
-    return f"{label} + {metrics['residual']} residual" if metrics.get("residual") else label
+    if metrics.get("rule_help"):
+        return f"{label} + {metrics['rule_help']}"
+    if metrics.get("residual"):  # metrics written before rule_help
+        return f"{label} + {metrics['residual']} residual"
+    return label
 
 
 def summary_table(
