@@ -12,7 +12,7 @@ beside BenchMARL's csv logs and the policy's weights; a cell whose result.json e
 skipped, so a run resumes where it stopped. At the end ``<out>/summary.csv`` (one row per
 finished cell) and ``<out>/report.md`` (per algorithm: each seed, the mean with a 95 %
 t-interval over the seeds run, triage and the oracle on the same seeds, the cost) are written
-from every result.json of the grid. The baselines are evaluated once per session, when a cell
+from every result.json in ``<out>``. The baselines are evaluated once per session, when a cell
 is to be trained. One torch thread.
 """
 
@@ -169,14 +169,13 @@ def run_cells(args: argparse.Namespace, cells: list[tuple[str, int]]) -> None:
         )
 
 
-def summary_rows(out: Path, cells: list[tuple[str, int]]) -> list[dict[str, Any]]:
-    """One row per finished cell of the grid."""
+def summary_rows(out: Path) -> list[dict[str, Any]]:
+    """One row per finished cell in ``out``, this run's grid or an earlier one's (a later run of
+    one algorithm keeps the others' rows)."""
     rows = []
-    for algorithm, seed in cells:
-        path = cell_path(out, algorithm, seed)
-        if not path.exists():
-            continue
+    for path in sorted(out.glob("*/s*/result.json")):
         res = json.loads(path.read_text())
+        algorithm, seed = res["algorithm"], res["seed"]
         row: dict[str, Any] = {
             "algorithm": algorithm,
             "seed": seed,
@@ -280,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     cells = [(a, s) for a in algorithms for s in seeds]
     check_grid(args, algorithms)
     run_cells(args, cells)
-    rows = summary_rows(args.out, cells)
+    rows = summary_rows(args.out)
     write_outputs(args.out, rows, args)
     print(f"{len(rows)} of {len(cells)} cells done; {args.out / 'report.md'}")
     return 0

@@ -42,6 +42,9 @@ seeds: 3
 agent: {hyperparameters: {window: 1, set_encoder: false}}
 action: {snap: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
+# BenchMARL's MAPPO (and MASAC, when run) at the same 36000 env steps and evaluation seeds, shown
+# beside the cells: python benchmarks/benchmarl_reference.py --out results/benchmarl_reference
+references: [../results/benchmarl_reference]
 report:
   comparisons:
     - [sac_sk_shared, sac_sk_independent]

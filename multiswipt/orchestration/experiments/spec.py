@@ -73,6 +73,11 @@ class StudySpec(_Section):
     eval: dict[str, Any] = Field(default_factory=dict, description="eval overrides, every cell")
     action: dict[str, Any] = Field(default_factory=dict, description="action overrides, every cell")
     report: ReportSpec = Field(default_factory=ReportSpec)
+    references: list[str] = Field(
+        default_factory=list,
+        description="folders of other libraries' learners (benchmarks/benchmarl_reference.py), "
+        "relative to the study file, shown beside the cells in the report",
+    )
 
     @field_validator("seeds")
     @classmethod

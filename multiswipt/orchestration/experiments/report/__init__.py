@@ -37,6 +37,7 @@ from multiswipt.orchestration.experiments.report.claims import (
 from multiswipt.orchestration.experiments.report.markdown import conditions, render_report
 from multiswipt.orchestration.experiments.report.plots import fig8_plot, learning_plot
 from multiswipt.orchestration.experiments.report.readme import CLAIM_COLUMNS, claim_rows
+from multiswipt.orchestration.experiments.report.references import load_references
 from multiswipt.orchestration.experiments.report.tables import cell_columns, cell_rows, summary_rows
 from multiswipt.orchestration.run.folder import atomic_write_text, read_json, write_csv
 
@@ -71,7 +72,8 @@ def write_report(study, out: Path, emit=None) -> Path:
     )
     plots += profiles
     write_csv(out / "claims.csv", claim_rows(claims), list(CLAIM_COLUMNS))
-    text = render_report(study, rows, summary, claims, extras, plots, info, aggregates)
+    refs = load_references([study.source.parent / p for p in study.spec.references])
+    text = render_report(study, rows, summary, claims, extras, plots, info, aggregates, refs)
     atomic_write_text(out / "report.md", text)
     if emit is not None:
         done = sum(r["status"] == "done" for r in rows)

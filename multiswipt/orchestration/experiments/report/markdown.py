@@ -17,6 +17,7 @@ from multiswipt.orchestration.experiments.report.claims import (
     ablation_pairs,
 )
 from multiswipt.orchestration.experiments.report.plots import paper_layout, paper_row
+from multiswipt.orchestration.experiments.report.references import references_section
 from multiswipt.orchestration.experiments.report.tables import (
     TRAIN_EP,
     done_values,
@@ -185,6 +186,7 @@ def render_report(
     plots: list[str],
     info: dict[str, Any],
     aggregates: list[str] | None = None,
+    references: list[dict[str, Any]] | None = None,
 ) -> str:
     """The whole of ``report.md``, section by section; ``claims`` and ``extras`` per condition
     (its figures' prefix, its name), the paper's condition first."""
@@ -196,6 +198,7 @@ def render_report(
     lines += aggregates or []
     lines += rules_section(study, rows, summary)
     lines += bounds_section(study, rows, summary)
+    lines += references_section(study, rows, summary, references or [])
     lines += _agree_note(study, rows)
     lines += _extras_section(study, extras, bool(tested))
     if plots:

@@ -1,0 +1,163 @@
+"""A study report's rows of learners from other libraries (the study file's ``references``):
+folders written by ``benchmarks/benchmarl_reference.py``, one ``<algorithm>/s<seed>/result.json``
+per cell, each policy judged by this project's evaluator on the scenario's evaluation seeds. They
+are set beside the study's own configurations on the same layout, with ``triage`` and the
+``oracle``; a reference whose layout or evaluation seeds are not a study scenario's is named and
+left out, never compared."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from multiswipt.orchestration.run.evaluation import BOUND, RULE, share_pct
+
+#: The figures of the section: (result key, how the table names it).
+FIGURES = (("return", "return"), ("mean_energy_uj", "mean battery (uJ)"))
+
+
+def load_references(folders: list[Path]) -> list[dict[str, Any]]:
+    """One row per finished reference cell under ``folders`` (its result.json)."""
+    rows = []
+    for folder in folders:
+        for path in sorted(Path(folder).glob("*/s*/result.json")):
+            try:
+                res = json.loads(path.read_text(encoding="utf-8"))
+                rows.append(
+                    {
+                        "library": "BenchMARL",
+                        "algorithm": str(res["algorithm"]),
+                        "seed": int(res["seed"]),
+                        "scenario": str(res["scenario"]),
+                        "eval_seeds": [int(s) for s in res["eval_seeds"]],
+                        "env_steps": int(res["env_steps"]),
+                        "s_per_env_step": float(res["s_per_env_step"]),
+                        "folder": str(folder),
+                        **{k: float(res["fleet"][k]) for k, _ in FIGURES},
+                    }
+                )
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                rows.append({"error": f"{path}: not a reference result ({err})"})
+    return rows
+
+
+def _t(values: list[float]) -> str:
+    """The mean with the half-width of its 95 % Student-t interval (none under two values)."""
+    from scipy import stats
+
+    v = np.asarray(values, float)
+    if v.size < 2:
+        return f"{v.mean():.1f}"
+    half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+    return f"{v.mean():.1f} ± {half:.1f}"
+
+
+def references_section(
+    study, rows: list[dict[str, Any]], summary: list[dict[str, Any]], refs: list[dict[str, Any]]
+) -> list[str]:
+    """Per layout: the study's configurations and each reference learner, mean ± 95 % t over
+    their training seeds on the held-out evaluation seeds, against ``triage``, with the cost of
+    an env step; and which side leads."""
+    if not refs:
+        return []
+    heur = {
+        (r["scenario"], r["algorithm"], r["figure"]): float(r["mean"])
+        for r in summary
+        if r["kind"] == "heuristic"
+    }
+    seeds_of = {c.scenario: c.spec.eval.seed_list for c in study.cells}
+    out = [
+        "## Learners of other libraries",
+        "",
+        "Reference learners trained by their own library (`benchmarks/benchmarl_reference.py`, "
+        "`multiswipt.integrations.benchmarl`) and judged by this project's evaluator on the same "
+        "held-out seeds as the cells: mean ± half-width of the 95 % t-interval over training "
+        'seeds. "s / env step" is the training wall time over the env steps (fleet slots); '
+        "the study's own rows take theirs from each seed's run (a batch's seeds share one "
+        "batch's time).",
+        "",
+    ]
+    bad = [r["error"] for r in refs if "error" in r]
+    good = [r for r in refs if "error" not in r]
+    off = sorted(
+        {
+            f"{r['folder']}: {r['algorithm']} on {r['scenario']}"
+            for r in good
+            if seeds_of.get(r["scenario"]) != r["eval_seeds"]
+        }
+    )
+    good = [r for r in good if seeds_of.get(r["scenario"]) == r["eval_seeds"]]
+    head = "| layout | configuration | n | env steps | " + " | ".join(
+        f"{label} | vs {RULE}" for _, label in FIGURES
+    )
+    out += [head + " | % of oracle (return) | s / env step |", "|---|---|---|---|" + "---|" * 6]
+    for name in study.scenarios:
+        theirs = [r for r in good if r["scenario"] == name]
+        if not theirs:
+            continue
+        best_ours: tuple[float, str] | None = None
+        for label in study.spec.algorithms:
+            done = [
+                r
+                for r in rows
+                if r["scenario"] == name and r["algorithm"] == label and r["status"] == "done"
+            ]
+            if not done:
+                continue
+            steps = int(done[0]["train_steps"])
+            walls = [float(r["train_wall_s"]) for r in done if r.get("train_wall_s")]
+            cost = f"{np.mean(walls) / steps:.4f}" if walls else "-"
+            cells = _figure_cells(name, [{k: float(r[k]) for k, _ in FIGURES} for r in done], heur)
+            out.append(f"| {name} | {label} | {len(done)} | {steps} | {cells} | {cost} |")
+            mean = float(np.mean([float(r["return"]) for r in done]))
+            if best_ours is None or mean > best_ours[0]:
+                best_ours = (mean, label)
+        best_theirs: tuple[float, str] | None = None
+        for algorithm in dict.fromkeys(r["algorithm"] for r in theirs):
+            mine = [r for r in theirs if r["algorithm"] == algorithm]
+            steps = sorted({r["env_steps"] for r in mine})
+            cost = f"{np.mean([r['s_per_env_step'] for r in mine]):.4f}"
+            cells = _figure_cells(name, mine, heur)
+            label = f"{mine[0]['library']} {algorithm.upper()}"
+            out.append(
+                f"| {name} | {label} | {len(mine)} | {'/'.join(map(str, steps))} | {cells} | "
+                f"{cost} |"
+            )
+            mean = float(np.mean([r["return"] for r in mine]))
+            if best_theirs is None or mean > best_theirs[0]:
+                best_theirs = (mean, label)
+        if best_ours and best_theirs:
+            lead = "ours" if best_ours[0] >= best_theirs[0] else "theirs"
+            out += [
+                "",
+                f"On {name} the best of ours on return is {best_ours[1]} ({best_ours[0]:.1f}), "
+                f"the best reference {best_theirs[1]} ({best_theirs[0]:.1f}): "
+                + (
+                    "ours leads."
+                    if lead == "ours"
+                    else "**the reference learner is ahead of every configuration of ours**."
+                ),
+                "",
+            ]
+    for text in off:
+        out.append(f"- Not compared (another layout or other evaluation seeds): {text}.")
+    for text in bad:
+        out.append(f"- Not read: {text}.")
+    return out + [""]
+
+
+def _figure_cells(name: str, values: list[dict[str, float]], heur: dict) -> str:
+    cells = []
+    for key, _ in FIGURES:
+        v = [x[key] for x in values]
+        rule = heur.get((name, RULE, key))
+        cells += [_t(v), "-" if rule is None else f"{float(np.mean(v)) - rule:+.1f}"]
+    oracle = heur.get((name, BOUND, "return"))
+    mean = float(np.mean([x["return"] for x in values]))
+    share = None if oracle is None else share_pct(mean, oracle)
+    cells.append("-" if share is None else f"{share:.1f} %")
+    return " | ".join(cells)
