@@ -66,3 +66,28 @@ def test_a_stopped_batch_resumes_as_the_batch_it_was(tiny_yaml, tmp_path) -> Non
         assert _returns(r.run_dir) == _returns(w.run_dir)
         assert r.metrics["eval"]["policy"]["fleet"] == w.metrics["eval"]["policy"]["fleet"]
         assert "resumed in a batch of 2 seeds" in (r.run_dir / "run.log").read_text()
+
+
+def test_a_scale_point_stopped_mid_batch_resumes_as_its_batch(tiny_yaml, tmp_path) -> None:
+    from multiswipt.orchestration.experiments.scale import point_scenario, scale_seeds
+    from multiswipt.orchestration.stop import STOP
+
+    base = load_scenario(tiny_yaml, ["train.steps=60", "train.eval_interval=0"])
+    points = [point_scenario(base, 2, s) for s in (0, 1)]
+    whole = scale_seeds(points, str(tmp_path / "whole"))
+
+    def stop_soon(job: str, steps: int, total: int, ret: float) -> None:
+        if steps == 20:
+            STOP.signum = 15
+
+    try:
+        run_seed_batch(points, tmp_path / "points", plots=False, progress=stop_soon)
+    finally:
+        STOP.clear()
+    stopped = sorted(p.name for p in (tmp_path / "points").iterdir())
+    rows = scale_seeds(points, str(tmp_path / "points"))  # what scale --resume does for a count
+    assert sorted(r["run"] for r in rows) == stopped  # in the stopped folders, not new ones
+    for w, r in zip(whole, rows, strict=True):
+        assert r["status"] == "done"
+        assert r["fleet_return"] == w["fleet_return"]
+        assert r["fleet_mean_energy_uj"] == w["fleet_mean_energy_uj"]

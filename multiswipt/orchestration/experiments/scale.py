@@ -104,10 +104,38 @@ def scale_seeds(scenarios: list[Scenario], points_dir: str) -> list[dict[str, An
     """The points of one UAV count, one per training seed, trained together as one batched
     learner over one env per seed where the algorithm allows (``seed_batch``), each evaluated
     as its own run; their rows of scaling.csv."""
-    from multiswipt.orchestration.run.seed_batch import run_seed_batch
+    from multiswipt.orchestration.run.seed_batch import resume_seed_batch, run_seed_batch
 
-    outcomes = run_seed_batch(scenarios, points_dir, quiet=True, plots=False)
+    stopped = stopped_runs(scenarios, Path(points_dir))
+    if stopped is not None:  # ``scale --resume`` of a count whose batch a stop interrupted
+        outcomes = resume_seed_batch(stopped, quiet=True, plots=False)
+    else:
+        outcomes = run_seed_batch(scenarios, points_dir, quiet=True, plots=False)
     return [point_row(sc, o) for sc, o in zip(scenarios, outcomes, strict=True)]
+
+
+def stopped_runs(scenarios: list[Scenario], points_dir: Path) -> list[Path] | None:
+    """The unfinished run folder of every point in ``points_dir`` (the newest of each, made
+    with the point's scenario), or None unless every point has one."""
+    from multiswipt.config import load_scenario
+    from multiswipt.orchestration.run.folder import run_status
+
+    found: dict[tuple[int, int], Path] = {}
+    for run_dir in sorted(points_dir.iterdir()) if points_dir.is_dir() else []:
+        if not (run_dir / "scenario.yaml").is_file():
+            continue
+        if run_status(run_dir) in ("done", "failed", "partial", "missing"):
+            continue
+        found[_key(load_scenario(run_dir / "scenario.yaml"))] = run_dir  # the later one wins
+    runs = [found.get(_key(sc)) for sc in scenarios]
+    if any(r is None for r in runs):
+        return None
+    same = all(
+        load_scenario(r / "scenario.yaml").model_dump() == sc.model_dump()
+        for r, sc in zip(runs, scenarios, strict=True)
+        if r is not None
+    )
+    return [r for r in runs if r is not None] if same else None
 
 
 class _ScalePoint:
