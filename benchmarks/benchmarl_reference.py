@@ -132,6 +132,7 @@ def run_cells(args: argparse.Namespace, cells: list[tuple[str, int]]) -> None:
     from multiswipt.config import load_scenario
     from multiswipt.integrations.benchmarl import reference_settings, train_reference
     from multiswipt.network import build_network
+    from multiswipt.orchestration.experiments.report.references import env_of
     from multiswipt.orchestration.run.evaluation import evaluate_baselines
 
     sc = load_scenario(args.scenario, args.overrides)
@@ -155,7 +156,10 @@ def run_cells(args: argparse.Namespace, cells: list[tuple[str, int]]) -> None:
         print(f"{algorithm} s{seed}: training {args.steps} env steps ...", flush=True)
         res = train_reference(sc, algorithm, seed, args.steps, path.parent, settings, baselines)
         res.update(
-            scenario_file=str(args.scenario), overrides=list(args.overrides), scenario_sha256=digest
+            scenario_file=str(args.scenario),
+            overrides=list(args.overrides),
+            scenario_sha256=digest,
+            env=env_of(sc),  # what a study's report compares with its cells' envs
         )
         tmp = path.with_suffix(".tmp")
         tmp.write_text(json.dumps(res, indent=1))

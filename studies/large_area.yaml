@@ -43,8 +43,11 @@ agent: {hyperparameters: {window: 1, set_encoder: false}}
 action: {snap: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 # BenchMARL's MAPPO (and MASAC, when run) at the same 36000 env steps and evaluation seeds, shown
-# beside the cells: python benchmarks/benchmarl_reference.py --out results/benchmarl_reference
-references: [../results/benchmarl_reference]
+# beside the cells of the same env: these cells' (velocity actions, no pointing),
+#   python benchmarks/benchmarl_reference.py --set action.snap=none --out results/benchmarl_reference_snap_none
+# and, named but not compared, the main job's (actions that point at a terminal):
+#   python benchmarks/benchmarl_reference.py --out results/benchmarl_reference
+references: [../results/benchmarl_reference_snap_none, ../results/benchmarl_reference]
 report:
   comparisons:
     - [sac_sk_shared, sac_sk_independent]

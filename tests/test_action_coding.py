@@ -69,8 +69,8 @@ def _episode(env, controller, seed: int) -> tuple[float, np.ndarray]:
 # The oracle searches the simulator exactly, so a float32 difference between the codings of one
 # motion (about 1e-6 m) can change its plan where it matters to the simulator, e.g. a terminal on
 # the region's edge, which a 1e-15 m overshoot makes out of bound. tests/test_oracle.py checks it
-# in each coding against triage instead.
-@pytest.mark.parametrize("name", [n for n in HEURISTIC_NAMES if n != "oracle"])
+# in each coding against triage instead. The rollout scores moves on the simulator too.
+@pytest.mark.parametrize("name", [n for n in HEURISTIC_NAMES if n not in ("oracle", "rollout")])
 def test_heuristics_fly_the_same_under_either_coding(name):
     polar = fleet_v0.parallel_env(scenario=FLEET)
     velocity = fleet_v0.parallel_env(scenario={**FLEET, "action": {"mode": "velocity"}})

@@ -7,15 +7,19 @@ from __future__ import annotations
 import json
 from types import SimpleNamespace
 
+from multiswipt.config import scenario_from_dict
 from multiswipt.orchestration.experiments.report.references import (
+    env_of,
     load_references,
     references_section,
 )
 
 SEEDS = [10000, 10001, 10002]
+GRID = {"name": "grid", "eval": {"seeds": SEEDS}, "action": {"mode": "velocity"}}
+ENV = env_of(scenario_from_dict(GRID))
 
 
-def _result(folder, algorithm, seed, ret, battery, scenario="grid", seeds=SEEDS):
+def _result(folder, algorithm, seed, ret, battery, scenario="grid", seeds=SEEDS, env=ENV):
     path = folder / algorithm / f"s{seed}" / "result.json"
     path.parent.mkdir(parents=True)
     path.write_text(
@@ -28,15 +32,14 @@ def _result(folder, algorithm, seed, ret, battery, scenario="grid", seeds=SEEDS)
                 "env_steps": 600,
                 "s_per_env_step": 0.02,
                 "fleet": {"return": ret, "mean_energy_uj": battery},
+                "env": env,
             }
         )
     )
 
 
 def _study(tmp_path):
-    cell = SimpleNamespace(
-        scenario="grid", spec=SimpleNamespace(eval=SimpleNamespace(seed_list=SEEDS))
-    )
+    cell = SimpleNamespace(scenario="grid", spec=scenario_from_dict(GRID))
     study = SimpleNamespace(
         scenarios={"grid": None}, spec=SimpleNamespace(algorithms=["ours"]), cells=[cell]
     )
@@ -67,8 +70,12 @@ def test_reference_rows_stand_beside_ours_with_intervals_and_the_leader_named(tm
     for seed, ret in enumerate((130.0, 140.0, 150.0)):
         _result(folder, "mappo", seed, ret, 15.0 + seed)
     _result(folder, "masac", 0, 90.0, 9.0, seeds=[1, 2, 3])  # other evaluation seeds
+    pointing = env_of(
+        scenario_from_dict({**GRID, "action": {"mode": "velocity", "snap": "terminal"}})
+    )
+    _result(folder, "ippo", 0, 95.0, 9.0, env=pointing)  # another env: actions that point
     refs = load_references([folder])
-    assert len(refs) == 4
+    assert len(refs) == 5
     study, rows, summary = _study(tmp_path)
     text = "\n".join(references_section(study, rows, summary, refs))
     # ours: mean 110 +- t(0.975, 2) * 10 / sqrt(3) = 24.8; 600 steps in 60 s: 0.1000 s per step
@@ -81,8 +88,9 @@ def test_reference_rows_stand_beside_ours_with_intervals_and_the_leader_named(tm
         "| 0.0200 |" in text
     )
     assert "**the reference learner is ahead of every configuration of ours**" in text
-    assert "Not compared (another layout or other evaluation seeds)" in text and "masac" in text
-    assert "MASAC" not in text
+    assert "Not compared: " in text and "masac on grid (other evaluation seeds)" in text
+    assert "ippo on grid (another env: action.snap differ)" in text
+    assert "MASAC" not in text and "IPPO" not in text
 
 
 def test_a_damaged_result_is_named_not_read(tmp_path):

@@ -18,6 +18,15 @@ from multiswipt.orchestration.run.evaluation import BOUND, RULE, share_pct
 
 #: The figures of the section: (result key, how the table names it).
 FIGURES = (("return", "return"), ("mean_energy_uj", "mean battery (uJ)"))
+#: The sections of a scenario that make its env (the learner's sections and the name aside): a
+#: reference is compared with the cells only where these and the evaluation seeds are equal.
+ENV_SECTIONS = ("seed", "physics", "reward", "layout", "fleet", "observation", "action")
+
+
+def env_of(scenario: Any) -> dict[str, Any]:
+    """The env-making sections of a scenario, as JSON data."""
+    data = scenario.model_dump(mode="json")
+    return {k: data[k] for k in ENV_SECTIONS}
 
 
 def load_references(folders: list[Path]) -> list[dict[str, Any]]:
@@ -37,6 +46,7 @@ def load_references(folders: list[Path]) -> list[dict[str, Any]]:
                         "env_steps": int(res["env_steps"]),
                         "s_per_env_step": float(res["s_per_env_step"]),
                         "folder": str(folder),
+                        "env": res.get("env"),
                         **{k: float(res["fleet"][k]) for k, _ in FIGURES},
                     }
                 )
@@ -70,6 +80,7 @@ def references_section(
         if r["kind"] == "heuristic"
     }
     seeds_of = {c.scenario: c.spec.eval.seed_list for c in study.cells}
+    envs_of = {c.scenario: env_of(c.spec) for c in study.cells}
     out = [
         "## Learners of other libraries",
         "",
@@ -85,12 +96,12 @@ def references_section(
     good = [r for r in refs if "error" not in r]
     off = sorted(
         {
-            f"{r['folder']}: {r['algorithm']} on {r['scenario']}"
+            f"{r['folder']}: {r['algorithm']} on {r['scenario']} ({why})"
             for r in good
-            if seeds_of.get(r["scenario"]) != r["eval_seeds"]
+            if (why := _unlike(r, seeds_of, envs_of))
         }
     )
-    good = [r for r in good if seeds_of.get(r["scenario"]) == r["eval_seeds"]]
+    good = [r for r in good if not _unlike(r, seeds_of, envs_of)]
     head = "| layout | configuration | n | env steps | " + " | ".join(
         f"{label} | vs {RULE}" for _, label in FIGURES
     )
@@ -144,10 +155,33 @@ def references_section(
                 "",
             ]
     for text in off:
-        out.append(f"- Not compared (another layout or other evaluation seeds): {text}.")
+        out.append(f"- Not compared: {text}.")
     for text in bad:
         out.append(f"- Not read: {text}.")
     return out + [""]
+
+
+def _unlike(ref: dict[str, Any], seeds_of: dict, envs_of: dict) -> str:
+    """Why a reference cannot stand beside the cells ('' when it can)."""
+    name = ref["scenario"]
+    if name not in seeds_of:
+        return "not a layout of this study"
+    if seeds_of[name] != ref["eval_seeds"]:
+        return "other evaluation seeds"
+    if ref["env"] is None:
+        return "its result does not record its env"
+    diff: list[str] = []
+    for key, mine in envs_of[name].items():
+        theirs = ref["env"].get(key)
+        if isinstance(mine, dict) and isinstance(theirs, dict):
+            diff += [
+                f"{key}.{f}"
+                for f in sorted(set(mine) | set(theirs))
+                if mine.get(f) != theirs.get(f)
+            ]
+        elif mine != theirs:
+            diff.append(key)
+    return f"another env: {', '.join(diff)} differ" if diff else ""
 
 
 def _figure_cells(name: str, values: list[dict[str, float]], heur: dict) -> str:
