@@ -106,59 +106,69 @@ def references_section(
         f"{label} | vs {RULE}" for _, label in FIGURES
     )
     out += [head + " | % of oracle (return) | s / env step |", "|---|---|---|---|" + "---|" * 6]
+    leads = []
     for name in study.scenarios:
         theirs = [r for r in good if r["scenario"] == name]
-        if not theirs:
-            continue
-        best_ours: tuple[float, str] | None = None
-        for label in study.spec.algorithms:
-            done = [
-                r
-                for r in rows
-                if r["scenario"] == name and r["algorithm"] == label and r["status"] == "done"
-            ]
-            if not done:
-                continue
-            steps = int(done[0]["train_steps"])
-            walls = [float(r["train_wall_s"]) for r in done if r.get("train_wall_s")]
-            cost = f"{np.mean(walls) / steps:.4f}" if walls else "-"
-            cells = _figure_cells(name, [{k: float(r[k]) for k, _ in FIGURES} for r in done], heur)
-            out.append(f"| {name} | {label} | {len(done)} | {steps} | {cells} | {cost} |")
-            mean = float(np.mean([float(r["return"]) for r in done]))
-            if best_ours is None or mean > best_ours[0]:
-                best_ours = (mean, label)
-        best_theirs: tuple[float, str] | None = None
-        for algorithm in dict.fromkeys(r["algorithm"] for r in theirs):
-            mine = [r for r in theirs if r["algorithm"] == algorithm]
-            steps = sorted({r["env_steps"] for r in mine})
-            cost = f"{np.mean([r['s_per_env_step'] for r in mine]):.4f}"
-            cells = _figure_cells(name, mine, heur)
-            label = f"{mine[0]['library']} {algorithm.upper()}"
-            out.append(
-                f"| {name} | {label} | {len(mine)} | {'/'.join(map(str, steps))} | {cells} | "
-                f"{cost} |"
-            )
-            mean = float(np.mean([r["return"] for r in mine]))
-            if best_theirs is None or mean > best_theirs[0]:
-                best_theirs = (mean, label)
-        if best_ours and best_theirs:
-            lead = "ours" if best_ours[0] >= best_theirs[0] else "theirs"
-            out += [
-                "",
-                f"On {name} the best of ours on return is {best_ours[1]} ({best_ours[0]:.1f}), "
-                f"the best reference {best_theirs[1]} ({best_theirs[0]:.1f}): "
-                + (
-                    "ours leads."
-                    if lead == "ours"
-                    else "**the reference learner is ahead of every configuration of ours**."
-                ),
-                "",
-            ]
+        if theirs:
+            table, lead = _layout_rows(study, name, rows, theirs, heur)
+            out += table
+            leads += [lead] if lead else []
+    out += ["", *leads, ""] if leads else [""]
     for text in off:
         out.append(f"- Not compared: {text}.")
     for text in bad:
         out.append(f"- Not read: {text}.")
     return out + [""]
+
+
+def _layout_rows(
+    study, name: str, rows: list[dict[str, Any]], theirs: list[dict[str, Any]], heur: dict
+) -> tuple[list[str], str]:
+    """One layout's rows (the study's configurations, then each reference learner) and the
+    sentence saying which side leads on return ('' without both sides)."""
+    out: list[str] = []
+    best_ours: tuple[float, str] | None = None
+    for label in study.spec.algorithms:
+        done = [
+            r
+            for r in rows
+            if r["scenario"] == name and r["algorithm"] == label and r["status"] == "done"
+        ]
+        if not done:
+            continue
+        steps = int(done[0]["train_steps"])
+        walls = [float(r["train_wall_s"]) for r in done if r.get("train_wall_s")]
+        cost = f"{np.mean(walls) / steps:.4f}" if walls else "-"
+        cells = _figure_cells(name, [{k: float(r[k]) for k, _ in FIGURES} for r in done], heur)
+        out.append(f"| {name} | {label} | {len(done)} | {steps} | {cells} | {cost} |")
+        mean = float(np.mean([float(r["return"]) for r in done]))
+        if best_ours is None or mean > best_ours[0]:
+            best_ours = (mean, label)
+    best_theirs: tuple[float, str] | None = None
+    for algorithm in dict.fromkeys(r["algorithm"] for r in theirs):
+        mine = [r for r in theirs if r["algorithm"] == algorithm]
+        steps = sorted({r["env_steps"] for r in mine})
+        cost = f"{np.mean([r['s_per_env_step'] for r in mine]):.4f}"
+        cells = _figure_cells(name, mine, heur)
+        label = f"{mine[0]['library']} {algorithm.upper()}"
+        out.append(
+            f"| {name} | {label} | {len(mine)} | {'/'.join(map(str, steps))} | {cells} | {cost} |"
+        )
+        mean = float(np.mean([r["return"] for r in mine]))
+        if best_theirs is None or mean > best_theirs[0]:
+            best_theirs = (mean, label)
+    if not (best_ours and best_theirs):
+        return out, ""
+    ahead = best_theirs[0] > best_ours[0]
+    return out, (
+        f"On {name} the best of ours on return is {best_ours[1]} ({best_ours[0]:.1f}), the best "
+        f"reference {best_theirs[1]} ({best_theirs[0]:.1f}): "
+        + (
+            "**the reference learner is ahead of every configuration of ours**."
+            if ahead
+            else "ours leads."
+        )
+    )
 
 
 def _unlike(ref: dict[str, Any], seeds_of: dict, envs_of: dict) -> str:
