@@ -335,8 +335,9 @@ def scale(
         None,
         "--resume",
         metavar="SCALE_DIR",
-        help="go on in SCALE_DIR: its UAV counts whose points all finished are kept, the others "
-        "train again (scenario, --uavs and --seeds from the folder)",
+        help="go on in SCALE_DIR: its UAV counts whose points all finished are kept, a count "
+        "whose seed batch a stop interrupted continues from its checkpoints, the others train "
+        "(scenario, --uavs and --seeds from the folder)",
     ),
 ) -> None:
     """Re-partition the same terminals for each UAV count, train, evaluate; scaling.csv,
