@@ -25,6 +25,7 @@ resolved. Whether the paper's own figure lies inside our interval is its magnitu
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from multiswipt.orchestration.experiments.report.aggregate import aggregate_section
@@ -72,7 +73,9 @@ def write_report(study, out: Path, emit=None) -> Path:
     )
     plots += profiles
     write_csv(out / "claims.csv", claim_rows(claims), list(CLAIM_COLUMNS))
-    refs = load_references([study.source.parent / p for p in study.spec.references])
+    refs = load_references(
+        [Path(os.path.normpath(study.source.parent / p)) for p in study.spec.references]
+    )
     text = render_report(study, rows, summary, claims, extras, plots, info, aggregates, refs)
     atomic_write_text(out / "report.md", text)
     if emit is not None:
