@@ -30,6 +30,9 @@ train:
   steps: 36000
   eval_interval: 0
   checkpoint_interval: 6000
+references:
+- ../results/benchmarl_reference_snap_none
+- ../results/benchmarl_reference
 report:
   comparisons:
   - - sac_sk_shared
