@@ -260,24 +260,29 @@ class OffPolicyLearner(Learner):
             [np.arange(m * self.num_envs, (m + 1) * self.num_envs) for m in members]
         )
 
-    def select(self, members: list[int], include_buffer: bool = True) -> OffPolicyLearner:
-        """A learner holding only ``members`` (in that order), with their exact state:
-        parameters, targets, optimizer moments, temperatures, random streams, windows, counters
-        and (``include_buffer``) replay buffers. It continues as those members would here."""
+    def _like(self, seeds: list[int]) -> OffPolicyLearner:
+        """A fresh learner of this one's algorithm, spaces and configuration with a member per
+        seed of ``seeds`` (whose state ``select`` and ``join`` then load)."""
         from agents.factory import make_learner
 
-        out = make_learner(
+        return make_learner(
             self.algo,
             self.observation_space,
             self.action_space,
             num_envs=self.num_envs,
             profile=self.profile,
-            seed=self.seeds[members[0]],
+            seed=seeds[0],
             overrides=config_to_dict(self.config),
             device=str(self.device),
-            members=len(members),
-            seeds=[self.seeds[m] for m in members],
+            members=len(seeds),
+            seeds=list(seeds),
         )
+
+    def select(self, members: list[int], include_buffer: bool = True) -> OffPolicyLearner:
+        """A learner holding only ``members`` (in that order), with their exact state:
+        parameters, targets, optimizer moments, temperatures, random streams, windows, counters
+        and (``include_buffer``) replay buffers. It continues as those members would here."""
+        out = self._like([self.seeds[m] for m in members])
         d = self.state_dict()
         streams = self.member_streams(members)
         d["nets"] = _slice_members(d["nets"], self.members, members)
@@ -310,8 +315,6 @@ class OffPolicyLearner(Learner):
         (the inverse of ``select``): a stopped seed batch whose seeds were saved apart resumes
         as a batch. The parts must agree on everything but their members' state, and stand at
         the same step and update counts (ordinary for the seeds of one batch)."""
-        from agents.factory import make_learner
-
         first = parts[0]
         counts = {
             (p.num_timesteps, p.n_updates, p.pending_steps, p.n_policy_updates) for p in parts
@@ -320,18 +323,7 @@ class OffPolicyLearner(Learner):
             raise ValueError(f"join: the parts stand at different steps and updates ({counts})")
         if any(config_to_dict(p.config) != config_to_dict(first.config) for p in parts):
             raise ValueError("join: the parts have different configurations")
-        out = make_learner(
-            first.algo,
-            first.observation_space,
-            first.action_space,
-            num_envs=first.num_envs,
-            profile=first.profile,
-            seed=first.seeds[0],
-            overrides=config_to_dict(first.config),
-            device=str(first.device),
-            members=sum(p.members for p in parts),
-            seeds=[s for p in parts for s in p.seeds],
-        )
+        out = first._like([s for p in parts for s in p.seeds])
         states = [p.state_dict() for p in parts]
         d = dict(states[0])
         d["nets"] = _join_members([s["nets"] for s in states])

@@ -161,16 +161,6 @@ class _Constant:
         return self.action
 
 
-def test_a_zero_residual_flies_triage_exactly():
-    plain = fleet_v0.parallel_env(scenario={**FLEET, "action": {"mode": "velocity"}})
-    residual = fleet_v0.parallel_env(scenario=RESIDUAL)
-    for seed in (0, 1):
-        ret_t, trail_t = _episode(plain, make_heuristic("triage", plain.core, seed=5), seed)
-        ret_z, trail_z = _episode(residual, _Constant(residual.core.n_uavs, (0.0, 0.0)), seed)
-        np.testing.assert_array_equal(trail_z, trail_t)
-        assert ret_z == ret_t
-
-
 def test_the_residual_adds_its_scaled_velocity_to_triages():
     from multiswipt.heuristics import triage_actions
 
@@ -233,12 +223,13 @@ ANCHORED = {
 }
 
 
-def test_an_anchored_snap_at_zero_flies_triage_exactly():
+@pytest.mark.parametrize("scenario", [RESIDUAL, ANCHORED], ids=["residual", "anchored snap"])
+def test_the_zero_action_on_triage_flies_triage_exactly(scenario):
     plain = fleet_v0.parallel_env(scenario={**FLEET, "action": {"mode": "velocity"}})
-    anchored = fleet_v0.parallel_env(scenario=ANCHORED)
+    on_rule = fleet_v0.parallel_env(scenario=scenario)
     for seed in (0, 1):
         ret_t, trail_t = _episode(plain, make_heuristic("triage", plain.core, seed=5), seed)
-        ret_z, trail_z = _episode(anchored, _Constant(anchored.core.n_uavs, (0.0, 0.0)), seed)
+        ret_z, trail_z = _episode(on_rule, _Constant(on_rule.core.n_uavs, (0.0, 0.0)), seed)
         np.testing.assert_array_equal(trail_z, trail_t)
         assert ret_z == ret_t
 

@@ -346,14 +346,62 @@ class _SeedFolder:
 
     @classmethod
     def open(cls, sc: Scenario, root: str | Path, network: Network, batch: int) -> _SeedFolder:
+        """A new run folder for seed ``sc`` of a batch of ``batch``."""
         from multiswipt import __version__
+
+        run_dir = create_unique_dir(root, run_name(sc))
+        a = sc.agent
+        return cls._start(
+            sc,
+            run_dir,
+            network,
+            batch,
+            lambda: atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc)),
+            f"multiswipt {__version__}: run: {sc.name} ({a.algorithm}, {a.sharing}, "
+            f"train.seed {sc.train.seed}) in a batch of {batch} seeds, in {run_dir}",
+        )
+
+    @classmethod
+    def reopen(cls, sc: Scenario, run_dir: Path, network: Network, batch: int) -> _SeedFolder:
+        """An unfinished seed's folder, locked and cleaned, to train on in a batch."""
+        from multiswipt.orchestration.run.folder import clean_temporaries, read_json
+        from multiswipt.orchestration.run.runner import refuse_packed
+
+        refuse_packed(run_dir)
+
+        def prepare() -> None:
+            info = read_json(run_dir / "run.json")
+            if isinstance(info, dict) and info.get("status") == "done":
+                raise UserError(f"{run_dir}: the run is already complete")
+            clean_temporaries(run_dir)
+
+        return cls._start(
+            sc,
+            run_dir,
+            network,
+            batch,
+            prepare,
+            f"resumed in a batch of {batch} seeds, from its last checkpoint",
+        )
+
+    @classmethod
+    def _start(
+        cls,
+        sc: Scenario,
+        run_dir: Path,
+        network: Network,
+        batch: int,
+        prepare: Callable[[], None],
+        first_line: str,
+    ) -> _SeedFolder:
+        """Lock ``run_dir``, ``prepare`` it, mark it "running" in a batch, open its job and log
+        (whose first line is ``first_line``); the lock is released if any of it fails."""
         from multiswipt.orchestration.jobs import episodes_for, make_jobs
         from multiswipt.orchestration.run.log import RunLog, TrainProgress
 
-        run_dir = create_unique_dir(root, run_name(sc))
         lock = RunLock(run_dir)
         try:
-            atomic_write_text(run_dir / "scenario.yaml", scenario_to_yaml(sc))
+            prepare()
             a = sc.agent
             write_json(
                 run_dir / "run.json",
@@ -370,46 +418,7 @@ class _SeedFolder:
         except BaseException:
             lock.release()
             raise
-        log.line(
-            f"multiswipt {__version__}: run: {sc.name} ({a.algorithm}, {a.sharing}, "
-            f"train.seed {sc.train.seed}) in a batch of {batch} seeds, in {run_dir}"
-        )
-        horizon = sc.physics.horizon_slots
-        steps = episodes_for(sc.train.steps, horizon) * horizon
-        bar = TrainProgress(steps, 1, horizon, quiet=True, log=log)
-        return cls(run_dir, lock, job, log, bar)
-
-    @classmethod
-    def reopen(cls, sc: Scenario, run_dir: Path, network: Network, batch: int) -> _SeedFolder:
-        """An unfinished seed's folder, locked and cleaned, to train on in a batch."""
-        from multiswipt.orchestration.jobs import episodes_for, make_jobs
-        from multiswipt.orchestration.run.folder import clean_temporaries, read_json
-        from multiswipt.orchestration.run.log import RunLog, TrainProgress
-        from multiswipt.orchestration.run.runner import refuse_packed
-
-        refuse_packed(run_dir)
-        lock = RunLock(run_dir)
-        try:
-            info = read_json(run_dir / "run.json")
-            if isinstance(info, dict) and info.get("status") == "done":
-                raise UserError(f"{run_dir}: the run is already complete")
-            clean_temporaries(run_dir)
-            write_json(
-                run_dir / "run.json",
-                {
-                    "scenario": sc.name,
-                    "algorithm": sc.agent.algorithm,
-                    "sharing": sc.agent.sharing,
-                    "status": "running",
-                    "seed_batch": batch,
-                },
-            )
-            (job,) = make_jobs(sc, run_dir, network)
-            log = RunLog(run_dir / "run.log")
-        except BaseException:
-            lock.release()
-            raise
-        log.line(f"resumed in a batch of {batch} seeds, from its last checkpoint")
+        log.line(first_line)
         horizon = sc.physics.horizon_slots
         steps = episodes_for(sc.train.steps, horizon) * horizon
         bar = TrainProgress(steps, 1, horizon, quiet=True, log=log)

@@ -8,7 +8,6 @@ left out, never compared."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -57,13 +56,12 @@ def load_references(folders: list[Path]) -> list[dict[str, Any]]:
 
 def _t(values: list[float]) -> str:
     """The mean with the half-width of its 95 % Student-t interval (none under two values)."""
-    from scipy import stats
+    from multiswipt.orchestration.run.report import t_half_width
 
     v = np.asarray(values, float)
     if v.size < 2:
         return f"{v.mean():.1f}"
-    half = float(stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
-    return f"{v.mean():.1f} ± {half:.1f}"
+    return f"{v.mean():.1f} ± {float(t_half_width(v)):.1f}"
 
 
 def references_section(
