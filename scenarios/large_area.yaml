@@ -2,10 +2,11 @@
 # groups plus a sparse background, partitioned by k-means into six clusters, one UAV each, all
 # flown by ONE shared SAC-SK policy (a set encoder over the terminals, then SRU + KAN networks,
 # the "cpu" profile) that sees its own cluster through the padded "rich" observation and points
-# at the terminal to fly to. Sized to install, train, evaluate and report within 15 minutes on
-# two CPU cores. The learner's settings below (actions that point at a terminal, the set
-# encoder, reward scale, window 1, the budget) are the levers measured in docs/AGENTS.md ("The
-# learned fleet against the rules").
+# at the terminal to fly to, anchored on the triage rule (its zero action flies triage: a
+# rule-helped fleet, labelled so wherever it is shown). Sized to install, train, evaluate and
+# report within 15 minutes on two CPU cores. The learner's settings below (actions that point at
+# a terminal, the anchor, the set encoder, reward scale, window 1, the budget) are the levers
+# measured in docs/AGENTS.md ("The learned fleet against the rules").
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -29,6 +30,7 @@ fleet:
 
 observation:
   mode: rich                 # time left, own position, the cluster's terminals (padded, masked)
+  triage: true               # ... and a flag on the terminal the triage rule would fly to now
 
 action:
   mode: velocity             # the action is the velocity over v_max: reaching a terminal is then
@@ -36,6 +38,11 @@ action:
   snap: terminal             # ... and it points: the UAV flies to the terminal nearest the point that
                              # velocity reaches (the beam serves 2.89 m around the UAV, a tenth of a
                              # slot's flight); which terminal, and when, is the policy's
+  residual: triage           # anchored on the rule: the point is triage's goal moved by half a
+                             # slot's flight times the action (residual_scale 0.5), so the zero
+                             # action flies triage and the policy learns where to name another
+                             # terminal; labelled "+ triage anchor" wherever it is shown.
+                             # The pure-RL fleet (residual: none) is pretrained/large_area_pure_rl
 
 agent:
   algorithm: sac_sk

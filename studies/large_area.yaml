@@ -37,10 +37,11 @@ variants:
 seeds: 3
 # The settings of the shipped cells, pinned here so the study and its cells stay one whatever the
 # scenario's defaults become: SAC-SK at window 1, velocity actions that do not point at a
-# terminal, no set encoder (the main job's settings before the pointing actions and the set
-# encoder; docs/AGENTS.md, e27-e29).
+# terminal, no set encoder, no anchor on triage (the main job's settings before the pointing
+# actions, the set encoder and the anchored snap; docs/AGENTS.md, e27-e32).
 agent: {hyperparameters: {window: 1, set_encoder: false}}
-action: {snap: none}
+observation: {triage: false}
+action: {snap: none, residual: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 # BenchMARL's MAPPO (and MASAC, when run) at the same 36000 env steps and evaluation seeds, shown
 # beside the cells of the same env: these cells' (velocity actions, no pointing),

@@ -72,6 +72,9 @@ class StudySpec(_Section):
     agent: dict[str, Any] = Field(default_factory=dict, description="agent overrides, every cell")
     eval: dict[str, Any] = Field(default_factory=dict, description="eval overrides, every cell")
     action: dict[str, Any] = Field(default_factory=dict, description="action overrides, every cell")
+    observation: dict[str, Any] = Field(
+        default_factory=dict, description="observation overrides, every cell"
+    )
     report: ReportSpec = Field(default_factory=ReportSpec)
     references: list[str] = Field(
         default_factory=list,
@@ -182,7 +185,7 @@ def cell_scenario_data(
     overrides and its train overrides), the seed; no baselines (the study evaluates them once
     per scenario)."""
     data = copy.deepcopy(base)
-    for section in ("train", "eval", "action"):
+    for section in ("train", "eval", "action", "observation"):
         data[section] = _deep_merge(data.get(section) or {}, getattr(spec, section))
     if label in spec.variants:
         data["train"] = _deep_merge(data["train"], spec.variants[label].train)
