@@ -111,24 +111,32 @@ def scenario_digest(sc: Any) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def check_done(path: Path, digest: str, steps: int, settings: dict[str, Any]) -> None:
-    """Refuse to resume over a finished cell of another scenario, budget or settings."""
+def check_folder(out: Path, digest: str) -> None:
+    """Refuse to add cells to a folder whose finished cells (of any algorithm) were made on
+    another scenario: a folder's report and a study compare one env's references."""
+    for path in sorted(out.glob("*/s*/result.json")):
+        if json.loads(path.read_text()).get("scenario_sha256") != digest:
+            raise SystemExit(
+                f"{path}: made with another scenario than this run's (its --scenario and --set);"
+                " use another --out (or remove the cell to redo it)"
+            )
+
+
+def check_done(path: Path, steps: int, settings: dict[str, Any]) -> None:
+    """Refuse to resume over a finished cell of another budget or settings."""
     res = json.loads(path.read_text())
-    same = (
-        res.get("scenario_sha256") == digest
-        and res.get("env_steps") == steps
-        and res.get("settings") == json.loads(json.dumps(settings))
-    )
+    same = res.get("env_steps") == steps and res.get("settings") == json.loads(json.dumps(settings))
     if not same:
         raise SystemExit(
-            f"{path}: made with another scenario, budget or settings than this run's;"
+            f"{path}: made with another budget or settings than this run's;"
             " use another --out (or remove the cell to redo it)"
         )
 
 
 def run_cells(args: argparse.Namespace, cells: list[tuple[str, int]]) -> None:
     """Train and evaluate every cell whose result.json is missing (after checking that the
-    finished ones were made with this run's scenario, budget and settings)."""
+    folder's finished cells were made with this run's scenario, and this grid's with its budget
+    and settings)."""
     from multiswipt.config import load_scenario
     from multiswipt.integrations.benchmarl import reference_settings, train_reference
     from multiswipt.network import build_network
@@ -137,13 +145,14 @@ def run_cells(args: argparse.Namespace, cells: list[tuple[str, int]]) -> None:
 
     sc = load_scenario(args.scenario, args.overrides)
     settings, digest = parse_settings(args.settings), scenario_digest(sc)
+    check_folder(args.out, digest)
     todo = []
     for algorithm, seed in cells:
         path = cell_path(args.out, algorithm, seed)
         if not path.exists():
             todo.append((algorithm, seed))
             continue
-        check_done(path, digest, args.steps, reference_settings(algorithm, args.steps, settings))
+        check_done(path, args.steps, reference_settings(algorithm, args.steps, settings))
         print(f"{algorithm} s{seed}: done already, skipped", flush=True)
     if not todo:
         return

@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 from types import SimpleNamespace
 
+import pytest
+
 from multiswipt.config import scenario_from_dict
 from multiswipt.orchestration.experiments.report.references import (
     env_of,
@@ -101,3 +103,20 @@ def test_a_damaged_result_is_named_not_read(tmp_path):
     study, rows, summary = _study(tmp_path)
     text = "\n".join(references_section(study, rows, summary, refs))
     assert "Not read:" in text and "result.json: not a reference result" in text
+
+
+def test_a_reference_folder_takes_cells_of_one_scenario_only(tmp_path) -> None:
+    import importlib.util
+    from pathlib import Path
+
+    script_path = Path(__file__).resolve().parents[1] / "benchmarks" / "benchmarl_reference.py"
+    spec = importlib.util.spec_from_file_location("benchmarl_reference", script_path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    _result(tmp_path, "mappo", 0, 1.0, 2.0)
+    done = tmp_path / "mappo" / "s0" / "result.json"
+    done.write_text(json.dumps({**json.loads(done.read_text()), "scenario_sha256": "a" * 64}))
+    script.check_folder(tmp_path, "a" * 64)  # the same scenario: more cells may join
+    with pytest.raises(SystemExit, match="made with another scenario") as err:
+        script.check_folder(tmp_path, "b" * 64)  # masac on another env: refused
+    assert str(err.value).startswith(f"{done}: ")
