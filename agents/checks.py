@@ -51,6 +51,7 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "log_std_init": (-20.0, 20.0, False),
     "target_kl": (0.0, 1e6, True),
     "target_entropy": (-1e6, 1e6, False),
+    "critic_gate": (0.0, 1e6, False),
 }
 #: Learning rates (``*_lr``, ``learning_rate``).
 LR_BOUNDS = (0.0, 10.0, True)
@@ -168,6 +169,11 @@ def checked(cfg: Any) -> Any:
     if getattr(cfg, "sequence_steps", "sample") not in SEQUENCE_STEPS:
         raise ValueError(
             f"agent.hyperparameters.sequence_steps: expected one of {', '.join(SEQUENCE_STEPS)}"
+        )
+    if getattr(cfg, "critic_gate", None) is not None and getattr(cfg, "window", 1) != 1:
+        raise ValueError(
+            "agent.hyperparameters.critic_gate: needs window 1 (acting keeps no past actions "
+            f"for the critics), got window {cfg.window}"
         )
     return dataclasses.replace(cfg, **changes) if changes else cfg
 

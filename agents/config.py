@@ -118,6 +118,12 @@ class OffPolicyConfig(NetArch):
     sequence_steps: str = "sample"
     """where sequence replay takes the losses: "sample" = batch_size steps drawn uniformly on the
     sequences, "all" = every step of every sequence (batch_size unused)"""
+    critic_gate: float | None = None
+    """acting deterministically (evaluation), the policy's action is flown only where the
+    critics (their minimum) value it above the zero action by more than this margin (in Q units,
+    after ``reward_scale``), else the zero action; None = off. Meant for actions anchored on a
+    rule (``action.residual``), whose zero action is the rule's move: the policy leaves the rule
+    only where its critics say so. Needs window 1 (acting keeps no past actions)"""
 
 
 #: Evaluated steps per sampled sequence by default: sequence replay's default ``sequences`` is

@@ -133,17 +133,25 @@ class OffPolicyLearner(Learner):
             a = a.astype(np.float32)
         else:
             with torch.no_grad():
-                a = (
-                    self._policy(
-                        torch.from_numpy(self._member_view(win)).to(self.device),
-                        torch.from_numpy(self._member_view(mask)).to(self.device),
-                        deterministic,
-                    )
-                    .reshape(obs.shape[0], self.act_dim)
-                    .cpu()
-                    .numpy()
-                )
+                win_t = torch.from_numpy(self._member_view(win)).to(self.device)
+                mask_t = torch.from_numpy(self._member_view(mask)).to(self.device)
+                a_t = self._policy(win_t, mask_t, deterministic)
+                if deterministic and self.config.critic_gate is not None:
+                    a_t = self._gated(win_t, mask_t, a_t)
+                a = a_t.reshape(obs.shape[0], self.act_dim).cpu().numpy()
         return self.to_env_action(a)
+
+    def _gated(self, win: torch.Tensor, mask: torch.Tensor, pi: torch.Tensor) -> torch.Tensor:
+        """``critic_gate``: per row, the policy's action ``pi`` (M, n, A) where the critics'
+        minimum values it above the zero action by more than the margin, else the zero action
+        (the anchored rule's move)."""
+        zero_env = np.zeros((1, self.act_dim), dtype=np.float32)
+        rule = torch.from_numpy(self.from_env_action(zero_env)).to(pi).expand_as(pi)
+        past = pi.new_zeros(*pi.shape[:2], 0, self.act_dim)  # window 1: no past actions
+        q_pi = self.critic(win, mask, pi, past).min(1).values  # (M, n)
+        q_rule = self.critic(win, mask, rule, past).min(1).values
+        leave = (q_pi - q_rule > self.config.critic_gate).unsqueeze(-1)
+        return torch.where(leave, pi, rule)
 
     def observe(self, obs, action, reward, next_obs, terminated, truncated):
         n = self.streams

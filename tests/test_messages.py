@@ -131,3 +131,31 @@ def test_a_set_encoder_needs_terminals_and_an_off_policy_learner(agent, observat
     )
     with pytest.raises(UserError, match=fragment):
         plan_run(sc)
+
+
+@pytest.mark.parametrize(
+    "hyperparameters,action,fragment",
+    [
+        ({"critic_gate": 0.1}, {}, "critic_gate: needs action.residual"),
+        (
+            {"critic_gate": 0.1, "window": 4},
+            {"mode": "velocity", "snap": "terminal", "residual": "triage"},
+            "critic_gate: needs window 1",
+        ),
+        (
+            {"critic_gate": -1.0},
+            {"mode": "velocity", "residual": "triage"},
+            r"critic_gate: -1.0 is outside \[0, ",
+        ),
+    ],
+)
+def test_a_critic_gate_needs_a_rule_and_no_memory(hyperparameters, action, fragment):
+    sc = scenario_from_dict(
+        {
+            "agent": {"algorithm": "sac_sk", "hyperparameters": hyperparameters},
+            "observation": {"mode": "rich"},
+            "action": action,
+        }
+    )
+    with pytest.raises(UserError, match=fragment):
+        plan_run(sc)

@@ -39,6 +39,11 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     hp = dict(scenario.agent.hyperparameters)
     if hp.pop("set_encoder", ORCHESTRATOR_HYPERPARAMETERS["set_encoder"]):
         hp.update(_set_layout(scenario))
+    if hp.get("critic_gate") is not None and scenario.action.residual == "none":
+        raise UserError(
+            "agent.hyperparameters.critic_gate: needs action.residual (its zero action is the "
+            "rule's move; without a rule the zero action is no fallback)"
+        )
     if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
