@@ -61,9 +61,11 @@ agent:
                              # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
-  steps: 12000               # env steps per UAV (400 episodes; 72000 transitions in all), about
-                             # 17 updates a second on one core of this machine with the set
-                             # encoder: about 12 minutes, so that `make run` stays within 15
+  steps: 9000                # env steps per UAV (300 episodes; 54000 transitions in all), about
+                             # 14 updates a second on one core of this machine with the set
+                             # encoder and the anchor: about 11 minutes, so that `make run` stays
+                             # within 15 (at 12000 it took 16 min 50 s; the anchored fleet's
+                             # periodic evaluations were flat from 3000 steps on: docs/AGENTS.md)
   eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
