@@ -88,9 +88,10 @@ observation:
   max_terminals: null
   order: index
   rank: false
+  triage: true
 action:
   mode: velocity
-  residual: none
+  residual: triage
   residual_scale: 0.5
   snap: terminal
 agent:
@@ -104,7 +105,7 @@ agent:
     reward_scale: 0.01
     window: 1
 train:
-  steps: 12000
+  steps: 9000
   eval_interval: 3000
   eval_episodes: 2
   checkpoint_interval: 6000
