@@ -46,10 +46,13 @@ train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
 # BenchMARL's MAPPO (and MASAC, when run) at the same 36000 env steps and evaluation seeds, shown
 # beside the cells of the same env: these cells' (velocity actions, no pointing, no anchor),
 #   python benchmarks/benchmarl_reference.py --set action.snap=none --set action.residual=none \
-#     --set observation.triage=false --out results/benchmarl_reference_snap_none
+#     --set observation.triage=false --set train.steps=12000 \
+#     --out results/benchmarl_reference_snap_none
 # and, named but not compared, the pointing env without the anchor (the main job's before e32):
 #   python benchmarks/benchmarl_reference.py --set action.residual=none \
-#     --set observation.triage=false --out results/benchmarl_reference
+#     --set observation.triage=false --set train.steps=12000 --out results/benchmarl_reference
+# (train.steps=12000: the scenario's budget when they were made; the references train their own
+# --steps, but a folder takes cells of one resolved scenario only.)
 references: [../results/benchmarl_reference_snap_none, ../results/benchmarl_reference]
 report:
   comparisons:
