@@ -447,6 +447,7 @@ class RolloutController(_Controller):
         clear = valid & (mean - self.z * error > planner.SCORE_RESOLUTION)
         best = np.argmax(np.where(clear, mean, -np.inf), axis=1)
         best = np.where(clear.any(axis=1), best, 0)
+        self.choices = best  # each UAV's move index in the move set (0: triage's own move)
         return acts[np.arange(n), best].astype(np.float32)
 
 

@@ -218,6 +218,23 @@ def test_rollout_does_not_read_the_future_arrivals():
     np.testing.assert_array_equal(first, second)
 
 
+def test_rollout_names_the_move_it_flies():
+    # ``choices`` indexes the move set: 0 is triage's own move, 1 hover, then "fly to terminal
+    # k" at each speed; the action flown is that move's, so benchmarks can count the departures
+    env = fleet_v0.parallel_env(scenario=FLEET)
+    env.reset(seed=5)
+    core = env.core
+    ro = make_heuristic("rollout", core, samples=16)
+    for _ in range(8):
+        acts = ro.act(np.zeros((core.n_uavs, 1)), episode_start=np.ones(core.n_uavs, bool))
+        moves, _ = planner.move_actions(core.world, ro.moves, ro._rule, core.action_mode)
+        np.testing.assert_array_equal(acts, moves[np.arange(core.n_uavs), ro.choices])
+        rule = triage_actions(core.world, core.action_mode).astype(np.float32)
+        np.testing.assert_array_equal(acts[ro.choices == 0], rule[ro.choices == 0])
+        core.step(acts)
+    assert ro.choices.shape == (core.n_uavs,)
+
+
 def test_rollout_improves_on_triage_without_knowing_the_arrivals():
     sc = load_scenario(ROOT / "scenarios" / "large_area.yaml")
     seeds = sc.eval.seed_list[:3]
