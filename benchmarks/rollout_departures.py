@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from functools import partial
 from pathlib import Path
 
 from multiswipt.config import load_scenario
@@ -26,23 +27,27 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 class CountingRollout(RolloutController):
-    """The rollout, counting the kind of each move it flies into ``kinds``."""
+    """The rollout, counting the kind of each move it flies into ``kinds`` (shared by the
+    controllers of one evaluation)."""
 
-    kinds: Counter = Counter()
+    def __init__(self, core, kinds: Counter) -> None:
+        self.kinds = kinds
+        super().__init__(core)
 
     def _act(self):
         target = triage_targets(self.world)  # where triage would fly, before the move
         actions = super()._act()
-        m, speeds = self.world.width, self.moves.speeds_mps
+        mv, m = self.moves, self.world.width
+        # the move set's order (planner.move_actions): triage's move, hover, then a block of
+        # "fly to terminal k" per speed
+        named = (["triage's move"] if mv.rule else []) + (["hover"] if mv.hover else [])
         for uav, choice in enumerate(self.choices.tolist()):
-            if choice == 0:
-                kind = "triage's move"
-            elif choice == 1:
-                kind = "hover"
+            if choice < len(named):
+                kind = named[choice]
             else:
-                speed, k = divmod(choice - 2, m)
+                speed, k = divmod(choice - len(named), m)
                 to = "triage's target" if k == target[uav] else "another terminal"
-                kind = f"to {to} at {speeds[speed]:.1f} m/s"
+                kind = f"to {to} at {mv.speeds_mps[speed]:.1f} m/s"
             self.kinds[kind] += 1
         return actions
 
@@ -55,13 +60,15 @@ def main() -> None:
     sc = load_scenario(args.scenario)
     network = build_network(sc)
     seeds = sc.eval.seed_list[: args.seeds]
-    rollout = evaluate_controller(sc, network, CountingRollout, seeds)["fleet"]
+    kinds: Counter = Counter()
+    counting = partial(CountingRollout, kinds=kinds)
+    rollout = evaluate_controller(sc, network, counting, seeds)["fleet"]
     triage = evaluate_baselines(sc, network, seeds, ["triage"])["triage"]["fleet"]
-    total = sum(CountingRollout.kinds.values())
+    total = sum(kinds.values())
     print(f"{sc.name}, seeds {seeds[0]}-{seeds[-1]}: {total} UAV decisions")
     print("| move flown | decisions | share |")
     print("|---|---|---|")
-    for kind, count in CountingRollout.kinds.most_common():
+    for kind, count in kinds.most_common():
         print(f"| {kind} | {count} | {100 * count / total:.1f} % |")
     print()
     print("| policy | return | mean battery (uJ) | UAV energy (J) |")
