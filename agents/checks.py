@@ -52,6 +52,7 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "target_kl": (0.0, 1e6, True),
     "target_entropy": (-1e6, 1e6, False),
     "critic_gate": (0.0, 1e6, False),
+    "demo_fraction": (0.0, 1.0, False),
 }
 #: Learning rates (``*_lr``, ``learning_rate``).
 LR_BOUNDS = (0.0, 10.0, True)
@@ -174,6 +175,16 @@ def checked(cfg: Any) -> Any:
         raise ValueError(
             "agent.hyperparameters.critic_gate: needs window 1 (acting keeps no past actions "
             f"for the critics), got window {cfg.window}"
+        )
+    if getattr(cfg, "demo_fraction", 0.0) >= 1.0:
+        raise ValueError(
+            "agent.hyperparameters.demo_fraction: must be below 1 (the rest of each minibatch "
+            f"is the learner's own replay), got {cfg.demo_fraction}"
+        )
+    if getattr(cfg, "demo_fraction", 0.0) > 0 and getattr(cfg, "window", 1) != 1:
+        raise ValueError(
+            "agent.hyperparameters.demo_fraction: needs window 1 (demonstrations are stored "
+            f"as single transitions), got window {cfg.window}"
         )
     return dataclasses.replace(cfg, **changes) if changes else cfg
 

@@ -124,6 +124,10 @@ class OffPolicyConfig(NetArch):
     after ``reward_scale``), else the zero action; None = off. Meant for actions anchored on a
     rule (``action.residual``), whose zero action is the rule's move: the policy leaves the rule
     only where its critics say so. Needs window 1 (acting keeps no past actions)"""
+    demo_fraction: float = 0.0
+    """share of every minibatch drawn from demonstrations (``set_demonstrations``: a rule's
+    transitions, stored apart), the rest from the learner's own replay; RLPD's symmetric
+    sampling is 0.5. 0 = off. Needs window 1"""
 
 
 #: Evaluated steps per sampled sequence by default: sequence replay's default ``sequences`` is

@@ -191,6 +191,34 @@ class PolicyMap:
                 np.array([truncations[a]], bool),
             )
 
+    def transition_arrays(self, steps: list[tuple]) -> dict[str, tuple[np.ndarray, ...]]:
+        """Steps ``(obs, actions, rewards, next_obs, terminations, truncations)`` (dicts keyed by
+        agent, every agent in each) as each learner's ``(T, streams, ...)`` arrays, rows stacked
+        as ``observe`` stacks them; keyed like ``learners``."""
+
+        def rows(agents: list[str]) -> tuple[np.ndarray, ...]:
+            return tuple(
+                np.stack([np.stack([get(s, a) for a in agents]) for s in steps])
+                for get in (
+                    lambda s, a: self._obs(a, s[0][a]),
+                    lambda s, a: np.asarray(s[1][a], np.float32),
+                    lambda s, a: np.float32(s[2][a]),
+                    lambda s, a: self._obs(a, s[3][a]),
+                    lambda s, a: bool(s[4][a]),
+                    lambda s, a: bool(s[5][a]),
+                )
+            )
+
+        if self.stacked:
+            return {next(iter(self._learners)): rows(self.agent_ids)}
+        return {a: rows([a]) for a in self.agent_ids}
+
+    def set_demonstrations(self, steps: list[tuple]) -> None:
+        """Each learner's demonstrations (``OffPolicyLearner.set_demonstrations``) from steps of
+        a rule's episodes, as ``transition_arrays`` stacks them."""
+        for key, arrays in self.transition_arrays(steps).items():
+            self._learners[key].set_demonstrations(*arrays)
+
     def update(self) -> dict[str, float]:
         """Shared: the learner's losses; independent: ``"<agent>/<key>"`` for each agent."""
         if self.sharing == SHARED:

@@ -70,6 +70,8 @@ class OffPolicyLearner(Learner):
         self.sequence_replay = (
             bool(cfg.sequences) and cfg.window > 1 and cfg.network in ("sru_kan", "sru_mlp")
         )
+        #: a rule's transitions (``set_demonstrations``), ``demo_fraction`` of each minibatch
+        self.demos: ReplayBuffer | None = None
         self.pending_steps = 0
         self.n_policy_updates = 0
         nets = self._stacked_networks()
@@ -170,6 +172,39 @@ class OffPolicyLearner(Learner):
         if self.num_timesteps >= self.config.learning_starts:
             self.pending_steps += self.config.gradient_steps
 
+    def set_demonstrations(self, obs, action, reward, next_obs, terminated, truncated) -> None:
+        """Store demonstrations apart from the replay: arrays ``(T, streams, ...)`` of T
+        vectorised steps over every member's streams, as ``observe`` takes one (env actions,
+        unscaled rewards). ``demo_fraction`` of each later minibatch is drawn from them, each
+        member from its own streams. Not part of ``state_dict``: they are data the caller
+        makes again (``multiswipt.demonstrations`` plays them from the scenario's seeds)."""
+        if self.config.demo_fraction <= 0:
+            raise ValueError("set_demonstrations: demo_fraction is 0, so none would be drawn")
+        obs = np.asarray(obs, np.float32)
+        steps, n = obs.shape[0], self.streams
+        if steps < 1 or obs.shape[1:] != (n, self.obs_dim):
+            raise ValueError(
+                f"set_demonstrations: obs of shape {obs.shape}, expected (T >= 1, {n}, "
+                f"{self.obs_dim})"
+            )
+        demos = ReplayBuffer(steps * n, n, self.obs_dim, self.act_dim, window=1)
+        action = np.asarray(action, np.float32).reshape(steps, n, self.act_dim)
+        reward = np.asarray(reward, np.float32).reshape(steps, n)
+        next_obs = np.asarray(next_obs, np.float32).reshape(steps, n, self.obs_dim)
+        terminated = np.asarray(terminated, bool).reshape(steps, n)
+        truncated = np.asarray(truncated, bool).reshape(steps, n)
+        scale = np.float32(self.config.reward_scale)
+        for t in range(steps):
+            demos.add(
+                obs[t],
+                self.from_env_action(action[t]),
+                reward[t] * scale,
+                next_obs[t],
+                terminated[t],
+                truncated[t],
+            )
+        self.demos = demos
+
     def update(self) -> dict[str, float]:
         """The losses of the last gradient step; with several members, keys are prefixed with
         the member index (``"2/losses/qf1_loss"``)."""
@@ -198,7 +233,13 @@ class OffPolicyLearner(Learner):
             return self.buffer.sample_sequence_members(
                 cfg.sequences, steps, self.rngs, self.num_envs
             )
-        return self.buffer.sample_members(cfg.batch_size, self.rngs, self.num_envs)
+        n_demo = 0 if self.demos is None else round(cfg.batch_size * cfg.demo_fraction)
+        n_demo = min(n_demo, cfg.batch_size - 1)  # at least one own transition
+        if n_demo == 0:
+            return self.buffer.sample_members(cfg.batch_size, self.rngs, self.num_envs)
+        own = self.buffer.sample_members(cfg.batch_size - n_demo, self.rngs, self.num_envs)
+        demo = self.demos.sample_members(n_demo, self.rngs, self.num_envs)
+        return {k: np.concatenate([own[k], demo[k]], axis=1) for k in own}
 
     @staticmethod
     def _views(b: dict[str, torch.Tensor]) -> tuple[States, States]:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from multiswipt.actions import action_from_motion
 from multiswipt.config import Scenario
 from multiswipt.metrics import EpisodeMetrics
 from multiswipt.network import Network, build_network, build_world
@@ -31,6 +32,8 @@ RICH_GLOBALS = 3
 #: Features per terminal slot in the rich observation (``observation.rank`` appends "rank",
 #: ``observation.triage`` then "triage").
 RICH_TERMINAL_FEATURES = ("dx", "dy", "battery", "task", "present")
+#: Goals of ``FleetCore.action_for_goal`` besides a terminal index.
+RULE_MOVE, HOVER = -1, -2
 
 
 def rich_terminal_features(observation: Any) -> tuple[str, ...]:
@@ -245,6 +248,47 @@ class FleetCore:
         nearest = np.argmin(np.where(valid, gap, np.inf), axis=1)
         goal = candidates[rows, nearest]
         return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
+
+    def action_for_goal(self, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) goals -> (N, 2) agent actions that fly them, and (N,) whether each flies its goal
+        exactly. A goal is a padded terminal index (straight at it at up to v_max), ``RULE_MOVE``
+        (the anchor rule's move, ``triage``'s where there is no anchor) or ``HOVER``: the inverse
+        of ``coded_motion`` for these moves, which records a rule's episodes in the agent's
+        action space (``multiswipt.demonstrations``).
+
+        Where the action space cannot fly a goal (the anchored snap reaches the terminals within
+        ``residual_scale`` of a slot's flight of the anchor, a residual is clipped to [-1, 1])
+        the action is the nearest it has, and not exact."""
+        from multiswipt.heuristics import move_towards, triage_actions, triage_targets
+
+        w, p = self.world, self.world.physics
+        rows = np.arange(self.n_uavs)
+        goal = np.asarray(goal, dtype=np.int64).reshape(self.n_uavs)
+        target = triage_targets(w)
+        rule_xy = np.where(
+            (target >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(target, 0)], w.position_m
+        )
+        goal_xy = np.where(
+            (goal >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(goal, 0)], w.position_m
+        )
+        goal_xy = np.where((goal == RULE_MOVE)[:, None], rule_xy, goal_xy)
+        mode, v_max = self.action_mode, p.max_speed_mps
+        motion = move_towards(w.position_m, goal_xy, v_max, p.slot_s, mode=mode)
+        if self.snap:
+            anchored = self.residual is not None
+            base = rule_xy if anchored else w.position_m
+            step_m = (goal_xy - base) / (self.residual_scale if anchored else 1.0)
+            speed = np.minimum(np.hypot(step_m[:, 0], step_m[:, 1]) / p.slot_s, v_max)
+            heading = np.mod(np.arctan2(step_m[:, 1], step_m[:, 0]), 2.0 * np.pi)
+            actions = action_from_motion(speed, heading, mode, v_max)
+        elif self.residual is None:
+            actions = motion
+        else:
+            rule = triage_actions(w, mode)
+            a = np.where((goal == RULE_MOVE)[:, None], 0.0, (motion - rule) / self.residual_scale)
+            actions = np.clip(a, -1.0, 1.0).astype(np.float32)
+        exact = np.all(np.abs(self.coded_motion(actions) - motion) <= 1e-5, axis=1)
+        return actions, exact
 
     def step(
         self, actions: np.ndarray, coded: bool = False

@@ -24,7 +24,13 @@ if TYPE_CHECKING:
 
 #: The hyperparameters the orchestrator reads itself (they become other ones of the learner's
 #: config), with their defaults.
-ORCHESTRATOR_HYPERPARAMETERS: dict[str, Any] = {"set_encoder": False}
+ORCHESTRATOR_HYPERPARAMETERS: dict[str, Any] = {
+    "set_encoder": False,
+    "demonstrations": None,
+    "demo_episodes": 20,
+}
+#: Most demonstration episodes a run may play before training.
+MAX_DEMO_EPISODES = 100_000
 
 
 def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
@@ -39,6 +45,7 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     hp = dict(scenario.agent.hyperparameters)
     if hp.pop("set_encoder", ORCHESTRATOR_HYPERPARAMETERS["set_encoder"]):
         hp.update(_set_layout(scenario))
+    _demonstration_overrides(scenario, hp)
     if hp.get("critic_gate") is not None and scenario.action.residual == "none":
         raise UserError(
             "agent.hyperparameters.critic_gate: needs action.residual (its zero action is the "
@@ -49,6 +56,49 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
         hp["buffer_size"] = int(min(cap, need))
     return hp
+
+
+def demonstrations(scenario: Scenario) -> tuple[str, int] | None:
+    """``(rule, episodes)`` of the scenario's demonstrations (``multiswipt.demonstrations``), or
+    None when its learner trains without."""
+    hp = scenario.agent.hyperparameters
+    rule = hp.get("demonstrations", ORCHESTRATOR_HYPERPARAMETERS["demonstrations"])
+    if rule is None:
+        return None
+    return str(rule), int(hp.get("demo_episodes", ORCHESTRATOR_HYPERPARAMETERS["demo_episodes"]))
+
+
+def _demonstration_overrides(scenario: Scenario, hp: dict[str, Any]) -> None:
+    """Check ``demonstrations`` and ``demo_episodes`` (taken out of ``hp``) and give the learner
+    its ``demo_fraction`` (RLPD's 0.5 unless set)."""
+    from agents import has_buffer
+    from multiswipt.demonstrations import DEMONSTRATORS
+
+    rule = hp.pop("demonstrations", None)
+    episodes = hp.pop("demo_episodes", ORCHESTRATOR_HYPERPARAMETERS["demo_episodes"])
+    key = "agent.hyperparameters"
+    if rule is None:
+        if hp.get("demo_fraction", 0.0) not in (0, 0.0):
+            raise UserError(
+                f"{key}.demo_fraction: needs {key}.demonstrations (the rule whose episodes "
+                "the minibatches draw on)"
+            )
+        return
+    if rule not in DEMONSTRATORS:
+        raise UserError(
+            f"{key}.demonstrations: unknown rule {rule!r} (expected one of "
+            f"{', '.join(DEMONSTRATORS)})"
+        )
+    if not has_buffer(scenario.agent.algorithm):
+        raise UserError(
+            f"{key}.demonstrations: needs a replay learner (sac_sk, sac, td3, ddpg), not "
+            f"{scenario.agent.algorithm}"
+        )
+    if isinstance(episodes, bool) or not isinstance(episodes, int):
+        raise UserError(f"{key}.demo_episodes: expected a whole number, got {episodes!r}")
+    if not 1 <= episodes <= MAX_DEMO_EPISODES:
+        raise UserError(f"{key}.demo_episodes: {episodes} is outside [1, {MAX_DEMO_EPISODES}]")
+    hp.setdefault("demo_fraction", 0.5)
 
 
 def _set_layout(scenario: Scenario) -> dict[str, int]:

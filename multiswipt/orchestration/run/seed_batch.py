@@ -147,6 +147,7 @@ class SeedBatch:
         trainers = self.trainers
         before = [t.result.wall_s for t in trainers]  # a resumed seed's wall time so far
         t0 = time.perf_counter()
+        self._demonstrations()
         while trainers[0].result.episodes < trainers[0].n_episodes:
             marks = [(len(t.result.curves), len(t.result.losses)) for t in trainers]
             ok, why = self._episode()
@@ -166,6 +167,18 @@ class SeedBatch:
             if stopped:
                 return [t.result for t in trainers]
         return [t.finish() for t in trainers]
+
+    def _demonstrations(self) -> None:
+        """Each seed's demonstrations (played on its own env) as the batched learner's, seed k's
+        on its rows as in training."""
+        parts = []
+        for t in self.trainers:
+            steps = t.demonstration_steps()
+            if steps is None:
+                return
+            parts.append(next(iter(t.pm.transition_arrays(steps).values())))
+        arrays = [np.concatenate(column, axis=1) for column in zip(*parts, strict=True)]
+        self.learner.set_demonstrations(*arrays)
 
 
 class _BatchSteps:

@@ -267,9 +267,24 @@ class Trainer:
         return True
 
     # -- the loop --------------------------------------------------------------------------
+    def demonstration_steps(self) -> list[tuple] | None:
+        """The steps of the scenario's demonstrations played on this trainer's env (None: it
+        trains without); played again on a resume (the same seeds give the same steps)."""
+        from multiswipt.demonstrations import play_demonstrations
+        from multiswipt.orchestration.run.policies import demonstrations
+
+        demo = demonstrations(self.scenario)
+        if demo is None or self.result.episodes >= self.n_episodes:
+            return None
+        rule, episodes = demo
+        return play_demonstrations(self.env, rule, episodes, self.scenario.train.seed)
+
     def run(self) -> JobResult:
         r = self.result
         t0 = time.perf_counter() - r.wall_s
+        steps = self.demonstration_steps()
+        if steps is not None:
+            self.pm.set_demonstrations(steps)
         if self.on_rows is not None and r.curves:
             self.on_rows(self.job.name, r.curves, r.losses)  # the rows of a resumed checkpoint
         while r.episodes < self.n_episodes:

@@ -1,0 +1,82 @@
+"""A rule's episodes as labelled demonstrations in a replay learner's minibatches (RLPD-style).
+
+``train.demonstrations`` names a rule and a number of episodes. Before training, the trainer
+plays those episodes on its own env, each slot flying the rule's move coded as the agent action
+that flies it (``FleetCore.action_for_goal``; a move the action space cannot fly, such as a
+terminal out of the anchored snap's reach, becomes the anchor rule's move), and hands the
+transitions to its replay learner, which draws ``demo_fraction`` of every minibatch from them
+and the rest from its own replay (Ball et al., "Efficient Online RL with Offline Data", 2023:
+symmetric sampling at 0.5). The transitions are the env's own for the actions stored, so the
+critics learn the rule's moves as any other data; nothing else of training changes.
+
+The rules: ``rollout`` (one step of policy iteration on ``triage``: it samples arrivals, never
+reads the episode's future; ``multiswipt.heuristics.RolloutController``) and ``triage``. A fleet
+trained so started from a rule's episodes, and every summary of it says so
+(``config.rule_help``).
+
+The episodes are seeded by ``demonstration_seed(train.seed, i)``: a stream of their own, apart
+from the training episodes (``episode_seed``) and the evaluation seeds, so the same scenario
+plays the same demonstrations again on a resume.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from multiswipt.envs.core import HOVER, RULE_MOVE
+
+#: The rules that can demonstrate (``train.demonstrations.rule``).
+DEMONSTRATORS: tuple[str, ...] = ("rollout", "triage")
+
+
+def demonstration_seed(train_seed: int, episode: int) -> int:
+    """The reset seed of demonstration episode ``episode`` (a stream apart from training's)."""
+    return int(np.random.SeedSequence([train_seed, 2, episode]).generate_state(1)[0])
+
+
+def _goals(rule: str, controller: Any, core: Any) -> np.ndarray:
+    """(N,) the goal of each UAV's move this slot (``FleetCore.action_for_goal``'s coding)."""
+    from multiswipt.heuristics import triage_targets
+
+    if rule == "triage":
+        controller.act(core.observations())
+        return np.full(core.n_uavs, RULE_MOVE)
+    target = triage_targets(core.world)
+    controller.act(core.observations())
+    moves, m = controller.moves, core.world.width
+    named = int(moves.rule) + int(moves.hover)
+    choice = np.asarray(controller.choices, dtype=np.int64)
+    goal = np.where(choice >= named, (choice - named) % m, RULE_MOVE)
+    if moves.hover:
+        goal = np.where(choice == int(moves.rule), HOVER, goal)
+    # "fly to triage's own target" is the rule's move (whatever its speed): the zero action
+    return np.where(goal == target, RULE_MOVE, goal)
+
+
+def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> list[tuple]:
+    """``episodes`` episodes of ``rule`` on the fleet env ``env`` (``FleetEnv``): each step's
+    ``(obs, actions, rewards, next_obs, terminations, truncations)`` dicts, as training observes
+    them."""
+    from multiswipt.heuristics import make_heuristic
+
+    if rule not in DEMONSTRATORS:
+        raise ValueError(
+            f"train.demonstrations.rule: unknown rule {rule!r} (expected one of {DEMONSTRATORS})"
+        )
+    core = env.core
+    controller = make_heuristic(rule, core)
+    steps = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=demonstration_seed(train_seed, i))
+        controller.reset()
+        while env.agents:
+            actions, exact = core.action_for_goal(_goals(rule, controller, core))
+            # a move the action space cannot fly is demonstrated as the rule's (anchor's) move
+            actions[~exact] = core.action_for_goal(np.full(core.n_uavs, RULE_MOVE))[0][~exact]
+            act = dict(zip(env.agents, actions, strict=True))
+            nxt, rewards, terms, truncs, _ = env.step(act)
+            steps.append((obs, act, rewards, nxt, terms, truncs))
+            obs = nxt
+    return steps
