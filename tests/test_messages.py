@@ -159,3 +159,23 @@ def test_a_critic_gate_needs_a_rule_and_no_memory(hyperparameters, action, fragm
     )
     with pytest.raises(UserError, match=fragment):
         plan_run(sc)
+
+
+@pytest.mark.parametrize(
+    "algorithm,hyperparameters,fragment",
+    [
+        ("sac_sk", {"demonstrations": "oracle"}, r"demonstrations: unknown rule 'oracle' \("),
+        ("ppo", {"demonstrations": "triage"}, "demonstrations: needs a replay learner"),
+        ("sac_sk", {"demo_fraction": 0.5}, "demo_fraction: needs agent.hyperparameters.demo"),
+        ("sac_sk", {"demonstrations": "triage", "demo_episodes": 0}, r"demo_episodes: 0 is "),
+        ("sac_sk", {"demonstrations": "triage", "demo_episodes": 2.5}, "demo_episodes: expected"),
+        ("sac_sk", {"demonstrations": "triage", "demo_fraction": 1.0}, "must be below 1"),
+        ("sac_sk", {"demonstrations": "triage", "window": 4}, "demo_fraction: needs window 1"),
+    ],
+)
+def test_demonstrations_name_a_rule_a_replay_learner_and_a_share(
+    algorithm, hyperparameters, fragment
+):
+    sc = scenario_from_dict({"agent": {"algorithm": algorithm, "hyperparameters": hyperparameters}})
+    with pytest.raises(UserError, match=fragment):
+        plan_run(sc)

@@ -19,9 +19,24 @@ def _returns(run_dir) -> list[float]:
         return [float(r["return"]) for r in csv.DictReader(f) if r["cluster"] == "fleet"]
 
 
-@pytest.mark.parametrize("sharing", ["shared", "independent"])
-def test_a_seed_batch_equals_its_seeds_run_alone(tiny_yaml, tmp_path, sharing) -> None:
-    sets = ["train.steps=60", "train.eval_interval=0", f"agent.sharing={sharing}"]
+@pytest.mark.parametrize(
+    "sharing,extra",
+    [
+        ("shared", []),
+        ("independent", []),
+        # each seed's own demonstrations on its rows of the batch
+        (
+            "independent",
+            [
+                "agent.hyperparameters.demonstrations=triage",
+                "agent.hyperparameters.demo_episodes=2",
+                "agent.hyperparameters.window=1",
+            ],
+        ),
+    ],
+)
+def test_a_seed_batch_equals_its_seeds_run_alone(tiny_yaml, tmp_path, sharing, extra) -> None:
+    sets = ["train.steps=60", "train.eval_interval=0", f"agent.sharing={sharing}", *extra]
     scenarios = [load_scenario(tiny_yaml, [*sets, f"train.seed={s}"]) for s in (3, 4)]
     assert batchable(scenarios)
     batch = run_seed_batch(scenarios, tmp_path / "batch", plots=False)

@@ -1,0 +1,167 @@
+"""Demonstrations: a rule's moves coded as the agent actions that fly them, its episodes played
+as training observes them, and the share of each minibatch drawn from them."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents import make_learner
+from multiswipt.config import scenario_from_dict
+from multiswipt.demonstrations import demonstration_seed, play_demonstrations
+from multiswipt.envs.core import HOVER, RULE_MOVE
+from multiswipt.envs.fleet_v0 import FleetEnv
+from multiswipt.heuristics import move_towards, triage_targets
+from multiswipt.network import build_network
+from multiswipt.orchestration.jobs import episode_seed
+from multiswipt.orchestration.run.evaluation import evaluate_baselines
+from tests.helpers import SMALL_FLEET
+
+CODINGS = {
+    "polar": {"mode": "polar"},
+    "velocity": {"mode": "velocity"},
+    "residual": {"mode": "velocity", "residual": "triage"},
+    "snap": {"mode": "velocity", "snap": "terminal"},
+    "anchored snap": {"mode": "velocity", "snap": "terminal", "residual": "triage"},
+}
+
+
+def _scenario(action: dict, **extra):
+    return scenario_from_dict(
+        {**SMALL_FLEET, "observation": {"mode": "rich"}, "action": action, **extra}
+    )
+
+
+def _motion_to(core, goal: np.ndarray) -> np.ndarray:
+    w = core.world
+    xy = w.terminal_xy_m[np.arange(core.n_uavs), goal]
+    return move_towards(w.position_m, xy, w.physics.max_speed_mps, 1.0, mode=core.action_mode)
+
+
+@pytest.mark.parametrize("coding", list(CODINGS))
+def test_an_action_for_a_goal_flies_that_goal_wherever_it_says_so(coding) -> None:
+    env = FleetEnv(_scenario(CODINGS[coding]))
+    env.reset(seed=5)
+    core, w = env.core, env.core.world
+    exact_count = 0
+    for k in range(w.width):
+        goal = np.full(core.n_uavs, k)
+        real = w.mask[:, k]
+        actions, exact = core.action_for_goal(goal)
+        flown = core.coded_motion(actions)
+        np.testing.assert_allclose(flown[exact], _motion_to(core, goal)[exact], atol=1e-5)
+        assert not (exact & ~real).any() or coding in ("polar", "velocity", "residual")
+        exact_count += int((exact & real).sum())
+    if coding in ("polar", "velocity", "residual"):
+        # the codings without the snap fly every move, the residual within its clip here
+        assert exact_count == int(w.mask.sum())
+    else:
+        assert 0 < exact_count <= int(w.mask.sum())
+    rule, rule_exact = core.action_for_goal(np.full(core.n_uavs, RULE_MOVE))
+    assert rule_exact.all()
+    if core.residual is not None:
+        np.testing.assert_array_equal(rule, np.zeros((core.n_uavs, 2), np.float32))
+    hover, hover_exact = core.action_for_goal(np.full(core.n_uavs, HOVER))
+    if not core.snap:
+        speed, _ = w.action_to_motion(core.coded_motion(hover), core.action_mode)
+        assert hover_exact.all() and np.allclose(speed, 0.0)
+
+
+def test_the_anchored_snap_cannot_name_a_terminal_beyond_its_reach() -> None:
+    env = FleetEnv(_scenario({**CODINGS["anchored snap"], "residual_scale": 0.1}))
+    env.reset(seed=5)
+    core, w = env.core, env.core.world
+    rows = np.arange(core.n_uavs)
+    target = triage_targets(w)
+    anchor = np.where(
+        (target >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(target, 0)], w.position_m
+    )
+    gap = np.hypot(*(w.terminal_xy_m - anchor[:, None, :]).transpose(2, 0, 1))
+    # the aim moves at most reach = residual_scale v_max tau from the anchor, itself a candidate:
+    # a terminal more than 2 reach from the anchor is never the nearest candidate to the aim
+    reach = core.residual_scale * w.physics.max_speed_mps * w.physics.slot_s
+    far = w.mask & (gap > 2 * reach)
+    assert far.any()
+    for u, k in zip(*np.nonzero(far), strict=True):
+        goal = np.where(rows == u, k, RULE_MOVE)
+        assert not core.action_for_goal(goal)[1][u]
+
+
+def test_triage_demonstrations_are_triage_episodes_at_the_anchor() -> None:
+    sc = _scenario(CODINGS["anchored snap"])
+    network = build_network(sc)
+    steps = play_demonstrations(FleetEnv(sc, network=network), "triage", 2, train_seed=4)
+    horizon = sc.physics.horizon_slots
+    assert len(steps) == 2 * horizon
+    for _obs, actions, *_ in steps:
+        np.testing.assert_array_equal(np.stack(list(actions.values())), 0.0)
+    returns = [
+        sum(sum(s[2].values()) for s in steps[e * horizon : (e + 1) * horizon]) for e in (0, 1)
+    ]
+    seeds = [demonstration_seed(4, e) for e in (0, 1)]
+    for e, seed in enumerate(seeds):
+        triage = evaluate_baselines(sc, network, [seed], ["triage"])["triage"]["fleet"]
+        assert returns[e] == pytest.approx(triage["return"], rel=1e-9)
+    # their own stream: neither a training episode nor an evaluation seed
+    assert not set(seeds) & {episode_seed(4, e) for e in range(1000)}
+    assert not set(seeds) & set(sc.eval.seed_list)
+
+
+def test_rollout_demonstrations_are_the_rollouts_episodes_where_every_move_flies() -> None:
+    # the velocity coding flies every move of the rollout's move set: its episodes unchanged
+    sc = _scenario(CODINGS["velocity"], physics={"horizon_slots": 8})
+    network = build_network(sc)
+    steps = play_demonstrations(FleetEnv(sc, network=network), "rollout", 1, train_seed=0)
+    demo_return = sum(sum(s[2].values()) for s in steps)
+    seed = demonstration_seed(0, 0)
+    rollout = evaluate_baselines(sc, network, [seed], ["rollout"])["rollout"]["fleet"]
+    triage = evaluate_baselines(sc, network, [seed], ["triage"])["triage"]["fleet"]
+    assert demo_return == pytest.approx(rollout["return"], rel=1e-9)
+    assert demo_return != pytest.approx(triage["return"], rel=1e-6)  # it left triage somewhere
+
+
+OBS = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+ACT = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+
+def test_each_minibatch_draws_its_demo_fraction_from_each_members_demonstrations() -> None:
+    over = {
+        "learning_starts": 0,
+        "batch_size": 16,
+        "demo_fraction": 0.25,
+        "reward_scale": 0.5,
+        "actor_hidden": (8,),
+        "critic_hidden": (8,),
+    }
+    lr = make_learner("sac", OBS, ACT, num_envs=2, overrides=over, members=2, seeds=[1, 2])
+    with pytest.raises(ValueError, match="set_demonstrations: obs of shape"):
+        lr.set_demonstrations(*(np.zeros((3, 2, 3)),) * 6)
+    for _ in range(5):  # the learner's own transitions: obs +0.5, reward 2
+        ones = np.full((4, 3), 0.5, np.float32)
+        lr.observe(ones, np.zeros((4, 2)), np.full(4, 2.0), ones, np.zeros(4), np.zeros(4))
+    # demonstrations of 7 steps over the 4 streams; member m's streams carry obs -(m + 1) / 4
+    member = np.repeat([1.0, 2.0], 2)[None, :, None]
+    demo_obs = np.broadcast_to(-member / 4, (7, 4, 3)).astype(np.float32)
+    lr.set_demonstrations(
+        demo_obs,
+        np.zeros((7, 4, 2)),
+        np.full((7, 4), 8.0),
+        demo_obs,
+        np.zeros((7, 4)),
+        np.zeros((7, 4)),
+    )
+    batch = lr._sample()
+    obs = batch["obs"][:, :, 0, 0]  # (M, B)
+    assert obs.shape == (2, 16)
+    np.testing.assert_array_equal(obs[:, :12], 0.5)
+    np.testing.assert_array_equal(obs[0, 12:], -0.25)
+    np.testing.assert_array_equal(obs[1, 12:], -0.5)
+    np.testing.assert_array_equal(batch["rewards"][:, :12], 1.0)  # rewards times reward_scale
+    np.testing.assert_array_equal(batch["rewards"][:, 12:], 4.0)
+    losses = lr.update()  # gradient steps on the mixed minibatches
+    assert losses and all(np.isfinite(v) for v in losses.values())
+
+    off = make_learner("sac", OBS, ACT, num_envs=4, seed=1, overrides={**over, "demo_fraction": 0})
+    with pytest.raises(ValueError, match="demo_fraction is 0"):
+        off.set_demonstrations(demo_obs, *(np.zeros((7, 4)),) * 5)
