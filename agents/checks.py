@@ -53,6 +53,7 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "target_entropy": (-1e6, 1e6, False),
     "critic_gate": (0.0, 1e6, False),
     "demo_fraction": (0.0, 1.0, False),
+    "demo_bc": (0.0, 1e6, False),
 }
 #: Learning rates (``*_lr``, ``learning_rate``).
 LR_BOUNDS = (0.0, 10.0, True)
@@ -180,6 +181,10 @@ def checked(cfg: Any) -> Any:
         raise ValueError(
             "agent.hyperparameters.demo_fraction: must be below 1 (the rest of each minibatch "
             f"is the learner's own replay), got {cfg.demo_fraction}"
+        )
+    if getattr(cfg, "demo_bc", 0.0) > 0 and getattr(cfg, "demo_fraction", 0.0) <= 0:
+        raise ValueError(
+            "agent.hyperparameters.demo_bc: needs demonstrations (demo_fraction > 0) to clone"
         )
     if getattr(cfg, "demo_fraction", 0.0) > 0 and getattr(cfg, "window", 1) != 1:
         raise ValueError(

@@ -151,6 +151,11 @@ class SACConfig(OffPolicyConfig):
     """entropy target; None = -|A|"""
     n_critics: int = 2
     """number of Q-functions (the minimum is used for targets)"""
+    demo_bc: float = 0.0
+    """weight of a behaviour-cloning term in the actor's loss on each minibatch's
+    demonstrations (TD3+BC-style): the squared distance of the policy's deterministic action to
+    the demonstrated one, beside the Q term (in Q units, after ``reward_scale``). 0 = off.
+    Needs ``demo_fraction`` > 0"""
 
 
 @dataclass

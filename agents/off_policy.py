@@ -72,6 +72,7 @@ class OffPolicyLearner(Learner):
         )
         #: a rule's transitions (``set_demonstrations``), ``demo_fraction`` of each minibatch
         self.demos: ReplayBuffer | None = None
+        self.demo_rows = 0
         self.pending_steps = 0
         self.n_policy_updates = 0
         nets = self._stacked_networks()
@@ -235,6 +236,7 @@ class OffPolicyLearner(Learner):
             )
         n_demo = 0 if self.demos is None else round(cfg.batch_size * cfg.demo_fraction)
         n_demo = min(n_demo, cfg.batch_size - 1)  # at least one own transition
+        self.demo_rows = n_demo  # the minibatch's last rows are demonstrations
         if n_demo == 0:
             return self.buffer.sample_members(cfg.batch_size, self.rngs, self.num_envs)
         own = self.buffer.sample_members(cfg.batch_size - n_demo, self.rngs, self.num_envs)

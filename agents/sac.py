@@ -89,6 +89,13 @@ class SAC(OffPolicyLearner):
         pi, logp = self.actor.sample(cur.obs, cur.mask, self.generators)
         q_pi = self.critic(cur.obs, cur.mask, pi, cur.past_actions, frozen_prefix=True)
         actor_loss = self._mean(alpha * logp - q_pi.min(1).values, b)  # (M,)
+        k = self.demo_rows
+        if self.config.demo_bc > 0 and k > 0:
+            # behaviour cloning on the minibatch's demonstrations, its last k rows
+            own = self.actor.deterministic(cur.obs[:, -k:], cur.mask[:, -k:])
+            bc = (own - b["actions"][:, -k:]).square().sum(-1).mean(-1)  # (M,)
+            actor_loss = actor_loss + self.config.demo_bc * bc
+            self._last_losses["losses/demo_bc"] = bc.detach()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.sum().backward()
         self._clip(list(self.actor.parameters()))

@@ -165,3 +165,33 @@ def test_each_minibatch_draws_its_demo_fraction_from_each_members_demonstrations
     off = make_learner("sac", OBS, ACT, num_envs=4, seed=1, overrides={**over, "demo_fraction": 0})
     with pytest.raises(ValueError, match="demo_fraction is 0"):
         off.set_demonstrations(demo_obs, *(np.zeros((7, 4)),) * 5)
+
+
+def test_behaviour_cloning_pulls_the_policy_to_the_demonstrated_actions() -> None:
+    over = {
+        "learning_starts": 0,
+        "batch_size": 32,
+        "demo_fraction": 0.5,
+        "policy_frequency": 1,
+        "actor_hidden": (16,),
+        "critic_hidden": (16,),
+        "actor_lr": 3e-3,
+    }
+    rng = np.random.default_rng(0)
+    demo_obs = rng.uniform(-1, 1, (50, 1, 3)).astype(np.float32)
+    demo_act = np.broadcast_to(np.float32([0.6, -0.4]), (50, 1, 2))
+    zeros = np.zeros((50, 1))
+    gaps = {}
+    for weight in (0.0, 10.0):
+        lr = make_learner(
+            "sac", OBS, ACT, num_envs=1, seed=2, overrides={**over, "demo_bc": weight}
+        )
+        lr.set_demonstrations(demo_obs, demo_act, zeros, demo_obs, zeros, zeros)
+        for _ in range(400):  # own transitions: random actions, no reward
+            o = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+            lr.observe(o, rng.uniform(-1, 1, (1, 2)), np.zeros(1), o, np.zeros(1), np.zeros(1))
+            losses = lr.update()
+        own = lr.act(demo_obs[:, 0], deterministic=True, episode_start=np.ones(50, bool))
+        gaps[weight] = float(np.abs(own - demo_act[:, 0]).max())
+        assert ("losses/demo_bc" in losses) == (weight > 0)
+    assert gaps[10.0] < 0.1 < gaps[0.0]

@@ -179,3 +179,13 @@ def test_demonstrations_name_a_rule_a_replay_learner_and_a_share(
     sc = scenario_from_dict({"agent": {"algorithm": algorithm, "hyperparameters": hyperparameters}})
     with pytest.raises(UserError, match=fragment):
         plan_run(sc)
+
+
+def test_cloning_needs_demonstrations_and_a_soft_actor_critic():
+    for algorithm, hp, fragment in (
+        ("sac_sk", {"demo_bc": 1.0}, "demo_bc: needs demonstrations"),
+        ("td3", {"demonstrations": "triage", "demo_bc": 1.0}, "demo_bc: unknown hyperparameter"),
+    ):
+        sc = scenario_from_dict({"agent": {"algorithm": algorithm, "hyperparameters": hp}})
+        with pytest.raises(UserError, match=fragment):
+            plan_run(sc)
