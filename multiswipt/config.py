@@ -588,16 +588,13 @@ def scenario_to_yaml(scenario: Scenario) -> str:
 
 def rule_help(scenario: Scenario) -> str:
     """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none):
-    ``triage residual`` (it flies the rule's velocity plus its action), ``triage anchor`` (its
-    zero action names the rule's target), ``sees triage's target`` (``observation.triage``) and
-    ``20 rollout episodes in replay`` (``agent.hyperparameters.demonstrations``)."""
+    ``triage residual``/``anchor`` (``action.residual``), ``sees triage's target``
+    (``observation.triage``), ``20 rollout episodes in replay`` (``demonstrations``)."""
     a, parts = scenario.action, []
     if a.residual != "none":
         parts.append(f"{a.residual} {'anchor' if a.snap == 'terminal' else 'residual'}")
     if scenario.observation.mode == "rich" and scenario.observation.triage:
         parts.append("sees triage's target")
-    hp = scenario.agent.hyperparameters if scenario.agent.learned else {}
-    if hp.get("demonstrations") is not None:
-        # multiswipt.demonstrations: the run started from a rule's episodes in its replay
+    if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
         parts.append(f"{hp.get('demo_episodes', 20)} {hp['demonstrations']} episodes in replay")
     return ", ".join(parts)

@@ -27,8 +27,10 @@ import numpy as np
 
 from multiswipt.envs.core import HOVER, RULE_MOVE
 
-#: The rules that can demonstrate (``train.demonstrations.rule``).
+#: The rules that can demonstrate (``agent.hyperparameters.demonstrations``).
 DEMONSTRATORS: tuple[str, ...] = ("rollout", "triage")
+#: Episodes played unless ``agent.hyperparameters.demo_episodes`` says otherwise.
+DEFAULT_DEMO_EPISODES = 20
 
 
 def demonstration_seed(train_seed: int, episode: int) -> int:
@@ -63,7 +65,8 @@ def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> 
 
     if rule not in DEMONSTRATORS:
         raise ValueError(
-            f"train.demonstrations.rule: unknown rule {rule!r} (expected one of {DEMONSTRATORS})"
+            f"agent.hyperparameters.demonstrations: unknown rule {rule!r} "
+            f"(expected one of {DEMONSTRATORS})"
         )
     core = env.core
     controller = make_heuristic(rule, core)
@@ -80,3 +83,13 @@ def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> 
             steps.append((obs, act, rewards, nxt, terms, truncs))
             obs = nxt
     return steps
+
+
+def scenario_demonstrations(scenario: Any, env: Any) -> list[tuple] | None:
+    """The steps of ``scenario``'s demonstrations (``agent.hyperparameters.demonstrations`` and
+    ``demo_episodes``, checked by the run's plan) played on ``env``; None when it has none."""
+    hp = scenario.agent.hyperparameters
+    if hp.get("demonstrations") is None:
+        return None
+    episodes = int(hp.get("demo_episodes", DEFAULT_DEMO_EPISODES))
+    return play_demonstrations(env, str(hp["demonstrations"]), episodes, scenario.train.seed)

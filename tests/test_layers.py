@@ -35,7 +35,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "multiswipt.planner",
         ),
     ),
-    ("envs", ("multiswipt.envs", "multiswipt.inspect")),
+    ("envs", ("multiswipt.envs", "multiswipt.inspect", "multiswipt.demonstrations")),
     # the orchestrator's own layers: its bottom (errors, the stop flag, jobs, the backends' map),
     # a run, and the experiments over many runs
     (

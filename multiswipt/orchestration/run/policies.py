@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from multiswipt.config import Scenario
+from multiswipt.demonstrations import DEFAULT_DEMO_EPISODES, DEMONSTRATORS
 from multiswipt.orchestration.errors import UserError, cause
 from multiswipt.orchestration.jobs import agent_seed
 from multiswipt.orchestration.run.folder import latest_dir
@@ -27,7 +28,7 @@ if TYPE_CHECKING:
 ORCHESTRATOR_HYPERPARAMETERS: dict[str, Any] = {
     "set_encoder": False,
     "demonstrations": None,
-    "demo_episodes": 20,
+    "demo_episodes": DEFAULT_DEMO_EPISODES,
 }
 #: Most demonstration episodes a run may play before training.
 MAX_DEMO_EPISODES = 100_000
@@ -58,21 +59,10 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
     return hp
 
 
-def demonstrations(scenario: Scenario) -> tuple[str, int] | None:
-    """``(rule, episodes)`` of the scenario's demonstrations (``multiswipt.demonstrations``), or
-    None when its learner trains without."""
-    hp = scenario.agent.hyperparameters
-    rule = hp.get("demonstrations", ORCHESTRATOR_HYPERPARAMETERS["demonstrations"])
-    if rule is None:
-        return None
-    return str(rule), int(hp.get("demo_episodes", ORCHESTRATOR_HYPERPARAMETERS["demo_episodes"]))
-
-
 def _demonstration_overrides(scenario: Scenario, hp: dict[str, Any]) -> None:
     """Check ``demonstrations`` and ``demo_episodes`` (taken out of ``hp``) and give the learner
     its ``demo_fraction`` (RLPD's 0.5 unless set)."""
     from agents import has_buffer
-    from multiswipt.demonstrations import DEMONSTRATORS
 
     rule = hp.pop("demonstrations", None)
     episodes = hp.pop("demo_episodes", ORCHESTRATOR_HYPERPARAMETERS["demo_episodes"])

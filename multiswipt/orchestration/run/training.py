@@ -268,16 +268,12 @@ class Trainer:
 
     # -- the loop --------------------------------------------------------------------------
     def demonstration_steps(self) -> list[tuple] | None:
-        """The steps of the scenario's demonstrations played on this trainer's env (None: it
-        trains without); played again on a resume (the same seeds give the same steps)."""
-        from multiswipt.demonstrations import play_demonstrations
-        from multiswipt.orchestration.run.policies import demonstrations
+        """The scenario's demonstrations played on this trainer's env, again on a resume (None:
+        none, or nothing left to train)."""
+        from multiswipt.demonstrations import scenario_demonstrations
 
-        demo = demonstrations(self.scenario)
-        if demo is None or self.result.episodes >= self.n_episodes:
-            return None
-        rule, episodes = demo
-        return play_demonstrations(self.env, rule, episodes, self.scenario.train.seed)
+        done = self.result.episodes >= self.n_episodes
+        return None if done else scenario_demonstrations(self.scenario, self.env)
 
     def run(self) -> JobResult:
         r = self.result
