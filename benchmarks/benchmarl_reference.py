@@ -294,7 +294,12 @@ def main(argv: list[str] | None = None) -> int:
     run_cells(args, cells)
     rows = summary_rows(args.out)
     write_outputs(args.out, rows, args)
-    print(f"{len(rows)} of {len(cells)} cells done; {args.out / 'report.md'}")
+    # the report covers every finished cell of the folder, this run's and earlier ones
+    done = {(r["algorithm"], int(r["seed"])) for r in rows}
+    print(
+        f"{sum(c in done for c in cells)} of this run's {len(cells)} cells done, "
+        f"{len(rows)} in the folder's report: {args.out / 'report.md'}"
+    )
     return 0
 
 
