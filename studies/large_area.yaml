@@ -43,7 +43,7 @@ agent: {hyperparameters: {window: 1, set_encoder: false}}
 observation: {triage: false}
 action: {snap: none, residual: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}
-# BenchMARL's MAPPO (and MASAC, when run) at the same 36000 env steps and evaluation seeds, shown
+# BenchMARL's MAPPO and MASAC (3 seeds each) at the same 36000 env steps and evaluation seeds, shown
 # beside the cells of the same env: these cells' (velocity actions, no pointing, no anchor),
 #   python benchmarks/benchmarl_reference.py --set action.snap=none --set action.residual=none \
 #     --set observation.triage=false --set train.steps=12000 \
