@@ -24,8 +24,11 @@ agent:
   hyperparameters:
     window: 1
     set_encoder: false
+observation:
+  triage: false
 action:
   snap: none
+  residual: none
 train:
   steps: 36000
   eval_interval: 0
