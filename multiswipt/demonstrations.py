@@ -1,13 +1,14 @@
 """A rule's episodes as labelled demonstrations in a replay learner's minibatches (RLPD-style).
 
-``train.demonstrations`` names a rule and a number of episodes. Before training, the trainer
-plays those episodes on its own env, each slot flying the rule's move coded as the agent action
-that flies it (``FleetCore.action_for_goal``; a move the action space cannot fly, such as a
-terminal out of the anchored snap's reach, becomes the anchor rule's move), and hands the
-transitions to its replay learner, which draws ``demo_fraction`` of every minibatch from them
-and the rest from its own replay (Ball et al., "Efficient Online RL with Offline Data", 2023:
-symmetric sampling at 0.5). The transitions are the env's own for the actions stored, so the
-critics learn the rule's moves as any other data; nothing else of training changes.
+``agent.hyperparameters.demonstrations`` names a rule, ``demo_episodes`` a number of episodes.
+Before training, the trainer plays those episodes on its own env, each slot flying the rule's
+move coded as the agent action that flies it (``FleetCore.action_for_goal``; a move the action
+space cannot fly, such as a terminal out of the anchored snap's reach, becomes the anchor rule's
+move), and hands the transitions to its replay learner, which draws ``demo_fraction`` of every
+minibatch from them and the rest from its own replay (Ball et al., "Efficient Online RL with
+Offline Data", 2023: symmetric sampling at 0.5). The transitions are the env's own for the
+actions stored, so the critics learn the rule's moves as any other data; nothing else of
+training changes.
 
 The rules: ``rollout`` (one step of policy iteration on ``triage``: it samples arrivals, never
 reads the episode's future; ``multiswipt.heuristics.RolloutController``) and ``triage``. A fleet
@@ -42,11 +43,10 @@ def _goals(rule: str, controller: Any, core: Any) -> np.ndarray:
     """(N,) the goal of each UAV's move this slot (``FleetCore.action_for_goal``'s coding)."""
     from multiswipt.heuristics import triage_targets
 
-    if rule == "triage":
-        controller.act(core.observations())
-        return np.full(core.n_uavs, RULE_MOVE)
-    target = triage_targets(core.world)
     controller.act(core.observations())
+    if rule == "triage":
+        return np.full(core.n_uavs, RULE_MOVE)
+    target = triage_targets(core.world)  # acting leaves the world as it is
     moves, m = controller.moves, core.world.width
     named = int(moves.rule) + int(moves.hover)
     choice = np.asarray(controller.choices, dtype=np.int64)

@@ -357,14 +357,19 @@ def triage_targets(world: Any) -> np.ndarray:
     return np.where(np.isfinite(key[np.arange(world.n_uavs), target]), target, -1)
 
 
+def triage_goal_m(world: Any) -> np.ndarray:
+    """(N, 2) where ``triage`` flies each UAV: its target terminal, or its own position to hover."""
+    target = triage_targets(world)
+    rows = np.arange(world.n_uavs)
+    return np.where(
+        (target >= 0)[:, None], world.terminal_xy_m[rows, np.maximum(target, 0)], world.position_m
+    )
+
+
 def triage_actions(world: Any, mode: ActionMode) -> np.ndarray:
     """(N, 2) actions of ``triage`` for every row of ``world``: straight at the target at up to
     v_max (arriving exactly), or speed 0 with no target."""
-    target = triage_targets(world)
-    rows = np.arange(world.n_uavs)
-    goal = np.where(
-        (target >= 0)[:, None], world.terminal_xy_m[rows, np.maximum(target, 0)], world.position_m
-    )
+    goal = triage_goal_m(world)
     return move_towards(
         world.position_m, goal, world.physics.max_speed_mps, world.physics.slot_s, mode=mode
     )

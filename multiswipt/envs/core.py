@@ -227,7 +227,7 @@ class FleetCore:
         ``residual_scale`` times that motion, and the goal itself is one of the candidates: the
         zero action flies exactly ``triage``, a small one stays with it, and a larger one names
         another terminal."""
-        from multiswipt.heuristics import move_towards, triage_targets
+        from multiswipt.heuristics import move_towards, triage_goal_m
 
         w, p = self.world, self.world.physics
         rows = np.arange(self.n_uavs)
@@ -237,10 +237,7 @@ class FleetCore:
         if self.residual is None:
             aim = w.position_m + step_m
         else:
-            target = triage_targets(w)
-            anchor = np.where(
-                (target >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(target, 0)], w.position_m
-            )
+            anchor = triage_goal_m(w)
             aim = anchor + self.residual_scale * step_m
             candidates = np.concatenate([candidates, anchor[:, None, :]], axis=1)
             valid = np.concatenate([valid, np.ones((self.n_uavs, 1), dtype=bool)], axis=1)
@@ -259,15 +256,12 @@ class FleetCore:
         Where the action space cannot fly a goal (the anchored snap reaches the terminals within
         ``residual_scale`` of a slot's flight of the anchor, a residual is clipped to [-1, 1])
         the action is the nearest it has, and not exact."""
-        from multiswipt.heuristics import move_towards, triage_actions, triage_targets
+        from multiswipt.heuristics import move_towards, triage_actions, triage_goal_m
 
         w, p = self.world, self.world.physics
         rows = np.arange(self.n_uavs)
         goal = np.asarray(goal, dtype=np.int64).reshape(self.n_uavs)
-        target = triage_targets(w)
-        rule_xy = np.where(
-            (target >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(target, 0)], w.position_m
-        )
+        rule_xy = triage_goal_m(w)
         goal_xy = np.where(
             (goal >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(goal, 0)], w.position_m
         )
