@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from agents.config import NETWORKS, SEQUENCE_STEPS
+from agents.config import NETWORKS, POLICY_HEADS, SEQUENCE_STEPS
 
 #: name -> (low, high, low is open): the value must lie in [low, high] (or (low, high]).
 BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -191,7 +191,24 @@ def checked(cfg: Any) -> Any:
             "agent.hyperparameters.demo_fraction: needs window 1 (demonstrations are stored "
             f"as single transitions), got window {cfg.window}"
         )
+    _check_head(cfg)
     return dataclasses.replace(cfg, **changes) if changes else cfg
+
+
+def _check_head(cfg: Any) -> None:
+    """The policy head and what it needs of the rest of the config."""
+    head = getattr(cfg, "policy_head", "gaussian")
+    if head not in POLICY_HEADS:
+        raise ValueError(
+            f"agent.hyperparameters.policy_head: expected one of {', '.join(POLICY_HEADS)}, "
+            f"got {head!r}"
+        )
+    if head == "categorical" and cfg.window != 1:
+        got = "the whole episode (null)" if cfg.window is None else cfg.window
+        raise ValueError(
+            "agent.hyperparameters.policy_head: 'categorical' needs window 1 (its critics "
+            f"read the newest observation's items), got window {got}"
+        )
 
 
 def checked_members(members: Any, seeds: Any) -> tuple[int, list[int] | None]:

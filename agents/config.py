@@ -130,6 +130,11 @@ class OffPolicyConfig(NetArch):
     sampling is 0.5. 0 = off. Needs window 1"""
 
 
+#: Policy heads of SAC and SAC-SK (``SACConfig.policy_head``).
+POLICY_HEADS: tuple[str, ...] = ("gaussian", "categorical")
+#: The categorical head's default entropy target, as a share of log(valid choices): about 0.8
+#: nats of 13 choices, a policy that leaves its best choice about one step in six.
+CHOICE_ENTROPY_RATIO = 0.3
 #: Evaluated steps per sampled sequence by default: sequence replay's default ``sequences`` is
 #: ``batch_size / STEPS_PER_SEQUENCE`` (16 episodes for a batch of 256; docs/AGENTS.md: measured).
 STEPS_PER_SEQUENCE = 16
@@ -148,7 +153,13 @@ class SACConfig(OffPolicyConfig):
     alpha_lr: float = 3e-4
     """learning rate of log(alpha)"""
     target_entropy: float | None = None
-    """entropy target; None = -|A|"""
+    """entropy target; None = -|A| (gaussian), or ``CHOICE_ENTROPY_RATIO`` times the log of
+    each state's number of valid choices (categorical)"""
+    policy_head: str = "gaussian"
+    """"gaussian": a squashed Gaussian over the action (SAC); "categorical": discrete SAC
+    (Christodoulou 2019) over the env's pointer coding (``action.snap: slot``), a categorical
+    policy and per-choice Q-values, each choice scored by one network on the set encoder's
+    item values (``agents.nets.choice``). Needs the set encoder and window 1"""
     n_critics: int = 2
     """number of Q-functions (the minimum is used for targets)"""
     demo_bc: float = 0.0
@@ -263,18 +274,22 @@ class Algorithm:
     """per profile of ``PROFILES``, the values set over the config's defaults"""
     network: str | None = None
     """the torso the algorithm is defined by (SAC-SK: "sru_kan"); None: any of ``NETWORKS``"""
+    heads: Mapping[str, str] = dataclasses.field(default_factory=dict)
+    """other ``Learner`` classes by ``policy_head`` (SAC's discrete form), as ``learner``"""
 
-    def learner_class(self) -> type:
-        module, _, name = self.learner.partition(":")
+    def learner_class(self, head: str = "gaussian") -> type:
+        module, _, name = self.heads.get(head, self.learner).partition(":")
         return getattr(importlib.import_module(module), name)
 
 
+_CHOICE_HEAD = {"categorical": "agents.choice_sac:ChoiceSAC"}
 #: Every learning algorithm, by the name a scenario's ``agent.algorithm`` gives.
 REGISTRY: dict[str, Algorithm] = {
     "sac_sk": Algorithm(
         SACConfig,
         "agents.sac:SAC",
         network="sru_kan",
+        heads=_CHOICE_HEAD,
         presets={
             "paper": {**_PAPER_TRAINING, **_PAPER_SRU_KAN, "alpha": 0.2, "autotune": True},
             "cpu": {**_PAPER_TRAINING, **_CPU_SRU_KAN, "batch_size": 256},
@@ -283,6 +298,7 @@ REGISTRY: dict[str, Algorithm] = {
     "sac": Algorithm(
         SACConfig,
         "agents.sac:SAC",
+        heads=_CHOICE_HEAD,
         presets={"paper": {**_PAPER_TRAINING}, "cpu": {**_PAPER_TRAINING, "batch_size": 256}},
     ),
     "td3": Algorithm(

@@ -62,7 +62,7 @@ def make_learner(
         cfg = checked(dataclasses.replace(cfg, **whole))
     if getattr(cfg, "sequences", 0) is None:
         cfg = dataclasses.replace(cfg, sequences=0)  # a shorter window: per-transition windows
-    learner = spec.learner_class()(
+    learner = spec.learner_class(getattr(cfg, "policy_head", "gaussian"))(
         observation_space, action_space, num_envs, cfg, seed, device, profile, members, seeds
     )
     learner.algo = algo

@@ -22,11 +22,14 @@ class SAC(OffPolicyLearner):
     """SAC / SAC-SK learner."""
 
     config: SACConfig
+    #: the policy and the twin critics (``ChoiceSAC``: over the pointer coding's choices)
+    actor_class: type = GaussianActor
+    critic_class: type = EnsembleCritic
 
     def _networks(self, members):
         cfg = self.config
-        actor = GaussianActor(cfg, self.obs_dim, self.act_dim, members)
-        critic = EnsembleCritic(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
+        actor = self.actor_class(cfg, self.obs_dim, self.act_dim, members)
+        critic = self.critic_class(cfg, self.obs_dim, self.act_dim, cfg.n_critics, members)
         return {
             "actor": actor,
             "critic": critic,
@@ -52,18 +55,20 @@ class SAC(OffPolicyLearner):
             return self.actor.deterministic(obs, mask)
         return self.actor.explore(obs, mask, self.generators)
 
+    def _soft_value(self, nxt) -> torch.Tensor:
+        """The soft value ``(M, B)`` of the states that follow, from the target twins."""
+        alpha = self.log_alpha.detach().exp().unsqueeze(1)  # (M, 1)
+        next_a, next_logp = self.actor.sample(nxt.obs, nxt.mask, self.generators)
+        q_next = self.critic_target(nxt.obs, nxt.mask, next_a, nxt.past_actions).min(1).values
+        return q_next - alpha * next_logp
+
     def _train_step(self, b):
         cfg = self.config
-        alpha = self.log_alpha.detach().exp().unsqueeze(1)  # (M, 1)
         cur, nxt = self._views(b)
 
         # ---- critics: soft Bellman targets from the target twins --------------------------
         with torch.no_grad():
-            next_a, next_logp = self.actor.sample(nxt.obs, nxt.mask, self.generators)
-            q_next = self.critic_target(nxt.obs, nxt.mask, next_a, nxt.past_actions).min(1).values
-            target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * (
-                q_next - alpha * next_logp
-            )
+            target = b["rewards"] + (1.0 - b["terminated"]) * cfg.gamma * self._soft_value(nxt)
         losses = self._critic_step(b, cur, target)
 
         # ---- policy and temperature: policy_frequency steps every policy_frequency critic
@@ -96,17 +101,22 @@ class SAC(OffPolicyLearner):
             bc = (own - b["actions"][:, -k:]).square().sum(-1).mean(-1)  # (M,)
             actor_loss = actor_loss + self.config.demo_bc * bc
             self._last_losses["losses/demo_bc"] = bc.detach()
+        self._step_policy(actor_loss, -logp.detach(), self.target_entropy, b)
+
+    def _step_policy(self, actor_loss, entropy, target_entropy, b) -> None:
+        """The actor's step on ``actor_loss`` (M,), then the temperature's towards
+        ``target_entropy`` from the policy's ``entropy`` (per state, ``(M, B)``: SAC's is the
+        sample's -log pi)."""
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.sum().backward()
         self._clip(list(self.actor.parameters()))
         self.actor_opt.step()
         self.n_policy_updates += 1
         self._last_losses["losses/actor_loss"] = actor_loss.detach()
-        self._last_losses["losses/entropy"] = -self._mean(logp.detach(), b)
+        self._last_losses["losses/entropy"] = self._mean(entropy, b)
         if self.alpha_opt is not None:
-            alpha_loss = self._mean(
-                -self.log_alpha.exp().unsqueeze(1) * (logp.detach() + self.target_entropy), b
-            )
+            gap = entropy - target_entropy
+            alpha_loss = self._mean(self.log_alpha.exp().unsqueeze(1) * gap, b)
             self.alpha_opt.zero_grad(set_to_none=True)
             alpha_loss.sum().backward()
             self.alpha_opt.step()

@@ -2,7 +2,7 @@
 
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
     python benchmarks/bench_update.py \
-        --only memory,kan,sb3,updates,shared,window,profiles,members,encoder,fleet,seeds
+        --only memory,kan,sb3,updates,shared,window,profiles,members,encoder,choice,fleet,seeds
     python benchmarks/bench_update.py --only memory --device cuda   # the memory cost on a GPU
 
 Everything runs on one thread (``--threads``) so the figures compare like with like; times are
@@ -191,12 +191,13 @@ def _filled(
     fill: int = 2048,
     obs_dim: int = 8,
     device: str = "cpu",
+    act_dim: int = 2,
 ):
     space = OBS if obs_dim == 8 else gym.spaces.Box(-1.0, 1.0, (obs_dim,), np.float32)
     learner = make_learner(
         algo,
         space,
-        ACT,
+        ACT if act_dim == 2 else gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32),
         num_envs=num_envs,
         profile=profile,
         overrides={"learning_starts": 0, **overrides},
@@ -208,7 +209,7 @@ def _filled(
         o = rng.uniform(-1, 1, (num_envs, obs_dim)).astype(np.float32)
         learner.observe(
             o,
-            rng.uniform(-1, 1, (num_envs, 2)),
+            rng.uniform(-1, 1, (num_envs, act_dim)),
             rng.normal(size=num_envs),
             o,
             np.zeros(num_envs, bool),
@@ -315,6 +316,32 @@ def bench_encoder() -> None:
     print(
         f"| SAC-SK, window 1 | {ms['flat']:.1f} | {ms['encoder']:.1f} | "
         f"{ms['encoder'] / ms['flat']:.2f}x |"
+    )
+
+
+def bench_choice() -> None:
+    """The main job's learner with the set encoder (obs 83 = 3 globals + 16 slots of 5): the
+    Gaussian head over a 2-value action against the categorical head over the pointer coding's
+    17 choices (discrete SAC), side by side, ms per update over whole update cycles."""
+    print("\n## The categorical head's cost: the main job's learner, ms per update")
+    print("| learner | Gaussian, act 2 | categorical, 17 choices | ratio |")
+    print("|---|---|---|---|")
+    base = {"batch_size": 256, "window": 1, "set_features": 5, "set_prefix": 3}
+    learners = {
+        "gaussian": _filled("sac_sk", "cpu", base, fill=4096, obs_dim=83),
+        "categorical": _filled(
+            "sac_sk",
+            "cpu",
+            {**base, "policy_head": "categorical"},
+            fill=4096,
+            obs_dim=83,
+            act_dim=17,
+        ),
+    }
+    ms = cycle_ms(learners)
+    print(
+        f"| SAC-SK, set encoder, window 1 | {ms['gaussian']:.1f} | {ms['categorical']:.1f} | "
+        f"{ms['categorical'] / ms['gaussian']:.2f}x |"
     )
 
 
@@ -533,6 +560,7 @@ SECTIONS = {
     "shared": bench_shared,
     "members": bench_members,
     "encoder": bench_encoder,
+    "choice": bench_choice,
     "fleet": bench_fleet,
     "seeds": bench_seeds,
 }

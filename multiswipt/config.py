@@ -322,10 +322,11 @@ class ActionConfig(_Section):
     residual_scale: float = Field(
         0.5, gt=0.0, le=2.0, description="weight of the agent's action added to the rule's"
     )
-    snap: Literal["none", "terminal"] = Field(
+    snap: Literal["none", "terminal", "slot"] = Field(
         "none",
-        description="none: fly the action's motion; terminal: fly to the cluster's terminal "
-        "nearest the point that motion would reach (arriving exactly when within v_max tau)",
+        description="none: the action's motion; terminal: to the terminal nearest the point it "
+        "reaches (arriving exactly within v_max tau); slot: the action scores 1 + slots choices, "
+        "the anchor (triage's move with residual: triage, else hover) and each observed slot",
     )
 
     @model_validator(mode="after")
@@ -409,9 +410,7 @@ class TrainConfig(_Section):
         "many training jobs (consecutive ids), each one batched learner over its "
         "clusters; the Ray backend runs the jobs in parallel. Shared training is one job",
     )
-    tensorboard: bool = Field(
-        False, description="write TensorBoard logs (needs the tensorboard extra)"
-    )
+    tensorboard: bool = Field(False, description="write TensorBoard logs (tensorboard extra)")
 
 
 class OracleConfig(_Section):
@@ -521,6 +520,8 @@ class Scenario(_Section):
                 f"E_max = {low_j:g} J lies below physics.battery_min_j "
                 f"({self.physics.battery_min_j:g} J)"
             )
+        if self.action.snap == "slot" and self.observation.mode != "rich":
+            raise ValueError("@action.snap: 'slot' scores the rich observation's slots")
         n_terminals = self.layout.terminal_count
         if self.fleet.n_uavs > n_terminals:
             raise ValueError(f"@fleet.n_uavs: {self.fleet.n_uavs} UAVs for {n_terminals} terminals")
@@ -588,11 +589,10 @@ def scenario_to_yaml(scenario: Scenario) -> str:
 
 def rule_help(scenario: Scenario) -> str:
     """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none):
-    ``triage residual``/``anchor`` (``action.residual``), ``sees triage's target``
-    (``observation.triage``), ``20 rollout episodes in replay`` (``demonstrations``)."""
+    ``triage residual``/``anchor``, ``sees triage's target``, ``20 rollout episodes in replay``."""
     a, parts = scenario.action, []
     if a.residual != "none":
-        parts.append(f"{a.residual} {'anchor' if a.snap == 'terminal' else 'residual'}")
+        parts.append(f"{a.residual} {'anchor' if a.snap != 'none' else 'residual'}")
     if scenario.observation.mode == "rich" and scenario.observation.triage:
         parts.append("sees triage's target")
     if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:

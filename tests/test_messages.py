@@ -162,6 +162,30 @@ def test_a_critic_gate_needs_a_rule_and_no_memory(hyperparameters, action, fragm
 
 
 @pytest.mark.parametrize(
+    "hyperparameters,snap,fragment",
+    [
+        ({"policy_head": "categorical", "set_encoder": True}, "terminal", "needs action.snap: s"),
+        ({"policy_head": "categorical", "window": 1}, "slot", "'categorical' .* set encoder"),
+        ({"policy_head": "categorical"}, "slot", r"window 1 .*, got window the whole episode"),
+        ({"policy_head": "categorical", "set_encoder": True, "window": 4}, "slot", "window 1"),
+        ({"policy_head": "beta"}, "none", "policy_head: expected one of gaussian, categorical"),
+    ],
+)
+def test_a_categorical_head_needs_the_pointer_coding_and_the_set_encoder(
+    hyperparameters, snap, fragment
+):
+    sc = scenario_from_dict(
+        {
+            "agent": {"algorithm": "sac_sk", "hyperparameters": hyperparameters},
+            "observation": {"mode": "rich"},
+            "action": {"mode": "velocity", "snap": snap},
+        }
+    )
+    with pytest.raises(UserError, match=fragment):
+        plan_run(sc)
+
+
+@pytest.mark.parametrize(
     "algorithm,hyperparameters,fragment",
     [
         ("sac_sk", {"demonstrations": "oracle"}, r"demonstrations: unknown rule 'oracle' \("),

@@ -49,6 +49,12 @@ class SetEncoder(nn.Module):
         return self._encode(x)
 
     def _encode(self, x: Tensor) -> Tensor:
+        return self.encode_items(x)[0]
+
+    def encode_items(self, x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """The encoding ``(M, ..., out_features)``, with every item's values (its embedding then
+        its raw features) ``(M, ..., items, item_features)`` and presence ``(M, ..., items)``:
+        what a head that scores each item reads (``agents.nets.choice``)."""
         lead = x.shape[:-1]
         m, n = lead[0], lead[1:].numel()
         flat = x.reshape(m, n, -1)
@@ -63,7 +69,13 @@ class SetEncoder(nn.Module):
         weights = torch.softmax(scores, dim=2).nan_to_num(0.0)
         values = torch.cat([h.view(m, n, self.items, self.hidden), items], -1)
         pooled = torch.einsum("mnik,mnif->mnkf", weights, values).reshape(m, n, -1)
-        return torch.cat([glob, pooled], -1).reshape(*lead, self.out_features)
+        encoded = torch.cat([glob, pooled], -1).reshape(*lead, self.out_features)
+        return encoded, values.reshape(*lead, self.items, -1), present.reshape(*lead, self.items)
+
+    @property
+    def item_features(self) -> int:
+        """Values per item that ``encode_items`` gives: embedding, then raw features."""
+        return self.hidden + self.features
 
 
 def make_set_encoder(arch, obs_dim: int, members: int) -> SetEncoder | None:

@@ -95,7 +95,10 @@ class FleetCore:
         #: the coding of actions (``multiswipt.actions``); heuristics code their motions in it
         self.action_mode = scenario.action.mode
         self.observation_space = self._make_observation_space()
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        #: ``action.snap: slot``: the action scores the anchor and every terminal slot
+        self.pointer = scenario.action.snap == "slot"
+        width = 1 + self.world.width if self.pointer else 2
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(width,), dtype=np.float32)
         #: ``action.residual``: the rule an agent's action is added to (None: the action is the
         #: motion), and the action's weight
         self.residual = None if scenario.action.residual == "none" else scenario.action.residual
@@ -209,6 +212,8 @@ class FleetCore:
         """
         if self.snap:
             return self._snapped(actions)
+        if self.pointer:
+            return self._pointed(actions)
         if self.residual is None:
             return actions
         from multiswipt.heuristics import triage_actions
@@ -246,6 +251,31 @@ class FleetCore:
         goal = candidates[rows, nearest]
         return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
 
+    def choice_slots(self) -> np.ndarray:
+        """(N, width) the terminal (padded index) in each slot of the observation."""
+        if self.order == "index":
+            return np.broadcast_to(np.arange(self.world.width), self.world.mask.shape)
+        return self.slot_order()
+
+    def _pointed(self, actions: np.ndarray) -> np.ndarray:
+        """``action.snap: slot``: the action scores 1 + width choices: choice 0 the anchor
+        (``triage``'s goal with ``action.residual: triage``, else the UAV's own position: hover)
+        and choice 1 + j the terminal in observation slot j. The UAV flies straight at the goal
+        of the best-scored choice among the anchor and the present terminals (the first of a
+        tie, so the zero action flies the anchor), as the snap flies its terminal."""
+        from multiswipt.heuristics import move_towards, triage_goal_m
+
+        w, p = self.world, self.world.physics
+        rows = np.arange(self.n_uavs)[:, None]
+        scores = np.asarray(actions, dtype=float).reshape(self.n_uavs, 1 + w.width)
+        slots = self.choice_slots()
+        valid = np.concatenate([np.ones((self.n_uavs, 1), bool), w.mask[rows, slots]], axis=1)
+        choice = np.argmax(np.where(valid, scores, -np.inf), axis=1)
+        anchor = w.position_m if self.residual is None else triage_goal_m(w)
+        terminal = slots[rows[:, 0], np.maximum(choice - 1, 0)]
+        goal = np.where((choice > 0)[:, None], w.terminal_xy_m[rows[:, 0], terminal], anchor)
+        return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
+
     def action_for_goal(self, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,) goals -> (N, 2) agent actions that fly them, and (N,) whether each flies its goal
         exactly. A goal is a padded terminal index (straight at it at up to v_max), ``RULE_MOVE``
@@ -268,7 +298,13 @@ class FleetCore:
         goal_xy = np.where((goal == RULE_MOVE)[:, None], rule_xy, goal_xy)
         mode, v_max = self.action_mode, p.max_speed_mps
         motion = move_towards(w.position_m, goal_xy, v_max, p.slot_s, mode=mode)
-        if self.snap:
+        if self.pointer:
+            # the terminal's slot; the anchor for the rule's move (and for hover without one)
+            at = np.argmax(self.choice_slots() == np.maximum(goal, 0)[:, None], axis=1)
+            choice = np.where(goal >= 0, 1 + at, 0)
+            actions = np.zeros((self.n_uavs, 1 + w.width), dtype=np.float32)
+            actions[rows, choice] = 1.0
+        elif self.snap:
             anchored = self.residual is not None
             base = rule_xy if anchored else w.position_m
             step_m = (goal_xy - base) / (self.residual_scale if anchored else 1.0)

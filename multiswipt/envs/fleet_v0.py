@@ -1,7 +1,8 @@
 """The fleet env: one UAV agent per cluster, all stepped together (PettingZoo ``ParallelEnv``).
 
 | Agents      | ``uav_0 .. uav_{N-1}``, one per cluster (fixed at construction)              |
-| Action      | Box([-1, 1]^2, float32) per agent: speed and heading                         |
+| Action      | Box([-1, 1]^2, float32) per agent: speed and heading (``action.snap: slot``: |
+|             | [-1, 1]^(1 + slots), a score for the anchor and each terminal slot)          |
 | Observation | per agent, ``paper`` (own position) or ``rich`` (own cluster, padded)        |
 | State       | every agent's observation, concatenated                                      |
 | Horizon     | T slots, then every agent is truncated                                       |
@@ -81,8 +82,10 @@ class FleetEnv(ParallelEnv):
         self.agents: list[str] = []
         self.render_mode = render_mode
         self._observation_spaces = {a: self.core.observation_space for a in self.possible_agents}
+        act_shape = self.core.action_space.shape
         self._action_spaces = {
-            a: spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32) for a in self.possible_agents
+            a: spaces.Box(-1.0, 1.0, shape=act_shape, dtype=np.float32)
+            for a in self.possible_agents
         }
         n = len(self.possible_agents)
         obs_space = self.core.observation_space
@@ -90,7 +93,7 @@ class FleetEnv(ParallelEnv):
             np.tile(obs_space.low, n), np.tile(obs_space.high, n), dtype=np.float32
         )
         self._obs = np.zeros((n,) + obs_space.shape, dtype=np.float32)
-        self._action_shape = (n, 2)
+        self._action_shape = (n, *self.core.action_space.shape)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_spaces[agent]

@@ -67,7 +67,7 @@ class SwiptMecEnv(gym.Env):
 
     def step(self, action):
         obs, reward, truncated, table = self.core.step(
-            np.asarray(action, dtype=float).reshape(1, 2)
+            np.asarray(action, dtype=float).reshape(1, -1)
         )
         info = self.core.infos(table)[0]
         return obs[0], float(reward[0]), False, bool(truncated), info

@@ -52,6 +52,11 @@ def learner_overrides(scenario: Scenario, num_envs: int) -> dict[str, Any]:
             "agent.hyperparameters.critic_gate: needs action.residual (its zero action is the "
             "rule's move; without a rule the zero action is no fallback)"
         )
+    if hp.get("policy_head") == "categorical" and scenario.action.snap != "slot":
+        raise UserError(
+            "agent.hyperparameters.policy_head: 'categorical' chooses among the pointer "
+            f"coding's slots, so it needs action.snap: slot, not {scenario.action.snap!r}"
+        )
     if has_buffer(scenario.agent.algorithm) and "buffer_size" not in hp:
         cap = preset(scenario.agent.algorithm, scenario.agent.profile).buffer_size
         need = max(scenario.train.steps + scenario.physics.horizon_slots, 1) * num_envs
