@@ -2,13 +2,17 @@
 
     python benchmarks/imitation_ceiling.py                         # 40 episodes, 3000 updates
     python benchmarks/imitation_ceiling.py --episodes 120 --updates 6000
+    python benchmarks/imitation_ceiling.py --episodes 120 --updates 6000 \
+        --set action.snap=slot --set agent.hyperparameters.policy_head=categorical
 
 The rollout (one step of policy iteration on `triage`) is above the rule on large_area, and it
 leaves the rule in about one decision in fifteen. This plays its episodes as demonstrations
 (`multiswipt.demonstrations`, the moves coded as the anchored snap's actions), trains the main
 job's SAC-SK actor (set encoder, SRU, KAN; a fresh one, seed 0) on them by behaviour cloning
 alone (the squared distance of its deterministic action to the demonstrated one, Adam 1e-3,
-minibatches of 256) and evaluates it on the scenario's held-out seeds beside `triage`: whether
+minibatches of 256; with the pointer coding and the categorical head, ``--set`` as above, the
+cross-entropy of its choice probabilities on the demonstrated choice, every move of the rollout
+then expressible) and evaluates it on the scenario's held-out seeds beside `triage`: whether
 the network can carry the rollout's departures from the rule at all, before any critic is
 involved. One torch thread.
 """
@@ -22,6 +26,7 @@ from pathlib import Path
 import torch
 
 from agents.buffers import to_tensors
+from agents.nets.choice import ChoiceActor, choice_of
 from multiswipt.config import load_scenario
 from multiswipt.demonstrations import play_demonstrations
 from multiswipt.envs.fleet_v0 import FleetEnv
@@ -32,14 +37,26 @@ from multiswipt.orchestration.run.policies import PolicyController, make_policy_
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _cloning_loss(actor, b: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The squared distance to the demonstrated action, or with a categorical policy the
+    cross-entropy on the demonstrated choice."""
+    if isinstance(actor, ChoiceActor):
+        logp, valid = actor.log_probs(b["obs"], b["mask"])
+        demo = choice_of(b["actions"], valid)
+        return -logp.gather(-1, demo.unsqueeze(-1)).mean()
+    own = actor.deterministic(b["obs"], b["mask"])
+    return (own - b["actions"]).square().sum(-1).mean()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "large_area.yaml")
     ap.add_argument("--episodes", type=int, default=40, help="rollout episodes to imitate")
     ap.add_argument("--updates", type=int, default=3000, help="behaviour-cloning steps")
+    ap.add_argument("--set", action="append", default=[], help="override a scenario key")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    sc = load_scenario(args.scenario, ["agent.hyperparameters.demonstrations=rollout"])
+    sc = load_scenario(args.scenario, ["agent.hyperparameters.demonstrations=rollout", *args.set])
     network = build_network(sc)
     env = FleetEnv(sc, network=network)
     t0 = time.perf_counter()
@@ -54,8 +71,7 @@ def main() -> None:
     t0 = time.perf_counter()
     for i in range(args.updates):
         b = to_tensors(learner.demos.sample_members(256, learner.rngs, learner.num_envs), "cpu")
-        own = learner.actor.deterministic(b["obs"], b["mask"])
-        loss = (own - b["actions"]).square().sum(-1).mean()
+        loss = _cloning_loss(learner.actor, b)
         opt.zero_grad()
         loss.backward()
         opt.step()
