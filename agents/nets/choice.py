@@ -22,8 +22,9 @@ import torch
 from torch import Tensor, nn
 
 from agents.config import NetArch
-from agents.nets.actor_critic import build_torso
+from agents.nets.actor_critic import _members_input, build_torso
 from agents.nets.mlp import MLP
+from agents.nets.sequences import newest
 from agents.nets.set_encoder import SetEncoder, make_set_encoder
 
 #: Width of the hidden layer of the per-choice scorer.
@@ -39,13 +40,6 @@ def choice_of(action: Tensor, valid: Tensor) -> Tensor:
     """The choice an action codes: its best-scored valid entry (the first of a tie), as
     ``FleetCore`` reads it; ``(..., A)`` -> ``(...)`` int64."""
     return action.masked_fill(~valid, float("-inf")).argmax(-1)
-
-
-def _expand(x: Tensor, repeat: int) -> Tensor:
-    """``(M, ...)`` -> ``(M * repeat, ...)``: each member's values once per ensemble copy."""
-    if repeat == 1:
-        return x
-    return x.unsqueeze(1).expand(x.shape[0], repeat, *x.shape[1:]).reshape(-1, *x.shape[1:])
 
 
 class ChoiceScorer(nn.Module):
@@ -80,11 +74,6 @@ def _encoder(arch: NetArch, obs_dim: int, act_dim: int, members: int) -> SetEnco
     return encoder
 
 
-def _newest(x: Tensor) -> Tensor:
-    """A window's newest step: ``(M, B, W, ...)`` -> ``(M, B, ...)``."""
-    return x[:, :, -1]
-
-
 class ChoiceActor(nn.Module):
     """Categorical policy over the valid choices: ``logits (M, B, A)``, -inf where invalid."""
 
@@ -98,8 +87,8 @@ class ChoiceActor(nn.Module):
         """Masked logits ``(M, B, A)`` and the valid choices ``(M, B, A)``."""
         encoded, items, present = self.encoder.encode_items(obs)
         z = self.torso(encoded, mask)
-        valid = valid_choices(_newest(present))
-        scores = self.scorer(z, _newest(items))
+        valid = valid_choices(newest(present))
+        scores = self.scorer(z, newest(items))
         return scores.masked_fill(~valid, float("-inf")), valid
 
     def log_probs(self, obs: Tensor, mask: Tensor) -> tuple[Tensor, Tensor]:
@@ -149,8 +138,8 @@ class ChoiceCritic(nn.Module):
         """Q of every choice ``(M, E, B, A)`` and the valid choices ``(M, B, A)``."""
         encoded, items, present = self.encoder.encode_items(obs)
         z = self.torso(encoded, mask)  # (M E, B, Z)
-        q = self.scorer(z, _expand(_newest(items), self.n_critics))
-        return q.view(self.members, self.n_critics, *q.shape[1:]), valid_choices(_newest(present))
+        q = self.scorer(z, _members_input(newest(items), self.n_critics))
+        return q.view(self.members, self.n_critics, *q.shape[1:]), valid_choices(newest(present))
 
     def forward(
         self,
