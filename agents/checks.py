@@ -186,6 +186,11 @@ def checked(cfg: Any) -> Any:
         raise ValueError(
             "agent.hyperparameters.demo_bc: needs demonstrations (demo_fraction > 0) to clone"
         )
+    if getattr(cfg, "demo_bc_normalise", False) and getattr(cfg, "demo_bc", 0.0) <= 0:
+        raise ValueError(
+            "agent.hyperparameters.demo_bc_normalise: needs demo_bc > 0 (a cloning term to "
+            "weigh the Q term against)"
+        )
     if getattr(cfg, "demo_fraction", 0.0) > 0 and getattr(cfg, "window", 1) != 1:
         raise ValueError(
             "agent.hyperparameters.demo_fraction: needs window 1 (demonstrations are stored "

@@ -62,7 +62,7 @@ class ChoiceSAC(SAC):
             # cross-entropy on the demonstrated choices, the minibatch's last k rows
             demo = choice_of(b["actions"][:, -k:], valid[:, -k:])
             bc = -logp[:, -k:].gather(-1, demo.unsqueeze(-1)).squeeze(-1).mean(-1)  # (M,)
-            actor_loss = actor_loss + self.config.demo_bc * bc
-            self._last_losses["losses/demo_bc"] = bc.detach()
+            q_abs = self._mean(_expected(valid / valid.sum(-1, keepdim=True), q.abs(), valid), b)
+            actor_loss = self._with_cloning(actor_loss, q_abs, bc)
         entropy = -_expected(p.detach(), logp.detach(), valid)  # (M, B)
         self._step_policy(actor_loss, entropy, self._entropy_target(valid), b)

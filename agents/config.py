@@ -167,6 +167,11 @@ class SACConfig(OffPolicyConfig):
     demonstrations (TD3+BC-style): the squared distance of the policy's deterministic action to
     the demonstrated one, beside the Q term (in Q units, after ``reward_scale``). 0 = off.
     Needs ``demo_fraction`` > 0"""
+    demo_bc_normalise: bool = False
+    """divide the actor's RL loss by the minibatch's mean |Q| (detached) before ``demo_bc``'s
+    term is added: TD3+BC's lambda = 1 / mean|Q|, so ``demo_bc`` weighs the cloning against a Q
+    of unit size whatever the reward scale (TD3+BC's alpha = 2.5 is ``demo_bc`` 0.4). The RL
+    loss's own optimum is unchanged. Needs ``demo_bc`` > 0"""
 
 
 @dataclass

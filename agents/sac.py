@@ -93,15 +93,25 @@ class SAC(OffPolicyLearner):
         alpha = self.log_alpha.detach().exp().unsqueeze(1)
         pi, logp = self.actor.sample(cur.obs, cur.mask, self.generators)
         q_pi = self.critic(cur.obs, cur.mask, pi, cur.past_actions, frozen_prefix=True)
-        actor_loss = self._mean(alpha * logp - q_pi.min(1).values, b)  # (M,)
+        q = q_pi.min(1).values
+        actor_loss = self._mean(alpha * logp - q, b)  # (M,)
         k = self.demo_rows
         if self.config.demo_bc > 0 and k > 0:
             # behaviour cloning on the minibatch's demonstrations, its last k rows
             own = self.actor.deterministic(cur.obs[:, -k:], cur.mask[:, -k:])
             bc = (own - b["actions"][:, -k:]).square().sum(-1).mean(-1)  # (M,)
-            actor_loss = actor_loss + self.config.demo_bc * bc
-            self._last_losses["losses/demo_bc"] = bc.detach()
+            actor_loss = self._with_cloning(actor_loss, self._mean(q.detach().abs(), b), bc)
         self._step_policy(actor_loss, -logp.detach(), self.target_entropy, b)
+
+    def _with_cloning(self, rl_loss, q_abs, bc) -> torch.Tensor:
+        """The actor's loss ``(M,)``: its RL loss plus ``demo_bc`` times the cloning loss
+        ``bc``; with ``demo_bc_normalise`` the RL loss is first divided by ``q_abs``, the
+        minibatch's mean |Q| (TD3+BC's lambda)."""
+        if self.config.demo_bc_normalise:
+            rl_loss = rl_loss / q_abs.clamp_min(1e-6)
+            self._last_losses["losses/q_abs"] = q_abs
+        self._last_losses["losses/demo_bc"] = bc.detach()
+        return rl_loss + self.config.demo_bc * bc
 
     def _step_policy(self, actor_loss, entropy, target_entropy, b) -> None:
         """The actor's step on ``actor_loss`` (M,), then the temperature's towards

@@ -195,3 +195,38 @@ def test_behaviour_cloning_pulls_the_policy_to_the_demonstrated_actions() -> Non
         gaps[weight] = float(np.abs(own - demo_act[:, 0]).max())
         assert ("losses/demo_bc" in losses) == (weight > 0)
     assert gaps[10.0] < 0.1 < gaps[0.0]
+
+
+def test_normalised_cloning_holds_against_a_large_q_scale() -> None:
+    """Rewards of 1000 a_0 pull the policy's a_0 to 1, away from the demonstrated 0.6: with the
+    cloning weight in raw Q units the Q term wins, with TD3+BC's 1 / mean|Q| it does not."""
+    over = {
+        "learning_starts": 0,
+        "batch_size": 32,
+        "demo_fraction": 0.5,
+        "demo_bc": 10.0,
+        "policy_frequency": 1,
+        "actor_hidden": (16,),
+        "critic_hidden": (16,),
+        "actor_lr": 3e-3,
+    }
+    rng = np.random.default_rng(0)
+    demo_obs = rng.uniform(-1, 1, (50, 1, 3)).astype(np.float32)
+    demo_act = np.broadcast_to(np.float32([0.6, -0.4]), (50, 1, 2))
+    zeros = np.zeros((50, 1))
+    gaps, scales = {}, {}
+    for normalise in (False, True):
+        lr = make_learner(
+            "sac", OBS, ACT, num_envs=1, seed=2, overrides={**over, "demo_bc_normalise": normalise}
+        )
+        lr.set_demonstrations(demo_obs, demo_act, 1000 * 0.6 + zeros, demo_obs, zeros, zeros)
+        for _ in range(600):
+            o = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+            a = rng.uniform(-1, 1, (1, 2))
+            lr.observe(o, a, 1000 * a[:, 0], o, np.zeros(1), np.zeros(1))
+            losses = lr.update()
+        own = lr.act(demo_obs[:, 0], deterministic=True, episode_start=np.ones(50, bool))
+        gaps[normalise] = float(np.abs(own[:, 0] - 0.6).mean())
+        scales[normalise] = losses.get("losses/q_abs")
+    assert scales[False] is None and float(scales[True]) > 10
+    assert gaps[True] < 0.15 < gaps[False]

@@ -209,6 +209,11 @@ def test_cloning_needs_demonstrations_and_a_soft_actor_critic():
     for algorithm, hp, fragment in (
         ("sac_sk", {"demo_bc": 1.0}, "demo_bc: needs demonstrations"),
         ("td3", {"demonstrations": "triage", "demo_bc": 1.0}, "demo_bc: unknown hyperparameter"),
+        (
+            "sac",
+            {"demonstrations": "triage", "demo_bc_normalise": True},
+            "demo_bc_normalise: needs demo_bc > 0",
+        ),
     ):
         sc = scenario_from_dict({"agent": {"algorithm": algorithm, "hyperparameters": hp}})
         with pytest.raises(UserError, match=fragment):
