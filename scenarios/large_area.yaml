@@ -1,12 +1,13 @@
 # large_area: the main job (`make run`). A 300 m x 300 m area with 52 terminals in six uneven
 # groups plus a sparse background, partitioned by k-means into six clusters, one UAV each, all
 # flown by ONE shared SAC-SK policy (a set encoder over the terminals, then SRU + KAN networks,
-# the "cpu" profile) that sees its own cluster through the padded "rich" observation and points
-# at the terminal to fly to, anchored on the triage rule (its zero action flies triage: a
-# rule-helped fleet, labelled so wherever it is shown). Sized to install, train, evaluate and
-# report within 15 minutes on two CPU cores. The learner's settings below (actions that point at
-# a terminal, the anchor, the set encoder, reward scale, window 1, the budget) are the levers
-# measured in docs/AGENTS.md ("The learned fleet against the rules").
+# the "cpu" profile) that sees its own cluster through the padded "rich" observation and chooses
+# the terminal to fly to, anchored on the triage rule (its zero action flies triage), started
+# from 40 episodes of the rollout planner whose choices it clones: a rule-helped fleet, labelled
+# so wherever it is shown. Sized to install, train, evaluate and report within 15 minutes on two
+# CPU cores. The learner's settings below (a choice of terminal, the anchor, the set encoder,
+# discrete SAC, the demonstrations and their cloning, reward scale, window 1, the budget) are the
+# levers measured in docs/AGENTS.md ("The learned fleet against the rules").
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -35,14 +36,12 @@ observation:
 action:
   mode: velocity             # the action is the velocity over v_max: reaching a terminal is then
                              # linear in its relative position (the paper's polar coding wraps at 0 = 2 pi)
-  snap: terminal             # ... and it points: the UAV flies to the terminal nearest the point that
-                             # velocity reaches (the beam serves 2.89 m around the UAV, a tenth of a
-                             # slot's flight); which terminal, and when, is the policy's
-  residual: triage           # anchored on the rule: the point is triage's goal moved by half a
-                             # slot's flight times the action (residual_scale 0.5), so the zero
-                             # action flies triage and the policy learns where to name another
-                             # terminal; labelled "+ triage anchor" wherever it is shown.
-                             # The pure-RL fleet (residual: none) is pretrained/large_area_pure_rl
+  snap: slot                 # ... and it is a choice: one score per choice, the anchor or the
+                             # terminal in each observed slot; the UAV flies straight at the
+                             # best-scored one (every terminal of the cluster can be named)
+  residual: triage           # the anchor is triage's move, so the zero action flies the rule;
+                             # labelled "+ triage anchor" wherever it is shown. The pure-RL
+                             # fleet (residual: none, snap: terminal) is pretrained/large_area_pure_rl
 
 agent:
   algorithm: sac_sk
@@ -52,6 +51,14 @@ agent:
     set_encoder: true        # one network shared by every terminal slot, attention-pooled, before
                              # the SRU (docs/AGENTS.md, "The per-terminal (set) encoder"): 1.9x the
                              # cost of an update, +9 % return at equal training time
+    policy_head: categorical # discrete SAC over the choices, a Q-value per choice, each scored by
+                             # one network on the set encoder's slot values (docs/AGENTS.md)
+    demonstrations: rollout  # before training, 40 episodes of the rollout planner (one step of
+    demo_episodes: 40        # policy iteration on triage over sampled futures) on seeds of their
+                             # own; half of every minibatch is drawn from them (RLPD's 0.5) ...
+    demo_bc: 10              # ... and the actor clones their choices, the cross-entropy ten times
+    demo_bc_normalise: true  # a Q of unit size (TD3+BC's 1 / mean|Q|): labelled "40 rollout
+                             # episodes in replay"; e39 in docs/AGENTS.md, 3 of 3 seeds above triage
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (the rich observation shows
@@ -61,11 +68,9 @@ agent:
                              # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
-  steps: 9000                # env steps per UAV (300 episodes; 54000 transitions in all), about
-                             # 14 updates a second on one core of this machine with the set
-                             # encoder and the anchor: about 11 minutes, so that `make run` stays
-                             # within 15 (at 12000 it took 16 min 50 s; the anchored fleet's
-                             # periodic evaluations were flat from 3000 steps on: docs/AGENTS.md)
+  steps: 6000                # env steps per UAV (200 episodes; 36000 transitions in all): with the
+                             # demonstrations' 2 minutes and the categorical head (1.41x an
+                             # update), what keeps `make run` within 15 minutes on this machine
   eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
