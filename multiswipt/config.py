@@ -588,13 +588,13 @@ def scenario_to_yaml(scenario: Scenario) -> str:
 
 
 def rule_help(scenario: Scenario) -> str:
-    """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none):
-    ``triage residual``/``anchor``, ``sees triage's target``, ``20 rollout episodes in replay``."""
+    """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none)."""
     a, parts = scenario.action, []
     if a.residual != "none":
         parts.append(f"{a.residual} {'anchor' if a.snap != 'none' else 'residual'}")
     if scenario.observation.mode == "rich" and scenario.observation.triage:
         parts.append("sees triage's target")
     if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
-        parts.append(f"{hp.get('demo_episodes', 20)} {hp['demonstrations']} episodes in replay")
+        n, cloned = hp.get("demo_episodes", 20), ", cloned" if hp.get("demo_bc") else ""
+        parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
     return ", ".join(parts)

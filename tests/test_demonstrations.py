@@ -230,3 +230,19 @@ def test_normalised_cloning_holds_against_a_large_q_scale() -> None:
         scales[normalise] = losses.get("losses/q_abs")
     assert scales[False] is None and float(scales[True]) > 10
     assert gaps[True] < 0.15 < gaps[False]
+
+
+def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them() -> None:
+    from multiswipt.config import rule_help
+
+    base = {"observation": {"mode": "rich", "triage": True}}
+    for hp, said in (
+        ({}, "sees triage's target"),
+        ({"demonstrations": "rollout"}, "sees triage's target, 20 rollout episodes in replay"),
+        (
+            {"demonstrations": "rollout", "demo_episodes": 40, "demo_bc": 10.0},
+            "sees triage's target, 40 rollout episodes in replay, cloned",
+        ),
+    ):
+        sc = scenario_from_dict({**base, "agent": {"hyperparameters": hp}})
+        assert rule_help(sc) == said

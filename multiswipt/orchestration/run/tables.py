@@ -33,7 +33,8 @@ def fitted_table(
 
 def policy_label(metrics: dict[str, Any]) -> str:
     """``algorithm/sharing``, with ``+ what a rule gives it`` for a fleet a rule helps
-    (``config.rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``)."""
+    (``config.rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``,
+    ``40 rollout episodes in replay, cloned``)."""
     label = f"{metrics['algorithm']}/{metrics['sharing']}"
     if metrics.get("rule_help"):
         return f"{label} + {metrics['rule_help']}"
