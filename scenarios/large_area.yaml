@@ -58,7 +58,7 @@ agent:
                              # own; half of every minibatch is drawn from them (RLPD's 0.5) ...
     demo_bc: 10              # ... and the actor clones their choices, the cross-entropy ten times
     demo_bc_normalise: true  # a Q of unit size (TD3+BC's 1 / mean|Q|): labelled "40 rollout
-                             # episodes in replay"; e39 in docs/AGENTS.md, 3 of 3 seeds above triage
+                             # episodes in replay, cloned"; e39, e40 in docs/AGENTS.md
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (the rich observation shows
@@ -68,9 +68,11 @@ agent:
                              # (seed 0: 47002 against 50122); docs/AGENTS.md, "Sequence replay"
 
 train:
-  steps: 6000                # env steps per UAV (200 episodes; 36000 transitions in all): with the
-                             # demonstrations' 2 minutes and the categorical head (1.41x an
-                             # update), what keeps `make run` within 15 minutes on this machine
+  steps: 3000                # env steps per UAV (100 episodes; 18000 transitions in all): with the
+                             # demonstrations' play (about 3 minutes) and the categorical head
+                             # (1.41x an update), what keeps `make run` within 15 minutes here (at
+                             # 6000 it took 18 min 49 s); every seed of three above triage at
+                             # 3000 as at 6000 (e39, e40 in docs/AGENTS.md)
   eval_interval: 3000        # a short deterministic evaluation every 100 episodes
   eval_episodes: 2
   checkpoint_interval: 6000  # a resumable checkpoint every 200 episodes
