@@ -28,8 +28,12 @@
 # three) a configuration takes about 14.5 x 1.4 x its 500-episode batch: SAC-SK about 6 h per
 # layout, SAC about 2.5 h, 25 h for the two on three layouts, plus about 3 h for the 500-episode
 # cells: about 28 h of one process on a shared machine, run in parts across sittings
-# (MULTISWIPT_RAY_CPUS=2 ... --backend ray halves it where both cores are free). The
-# configurations train algorithm by algorithm, so SAC-SK and SAC come first on every layout.
+# (MULTISWIPT_RAY_CPUS=2 ... --backend ray halves it where both cores are free).
+# Measured again on 2026-12-21 (3b0cb60): SAC's batch on paper_uniform ran 45120 of 150000 steps
+# in 82 min beside another training (12-17 steps/s once learning starts), on course for about
+# 3.5 h in all; a stopped cell resumes only where its checkpoints (5.6 MB per seed at 45000
+# steps, not shipped) are still on the machine. The configurations train algorithm by
+# algorithm, so SAC-SK and SAC come first on every layout.
 name: paper_fig8
 scenarios: [paper_uniform, paper_clustered, paper_asymmetric]
 algorithms: [sac_sk, sac, sac_sk_unscaled, td3, ddpg, ppo, sac_sk_w1, sru_mlp, kan_only]
