@@ -167,20 +167,29 @@ def test_each_minibatch_draws_its_demo_fraction_from_each_members_demonstrations
         off.set_demonstrations(demo_obs, *(np.zeros((7, 4)),) * 5)
 
 
-def test_behaviour_cloning_pulls_the_policy_to_the_demonstrated_actions() -> None:
-    over = {
-        "learning_starts": 0,
-        "batch_size": 32,
-        "demo_fraction": 0.5,
-        "policy_frequency": 1,
-        "actor_hidden": (16,),
-        "critic_hidden": (16,),
-        "actor_lr": 3e-3,
-    }
+#: A small SAC learning from mixed minibatches at once, for the cloning tests.
+CLONING = {
+    "learning_starts": 0,
+    "batch_size": 32,
+    "demo_fraction": 0.5,
+    "policy_frequency": 1,
+    "actor_hidden": (16,),
+    "critic_hidden": (16,),
+    "actor_lr": 3e-3,
+}
+
+
+def _cloning_demos():
+    """50 demonstrations of the action (0.6, -0.4) in random states: rng, obs, actions, zeros."""
     rng = np.random.default_rng(0)
     demo_obs = rng.uniform(-1, 1, (50, 1, 3)).astype(np.float32)
     demo_act = np.broadcast_to(np.float32([0.6, -0.4]), (50, 1, 2))
-    zeros = np.zeros((50, 1))
+    return rng, demo_obs, demo_act, np.zeros((50, 1))
+
+
+def test_behaviour_cloning_pulls_the_policy_to_the_demonstrated_actions() -> None:
+    over = CLONING
+    rng, demo_obs, demo_act, zeros = _cloning_demos()
     gaps = {}
     for weight in (0.0, 10.0):
         lr = make_learner(
@@ -200,20 +209,8 @@ def test_behaviour_cloning_pulls_the_policy_to_the_demonstrated_actions() -> Non
 def test_normalised_cloning_holds_against_a_large_q_scale() -> None:
     """Rewards of 1000 a_0 pull the policy's a_0 to 1, away from the demonstrated 0.6: with the
     cloning weight in raw Q units the Q term wins, with TD3+BC's 1 / mean|Q| it does not."""
-    over = {
-        "learning_starts": 0,
-        "batch_size": 32,
-        "demo_fraction": 0.5,
-        "demo_bc": 10.0,
-        "policy_frequency": 1,
-        "actor_hidden": (16,),
-        "critic_hidden": (16,),
-        "actor_lr": 3e-3,
-    }
-    rng = np.random.default_rng(0)
-    demo_obs = rng.uniform(-1, 1, (50, 1, 3)).astype(np.float32)
-    demo_act = np.broadcast_to(np.float32([0.6, -0.4]), (50, 1, 2))
-    zeros = np.zeros((50, 1))
+    over = {**CLONING, "demo_bc": 10.0}
+    rng, demo_obs, demo_act, zeros = _cloning_demos()
     gaps, scales = {}, {}
     for normalise in (False, True):
         lr = make_learner(
