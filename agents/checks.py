@@ -54,6 +54,7 @@ BOUNDS: dict[str, tuple[float, float, bool]] = {
     "critic_gate": (0.0, 1e6, False),
     "demo_fraction": (0.0, 1.0, False),
     "demo_bc": (0.0, 1e6, False),
+    "demo_pretrain": (0, 10**7, False),
 }
 #: Learning rates (``*_lr``, ``learning_rate``).
 LR_BOUNDS = (0.0, 10.0, True)
@@ -190,6 +191,10 @@ def checked(cfg: Any) -> Any:
         raise ValueError(
             "agent.hyperparameters.demo_bc_normalise: needs demo_bc > 0 (a cloning term to "
             "weigh the Q term against)"
+        )
+    if getattr(cfg, "demo_pretrain", 0) > 0 and getattr(cfg, "demo_fraction", 0.0) <= 0:
+        raise ValueError(
+            "agent.hyperparameters.demo_pretrain: needs demonstrations (demo_fraction > 0) to clone"
         )
     if getattr(cfg, "demo_fraction", 0.0) > 0 and getattr(cfg, "window", 1) != 1:
         raise ValueError(

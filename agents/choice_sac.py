@@ -30,6 +30,13 @@ def _expected(p: torch.Tensor, x: torch.Tensor, valid: torch.Tensor) -> torch.Te
     return (p * x.masked_fill(~valid, 0.0)).sum(-1)
 
 
+def _cross_entropy(logp: torch.Tensor, valid: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """``(M,)`` the mean cross-entropy of the choice log-probabilities ``logp`` ``(M, B, A)`` on
+    the choices the demonstrated ``actions`` code."""
+    demo = choice_of(actions, valid)
+    return -logp.gather(-1, demo.unsqueeze(-1)).squeeze(-1).mean(-1)
+
+
 class ChoiceSAC(SAC):
     """SAC / SAC-SK with a categorical policy over the pointer coding's choices."""
 
@@ -41,6 +48,10 @@ class ChoiceSAC(SAC):
         if self.config.target_entropy is not None:
             return torch.full(valid.shape[:-1], float(self.config.target_entropy)).to(valid.device)
         return CHOICE_ENTROPY_RATIO * valid.sum(-1).float().log()
+
+    def _cloning_loss(self, obs, mask, actions) -> torch.Tensor:
+        logp, valid = self.actor.log_probs(obs, mask)
+        return _cross_entropy(logp, valid, actions)
 
     def _soft_value(self, nxt) -> torch.Tensor:
         """The soft value ``(M, B)`` of the states that follow, summed over their choices."""
@@ -60,8 +71,7 @@ class ChoiceSAC(SAC):
         k = self.demo_rows
         if self.config.demo_bc > 0 and k > 0:
             # cross-entropy on the demonstrated choices, the minibatch's last k rows
-            demo = choice_of(b["actions"][:, -k:], valid[:, -k:])
-            bc = -logp[:, -k:].gather(-1, demo.unsqueeze(-1)).squeeze(-1).mean(-1)  # (M,)
+            bc = _cross_entropy(logp[:, -k:], valid[:, -k:], b["actions"][:, -k:])
             q_abs = self._mean(_expected(valid / valid.sum(-1, keepdim=True), q.abs(), valid), b)
             actor_loss = self._with_cloning(actor_loss, q_abs, bc)
         entropy = -_expected(p.detach(), logp.detach(), valid)  # (M, B)

@@ -172,6 +172,13 @@ class SACConfig(OffPolicyConfig):
     term is added: TD3+BC's lambda = 1 / mean|Q|, so ``demo_bc`` weighs the cloning against a Q
     of unit size whatever the reward scale (TD3+BC's alpha = 2.5 is ``demo_bc`` 0.4). The RL
     loss's own optimum is unchanged. Needs ``demo_bc`` > 0"""
+    demo_pretrain: int = 0
+    """steps of behaviour cloning alone on the demonstrations before the first gradient update
+    (the cloning term of ``demo_bc`` on minibatches of ``batch_size`` demonstrations, Adam at
+    ``demo_pretrain_lr``, no critic involved), so the actor starts RL from the cloned rule; done
+    once, a resume does not repeat it. 0 = off. Needs demonstrations (``demo_fraction`` > 0)"""
+    demo_pretrain_lr: float = 1e-3
+    """learning rate of ``demo_pretrain``'s steps (an optimiser of their own)"""
 
 
 @dataclass

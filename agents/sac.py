@@ -13,6 +13,7 @@ import copy
 import torch
 
 from agents.base import optimizer, soft_update
+from agents.buffers import to_tensors
 from agents.config import SACConfig
 from agents.nets.actor_critic import EnsembleCritic, GaussianActor
 from agents.off_policy import OffPolicyLearner
@@ -38,6 +39,7 @@ class SAC(OffPolicyLearner):
 
     def _build_optimizers(self) -> None:
         cfg, dev = self.config, self.device
+        self.n_pretrained = 0  # steps of demo_pretrain done
         self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
         self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
         self.target_entropy = (
@@ -98,10 +100,39 @@ class SAC(OffPolicyLearner):
         k = self.demo_rows
         if self.config.demo_bc > 0 and k > 0:
             # behaviour cloning on the minibatch's demonstrations, its last k rows
-            own = self.actor.deterministic(cur.obs[:, -k:], cur.mask[:, -k:])
-            bc = (own - b["actions"][:, -k:]).square().sum(-1).mean(-1)  # (M,)
+            bc = self._cloning_loss(cur.obs[:, -k:], cur.mask[:, -k:], b["actions"][:, -k:])
             actor_loss = self._with_cloning(actor_loss, self._mean(q.detach().abs(), b), bc)
         self._step_policy(actor_loss, -logp.detach(), self.target_entropy, b)
+
+    def _cloning_loss(self, obs, mask, actions) -> torch.Tensor:
+        """The cloning loss ``(M,)`` on demonstrations: the squared distance of the policy's
+        deterministic action to the demonstrated one."""
+        own = self.actor.deterministic(obs, mask)
+        return (own - actions).square().sum(-1).mean(-1)
+
+    def update(self) -> dict[str, float]:
+        if self.pending_steps > 0 and self.n_pretrained < self.config.demo_pretrain:
+            self._pretrain_actor()
+        return super().update()
+
+    def _pretrain_actor(self) -> None:
+        """``demo_pretrain`` steps of cloning alone on the demonstrations (before the first
+        gradient update: the actor starts RL from the cloned rule)."""
+        cfg = self.config
+        if self.demos is None:
+            raise ValueError("demo_pretrain: no demonstrations were set to clone")
+        opt = optimizer(self.actor.parameters(), cfg.demo_pretrain_lr)
+        while self.n_pretrained < cfg.demo_pretrain:
+            b = to_tensors(
+                self.demos.sample_members(cfg.batch_size, self.rngs, self.num_envs), self.device
+            )
+            loss = self._cloning_loss(b["obs"], b["mask"], b["actions"])  # (M,)
+            opt.zero_grad(set_to_none=True)
+            loss.sum().backward()
+            self._clip(list(self.actor.parameters()))
+            opt.step()
+            self.n_pretrained += 1
+        self._last_losses["losses/demo_pretrain"] = loss.detach()
 
     def _with_cloning(self, rl_loss, q_abs, bc) -> torch.Tensor:
         """The actor's loss ``(M,)``: its RL loss plus ``demo_bc`` times the cloning loss
@@ -131,6 +162,13 @@ class SAC(OffPolicyLearner):
             alpha_loss.sum().backward()
             self.alpha_opt.step()
             self._last_losses["losses/alpha_loss"] = alpha_loss.detach()
+
+    def state_dict(self):
+        return {**super().state_dict(), "n_pretrained": self.n_pretrained}
+
+    def load_state_dict(self, d):
+        super().load_state_dict(d)
+        self.n_pretrained = int(d.get("n_pretrained", 0))  # checkpoints before demo_pretrain
 
     def _nets_state(self):
         return {

@@ -229,6 +229,34 @@ def test_normalised_cloning_holds_against_a_large_q_scale() -> None:
     assert gaps[True] < 0.15 < gaps[False]
 
 
+def test_pretraining_clones_the_demonstrations_once_before_the_first_update() -> None:
+    rng, demo_obs, demo_act, zeros = _cloning_demos()
+    over = {**CLONING, "demo_pretrain": 1000}
+    lr = make_learner("sac", OBS, ACT, num_envs=1, seed=2, overrides=over)
+    lr.set_demonstrations(demo_obs, demo_act, zeros, demo_obs, zeros, zeros)
+
+    def gap() -> float:
+        own = lr.act(demo_obs[:, 0], deterministic=True, episode_start=np.ones(50, bool))
+        return float(np.abs(own - demo_act[:, 0]).max())
+
+    before = gap()
+    o = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+    lr.observe(o, rng.uniform(-1, 1, (1, 2)), np.zeros(1), o, np.zeros(1), np.zeros(1))
+    losses = lr.update()
+    assert lr.n_pretrained == 1000 and lr.n_updates == 1
+    assert gap() < 0.1 < 1.0 < before  # cloned, then one RL step
+    assert losses["losses/demo_pretrain"] < 2e-3
+    # a resumed learner does not clone again
+    again = make_learner("sac", OBS, ACT, num_envs=1, seed=2, overrides=over)
+    again.load_state_dict(lr.state_dict())
+    again.buffer_load_state_dict(lr.buffer_state_dict())
+    again.set_demonstrations(demo_obs, demo_act, zeros, demo_obs, zeros, zeros)
+    again._pretrain_actor = None  # would fail if called
+    again.observe(o, rng.uniform(-1, 1, (1, 2)), np.zeros(1), o, np.zeros(1), np.zeros(1))
+    again.update()
+    assert again.n_pretrained == 1000 and again.n_updates == 2
+
+
 def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them() -> None:
     from multiswipt.config import rule_help
 

@@ -214,6 +214,7 @@ def test_cloning_needs_demonstrations_and_a_soft_actor_critic():
             {"demonstrations": "triage", "demo_bc_normalise": True},
             "demo_bc_normalise: needs demo_bc > 0",
         ),
+        ("sac_sk", {"demo_pretrain": 100}, "demo_pretrain: needs demonstrations"),
     ):
         sc = scenario_from_dict({"agent": {"algorithm": algorithm, "hyperparameters": hp}})
         with pytest.raises(UserError, match=fragment):
