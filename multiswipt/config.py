@@ -595,6 +595,9 @@ def rule_help(scenario: Scenario) -> str:
     if scenario.observation.mode == "rich" and scenario.observation.triage:
         parts.append("sees triage's target")
     if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
-        n, cloned = hp.get("demo_episodes", 20), ", cloned" if hp.get("demo_bc") else ""
+        first, n = hp.get("demo_pretrain", 0), hp.get("demo_episodes", 20)
+        cloned = (
+            f", cloned ({first} steps first)" if first else ", cloned" * bool(hp.get("demo_bc"))
+        )
         parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
     return ", ".join(parts)

@@ -38,10 +38,10 @@ seeds: 3
 # The settings of the shipped cells, pinned here so the study and its cells stay one whatever the
 # scenario's defaults become: SAC-SK at window 1, velocity actions that do not point at a
 # terminal, no set encoder, no anchor on triage (the main job's settings before the pointing
-# actions, the set encoder, the anchored snap and the demonstrations; docs/AGENTS.md, e27-e40).
+# actions, the set encoder, the anchored snap and the demonstrations; docs/AGENTS.md, e27-e41).
 agent:
   hyperparameters: {window: 1, set_encoder: false, policy_head: gaussian, demonstrations: null,
-                    demo_episodes: 20, demo_bc: 0.0, demo_bc_normalise: false}
+                    demo_episodes: 20, demo_bc: 0.0, demo_bc_normalise: false, demo_pretrain: 0}
 observation: {triage: false}
 action: {snap: none, residual: none}
 train: {steps: 36000, eval_interval: 0, checkpoint_interval: 6000}

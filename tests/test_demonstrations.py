@@ -268,6 +268,10 @@ def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them(
             {"demonstrations": "rollout", "demo_episodes": 40, "demo_bc": 10.0},
             "sees triage's target, 40 rollout episodes in replay, cloned",
         ),
+        (
+            {"demonstrations": "rollout", "demo_bc": 10.0, "demo_pretrain": 3000},
+            "sees triage's target, 20 rollout episodes in replay, cloned (3000 steps first)",
+        ),
     ):
         sc = scenario_from_dict({**base, "agent": {"hyperparameters": hp}})
         assert rule_help(sc) == said
