@@ -245,3 +245,24 @@ def test_categorical_head_messages() -> None:
     two = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
     with pytest.raises(ValueError, match="needs action.snap: slot"):
         make_learner("sac_sk", core.observation_space, two, overrides=base)
+
+
+def test_per_cluster_policies_act_through_the_pointer_coding() -> None:
+    """An independent fleet is evaluated through one controller per cluster (``RowsController``):
+    their actions are the pointer coding's one-hot choices (1 + slots wide), and flying the anchor
+    in every cluster is `triage`, episode for episode."""
+    from multiswipt.heuristics import make_heuristic
+    from multiswipt.orchestration.run.evaluation import RowsController, run_episodes
+
+    core = _env().core
+    n, width = core.n_uavs, 1 + core.world.width
+
+    class Anchor:
+        def act(self, obs, deterministic=True, episode_start=None):
+            return np.eye(width, dtype=np.float32)[np.zeros(len(obs), int)]
+
+    rows = RowsController([(list(range(0, n, 2)), Anchor()), (list(range(1, n, 2)), Anchor())], n)
+    assert rows.act(core.observations()).shape == (n, width)
+    fleet = run_episodes(core, rows, [3, 4])["fleet"]
+    rule = run_episodes(core, make_heuristic("triage", core), [3, 4])["fleet"]
+    assert [f["return"] for f in fleet] == [f["return"] for f in rule]

@@ -26,10 +26,13 @@ class RowsController:
     def act(
         self, obs: np.ndarray, deterministic: bool = True, episode_start: np.ndarray | None = None
     ) -> np.ndarray:
-        out = np.zeros((self.n_rows, 2), dtype=np.float32)
+        out = None  # (rows, action width): 2 for a velocity, 1 + slots for the pointer coding
         for rows, ctrl in self.parts:
             start = None if episode_start is None else np.asarray(episode_start)[rows]
-            out[rows] = ctrl.act(obs[rows], deterministic, start)
+            act = np.asarray(ctrl.act(obs[rows], deterministic, start), dtype=np.float32)
+            if out is None:
+                out = np.zeros((self.n_rows, act.shape[-1]), dtype=np.float32)
+            out[rows] = act
         return out
 
     def reset(self) -> None:
