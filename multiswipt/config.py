@@ -376,8 +376,7 @@ class AgentConfig(_Section):
 
 
 class TrainConfig(_Section):
-    """Training budget and bookkeeping (counted in env steps = slots per UAV; rounded up to
-    episodes)."""
+    """Training budget and bookkeeping (in env steps = slots per UAV; rounded up to episodes)."""
 
     steps: int = Field(20_000, ge=0, le=10**12, description="env steps per UAV")
     eval_interval: int = Field(
@@ -396,9 +395,8 @@ class TrainConfig(_Section):
         None,
         ge=0,
         le=MAX_SEED,
-        description="reset every training episode with this "
-        "one seed (the paper's Algorithm 1: the same episode each time); "
-        "None: a fresh episode seed each time. The run then also "
+        description="reset every training episode with this one seed (the paper's Algorithm 1: "
+        "the same episode each time); None: a fresh episode seed each time. The run then also "
         "evaluates on this seed, reported apart from the held-out seeds",
     )
     torch_threads: int = Field(1, ge=1, le=1024, description="torch threads per training process")
@@ -596,8 +594,7 @@ def rule_help(scenario: Scenario) -> str:
         parts.append("sees triage's target")
     if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
         first, n = hp.get("demo_pretrain", 0), hp.get("demo_episodes", 20)
-        cloned = (
-            f", cloned ({first} steps first)" if first else ", cloned" * bool(hp.get("demo_bc"))
-        )
+        cloned = f", cloned ({first} steps first)" if first else ""
+        cloned = cloned or (", cloned" if hp.get("demo_bc") else "")
         parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
     return ", ".join(parts)
