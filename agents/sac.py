@@ -26,6 +26,8 @@ class SAC(OffPolicyLearner):
     #: the policy and the twin critics (``ChoiceSAC``: over the pointer coding's choices)
     actor_class: type = GaussianActor
     critic_class: type = EnsembleCritic
+    #: steps of ``demo_pretrain`` done (kept in the checkpoint)
+    n_pretrained: int = 0
 
     def _networks(self, members):
         cfg = self.config
@@ -39,7 +41,6 @@ class SAC(OffPolicyLearner):
 
     def _build_optimizers(self) -> None:
         cfg, dev = self.config, self.device
-        self.n_pretrained = 0  # steps of demo_pretrain done
         self.actor_opt = optimizer(self.actor.parameters(), cfg.actor_lr)
         self.critic_opt = optimizer(self.critic.parameters(), cfg.critic_lr)
         self.target_entropy = (

@@ -26,7 +26,6 @@ from pathlib import Path
 import torch
 
 from agents.buffers import to_tensors
-from agents.nets.choice import ChoiceActor, choice_of
 from multiswipt.config import load_scenario
 from multiswipt.demonstrations import play_demonstrations
 from multiswipt.envs.fleet_v0 import FleetEnv
@@ -35,17 +34,6 @@ from multiswipt.orchestration.run.evaluation import evaluate_baselines, evaluate
 from multiswipt.orchestration.run.policies import PolicyController, make_policy_map
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _cloning_loss(actor, b: dict[str, torch.Tensor]) -> torch.Tensor:
-    """The squared distance to the demonstrated action, or with a categorical policy the
-    cross-entropy on the demonstrated choice."""
-    if isinstance(actor, ChoiceActor):
-        logp, valid = actor.log_probs(b["obs"], b["mask"])
-        demo = choice_of(b["actions"], valid)
-        return -logp.gather(-1, demo.unsqueeze(-1)).mean()
-    own = actor.deterministic(b["obs"], b["mask"])
-    return (own - b["actions"]).square().sum(-1).mean()
 
 
 def main() -> None:
@@ -71,7 +59,7 @@ def main() -> None:
     t0 = time.perf_counter()
     for i in range(args.updates):
         b = to_tensors(learner.demos.sample_members(256, learner.rngs, learner.num_envs), "cpu")
-        loss = _cloning_loss(learner.actor, b)
+        loss = learner._cloning_loss(b["obs"], b["mask"], b["actions"]).sum()
         opt.zero_grad()
         loss.backward()
         opt.step()
