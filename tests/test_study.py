@@ -644,3 +644,14 @@ def test_configurations_train_algorithm_by_algorithm(tmp_path):
         ("sac", "paper_uniform", 2),
         ("sac", "paper_clustered", 2),
     ]
+
+
+def test_eta_counts_a_seed_batch_once_for_the_cells_it_trained():
+    from multiswipt.orchestration.experiments.study import StudyProgress
+
+    lines: list[str] = []
+    progress = StudyProgress(total=6, done=0, parallel=1, emit=lines.append)
+    for k in range(3):  # one configuration's three seeds, trained together in 30 min
+        progress.finish(f"a/sac/s{k}", "done", 1800.0, together=3)
+    # three cells left at 10 min each (the batch's 30 min over its three cells)
+    assert lines[-1].endswith("(ETA 30 min 00 s)"), lines[-1]

@@ -249,9 +249,10 @@ class StudyProgress:
     def start(self, key: str) -> None:
         self.emit(f"[{self.done}/{self.total}] running {key} ({self.eta()})")
 
-    def finish(self, key: str, status: str, wall_s: float) -> None:
+    def finish(self, key: str, status: str, wall_s: float, together: int = 1) -> None:
         self.done += 1
-        self.walls.append(wall_s)
+        # ``together`` cells (a configuration's seeds) trained in one batch: each costs its share
+        self.walls.append(wall_s / max(together, 1))
         self.emit(
             f"[{self.done}/{self.total}] {key}: {status} in {duration_text(wall_s)} ({self.eta()})"
         )
@@ -406,7 +407,7 @@ def run_configurations(
                     progress.start(group[i].key)
                 else:
                     results.append(CellResult(group[i], r))
-                    progress.finish(group[i].key, r.status, r.wall_s)
+                    progress.finish(group[i].key, r.status, r.wall_s, len(group))
 
             _train_configuration(
                 [c.spec for c in group], [cell_root(out, c) for c in group], on_cell
@@ -427,7 +428,7 @@ def run_configurations(
         for c, r in zip(group, res, strict=True):
             if r is not None:
                 results.append(CellResult(c, r))
-                progress.finish(c.key, r.status, r.wall_s)
+                progress.finish(c.key, r.status, r.wall_s, len(group))
 
     for g in groups:
         progress.emit(f"queued {g[0].scenario}/{g[0].algorithm} ({len(g)} seeds)")
