@@ -41,6 +41,10 @@ def main() -> None:
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "large_area.yaml")
     ap.add_argument("--episodes", type=int, default=40, help="rollout episodes to imitate")
     ap.add_argument("--updates", type=int, default=3000, help="behaviour-cloning steps")
+    ap.add_argument("--lr", type=float, default=1e-3, help="Adam's learning rate for the cloning")
+    ap.add_argument(
+        "--eval-every", type=int, default=0, help="also evaluate every N steps (0: at the end)"
+    )
     ap.add_argument("--set", action="append", default=[], help="override a scenario key")
     args = ap.parse_args()
     torch.set_num_threads(1)
@@ -55,23 +59,32 @@ def main() -> None:
     pm = make_policy_map(sc, agents, *space, seed=sc.train.seed)
     pm.set_demonstrations(steps)
     learner = pm.learner_for(agents[0])
-    opt = torch.optim.Adam(learner.actor.parameters(), lr=1e-3)
-    t0 = time.perf_counter()
+    opt = torch.optim.Adam(learner.actor.parameters(), lr=args.lr)
+    triage = evaluate_baselines(sc, network, sc.eval.seed_list, ["triage"])["triage"]["fleet"]
+    t0, recent = time.perf_counter(), []
     for i in range(args.updates):
         b = to_tensors(learner.demos.sample_members(256, learner.rngs, learner.num_envs), "cpu")
         loss = learner._cloning_loss(b["obs"], b["mask"], b["actions"]).sum()
         opt.zero_grad()
         loss.backward()
         opt.step()
+        recent.append(loss.item())
         if (i + 1) % 1000 == 0:
             took = time.perf_counter() - t0
-            print(f"step {i + 1}: cloning loss {loss.item():.4f} ({took:.0f} s)")
+            print(f"step {i + 1}: mean cloning loss {sum(recent) / len(recent):.4f} ({took:.0f} s)")
+            recent = []
+        if args.eval_every and (i + 1) % args.eval_every == 0 and i + 1 < args.updates:
+            _report(sc, network, pm, agents, triage, f"after {i + 1} steps")
+    _report(sc, network, pm, agents, triage, f"after {args.updates} steps")
+
+
+def _report(sc, network, pm, agents, triage: dict, when: str) -> None:
+    """The cloned actor against ``triage`` on the held-out seeds, as a small table."""
     seeds = sc.eval.seed_list
     imitated = evaluate_controller(sc, network, lambda core: PolicyController(pm, agents), seeds)[
         "fleet"
     ]
-    triage = evaluate_baselines(sc, network, seeds, ["triage"])["triage"]["fleet"]
-    print(f"held-out seeds {seeds[0]}-{seeds[-1]}:")
+    print(f"held-out seeds {seeds[0]}-{seeds[-1]}, {when}:")
     print("| policy | return | mean battery (uJ) |")
     print("|---|---|---|")
     for name, f in (("cloned actor", imitated), ("triage", triage)):
