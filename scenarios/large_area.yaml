@@ -58,9 +58,9 @@ agent:
                              # own; half of every minibatch is drawn from them (RLPD's 0.5) ...
     demo_bc: 10              # ... and the actor clones their choices, the cross-entropy ten times
     demo_bc_normalise: true  # a Q of unit size (TD3+BC's 1 / mean|Q|) ...
-    demo_pretrain: 3000      # ... after 3000 steps of cloning alone before the first update:
-                             # labelled "40 rollout episodes in replay, cloned (3000 steps
-                             # first)"; e39-e41 in docs/AGENTS.md
+    demo_pretrain: 10000     # ... after 10000 steps of cloning alone before the first update
+                             # (3000 left two held-back seeds on the rule: e41, e42): labelled
+                             # "40 rollout episodes in replay, cloned (10000 steps first)"
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (the rich observation shows

@@ -6,8 +6,8 @@
 # Every cell learns as `make run` does (scenarios/large_area.yaml, pinned here so the cells stay
 # one with the study whatever the scenario's defaults become): a choice among triage's move and
 # every terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over it with
-# the set encoder, 40 rollout episodes in replay whose choices it clones, 3000 steps alone first
-# (docs/AGENTS.md, e41), 3000 env steps per UAV. An independent cell's six learners each play
+# the set encoder, 40 rollout episodes in replay whose choices it clones, 10000 steps alone first
+# (docs/AGENTS.md, e42), 3000 env steps per UAV. An independent cell's six learners each play
 # and clone the 40 episodes on their own cluster.
 #   multiswipt study studies/large_area.yaml --out results/large_area
 # The former settings' study (velocity actions, no anchor, 36000 steps) is
@@ -24,7 +24,7 @@ seeds: 3
 agent:
   hyperparameters: {window: 1, set_encoder: true, policy_head: categorical,
                     demonstrations: rollout, demo_episodes: 40, demo_bc: 10.0,
-                    demo_bc_normalise: true, demo_pretrain: 3000}
+                    demo_bc_normalise: true, demo_pretrain: 10000}
 observation: {triage: true}
 action: {snap: slot, residual: triage}
 train: {steps: 3000, eval_interval: 0, checkpoint_interval: 3000}
