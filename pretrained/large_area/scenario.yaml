@@ -106,7 +106,7 @@ agent:
     demo_episodes: 40
     demo_bc: 10
     demo_bc_normalise: true
-    demo_pretrain: 3000
+    demo_pretrain: 10000
     learning_starts: 3000
     reward_scale: 0.01
     window: 1

@@ -93,7 +93,7 @@ action:
   mode: velocity
   residual: triage
   residual_scale: 0.5
-  snap: terminal
+  snap: slot
 agent:
   algorithm: sac_sk
   sharing: shared
@@ -101,11 +101,17 @@ agent:
   id_in_obs: false
   hyperparameters:
     set_encoder: true
+    policy_head: categorical
+    demonstrations: rollout
+    demo_episodes: 40
+    demo_bc: 10
+    demo_bc_normalise: true
+    demo_pretrain: 10000
     learning_starts: 3000
     reward_scale: 0.01
     window: 1
 train:
-  steps: 12000
+  steps: 3000
   eval_interval: 3000
   eval_episodes: 2
   checkpoint_interval: 6000
