@@ -16,6 +16,7 @@ from __future__ import annotations
 import abc
 import os
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -167,11 +168,20 @@ def _load(target: Any, path: str | os.PathLike, map_location: str | None = None)
     return target
 
 
+def _never() -> bool:
+    return False
+
+
 class Learner(abc.ABC):
     """``members`` learning agents of one algorithm and config (1 = one learner), each over
     ``num_envs`` parallel streams with its own parameters, optimizer state, replay buffer and
     random streams. Arrays passed to ``act``/``observe`` hold ``members * num_envs`` rows,
     member-major (member m owns rows ``m * num_envs .. (m + 1) * num_envs - 1``)."""
+
+    #: asked during long work inside one ``update`` (``SAC``'s cloning before its first
+    #: update): True stops that work there, to go on at a later call. A trainer sets it to its
+    #: stop flag, so that a signal is honoured within a step, not minutes later.
+    interrupt: Callable[[], bool] = staticmethod(_never)
 
     algo: str = ""
     has_buffer: bool = False

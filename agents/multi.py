@@ -213,6 +213,11 @@ class PolicyMap:
             return {next(iter(self._learners)): rows(self.agent_ids)}
         return {a: rows([a]) for a in self.agent_ids}
 
+    def set_interrupt(self, interrupt: Callable[[], bool]) -> None:
+        """Every learner's ``interrupt`` (``Learner.interrupt``): a trainer's stop flag."""
+        for learner in self._learners.values():
+            learner.interrupt = interrupt
+
     def set_demonstrations(self, steps: list[tuple]) -> None:
         """Each learner's demonstrations (``OffPolicyLearner.set_demonstrations``) from steps of
         a rule's episodes, as ``transition_arrays`` stacks them."""

@@ -26,8 +26,9 @@ class SAC(OffPolicyLearner):
     #: the policy and the twin critics (``ChoiceSAC``: over the pointer coding's choices)
     actor_class: type = GaussianActor
     critic_class: type = EnsembleCritic
-    #: steps of ``demo_pretrain`` done (kept in the checkpoint)
+    #: steps of ``demo_pretrain`` done, and their optimiser (both kept in the checkpoint)
     n_pretrained: int = 0
+    pretrain_opt: torch.optim.Optimizer | None = None
 
     def _networks(self, members):
         cfg = self.config
@@ -113,27 +114,36 @@ class SAC(OffPolicyLearner):
 
     def update(self) -> dict[str, float]:
         if self.pending_steps > 0 and self.n_pretrained < self.config.demo_pretrain:
-            self._pretrain_actor()
+            if not self.clone_demonstrations(self.config.demo_pretrain):
+                return {}  # interrupted: the cloning and these updates wait for the next call
         return super().update()
 
-    def _pretrain_actor(self) -> None:
-        """``demo_pretrain`` steps of cloning alone on the demonstrations (before the first
-        gradient update: the actor starts RL from the cloned rule)."""
+    def clone_demonstrations(self, until: int) -> bool:
+        """Cloning alone on the demonstrations until ``until`` steps are done in all:
+        ``demo_pretrain``'s steps, before the first gradient update, so that the actor starts
+        RL from the cloned rule. ``interrupt`` is asked before every step; False when it stopped
+        the cloning first. Its count and optimiser are in the checkpoint, so a later call goes
+        on where this one stopped."""
         cfg = self.config
         if self.demos is None:
             raise ValueError("demo_pretrain: no demonstrations were set to clone")
-        opt = optimizer(self.actor.parameters(), cfg.demo_pretrain_lr)
-        while self.n_pretrained < cfg.demo_pretrain:
+        if self.pretrain_opt is None:
+            self.pretrain_opt = optimizer(self.actor.parameters(), cfg.demo_pretrain_lr)
+        while self.n_pretrained < until:
+            if self.interrupt():
+                return False
             b = to_tensors(
                 self.demos.sample_members(cfg.batch_size, self.rngs, self.num_envs), self.device
             )
             loss = self._cloning_loss(b["obs"], b["mask"], b["actions"])  # (M,)
-            opt.zero_grad(set_to_none=True)
+            self.pretrain_opt.zero_grad(set_to_none=True)
             loss.sum().backward()
             self._clip(list(self.actor.parameters()))
-            opt.step()
+            self.pretrain_opt.step()
             self.n_pretrained += 1
-        self._last_losses["losses/demo_pretrain"] = loss.detach()
+            self._last_losses["losses/demo_pretrain"] = loss.detach()
+        self.pretrain_opt = None  # done: nothing of it to keep
+        return True
 
     def _with_cloning(self, rl_loss, q_abs, bc) -> torch.Tensor:
         """The actor's loss ``(M,)``: its RL loss plus ``demo_bc`` times the cloning loss
@@ -180,6 +190,7 @@ class SAC(OffPolicyLearner):
             "critic_opt": self.critic_opt.state_dict(),
             "log_alpha": self.log_alpha.detach().clone(),
             "alpha_opt": None if self.alpha_opt is None else self.alpha_opt.state_dict(),
+            "pretrain_opt": None if self.pretrain_opt is None else self.pretrain_opt.state_dict(),
         }
 
     def _load_nets_state(self, d):
@@ -192,3 +203,6 @@ class SAC(OffPolicyLearner):
             self.log_alpha.copy_(d["log_alpha"])
         if self.alpha_opt is not None:
             self.alpha_opt.load_state_dict(d["alpha_opt"])
+        if d.get("pretrain_opt") is not None:  # absent from checkpoints before it was kept
+            self.pretrain_opt = optimizer(self.actor.parameters(), self.config.demo_pretrain_lr)
+            self.pretrain_opt.load_state_dict(d["pretrain_opt"])

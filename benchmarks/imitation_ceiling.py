@@ -1,20 +1,19 @@
 """How well the main job's actor imitates the rollout: behaviour cloning alone, no env.
 
-    python benchmarks/imitation_ceiling.py                         # 40 episodes, 3000 updates
-    python benchmarks/imitation_ceiling.py --episodes 120 --updates 6000
-    python benchmarks/imitation_ceiling.py --episodes 120 --updates 6000 \
-        --set action.snap=slot --set agent.hyperparameters.policy_head=categorical
+    python benchmarks/imitation_ceiling.py                         # 40 episodes, 3000 steps
+    python benchmarks/imitation_ceiling.py --updates 10000 --eval-every 2500
+    python benchmarks/imitation_ceiling.py --episodes 80 --set layout.seed=47 \
+        --set agent.hyperparameters.demo_pretrain_lr=3e-4
 
 The rollout (one step of policy iteration on `triage`) is above the rule on large_area, and it
 leaves the rule in about one decision in fifteen. This plays its episodes as demonstrations
-(`multiswipt.demonstrations`, the moves coded as the anchored snap's actions), trains the main
-job's SAC-SK actor (set encoder, SRU, KAN; a fresh one, seed 0) on them by behaviour cloning
-alone (the squared distance of its deterministic action to the demonstrated one, Adam 1e-3,
-minibatches of 256; with the pointer coding and the categorical head, ``--set`` as above, the
-cross-entropy of its choice probabilities on the demonstrated choice, every move of the rollout
-then expressible) and evaluates it on the scenario's held-out seeds beside `triage`: whether
-the network can carry the rollout's departures from the rule at all, before any critic is
-involved. One torch thread.
+(`multiswipt.demonstrations`, each move coded as the action that flies it), and trains a fresh
+actor of the scenario's learner (seed 0) on them with the learner's own cloning: the steps
+``demo_pretrain`` takes before the first update (``SAC.clone_demonstrations``: its minibatch,
+gradient clipping and ``demo_pretrain_lr``; with the categorical head, the cross-entropy of the
+choice probabilities on the demonstrated choice). It then evaluates the actor on the scenario's
+held-out seeds beside `triage`: whether the network carries the rollout's departures from the
+rule at all, before any critic is involved. One torch thread.
 """
 
 from __future__ import annotations
@@ -25,7 +24,6 @@ from pathlib import Path
 
 import torch
 
-from agents.buffers import to_tensors
 from multiswipt.config import load_scenario
 from multiswipt.demonstrations import play_demonstrations
 from multiswipt.envs.fleet_v0 import FleetEnv
@@ -40,8 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "large_area.yaml")
     ap.add_argument("--episodes", type=int, default=40, help="rollout episodes to imitate")
-    ap.add_argument("--updates", type=int, default=3000, help="behaviour-cloning steps")
-    ap.add_argument("--lr", type=float, default=1e-3, help="Adam's learning rate for the cloning")
+    ap.add_argument("--updates", type=int, default=3000, help="cloning steps")
     ap.add_argument(
         "--eval-every", type=int, default=0, help="also evaluate every N steps (0: at the end)"
     )
@@ -59,22 +56,18 @@ def main() -> None:
     pm = make_policy_map(sc, agents, *space, seed=sc.train.seed)
     pm.set_demonstrations(steps)
     learner = pm.learner_for(agents[0])
-    opt = torch.optim.Adam(learner.actor.parameters(), lr=args.lr)
     triage = evaluate_baselines(sc, network, sc.eval.seed_list, ["triage"])["triage"]["fleet"]
-    t0, recent = time.perf_counter(), []
-    for i in range(args.updates):
-        b = to_tensors(learner.demos.sample_members(256, learner.rngs, learner.num_envs), "cpu")
-        loss = learner._cloning_loss(b["obs"], b["mask"], b["actions"]).sum()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        recent.append(loss.item())
-        if (i + 1) % 1000 == 0:
-            took = time.perf_counter() - t0
-            print(f"step {i + 1}: mean cloning loss {sum(recent) / len(recent):.4f} ({took:.0f} s)")
-            recent = []
-        if args.eval_every and (i + 1) % args.eval_every == 0 and i + 1 < args.updates:
-            _report(sc, network, pm, agents, triage, f"after {i + 1} steps")
+    t0 = time.perf_counter()
+    # the learner's own cloning (``demo_pretrain``'s steps), 1000 at a time between reports
+    marks = sorted({*range(1000, args.updates, 1000), args.updates})
+    evals = set(range(args.eval_every, args.updates, args.eval_every)) if args.eval_every else ()
+    for done in marks:
+        learner.clone_demonstrations(done)
+        loss = float(learner._last_losses["losses/demo_pretrain"].sum())
+        took = time.perf_counter() - t0
+        print(f"step {done}: cloning loss of the last minibatch {loss:.4f} ({took:.0f} s)")
+        if done in evals:
+            _report(sc, network, pm, agents, triage, f"after {done} steps")
     _report(sc, network, pm, agents, triage, f"after {args.updates} steps")
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 
 from agents import make_learner
 from multiswipt.config import scenario_from_dict
@@ -251,10 +252,80 @@ def test_pretraining_clones_the_demonstrations_once_before_the_first_update() ->
     again.load_state_dict(lr.state_dict())
     again.buffer_load_state_dict(lr.buffer_state_dict())
     again.set_demonstrations(demo_obs, demo_act, zeros, demo_obs, zeros, zeros)
-    again._pretrain_actor = None  # would fail if called
+    again.clone_demonstrations = None  # would fail if called
     again.observe(o, rng.uniform(-1, 1, (1, 2)), np.zeros(1), o, np.zeros(1), np.zeros(1))
     again.update()
     assert again.n_pretrained == 1000 and again.n_updates == 2
+
+
+def test_a_stop_during_the_cloning_is_honoured_and_the_cloning_goes_on_exactly() -> None:
+    """Interrupted after 7 of 40 cloning steps, checkpointed and resumed, the learner ends with
+    the parameters of one that cloned all 40 at once, then made its first update."""
+    rng, demo_obs, demo_act, zeros = _cloning_demos()
+    over = {**CLONING, "demo_pretrain": 40}
+    o = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+    a = rng.uniform(-1, 1, (1, 2))
+
+    def learner():
+        lr = make_learner("sac", OBS, ACT, num_envs=1, seed=2, overrides=over)
+        lr.set_demonstrations(demo_obs, demo_act, zeros, demo_obs, zeros, zeros)
+        return lr
+
+    whole = learner()
+    whole.observe(o, a, np.zeros(1), o, np.zeros(1), np.zeros(1))
+    whole.update()
+    stopped = learner()
+    asked = []
+    stopped.interrupt = lambda: len(asked) >= 7 or bool(asked.append(1))
+    stopped.observe(o, a, np.zeros(1), o, np.zeros(1), np.zeros(1))
+    assert stopped.update() == {}
+    assert (stopped.n_pretrained, stopped.n_updates, stopped.pending_steps) == (7, 0, 1)
+    resumed = learner()
+    resumed.load_state_dict(stopped.state_dict())
+    resumed.buffer_load_state_dict(stopped.buffer_state_dict())
+    assert resumed.pretrain_opt is not None  # the cloning's Adam moments came with it
+    assert resumed.update() != {}
+    assert (resumed.n_pretrained, resumed.n_updates, resumed.pretrain_opt) == (40, 1, None)
+    for name in ("actor", "critic"):
+        ours, theirs = getattr(resumed, name).state_dict(), getattr(whole, name).state_dict()
+        assert all(torch.equal(ours[k], theirs[k]) for k in theirs), name
+
+
+def test_a_signal_during_the_cloning_stops_the_training_job_within_the_episode(tmp_path) -> None:
+    """A stop set while the first update clones 5000 steps: the job stops after the episode under
+    way, with the cloning's count in its checkpoint, not after the 5000 steps."""
+    from multiswipt.orchestration.jobs import Job
+    from multiswipt.orchestration.run.training import Trainer
+    from multiswipt.orchestration.stop import StopFlag
+
+    sc = _scenario(
+        {"mode": "velocity", "snap": "terminal", "residual": "triage"},
+        agent={
+            "algorithm": "sac",
+            "hyperparameters": {
+                "demonstrations": "triage",
+                "demo_episodes": 1,
+                "demo_bc": 1.0,
+                "demo_pretrain": 5000,
+                "learning_starts": 10,
+            },
+        },
+        train={"steps": 60, "checkpoint_interval": 30, "eval_interval": 0, "seed": 0},
+    )
+    job = Job("fleet", None, 0, ckpt_dir=str(tmp_path))
+    stop = StopFlag()
+    trainer = Trainer(sc, build_network(sc), job, stop=stop)
+    learner = trainer.pm.learner_for(trainer.agents[0])
+    cloned = learner.clone_demonstrations
+
+    def clone_then_signal(until: int) -> bool:
+        stop.signum = 15  # as SIGTERM's handler would, while the first update clones
+        return cloned(until)
+
+    learner.clone_demonstrations = clone_then_signal
+    result = trainer.run()
+    assert (result.status, result.episodes) == ("interrupted", 1)
+    assert learner.n_pretrained == 0 < learner.pending_steps
 
 
 def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them() -> None:

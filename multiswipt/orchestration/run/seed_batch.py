@@ -101,17 +101,19 @@ class SeedBatch:
         self.horizon = self.trainers[0].horizon
         if resume:
             self.learner = type(first).join(lone)
-            return
-        self.learner = make_learner(
-            first.algo,
-            first.observation_space,
-            first.action_space,
-            num_envs=first.num_envs,
-            profile=first.profile,
-            overrides=config_to_dict(first.config),
-            members=len(lone) * self.per_seed,
-            seeds=[s for lr in lone for s in lr.seeds],
-        )
+        else:
+            self.learner = make_learner(
+                first.algo,
+                first.observation_space,
+                first.action_space,
+                num_envs=first.num_envs,
+                profile=first.profile,
+                overrides=config_to_dict(first.config),
+                members=len(lone) * self.per_seed,
+                seeds=[s for lr in lone for s in lr.seeds],
+            )
+        # STOP itself: the batch's own flag is read once per episode, a long update asks now
+        self.learner.interrupt = lambda: bool(STOP)
 
     def _members(self, k: int) -> list[int]:
         return list(range(k * self.per_seed, (k + 1) * self.per_seed))

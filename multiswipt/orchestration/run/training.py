@@ -188,6 +188,7 @@ class Trainer:
             self.env.action_space(self.agents[0]),
             seed=job.seed,
         )
+        self.pm.set_interrupt(lambda: bool(self.stop))  # a signal stops even a long update
         self.horizon = scenario.physics.horizon_slots
         self.n_episodes = episodes_for(scenario.train.steps, self.horizon)
         self.ckpt_every = interval_episodes(scenario.train.checkpoint_interval, self.horizon)
