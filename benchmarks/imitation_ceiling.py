@@ -59,8 +59,8 @@ def main() -> None:
     triage = evaluate_baselines(sc, network, sc.eval.seed_list, ["triage"])["triage"]["fleet"]
     t0 = time.perf_counter()
     # the learner's own cloning (``demo_pretrain``'s steps), 1000 at a time between reports
-    marks = sorted({*range(1000, args.updates, 1000), args.updates})
-    evals = set(range(args.eval_every, args.updates, args.eval_every)) if args.eval_every else ()
+    evals = set(range(args.eval_every, args.updates, args.eval_every)) if args.eval_every else set()
+    marks = sorted({*range(1000, args.updates, 1000), *evals, args.updates})
     for done in marks:
         learner.clone_demonstrations(done)
         loss = float(learner._last_losses["losses/demo_pretrain"].sum())

@@ -81,6 +81,9 @@ train:
   seed: 0
 
 eval:
-  episodes: 10               # fixed seeds 10000 .. 10009, the same for the policy and baselines
+  episodes: 50               # fixed seeds 10000 .. 10049, the same for the policy and baselines:
+                             # fleet and rule differ by about 1000 per episode, so ten seeds gave
+                             # a paired 95 % interval of +- 0.5 % on a margin of a few tenths
+                             # (e42's fleet: -31.6 +- 741.7); fifty give about +- 0.2 %
   seed: 10000
   baselines: [random, hover, greedy, tour, triage, oracle]

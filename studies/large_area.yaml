@@ -28,6 +28,7 @@ agent:
 observation: {triage: true}
 action: {snap: slot, residual: triage}
 train: {steps: 3000, eval_interval: 0, checkpoint_interval: 3000}
+eval: {episodes: 10}             # the ten seeds its cells were evaluated on (the main job now has 50)
 report:
   comparisons:
     - [sac_sk_shared, sac_sk_independent]

@@ -92,3 +92,37 @@ def test_rendered_frame_has_axes_and_legend(size_px) -> None:
     assert frame.shape == (size_px, size_px, 3)
     # The legend sits right of the map: that strip is not blank.
     assert (frame[:, int(0.78 * size_px) :] < 200).any()
+
+
+def test_a_margin_carries_its_paired_interval_and_says_when_it_is_not_resolved() -> None:
+    """Per-episode differences 1 and 3 (return) and 10, 10.5 (battery): the paired 95 %
+    t-interval's half-width is t(0.975, 1) = 12.706 times their standard error."""
+    from multiswipt.orchestration.run.evaluation import margins
+    from multiswipt.orchestration.run.tables import margin_lines
+
+    def fleet(returns, batteries):
+        return {
+            "return": float(np.mean(returns)),
+            "mean_energy_uj": float(np.mean(batteries)),
+            "final_energy_uj": 1.0,
+            "jain": 1.0,
+            "episode_returns": returns,
+            "episode_mean_energy_uj": batteries,
+        }
+
+    policy = fleet([101.0, 203.0], [110.0, 110.5])
+    rule = {"fleet": fleet([100.0, 200.0], [100.0, 100.0])}
+    m = margins(policy, {"triage": rule})["triage"]
+    assert m["return"] == pytest.approx(2.0)
+    assert m["return_ci95"] == pytest.approx(12.7062, abs=1e-4)  # sd sqrt(2), n = 2
+    assert m["mean_energy_uj_ci95"] == pytest.approx(12.7062 * 0.25, abs=1e-4)
+    (line,) = margin_lines({"triage": m})
+    # return +2 (+1.3 % of 150) inside its +- 12.7 (8.5 %); battery +10.25 outside its 3.2
+    assert line == (
+        "vs triage: return +2.0 (+1.3 % +- 8.5 %), mean battery +10.2 uJ (+10.2 % +- 3.2 %)"
+        " -> beats triage; return not resolved at 95 %"
+    )
+    # one episode: no interval, and nothing said of one
+    alone = margins(fleet([1.0], [2.0]), {"triage": {"fleet": fleet([0.0], [1.0])}})["triage"]
+    assert alone["return_ci95"] is None
+    assert margin_lines({"triage": alone})[0].endswith("-> beats triage")

@@ -94,6 +94,7 @@ def summarise(network: Network, cluster_ids: list[int], raw: dict[str, Any]) -> 
         rows.append(row)
     fleet = {k: float(np.mean([ep[k] for ep in raw["fleet"]])) for k in raw["fleet"][0]}
     fleet["episode_returns"] = [float(ep["return"]) for ep in raw["fleet"]]
+    fleet["episode_mean_energy_uj"] = [float(ep["mean_energy_uj"]) for ep in raw["fleet"]]
     return {"clusters": rows, "fleet": fleet}
 
 
@@ -176,9 +177,17 @@ def share_pct(value: float, of: float) -> float | None:
     return 100.0 * value / of if abs(of) > 1e-12 else None
 
 
+#: Each shared figure's per-episode values in a fleet dict (``summarise``), for paired intervals.
+EPISODE_VALUES = {"return": "episode_returns", "mean_energy_uj": "episode_mean_energy_uj"}
+
+
 def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Policy minus baseline, fleet-wide, for each compared figure (and in percent of the
-    baseline), and the policy's return and mean battery as a share of the baseline's."""
+    baseline), and the policy's return and mean battery as a share of the baseline's. For those
+    two, ``<figure>_ci95``: half the width of the 95 % paired t-interval of the difference over
+    the evaluation episodes (the same seeds for both), None with fewer than two episodes."""
+    from multiswipt.orchestration.run.report import t_half_width
+
     out: dict[str, Any] = {}
     for name, res in baselines.items():
         b = res["fleet"]
@@ -189,6 +198,9 @@ def margins(policy_fleet: dict[str, float], baselines: dict[str, dict[str, Any]]
             d[f"{k}_pct"] = 100.0 * diff / abs(b[k]) if abs(b[k]) > 1e-12 else None
         for k in SHARED:
             d[f"{k}_share_pct"] = share_pct(policy_fleet[k], b[k])
+            ours, theirs = policy_fleet.get(EPISODE_VALUES[k]), b.get(EPISODE_VALUES[k])
+            paired = ours is not None and theirs is not None and len(ours) == len(theirs) >= 2
+            d[f"{k}_ci95"] = float(t_half_width(np.subtract(ours, theirs))) if paired else None
         out[name] = d
     return out
 

@@ -101,15 +101,17 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
         if name == BOUND:
             continue
         r, e = m["return"], m["mean_energy_uj"]
-        rp = f" ({m['return_pct']:+.1f} %)" if m.get("return_pct") is not None else ""
-        ep = (
-            f" ({m['mean_energy_uj_pct']:+.1f} %)"
-            if m.get("mean_energy_uj_pct") is not None
-            else ""
-        )
         verdict = "beats" if r > 0 and e > 0 else "does not beat"
+        # a margin inside its paired 95 % interval of zero is said so: ten seeds decide little
+        open_ = [
+            f
+            for f, k in (("return", "return"), ("battery", "mean_energy_uj"))
+            if m.get(f"{k}_ci95") is not None and abs(m[k]) <= m[f"{k}_ci95"]
+        ]
+        unresolved = f"; {' and '.join(open_)} not resolved at 95 %" if open_ else ""
         lines.append(
-            f"vs {name}: return {r:+.1f}{rp}, mean battery {e:+.1f} uJ{ep} -> {verdict} {name}"
+            f"vs {name}: return {r:+.1f}{_rel(m, 'return')}, "
+            f"mean battery {e:+.1f} uJ{_rel(m, 'mean_energy_uj')} -> {verdict} {name}{unresolved}"
         )
     if BOUND in margins:
         m = margins[BOUND]
@@ -124,6 +126,18 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
             f"{planned['per_uav_episode']:.3f} s per UAV and episode"
         )
     return lines
+
+
+def _rel(m: dict[str, Any], key: str) -> str:
+    """`` (+1.7 %, +- 0.5 %)``: a margin in percent of the baseline and its paired 95 % interval
+    (the interval in the baseline's percent too); empty when the baseline is 0."""
+    pct = m.get(f"{key}_pct")
+    if pct is None:
+        return ""
+    ci, diff = m.get(f"{key}_ci95"), m[key]
+    if ci is None or diff == 0:
+        return f" ({pct:+.1f} %)"
+    return f" ({pct:+.1f} % +- {abs(pct) * ci / abs(diff):.1f} %)"
 
 
 def _pct(value: float | None) -> str:
