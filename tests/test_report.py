@@ -117,9 +117,9 @@ def test_a_margin_carries_its_paired_interval_and_says_when_it_is_not_resolved()
     assert m["return_ci95"] == pytest.approx(12.7062, abs=1e-4)  # sd sqrt(2), n = 2
     assert m["mean_energy_uj_ci95"] == pytest.approx(12.7062 * 0.25, abs=1e-4)
     (line,) = margin_lines({"triage": m})
-    # return +2 (+1.3 % of 150) inside its +- 12.7 (8.5 %); battery +10.25 outside its 3.2
+    # return +2 (+1.3 % of 150) inside its +- 12.7; battery +10.25 outside its +- 3.2
     assert line == (
-        "vs triage: return +2.0 (+1.3 % +- 8.5 %), mean battery +10.2 uJ (+10.2 % +- 3.2 %)"
+        "vs triage: return +2.0 +- 12.7 (+1.3 %), mean battery +10.2 +- 3.2 uJ (+10.2 %)"
         " -> beats triage; return not resolved at 95 %"
     )
     # one episode: no interval, and nothing said of one

@@ -110,8 +110,8 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
         ]
         unresolved = f"; {' and '.join(open_)} not resolved at 95 %" if open_ else ""
         lines.append(
-            f"vs {name}: return {r:+.1f}{_rel(m, 'return')}, "
-            f"mean battery {e:+.1f} uJ{_rel(m, 'mean_energy_uj')} -> {verdict} {name}{unresolved}"
+            f"vs {name}: return {margin_text(m, 'return')}, mean battery "
+            f"{margin_text(m, 'mean_energy_uj', ' uJ')} -> {verdict} {name}{unresolved}"
         )
     if BOUND in margins:
         m = margins[BOUND]
@@ -128,16 +128,12 @@ def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) 
     return lines
 
 
-def _rel(m: dict[str, Any], key: str) -> str:
-    """`` (+1.7 %, +- 0.5 %)``: a margin in percent of the baseline and its paired 95 % interval
-    (the interval in the baseline's percent too); empty when the baseline is 0."""
-    pct = m.get(f"{key}_pct")
-    if pct is None:
-        return ""
-    ci, diff = m.get(f"{key}_ci95"), m[key]
-    if ci is None or diff == 0:
-        return f" ({pct:+.1f} %)"
-    return f" ({pct:+.1f} % +- {abs(pct) * ci / abs(diff):.1f} %)"
+def margin_text(m: dict[str, Any], key: str, unit: str = "") -> str:
+    """``+6.5 +- 1.3 uJ (+1.8 %)``: a margin, its paired 95 % interval when there is one, and
+    the margin in percent of the baseline (left out when the baseline is 0)."""
+    ci, pct = m.get(f"{key}_ci95"), m.get(f"{key}_pct")
+    out = f"{m[key]:+.1f}" + ("" if ci is None else f" +- {ci:.1f}") + unit
+    return out if pct is None else f"{out} ({pct:+.1f} %)"
 
 
 def _pct(value: float | None) -> str:

@@ -149,7 +149,7 @@ def run_table(folder: Path) -> str:
     import json
 
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.run.tables import policy_label
+    from multiswipt.orchestration.run.tables import margin_text, policy_label
 
     m = json.loads((folder / "metrics.json").read_text())
     ev = m["eval"]
@@ -169,9 +169,10 @@ def run_table(folder: Path) -> str:
     got = m.get("margins", {})
     if "triage" in got:
         g = got["triage"]
+        paired = " (+- a paired 95 % interval)" if g.get("return_ci95") is not None else ""
         lines.append(
-            f"Over `triage`: return {g['return']:+.1f} ({g['return_pct']:+.1f} %), mean battery "
-            f"{g['mean_energy_uj']:+.1f} uJ ({g['mean_energy_uj_pct']:+.1f} %)."
+            f"Over `triage`{paired}: return {margin_text(g, 'return')}, mean battery "
+            f"{margin_text(g, 'mean_energy_uj', ' uJ')}."
         )
     if "oracle" in got:
         g = got["oracle"]
