@@ -3,7 +3,7 @@
 # flown by ONE shared SAC-SK policy (a set encoder over the terminals, then SRU + KAN networks,
 # the "cpu" profile) that sees its own cluster through the padded "rich" observation and chooses
 # the terminal to fly to, anchored on the triage rule (its zero action flies triage), started
-# from 80 episodes of the rollout planner whose choices it clones: a rule-helped fleet, labelled
+# from 40 episodes of the rollout planner whose choices it clones: a rule-helped fleet, labelled
 # so wherever it is shown. Sized to install, train, evaluate and report within 15 minutes on two
 # CPU cores. The learner's settings below (a choice of terminal, the anchor, the set encoder,
 # discrete SAC, the demonstrations and their cloning, reward scale, window 1, the budget) are the
@@ -53,15 +53,15 @@ agent:
                              # cost of an update, +9 % return at equal training time
     policy_head: categorical # discrete SAC over the choices, a Q-value per choice, each scored by
                              # one network on the set encoder's slot values (docs/AGENTS.md)
-    demonstrations: rollout  # before training, 80 episodes of the rollout planner (one step of
-    demo_episodes: 80        # policy iteration on triage over sampled futures) on seeds of their
-                             # own (40 until e43: more of the rule's choices to clone, in every
-                             # cluster); half of every minibatch is drawn from them (RLPD's 0.5) ...
+    demonstrations: rollout  # before training, 40 episodes of the rollout planner (one step of
+    demo_episodes: 40        # policy iteration on triage over sampled futures) on seeds of their
+                             # own (80, e43: no clear gain on layout 11 at 1.33x the time); half
+                             # of every minibatch is drawn from them (RLPD's 0.5) ...
     demo_bc: 10              # ... and the actor clones their choices, the cross-entropy ten times
     demo_bc_normalise: true  # a Q of unit size (TD3+BC's 1 / mean|Q|) ...
     demo_pretrain: 10000     # ... after 10000 steps of cloning alone before the first update
                              # (3000 left two held-back seeds on the rule: e41, e42): labelled
-                             # "80 rollout episodes in replay, cloned (10000 steps first)"
+                             # "40 rollout episodes in replay, cloned (10000 steps first)"
     learning_starts: 3000    # transitions (all UAVs together) of uniform random actions first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (the rich observation shows
@@ -72,7 +72,7 @@ agent:
 
 train:
   steps: 3000                # env steps per UAV (100 episodes; 18000 transitions in all): with the
-                             # demonstrations' play (about 5 minutes) and the categorical head
+                             # demonstrations' play (about 3 minutes) and the categorical head
                              # (1.41x an update), what keeps `make run` within 15 minutes here (at
                              # 6000 it took 18 min 49 s); every seed of three above triage at
                              # 3000 as at 6000 (e39, e40 in docs/AGENTS.md)

@@ -1,15 +1,15 @@
 # large_area at the main job's settings: six UAVs over 52 terminals (300 m x 300 m, k-means
 # clusters). Is one policy shared by every UAV better or worse than one policy per cluster, for
 # SAC-SK and for SAC, and does each stay above `triage`? The heuristics, `triage` and the
-# `oracle` among them, are evaluated once on the same fifty seeds.
+# `oracle` among them, are evaluated once on the same ten seeds.
 #
-# Every cell learns as `make run` does (scenarios/large_area.yaml, pinned here so the cells stay
-# one with the study whatever the scenario's defaults become): a choice among triage's move and
-# every terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over it with
-# the set encoder, 80 rollout episodes in replay whose choices it clones, 10000 steps alone first
-# (docs/AGENTS.md, e43), 3000 env steps per UAV. An independent cell's six learners each play
-# and clone the 80 episodes on their own cluster. Its report at e42's settings (40 episodes, ten
-# seeds; 3 of 12 cells) stays in results/large_area until this one's cells are done.
+# Every cell learns as `make run` did at e42 (scenarios/large_area.yaml then; pinned here so the
+# cells stay one with the study whatever the scenario's defaults become): a choice among triage's
+# move and every terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over
+# it with the set encoder, 40 rollout episodes in replay whose choices it clones, 10000 steps
+# alone first (docs/AGENTS.md, e42; the main job plays 80 episodes since e43), 3000 env steps per
+# UAV. An independent cell's six learners each play and clone the 40 episodes on their own
+# cluster.
 #   multiswipt study studies/large_area.yaml --out results/large_area
 # The former settings' study (velocity actions, no anchor, 36000 steps) is
 # studies/large_area_former.yaml, shipped as results/large_area_former.
@@ -24,12 +24,12 @@ variants:
 seeds: 3
 agent:
   hyperparameters: {window: 1, set_encoder: true, policy_head: categorical,
-                    demonstrations: rollout, demo_episodes: 80, demo_bc: 10.0,
+                    demonstrations: rollout, demo_episodes: 40, demo_bc: 10.0,
                     demo_bc_normalise: true, demo_pretrain: 10000}
 observation: {triage: true}
 action: {snap: slot, residual: triage}
 train: {steps: 3000, eval_interval: 0, checkpoint_interval: 3000}
-eval: {episodes: 50}
+eval: {episodes: 10}             # the ten seeds its cells were evaluated on (the main job now has 50)
 report:
   comparisons:
     - [sac_sk_shared, sac_sk_independent]
