@@ -22,6 +22,7 @@ plays the same demonstrations again on a resume.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -57,10 +58,18 @@ def _goals(rule: str, controller: Any, core: Any) -> np.ndarray:
     return np.where(goal == target, RULE_MOVE, goal)
 
 
-def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> list[tuple]:
+def _never() -> bool:
+    return False
+
+
+def play_demonstrations(
+    env: Any, rule: str, episodes: int, train_seed: int, stop: Callable[[], bool] = _never
+) -> list[tuple]:
     """``episodes`` episodes of ``rule`` on the fleet env ``env`` (``FleetEnv``): each step's
     ``(obs, actions, rewards, next_obs, terminations, truncations)`` dicts, as training observes
-    them."""
+    them. ``stop`` is asked before every episode: True raises ``KeyboardInterrupt``, as a signal
+    during any other set-up does (the play is minutes long, and nothing of it is kept: a resume
+    plays the same episodes again)."""
     from multiswipt.heuristics import make_heuristic
 
     if rule not in DEMONSTRATORS:
@@ -72,6 +81,8 @@ def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> 
     controller = make_heuristic(rule, core)
     steps = []
     for i in range(episodes):
+        if stop():
+            raise KeyboardInterrupt
         obs, _ = env.reset(seed=demonstration_seed(train_seed, i))
         controller.reset()
         while env.agents:
@@ -85,11 +96,14 @@ def play_demonstrations(env: Any, rule: str, episodes: int, train_seed: int) -> 
     return steps
 
 
-def scenario_demonstrations(scenario: Any, env: Any) -> list[tuple] | None:
+def scenario_demonstrations(
+    scenario: Any, env: Any, stop: Callable[[], bool] = _never
+) -> list[tuple] | None:
     """The steps of ``scenario``'s demonstrations (``agent.hyperparameters.demonstrations`` and
-    ``demo_episodes``, checked by the run's plan) played on ``env``; None when it has none."""
+    ``demo_episodes``, checked by the run's plan) played on ``env`` (``stop``: as in
+    ``play_demonstrations``); None when it has none."""
     hp = scenario.agent.hyperparameters
     if hp.get("demonstrations") is None:
         return None
     episodes = int(hp.get("demo_episodes", DEFAULT_DEMO_EPISODES))
-    return play_demonstrations(env, str(hp["demonstrations"]), episodes, scenario.train.seed)
+    return play_demonstrations(env, str(hp["demonstrations"]), episodes, scenario.train.seed, stop)

@@ -328,6 +328,34 @@ def test_a_signal_during_the_cloning_stops_the_training_job_within_the_episode(t
     assert learner.n_pretrained == 0 < learner.pending_steps
 
 
+def test_a_signal_during_the_demonstrations_play_stops_it_between_episodes(tmp_path) -> None:
+    """The play asks its stop before every episode: set after the first, it raises as a signal
+    in any other set-up does, and a training job with a stop already set plays none."""
+    from multiswipt.orchestration.jobs import Job
+    from multiswipt.orchestration.run.training import Trainer
+    from multiswipt.orchestration.stop import StopFlag
+
+    sc = _scenario({"mode": "velocity"}, agent={"algorithm": "sac"})
+    env = FleetEnv(sc, network=build_network(sc))
+    asked = []
+    with pytest.raises(KeyboardInterrupt):
+        play_demonstrations(env, "triage", 5, 0, stop=lambda: len(asked) > 0 or asked.append(1))
+    assert len(asked) == 1  # asked before episode 1 (no), then before episode 2 (yes)
+    sc = _scenario(
+        {"mode": "velocity"},
+        agent={"algorithm": "sac", "hyperparameters": {"demonstrations": "triage"}},
+        train={"steps": 60, "seed": 0},
+    )
+    stop = StopFlag()
+    stop.signum = 15
+    trainer = Trainer(
+        sc, build_network(sc), Job("fleet", None, 0, ckpt_dir=str(tmp_path)), stop=stop
+    )
+    with pytest.raises(KeyboardInterrupt):
+        trainer.run()
+    assert trainer.result.episodes == 0
+
+
 def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them() -> None:
     from multiswipt.config import rule_help
 

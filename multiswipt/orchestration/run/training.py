@@ -273,8 +273,8 @@ class Trainer:
         none, or nothing left to train)."""
         from multiswipt.demonstrations import scenario_demonstrations
 
-        done = self.result.episodes >= self.n_episodes
-        return None if done else scenario_demonstrations(self.scenario, self.env)
+        done, stop = self.result.episodes >= self.n_episodes, lambda: bool(STOP or self.stop)
+        return None if done else scenario_demonstrations(self.scenario, self.env, stop)
 
     def run(self) -> JobResult:
         r = self.result
