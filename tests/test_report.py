@@ -126,3 +126,21 @@ def test_a_margin_carries_its_paired_interval_and_says_when_it_is_not_resolved()
     alone = margins(fleet([1.0], [2.0]), {"triage": {"fleet": fleet([0.0], [1.0])}})["triage"]
     assert alone["return_ci95"] is None
     assert margin_lines({"triage": alone})[0].endswith("-> beats triage")
+
+
+def test_a_run_made_before_a_figure_was_added_still_reproduces(tmp_path) -> None:
+    """``evaluate``'s check against the run's metrics.json compares the figures the file holds:
+    one it lacks (added to evaluations later) is not a difference, a changed one is."""
+    import json
+
+    from multiswipt.orchestration.run.evaluate import against_metrics
+
+    now = {"fleet": {"return": 5.0, "episode_returns": [4.0, 6.0], "episode_mean_energy_uj": [1.0]}}
+    old = {"fleet": {"return": 5.0, "episode_returns": [4.0, 6.0]}}
+    (tmp_path / "metrics.json").write_text(json.dumps({"eval": {"seeds": [1, 2], "policy": old}}))
+    assert against_metrics(tmp_path, [1, 2], now) is True
+    assert against_metrics(tmp_path, [1, 3], now) is None  # other seeds: nothing to compare
+    now["fleet"]["episode_returns"] = [4.0, 6.000001]
+    assert against_metrics(tmp_path, [1, 2], now) is False
+    del now["fleet"]["return"]
+    assert against_metrics(tmp_path, [1, 2], now) is False

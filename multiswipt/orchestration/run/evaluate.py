@@ -210,7 +210,9 @@ def evaluate_run(
 
 def against_metrics(run_dir: Path, seeds: list[int], policy: dict[str, Any]) -> bool | None:
     """Whether this evaluation's figures equal, to the bit, those in the run's ``metrics.json``
-    (None when it has none, or was made on other seeds): a shipped or packed run reproduces."""
+    (None when it has none, or was made on other seeds): a shipped or packed run reproduces.
+    Figures added to evaluations after the run was made (``episode_mean_energy_uj``) are not in
+    its file, so only the figures it holds are compared."""
     path = run_dir / "metrics.json"
     try:
         shipped = json.loads(path.read_text(encoding="utf-8")).get("eval") or {}
@@ -220,7 +222,23 @@ def against_metrics(run_dir: Path, seeds: list[int], policy: dict[str, Any]) -> 
         return None
     if shipped.get("seeds") != seeds or not shipped.get("policy"):
         return None
-    return shipped["policy"] == json.loads(json.dumps(policy))
+    return _holds(shipped["policy"], json.loads(json.dumps(policy)))
+
+
+def _holds(shipped: Any, ours: Any) -> bool:
+    """``ours`` has every value of ``shipped``, to the bit (nested dicts by key, lists in order);
+    keys only ``ours`` has are not compared."""
+    if isinstance(shipped, dict):
+        return isinstance(ours, dict) and all(
+            k in ours and _holds(v, ours[k]) for k, v in shipped.items()
+        )
+    if isinstance(shipped, list):
+        return (
+            isinstance(ours, list)
+            and len(ours) == len(shipped)
+            and all(_holds(a, b) for a, b in zip(shipped, ours, strict=True))
+        )
+    return shipped == ours
 
 
 def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | None):
