@@ -121,7 +121,7 @@ train:
   jobs: 1
   tensorboard: false
 eval:
-  episodes: 10
+  episodes: 50
   seed: 10000
   seeds: null
   baselines:
