@@ -203,6 +203,7 @@ class SAC(OffPolicyLearner):
             self.log_alpha.copy_(d["log_alpha"])
         if self.alpha_opt is not None:
             self.alpha_opt.load_state_dict(d["alpha_opt"])
-        if d.get("pretrain_opt") is not None:  # absent from checkpoints before it was kept
+        self.pretrain_opt = None  # a finished cloning's, or absent before it was kept
+        if d.get("pretrain_opt") is not None:
             self.pretrain_opt = optimizer(self.actor.parameters(), self.config.demo_pretrain_lr)
             self.pretrain_opt.load_state_dict(d["pretrain_opt"])
