@@ -39,6 +39,8 @@ train:
   steps: 3000
   eval_interval: 0
   checkpoint_interval: 3000
+eval:
+  episodes: 10
 report:
   comparisons:
   - - sac_sk_shared
