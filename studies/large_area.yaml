@@ -18,9 +18,12 @@ scenarios: [large_area]
 algorithms: [sac_sk_shared, sac_sk_independent, sac_shared, sac_independent]
 variants:
   sac_sk_shared: {algorithm: sac_sk, sharing: shared}
-  sac_sk_independent: {algorithm: sac_sk, sharing: independent}
+  # learning_starts counts a learner's own transitions: a shared learner gets six UAVs' a step,
+  # an independent member one, so the scenario's 3000 (500 steps of random play) would leave an
+  # independent member random for its whole budget of 3000 steps, and never updated
+  sac_sk_independent: {algorithm: sac_sk, sharing: independent, hyperparameters: {learning_starts: 500}}
   sac_shared: {algorithm: sac, sharing: shared}
-  sac_independent: {algorithm: sac, sharing: independent}
+  sac_independent: {algorithm: sac, sharing: independent, hyperparameters: {learning_starts: 500}}
 seeds: 3
 agent:
   hyperparameters: {window: 1, set_encoder: true, policy_head: categorical,

@@ -317,8 +317,13 @@ def test_the_shipped_studies_load_with_their_grids():
     assert len(large.cells) == 4 * 3
     sharing = {c.algorithm: (c.spec.agent.algorithm, c.spec.agent.sharing) for c in large.cells}
     assert sharing["sac_independent"] == ("sac", "independent")
-    # The scenario's learning_starts (written for sac_sk) reaches the SAC cells too.
-    assert {c.spec.agent.hyperparameters.get("learning_starts") for c in large.cells} == {3000}
+    # The scenario's learning_starts (written for sac_sk) reaches the SAC cells too; an
+    # independent member sees one UAV's transitions, so its 500 is the shared 3000's random steps.
+    starts = {
+        (c.spec.agent.sharing, c.spec.agent.hyperparameters.get("learning_starts"))
+        for c in large.cells
+    }
+    assert starts == {("shared", 3000), ("independent", 500)}
 
 
 def test_wall_time_and_versions_come_from_the_recorded_invocations():
