@@ -3,12 +3,11 @@
 # SAC-SK and for SAC, and does each stay above `triage`? The heuristics, `triage` and the
 # `oracle` among them, are evaluated once on the same ten seeds.
 #
-# Every cell learns as `make run` did at e42 (scenarios/large_area.yaml then; pinned here so the
-# cells stay one with the study whatever the scenario's defaults become): a choice among triage's
-# move and every terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over
-# it with the set encoder, 40 rollout episodes in replay whose choices it clones, 10000 steps
-# alone first (docs/AGENTS.md, e42; the main job plays 80 episodes since e43), 3000 env steps per
-# UAV. An independent cell's six learners each play and clone the 40 episodes on their own
+# Every cell learns as `make run` does (e42 in docs/AGENTS.md; pinned here so the cells stay one
+# with the study whatever the scenario's defaults become): a choice among triage's move and every
+# terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over it with the
+# set encoder, 40 rollout episodes in replay whose choices it clones, 10000 steps alone first,
+# 3000 env steps per UAV. An independent cell's six learners each play and clone the 40 episodes on their own
 # cluster.
 #   multiswipt study studies/large_area.yaml --out results/large_area
 # The former settings' study (velocity actions, no anchor, 36000 steps) is
