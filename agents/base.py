@@ -172,6 +172,10 @@ def _never() -> bool:
     return False
 
 
+def _ignore(done: int, total: int) -> None:
+    return None
+
+
 class Learner(abc.ABC):
     """``members`` learning agents of one algorithm and config (1 = one learner), each over
     ``num_envs`` parallel streams with its own parameters, optimizer state, replay buffer and
@@ -182,6 +186,9 @@ class Learner(abc.ABC):
     #: update): True stops that work there, to go on at a later call. A trainer sets it to its
     #: stop flag, so that a signal is honoured within a step, not minutes later.
     interrupt: Callable[[], bool] = staticmethod(_never)
+    #: told ``(steps done, steps in all)`` after each step of that work, so that a trainer's
+    #: progress line does not fall silent for the minutes of one ``update``.
+    long_work_progress: Callable[[int, int], None] = staticmethod(_ignore)
 
     algo: str = ""
     has_buffer: bool = False

@@ -213,10 +213,15 @@ class PolicyMap:
             return {next(iter(self._learners)): rows(self.agent_ids)}
         return {a: rows([a]) for a in self.agent_ids}
 
-    def set_interrupt(self, interrupt: Callable[[], bool]) -> None:
-        """Every learner's ``interrupt`` (``Learner.interrupt``): a trainer's stop flag."""
+    def set_interrupt(
+        self, interrupt: Callable[[], bool], progress: Callable[[int, int], None] | None = None
+    ) -> None:
+        """Every learner's ``interrupt`` (``Learner.interrupt``): a trainer's stop flag; and,
+        with ``progress``, its ``long_work_progress``: the trainer's progress line."""
         for learner in self._learners.values():
             learner.interrupt = interrupt
+            if progress is not None:
+                learner.long_work_progress = progress
 
     def set_demonstrations(self, steps: list[tuple]) -> None:
         """Each learner's demonstrations (``OffPolicyLearner.set_demonstrations``) from steps of

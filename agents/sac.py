@@ -142,6 +142,7 @@ class SAC(OffPolicyLearner):
             self.pretrain_opt.step()
             self.n_pretrained += 1
             self._last_losses["losses/demo_pretrain"] = loss.detach()
+            self.long_work_progress(self.n_pretrained, until)
         self.pretrain_opt = None  # done: nothing of it to keep
         return True
 

@@ -272,8 +272,11 @@ def test_a_stop_during_the_cloning_is_honoured_and_the_cloning_goes_on_exactly()
         return lr
 
     whole = learner()
+    told: list[tuple[int, int]] = []
+    whole.long_work_progress = lambda done, total: told.append((done, total))
     whole.observe(o, a, np.zeros(1), o, np.zeros(1), np.zeros(1))
     whole.update()
+    assert told == [(k, 40) for k in range(1, 41)]  # each step told to the progress line
     stopped = learner()
     asked = []
     stopped.interrupt = lambda: len(asked) >= 7 or bool(asked.append(1))

@@ -76,6 +76,23 @@ def test_progress_counts_every_job_the_way_ray_reports() -> None:
     assert prog.stop() == pytest.approx(prog.elapsed_s(), abs=0.5)
 
 
+def test_the_cloning_progress_shows_on_the_bar_and_as_lines(tmp_path) -> None:
+    """Minutes of cloning inside one update: a line every interval and one at the end, in the
+    run log; the bar's job field shows the count until the next episode reports."""
+    log = run_log.RunLog(tmp_path / "run.log")
+    prog = run_log.TrainProgress(total_steps=90, n_jobs=1, horizon=5, log=log, interval_s=1e9)
+    tell = prog.cloning_for("fleet")
+    for done in range(1, 5):
+        tell(done, 4)
+    log.close()
+    lines = [ln.split("  ", 1)[1] for ln in (tmp_path / "run.log").read_text().splitlines()]
+    # the first step is due (no line yet), the next two fall within the interval, the end shows
+    assert [ln.split(", elapsed")[0] for ln in lines] == [
+        "train: fleet cloning the demonstrations, 1/4 steps (25 %)",
+        "train: fleet cloning the demonstrations, 4/4 steps (100 %)",
+    ]
+
+
 def test_run_log_keeps_warnings_and_tracebacks(tmp_path) -> None:
     log = run_log.RunLog(tmp_path / "run.log")
     with pytest.raises(ZeroDivisionError), run_log.logging_to(log):

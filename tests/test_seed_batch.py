@@ -24,13 +24,14 @@ def _returns(run_dir) -> list[float]:
     [
         ("shared", []),
         ("independent", []),
-        # each seed's own demonstrations on its rows of the batch
+        # each seed's own demonstrations on its rows of the batch, cloned 20 steps first
         (
             "independent",
             [
                 "agent.hyperparameters.demonstrations=triage",
                 "agent.hyperparameters.demo_episodes=2",
                 "agent.hyperparameters.window=1",
+                "agent.hyperparameters.demo_pretrain=20",
             ],
         ),
     ],
@@ -50,6 +51,10 @@ def test_a_seed_batch_equals_its_seeds_run_alone(tiny_yaml, tmp_path, sharing, e
         assert fleet_b["mean_energy_uj"] == pytest.approx(fleet_one["mean_energy_uj"], rel=1e-5)
     # the seeds differ: the test compares two different trainings, not one twice
     assert _returns(batch[0].run_dir) != _returns(batch[1].run_dir)
+    # the cloning, minutes inside one update at real sizes, ends with a line in each seed's log
+    cloned = "cloning the demonstrations, 20/20 steps (100 %)"
+    for run in [*batch, *lone]:
+        assert (cloned in (run.run_dir / "run.log").read_text()) == bool(extra), run.run_dir
 
 
 def test_a_stopped_batch_resumes_as_the_batch_it_was(tiny_yaml, tmp_path) -> None:

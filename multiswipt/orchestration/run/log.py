@@ -192,6 +192,23 @@ class TrainProgress:
             self.last_line = now
             self._emit(f"{self.line()}, {ret_text}")
 
+    def cloning_for(self, job: str) -> Callable[[int, int], None]:
+        """``job``'s learner's ``long_work_progress``: its cloning of the demonstrations, minutes
+        inside one update, shown on the bar and as a line every ``interval_s`` and at its end."""
+
+        def tell(done: int, total: int) -> None:
+            if self.bar is not None:
+                self.bar.update(self._task, jobs=f"cloning {done}/{total}")
+            now = time.perf_counter()
+            if now - self.last_line >= self.interval_s or done == total:
+                self.last_line = now
+                self._emit(
+                    f"train: {job} cloning the demonstrations, {done}/{total} steps "
+                    f"({100.0 * done / total:.0f} %), elapsed {_clock(self.elapsed_s())}"
+                )
+
+        return tell
+
     def _emit(self, text: str) -> None:
         if self.log is not None:
             self.log.line(text)

@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from multiswipt.orchestration.run.folder import (
 from multiswipt.orchestration.run.plan import plan_run
 from multiswipt.orchestration.run.training import Trainer, accumulate, play_training_episode
 from multiswipt.orchestration.stop import STOP, StopFlag
+
+if TYPE_CHECKING:
+    from multiswipt.orchestration.run.log import TrainProgress
 
 
 def batchable(scenarios: list[Scenario]) -> bool:
@@ -114,6 +117,8 @@ class SeedBatch:
             )
         # STOP itself: the batch's own flag is read once per episode, a long update asks now
         self.learner.interrupt = lambda: bool(STOP)
+        tells = [lr.long_work_progress for lr in lone]  # each seed's progress line
+        self.learner.long_work_progress = lambda done, total: [f(done, total) for f in tells]
 
     def _members(self, k: int) -> list[int]:
         return list(range(k * self.per_seed, (k + 1) * self.per_seed))
@@ -445,15 +450,22 @@ class _SeedFolder:
         self.lock.release()
 
 
-def _both(first: Progress, second: Progress | None) -> Progress:
-    if second is None:
-        return first
+def _both(first: TrainProgress, second: Progress | None) -> Progress:
+    return first if second is None else _Both(first, second)
 
-    def call(job: str, steps: int, total: int, ret: float) -> None:
-        first(job, steps, total, ret)
-        second(job, steps, total, ret)
 
-    return call
+class _Both:
+    """A seed's own progress (its run log) and the caller's, as one training callback."""
+
+    def __init__(self, first: TrainProgress, second: Progress) -> None:
+        self.first, self.second = first, second
+
+    def __call__(self, job: str, steps: int, total: int, ret: float) -> None:
+        self.first(job, steps, total, ret)
+        self.second(job, steps, total, ret)
+
+    def cloning_for(self, job: str) -> Callable[[int, int], None]:
+        return self.first.cloning_for(job)  # the caller's callback knows episodes only
 
 
 def _unfinished(run_dir: Path, result: Any) -> Any:

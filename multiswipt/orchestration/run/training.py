@@ -188,7 +188,8 @@ class Trainer:
             self.env.action_space(self.agents[0]),
             seed=job.seed,
         )
-        self.pm.set_interrupt(lambda: bool(self.stop))  # a signal stops even a long update
+        tell = getattr(progress, "cloning_for", None)  # a progress line while it clones
+        self.pm.set_interrupt(lambda: bool(self.stop), tell and tell(job.name))  # a signal too
         self.horizon = scenario.physics.horizon_slots
         self.n_episodes = episodes_for(scenario.train.steps, self.horizon)
         self.ckpt_every = interval_episodes(scenario.train.checkpoint_interval, self.horizon)
