@@ -13,12 +13,16 @@ variants:
   sac_sk_independent:
     algorithm: sac_sk
     sharing: independent
+    hyperparameters:
+      learning_starts: 500
   sac_shared:
     algorithm: sac
     sharing: shared
   sac_independent:
     algorithm: sac
     sharing: independent
+    hyperparameters:
+      learning_starts: 500
 seeds: 3
 agent:
   hyperparameters:
