@@ -7,8 +7,8 @@
 # with the study whatever the scenario's defaults become): a choice among triage's move and every
 # terminal of the cluster (action.snap: slot, residual: triage), discrete SAC over it with the
 # set encoder, 40 rollout episodes in replay whose choices it clones, 10000 steps alone first,
-# 3000 env steps per UAV. An independent cell's six learners each play and clone the 40 episodes on their own
-# cluster.
+# 3000 env steps per UAV. An independent cell's six learners each play and clone the 40 episodes
+# on their own cluster.
 #   multiswipt study studies/large_area.yaml --out results/large_area
 # The former settings' study (velocity actions, no anchor, 36000 steps) is
 # studies/large_area_former.yaml, shipped as results/large_area_former.
