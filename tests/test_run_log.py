@@ -93,6 +93,35 @@ def test_the_cloning_progress_shows_on_the_bar_and_as_lines(tmp_path) -> None:
     ]
 
 
+def test_the_rate_and_eta_read_the_latest_steps_not_a_cloning_before_them() -> None:
+    """A cloning of minutes inside one update: the lines after it give the rate of the steps
+    since, not the run's average, and the last line the average over the whole run."""
+    now = [0.0]
+    prog = run_log.TrainProgress(
+        total_steps=3000, n_jobs=1, horizon=60, interval_s=1e9, clock=lambda: now[0]
+    )
+    now[0] = 60.0
+    prog("fleet", 60, 3000, 0.0)  # the demonstrations' play: 1 step/s
+    assert prog.line().split(", ")[2] == "1.0 steps/s"
+    tell = prog.cloning_for("fleet")
+    now[0] = 1860.0  # thirty minutes of cloning, no step
+    tell(10000, 10000)
+    for k in range(1, 11):  # then 2 steps/s
+        now[0] = 1860.0 + 30.0 * k
+        prog("fleet", 60 + 60 * k, 3000, 0.0)
+    line = prog.line()
+    assert ", 2.0 steps/s," in line and line.endswith("ETA 0:19:30")  # 2340 steps at 2 per s
+    # The window keeps the last RATE_WINDOW_S: a slower spell ages out of it.
+    now[0] += 30.0
+    prog("fleet", 720, 3000, 0.0)  # 60 steps in 30 s: still 2 per s
+    assert prog.rate() == pytest.approx(2.0)
+    now[0] += 2 * run_log.RATE_WINDOW_S
+    prog("fleet", 840, 3000, 0.0)  # 120 steps in 240 s
+    assert prog.rate() == pytest.approx(120 / 240)
+    assert prog.stop() == now[0]
+    assert prog.line(prog.mean_rate()).split(", ")[2] == f"{840 / now[0]:.1f} steps/s"
+
+
 def test_run_log_keeps_warnings_and_tracebacks(tmp_path) -> None:
     log = run_log.RunLog(tmp_path / "run.log")
     with pytest.raises(ZeroDivisionError), run_log.logging_to(log):

@@ -14,6 +14,7 @@ import os
 import time
 import traceback
 import warnings
+from collections import deque
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TextIO
@@ -22,6 +23,8 @@ from multiswipt.orchestration.run.folder import append_csv, write_csv
 
 #: Seconds between two plain progress lines (off a terminal, and in run.log).
 PROGRESS_INTERVAL_S = float(os.environ.get("MULTISWIPT_PROGRESS_S", "30"))
+#: Seconds of the latest steps the shown rate and ETA are measured over.
+RATE_WINDOW_S = 120.0
 
 
 class RunLog:
@@ -82,6 +85,11 @@ def tell(text: str, log: RunLog | None, console=None, quiet: bool = False) -> No
         console.print(text, markup=False, highlight=False, soft_wrap=True)
 
 
+def _rate_text(steps_per_s: float) -> str:
+    # a tenth below 10 steps/s: a slow run (minutes of cloning, many members) does not read 0
+    return f"{steps_per_s:.1f}" if steps_per_s < 10 else f"{steps_per_s:.0f}"
+
+
 def _clock(seconds: float) -> str:
     s = int(round(max(seconds, 0.0)))
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
@@ -100,6 +108,7 @@ class TrainProgress:
         quiet: bool = False,
         log: RunLog | None = None,
         interval_s: float | None = None,
+        clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.total = total_steps
         self.horizon = horizon
@@ -111,7 +120,10 @@ class TrainProgress:
         self.base: dict[str, int] = {}  # each job's steps before this process started
         self.finished: set[str] = set()
         self.last_line = -float("inf")
-        self.t0 = time.perf_counter()
+        self.clock = clock
+        self.t0 = clock()
+        # (time, steps made by this process): the window the rate is read over
+        self._recent: deque[tuple[float, int]] = deque([(self.t0, 0)])
         self.bar = None
         if self.console is not None and self.console.is_terminal and total_steps > 0:
             self._start_bar()
@@ -139,7 +151,7 @@ class TrainProgress:
             TimeRemainingColumn(),
             console=self.console,
             transient=False,
-            get_time=time.perf_counter,
+            get_time=self.clock,
         )
         self._task = self.bar.add_task(
             "train", total=self.total, jobs=self._jobs(), rate="-", ret="-"
@@ -147,7 +159,7 @@ class TrainProgress:
         self.bar.start()
 
     def elapsed_s(self) -> float:
-        return time.perf_counter() - self.t0
+        return self.clock() - self.t0
 
     def _jobs(self) -> str:
         return f"jobs {len(self.finished)}/{self.n_jobs}"
@@ -155,17 +167,36 @@ class TrainProgress:
     def steps(self) -> int:
         return sum(self.done.values())
 
-    def rate(self) -> float:
-        n = self.steps() - sum(self.base.values())
-        return n / max(self.elapsed_s(), 1e-9)
+    def _made(self) -> int:
+        return self.steps() - sum(self.base.values())
 
-    def line(self) -> str:
-        n, rate = self.steps(), self.rate()
+    def mean_rate(self) -> float:
+        """Steps per second that this process made, over its whole time."""
+        return self._made() / max(self.elapsed_s(), 1e-9)
+
+    def rate(self) -> float:
+        """Steps per second over the last ``RATE_WINDOW_S``: a cloning of minutes, or a slow
+        start, would otherwise hold the shown rate down and the ETA up long after."""
+        (t_first, n_first), (t_last, n_last) = self._recent[0], self._recent[-1]
+        if t_last - t_first <= 0:
+            return self.mean_rate()
+        return (n_last - n_first) / (t_last - t_first)
+
+    def _mark(self, now: float, restart: bool = False) -> None:
+        if restart:  # a span without steps (a cloning) ends: the rate starts again from here
+            self._recent.clear()
+        self._recent.append((now, self._made()))
+        while len(self._recent) > 2 and self._recent[1][0] <= now - RATE_WINDOW_S:
+            self._recent.popleft()
+
+    def line(self, rate: float | None = None) -> str:
+        n = self.steps()
+        rate = self.rate() if rate is None else rate
         pct = 100.0 * n / self.total if self.total else 100.0
         eta = _clock((self.total - n) / rate) if rate > 0 else "-"
         return (
             f"train: {n}/{self.total} steps ({pct:.0f} %), {self._jobs()} done, "
-            f"{rate:.0f} steps/s, "
+            f"{_rate_text(rate)} steps/s, "
             f"elapsed {_clock(self.elapsed_s())}, ETA {eta}"
         )
 
@@ -178,16 +209,17 @@ class TrainProgress:
         self.done[job] = steps
         if steps >= job_total:
             self.finished.add(job)
+        now = self.clock()
+        self._mark(now)
         ret_text = f"{job} return {ret:.0f}"
         if self.bar is not None:
             self.bar.update(
                 self._task,
                 completed=self.steps(),
                 jobs=self._jobs(),
-                rate=f"{self.rate():.0f}",
+                rate=_rate_text(self.rate()),
                 ret=f"{ret:.0f}",
             )
-        now = time.perf_counter()
         if now - self.last_line >= self.interval_s:
             self.last_line = now
             self._emit(f"{self.line()}, {ret_text}")
@@ -199,7 +231,9 @@ class TrainProgress:
         def tell(done: int, total: int) -> None:
             if self.bar is not None:
                 self.bar.update(self._task, jobs=f"cloning {done}/{total}")
-            now = time.perf_counter()
+            now = self.clock()
+            if done == total:
+                self._mark(now, restart=True)
             if now - self.last_line >= self.interval_s or done == total:
                 self.last_line = now
                 self._emit(
@@ -216,16 +250,17 @@ class TrainProgress:
             self.console.print(text, markup=False, highlight=False, soft_wrap=True)
 
     def stop(self) -> float:
-        """End the bar, write a last line; the elapsed seconds (the training time of the
-        summary)."""
+        """End the bar, write a last line with the rate over the whole run; the elapsed seconds
+        (the training time of the summary)."""
         elapsed = self.elapsed_s()
         if self.bar is not None:
             self.bar.stop()
         if self.total > 0:
+            last = self.line(self.mean_rate())
             if self.log is not None:
-                self.log.line(self.line())
+                self.log.line(last)
             if self.bar is None and self.console is not None:
-                self.console.print(self.line(), markup=False, highlight=False, soft_wrap=True)
+                self.console.print(last, markup=False, highlight=False, soft_wrap=True)
         return elapsed
 
 
