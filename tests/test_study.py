@@ -337,6 +337,14 @@ def test_wall_time_and_versions_come_from_the_recorded_invocations():
     ]  # still under way
     # 40 min + 5 min 30 s: the hour and more between the parts is not counted
     assert study_wall(cmds) == (2400.0 + 330.0, 2, 1)
+    # Parts side by side (each --only in its own copy of the folder) count their union once:
+    # 10:00-10:40 with 10:30-11:00 inside it for ten minutes, and 10:35-10:50 wholly inside both.
+    side = [
+        {"version": "v1", "started": "2026-01-01 10:00:00 UTC", "ended": "2026-01-01 10:40:00 UTC"},
+        {"version": "v1", "started": "2026-01-01 10:35:00 UTC", "ended": "2026-01-01 10:50:00 UTC"},
+        {"version": "v1", "started": "2026-01-01 10:30:00 UTC", "ended": "2026-01-01 11:00:00 UTC"},
+    ]
+    assert study_wall(side) == (3600.0, 3, 0)
     at = stamp_epoch
     assert cell_version(cmds, at("2026-01-01 10:39:59")) == "v1"
     assert cell_version(cmds, at("2026-01-01 12:01:00")) == "v2"

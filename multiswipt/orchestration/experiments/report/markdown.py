@@ -251,7 +251,8 @@ def _head(study, rows, info: dict[str, Any]) -> list[str]:
         f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
         f"- cells: {done} of {len(rows)} done",
         f"- wall time: {duration_text(wall)} over {parts} part(s) (each invocation from its "
-        "start to its end in `study.json`; the time between parts is not counted)"
+        "start to its end in `study.json`, parts that overlapped counted once; the time between "
+        "parts is not counted)"
         + (f"; {open_parts} invocation(s) without a recorded end left out" if open_parts else ""),
         "",
     ]

@@ -191,10 +191,15 @@ def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
 
 
 def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
-    """``(seconds, parts, parts without an end)`` over the invocations that trained: each from
-    its start to its recorded end, so the time between parts does not count."""
+    """``(seconds, parts, parts without an end)`` over the invocations that trained: the union
+    of their spans, each from its start to its recorded end, so the time between parts does not
+    count and parts that ran side by side (``--only`` in copies of the folder) count once."""
     from multiswipt.orchestration.experiments.cells import stamp_epoch
 
     timed = [c for c in commands if c.get("ended")]
-    wall = sum(stamp_epoch(c["ended"]) - stamp_epoch(c["started"]) for c in timed)
+    spans = sorted((stamp_epoch(c["started"]), stamp_epoch(c["ended"])) for c in timed)
+    wall, reached = 0.0, -float("inf")
+    for start, end in spans:
+        wall += max(end - max(start, reached), 0.0)
+        reached = max(reached, end)
     return wall, len(timed), len(commands) - len(timed)
