@@ -1,0 +1,87 @@
+"""Each cluster's controller chosen on seeds that are not held out: a diagnostic over trained runs.
+
+    python benchmarks/cluster_choice.py pretrained/large_area
+    python benchmarks/cluster_choice.py RUNS/large_area__scale__*/points/*      # a scale batch
+
+For each run (a folder with checkpoints and a ``metrics.json`` that holds ``triage`` among its
+baselines), every cluster is evaluated on the selection seeds 0-19 under the run's policy and
+under ``triage``. A cluster keeps the policy only where its mean return there is above the
+rule's (a tie goes to the rule). Clusters are independent, so the held-out margins of that
+mixture follow exactly from the run's per-cluster, per-episode held-out figures: the script
+prints the margin over ``triage`` as trained and with the choice (return with its paired 95 %
+interval, mean battery), on the run's own evaluation seeds. docs/AGENTS.md ("Each cluster's
+controller chosen on seeds that are not held out") gives what it printed. One torch thread.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from multiswipt.envs.fleet_v0 import FleetEnv
+from multiswipt.network import build_network
+from multiswipt.orchestration.jobs import make_jobs
+from multiswipt.orchestration.run.evaluation import heuristic_factory, run_episodes
+from multiswipt.orchestration.run.folder import open_run
+from multiswipt.orchestration.run.policies import policy_factory
+
+#: The seeds the choice is made on: apart from every run's held-out seeds (10000 on).
+SELECTION_SEEDS = list(range(20))
+
+
+def cluster_returns(scenario, network, make_controller) -> np.ndarray:
+    """(clusters, episodes) returns on the selection seeds."""
+    env = FleetEnv(scenario, network=network)
+    raw = run_episodes(env.core, make_controller(env.core), SELECTION_SEEDS)
+    return np.array([ep["return"] for ep in raw["clusters"]]).T
+
+
+def interval(d: np.ndarray) -> float:
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d)))
+
+
+def main(runs: list[str]) -> None:
+    torch.set_num_threads(1)
+    for run in runs:
+        run_dir, scenario = open_run(run)
+        network = build_network(scenario)
+        jobs = make_jobs(scenario, run_dir, network)
+        policy = cluster_returns(
+            scenario, network, policy_factory(scenario, network, run_dir, jobs)
+        )
+        rule = cluster_returns(scenario, network, heuristic_factory("triage", SELECTION_SEEDS[0]))
+        keep = policy.mean(axis=1) > rule.mean(axis=1)
+        held = json.loads((Path(run_dir) / "metrics.json").read_text())["eval"]
+        pol, tri = held["policy"]["clusters"], held["baselines"]["triage"]["clusters"]
+        sizes = np.array([c["n_terminals"] for c in pol])
+        d_ret = np.array([c["episode_return"] for c in pol]) - np.array(
+            [c["episode_return"] for c in tri]
+        )
+        d_bat = (
+            np.array([c["episode_mean_energy_uj"] for c in pol])
+            - np.array([c["episode_mean_energy_uj"] for c in tri])
+        ) * sizes[:, None]
+        trained, chosen = d_ret.sum(axis=0), (d_ret * keep[:, None]).sum(axis=0)
+        bat_trained = d_bat.sum(axis=0).mean() / sizes.sum()
+        bat_chosen = (d_bat * keep[:, None]).sum(axis=0).mean() / sizes.sum()
+        print(
+            f"{Path(run_dir).name}: layout {scenario.layout.seed}, seed {scenario.train.seed}, "
+            f"cluster sizes {sizes.tolist()}; selection margins "
+            f"{np.round(policy.mean(axis=1) - rule.mean(axis=1), 1).tolist()}, policy in "
+            f"{keep.astype(int).tolist()}; over triage on {len(trained)} held-out seeds: "
+            "as trained "
+            f"{trained.mean():+.1f} +- {interval(trained):.1f} / {bat_trained:+.2f} uJ, chosen "
+            f"{chosen.mean():+.1f} +- {interval(chosen):.1f} / {bat_chosen:+.2f} uJ"
+        )
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit("usage: python benchmarks/cluster_choice.py RUN_DIR [RUN_DIR ...]")
+    main(sys.argv[1:])
