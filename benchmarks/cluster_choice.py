@@ -28,6 +28,7 @@ from multiswipt.orchestration.jobs import make_jobs
 from multiswipt.orchestration.run.evaluation import heuristic_factory, run_episodes
 from multiswipt.orchestration.run.folder import open_run
 from multiswipt.orchestration.run.policies import policy_factory
+from multiswipt.orchestration.run.report import t_half_width as interval
 
 #: The seeds the choice is made on: apart from every run's held-out seeds (10000 on).
 SELECTION_SEEDS = list(range(20))
@@ -38,12 +39,6 @@ def cluster_returns(scenario, network, make_controller) -> np.ndarray:
     env = FleetEnv(scenario, network=network)
     raw = run_episodes(env.core, make_controller(env.core), SELECTION_SEEDS)
     return np.array([ep["return"] for ep in raw["clusters"]]).T
-
-
-def interval(d: np.ndarray) -> float:
-    from scipy import stats
-
-    return float(stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / np.sqrt(len(d)))
 
 
 def main(runs: list[str]) -> None:
