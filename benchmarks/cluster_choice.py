@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from multiswipt.envs.fleet_v0 import FleetEnv
 from multiswipt.network import build_network
 from multiswipt.orchestration.jobs import make_jobs
-from multiswipt.orchestration.run.evaluation import heuristic_factory, run_episodes
+from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
 from multiswipt.orchestration.run.folder import open_run
 from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.report import t_half_width as interval
@@ -36,9 +35,8 @@ SELECTION_SEEDS = list(range(20))
 
 def cluster_returns(scenario, network, make_controller) -> np.ndarray:
     """(clusters, episodes) returns on the selection seeds."""
-    env = FleetEnv(scenario, network=network)
-    raw = run_episodes(env.core, make_controller(env.core), SELECTION_SEEDS)
-    return np.array([ep["return"] for ep in raw["clusters"]]).T
+    found = evaluate_controller(scenario, network, make_controller, SELECTION_SEEDS)
+    return np.array([c["episode_return"] for c in found["clusters"]])
 
 
 def main(runs: list[str]) -> None:
@@ -51,7 +49,8 @@ def main(runs: list[str]) -> None:
             scenario, network, policy_factory(scenario, network, run_dir, jobs)
         )
         rule = cluster_returns(scenario, network, heuristic_factory("triage", SELECTION_SEEDS[0]))
-        keep = policy.mean(axis=1) > rule.mean(axis=1)
+        selection = policy.mean(axis=1) - rule.mean(axis=1)
+        keep = selection > 0
         held = json.loads((Path(run_dir) / "metrics.json").read_text())["eval"]
         pol, tri = held["policy"]["clusters"], held["baselines"]["triage"]["clusters"]
         sizes = np.array([c["n_terminals"] for c in pol])
@@ -68,7 +67,7 @@ def main(runs: list[str]) -> None:
         print(
             f"{Path(run_dir).name}: layout {scenario.layout.seed}, seed {scenario.train.seed}, "
             f"cluster sizes {sizes.tolist()}; selection margins "
-            f"{np.round(policy.mean(axis=1) - rule.mean(axis=1), 1).tolist()}, policy in "
+            f"{np.round(selection, 1).tolist()}, policy in "
             f"{keep.astype(int).tolist()}; over triage on {len(trained)} held-out seeds: "
             "as trained "
             f"{trained.mean():+.1f} +- {interval(trained):.1f} / {bat_trained:+.2f} uJ, chosen "
