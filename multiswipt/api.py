@@ -149,13 +149,20 @@ class Fleet:
             ids = self.agents if job.clusters is None else [f"uav_{k}" for k in job.clusters]
             pm = load_policy_map(self.scenario, where, ids, obs_space, act_space)
             self._maps.update(dict.fromkeys(ids, pm))
+        from multiswipt.orchestration.run.choice import read_choice, rule_clusters
+
+        #: The agents ``eval.choice`` gave its rule (``choice.json``): they fly the rule's move.
+        self.rule_agents = [f"uav_{k}" for k in rule_clusters(read_choice(self.run_dir)) or []]
+        self._env = None
         self.reset()
 
     def env(self, render_mode: str | None = None):
-        """A fleet env of the run's scenario (the same partition) for these policies."""
+        """A fleet env of the run's scenario (the same partition) for these policies; the
+        agents that fly a rule (``rule_agents``) read its state at every ``act``."""
         from multiswipt.envs.fleet_v0 import FleetEnv
 
-        return FleetEnv(self.scenario, render_mode=render_mode, network=self.network)
+        self._env = FleetEnv(self.scenario, render_mode=render_mode, network=self.network)
+        return self._env
 
     def reset(self) -> None:
         """The next ``act`` starts an episode for every agent."""
@@ -185,7 +192,25 @@ class Fleet:
             )
             out.update({a: np.asarray(acts[a], dtype=np.float32) for a in mine})
         self._fresh -= set(obs)
+        if ruled := [a for a in self.rule_agents if a in obs]:
+            out.update(self._rule_actions(ruled))
         return {a: out[a] for a in obs}
+
+    def _rule_actions(self, agents: list[str]) -> dict[str, np.ndarray]:
+        """The actions that fly ``triage``'s move now, in the env ``env()`` made."""
+        from multiswipt.envs.core import HOVER
+        from multiswipt.heuristics import triage_targets
+
+        if self._env is None:
+            raise RuntimeError(
+                f"{', '.join(agents)} fly triage (eval.choice), whose move reads the world: "
+                "act on the observations of the env that fleet.env() made"
+            )
+        core = self._env.core
+        target = triage_targets(core.world)
+        actions, _ = core.action_for_goal(np.where(target >= 0, target, HOVER))
+        row = {a: n for n, a in enumerate(self.agents)}
+        return {a: np.asarray(actions[row[a]], dtype=np.float32) for a in agents}
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
         """stable-baselines3's ``predict``: ``(actions, state)``. ``observation`` is the env's

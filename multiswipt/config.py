@@ -13,13 +13,13 @@ import os
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 # The registries are the one home of the names the schema accepts; neither module imports
 # anything that reads a scenario, so the schema can read them.
 from agents.config import ALGORITHMS
-from multiswipt import planner
 from multiswipt.heuristics import DEFAULT_BASELINES, HEURISTIC_NAMES
+from multiswipt.planner import OracleConfig
 
 # The raw input (file, presets, overrides) and its messages live in scenario_input; the names
 # are re-exported here, where callers look for the scenario's API.
@@ -34,29 +34,18 @@ from multiswipt.scenario_input import format_validation_error
 from multiswipt.scenario_input import parse_override as parse_override
 from multiswipt.scenario_input import read_scenario_file as read_scenario_file
 
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=False, allow_inf_nan=False)
-
-
-#: Most terminals (and UAVs) a scenario may place: layouts and k-means are sized for thousands.
-MAX_TERMINALS = 100_000
-#: Largest seed: numpy's legacy generator and scikit-learn take seeds below 2**32.
-MAX_SEED = 2**32 - 1
-#: Largest coordinate magnitude (m): distances stay far from overflow in every formula.
-MAX_COORD_M = 1e7
-#: Most cells of the Poisson-disk background grid (area / spacing^2 * 2).
-MAX_GRID_CELLS = 4_000_000
-#: Set-up work bounds: terminals x clusters x k-means inits, the balanced flow's edges, and the
-#: terminals of blobs with a minimum spacing (a quadratic sampler).
-MAX_KMEANS_WORK = 1e10
-MAX_BALANCED_EDGES = 1e7
-MAX_SPACED_BLOBS = 20_000
-
-
-def _field_error(field: str, message: str) -> ValueError:
-    # The '@field:' prefix lets the formatter append the field to the section's key path.
-    return ValueError(f"@{field}: {message}")
+# The strict section base, the '@field:' error convention and the schema's bounds.
+from multiswipt.schema import (
+    MAX_BALANCED_EDGES,
+    MAX_COORD_M,
+    MAX_GRID_CELLS,
+    MAX_KMEANS_WORK,
+    MAX_SEED,
+    MAX_SPACED_BLOBS,
+    MAX_TERMINALS,
+    _field_error,
+    _Section,
+)
 
 
 class PhysicsConfig(_Section):
@@ -411,37 +400,27 @@ class TrainConfig(_Section):
     tensorboard: bool = Field(False, description="write TensorBoard logs (tensorboard extra)")
 
 
-class OracleConfig(_Section):
-    """The search of the ``oracle`` reference (``multiswipt.planner``): each beam state tries
-    triage's own move (always, so the oracle is never below triage), hover, and "fly to terminal
-    k" at each speed, each finished by triage with the episode's task arrivals known."""
+class ChoiceConfig(_Section):
+    """Each cluster's controller chosen after training (docs/SCENARIOS.md): every cluster is
+    evaluated on the selection seeds under the learned policy and under ``rule``, and flies the
+    policy only where its mean return there is above the rule's (a tie goes to the rule)."""
 
-    beam_width: int = Field(
-        planner.DEFAULT_BEAM_WIDTH,
-        ge=1,
-        le=planner.MAX_BEAM_WIDTH,
-        description="states kept per UAV and slot",
+    rule: Literal["triage"] | None = Field(
+        None, description="the rule a cluster flies where the policy is not above it (None: off)"
     )
-    hover: bool = Field(True, description="try hovering in place")
-    speeds: list[float | str] = Field(
-        default_factory=lambda: list(planner.DEFAULT_SPEEDS),
-        min_length=0,
-        max_length=4,
-        description="cruise speeds of the fly-to-terminal moves: m/s, max (v_max) or economy "
-        "(the speed of least propulsion power)",
-    )
+    seeds: list[int] = Field(
+        default_factory=lambda: list(range(20)), min_length=1, max_length=10_000,
+        description="selection seeds, apart from the evaluation seeds",
+    )  # fmt: skip
 
     @model_validator(mode="after")
-    def _check(self) -> OracleConfig:
-        for v in self.speeds:
-            if isinstance(v, str) and v not in planner.SPEED_NAMES:
-                raise _field_error(
-                    "speeds",
-                    f"{_shown(v)} is not a speed (a number of m/s, or one of "
-                    f"{', '.join(planner.SPEED_NAMES)})",
-                )
-            if not isinstance(v, str) and not 0 < v <= 1000:
-                raise _field_error("speeds", f"{v!r} m/s is not a speed in (0, 1000]")
+    def _check(self) -> ChoiceConfig:
+        if (
+            min(self.seeds) < 0
+            or max(self.seeds) > MAX_SEED
+            or len(set(self.seeds)) < len(self.seeds)
+        ):
+            raise _field_error("seeds", f"each seed once, in 0..{MAX_SEED}")
         return self
 
 
@@ -460,6 +439,9 @@ class EvalConfig(_Section):
         description="heuristics evaluated on the same seeds",
     )
     oracle: OracleConfig = Field(default_factory=OracleConfig, description="the oracle's search")
+    choice: ChoiceConfig = Field(
+        default_factory=ChoiceConfig, description="each cluster's controller, chosen"
+    )
     cluster_3d: int | None = Field(
         None,
         ge=0,
@@ -482,6 +464,13 @@ class EvalConfig(_Section):
             or len(self.seeds) > 100_000
         ):
             raise _field_error("seeds", f"needs 1 to 100000 seeds, each in 0..{MAX_SEED}")
+        shared = sorted(set(self.choice.seeds) & set(self.seed_list))
+        if self.choice.rule is not None and shared:
+            raise _field_error(
+                "choice",
+                f"selection seed {shared[0]} is also an evaluation seed (the choice is made "
+                "on seeds apart from the held-out ones)",
+            )
         return self
 
     @property
@@ -583,18 +572,3 @@ def load_scenario(path: str | os.PathLike[str], overrides: list[str] | None = No
 def scenario_to_yaml(scenario: Scenario) -> str:
     """The resolved scenario (every default filled in) as YAML."""
     return yaml.safe_dump(scenario.model_dump(mode="json"), sort_keys=False)
-
-
-def rule_help(scenario: Scenario) -> str:
-    """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none)."""
-    a, parts = scenario.action, []
-    if a.residual != "none":
-        parts.append(f"{a.residual} {'anchor' if a.snap != 'none' else 'residual'}")
-    if scenario.observation.mode == "rich" and scenario.observation.triage:
-        parts.append("sees triage's target")
-    if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
-        first, n = hp.get("demo_pretrain", 0), hp.get("demo_episodes", 20)
-        cloned = f", cloned ({first} steps first)" if first else ""
-        cloned = cloned or (", cloned" if hp.get("demo_bc") else "")
-        parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
-    return ", ".join(parts)

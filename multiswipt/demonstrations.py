@@ -13,7 +13,7 @@ training changes.
 The rules: ``rollout`` (one step of policy iteration on ``triage``: it samples arrivals, never
 reads the episode's future; ``multiswipt.heuristics.RolloutController``) and ``triage``. A fleet
 trained so started from a rule's episodes, and every summary of it says so
-(``config.rule_help``).
+(``orchestration.run.tables.rule_help``).
 
 The episodes are seeded by ``demonstration_seed(train.seed, i)``: a stream of their own, apart
 from the training episodes (``episode_seed``) and the evaluation seeds, so the same scenario

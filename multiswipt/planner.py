@@ -26,9 +26,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from multiswipt import physics as ph
 from multiswipt.actions import ActionMode, action_from_motion
+from multiswipt.scenario_input import _shown
+from multiswipt.schema import _field_error, _Section
 
 # Like the heuristics, the planner reads a ``World`` through duck typing (``take``, ``set_state``,
 # ``step``, ``action_to_motion``), so it sits below the schema that lists it.
@@ -222,3 +225,37 @@ def speeds_of(p: Any, names: Sequence[float | str]) -> tuple[float, ...]:
         else:
             out.append(min(float(s), p.max_speed_mps))
     return tuple(dict.fromkeys(out))
+
+
+class OracleConfig(_Section):
+    """``eval.oracle``: the search of the ``oracle`` reference (``plan_episode``). Each beam state
+    tries triage's own move (always, so the oracle is never below triage), hover, and "fly to
+    terminal k" at each speed, each finished by triage with the episode's task arrivals known."""
+
+    beam_width: int = Field(
+        DEFAULT_BEAM_WIDTH,
+        ge=1,
+        le=MAX_BEAM_WIDTH,
+        description="states kept per UAV and slot",
+    )
+    hover: bool = Field(True, description="try hovering in place")
+    speeds: list[float | str] = Field(
+        default_factory=lambda: list(DEFAULT_SPEEDS),
+        min_length=0,
+        max_length=4,
+        description="cruise speeds of the fly-to-terminal moves: m/s, max (v_max) or economy "
+        "(the speed of least propulsion power)",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> OracleConfig:
+        for v in self.speeds:
+            if isinstance(v, str) and v not in SPEED_NAMES:
+                raise _field_error(
+                    "speeds",
+                    f"{_shown(v)} is not a speed (a number of m/s, or one of "
+                    f"{', '.join(SPEED_NAMES)})",
+                )
+            if not isinstance(v, str) and not 0 < v <= 1000:
+                raise _field_error("speeds", f"{v!r} m/s is not a speed in (0, 1000]")
+        return self

@@ -88,3 +88,10 @@ eval:
                              # (e42's fleet: -31.6 +- 741.7); fifty give about +- 0.2 %
   seed: 10000
   baselines: [random, hover, greedy, tour, triage, oracle]
+  choice:
+    rule: triage             # after training, each cluster flies the learned policy only where its
+                             # mean return on the selection seeds 0-19 (apart from the held-out
+                             # ones) is above triage's, else triage (a tie: triage); labelled
+                             # "triage flies clusters ..." wherever the fleet is shown, and the
+                             # policy in every cluster is reported beside it (docs/AGENTS.md,
+                             # "Each cluster's controller chosen on seeds that are not held out")

@@ -360,7 +360,7 @@ def test_a_signal_during_the_demonstrations_play_stops_it_between_episodes(tmp_p
 
 
 def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them() -> None:
-    from multiswipt.config import rule_help
+    from multiswipt.orchestration.run.tables import rule_help
 
     base = {"observation": {"mode": "rich", "triage": True}}
     for hp, said in (

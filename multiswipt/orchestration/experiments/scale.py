@@ -392,7 +392,7 @@ def _write_results(root: Path, scenario: Scenario, rows: list[dict[str, Any]], p
         f"steps per UAV, evaluation seeds {scenario.eval.seed_list[0]}-"
         f"{scenario.eval.seed_list[-1]}."
     )
-    from multiswipt.config import rule_help
+    from multiswipt.orchestration.run.tables import rule_help
 
     if rule_help(scenario):
         budget += f" A rule helps the fleet: {rule_help(scenario)}."

@@ -18,6 +18,12 @@ import numpy as np
 from multiswipt.network import build_network
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import make_jobs
+from multiswipt.orchestration.run.choice import (
+    chosen_factory,
+    evaluate_fleet,
+    make_choice,
+    read_choice,
+)
 from multiswipt.orchestration.run.evaluation import (
     cluster_table,
     evaluate_baselines,
@@ -164,9 +170,11 @@ def evaluate_run(
         if episodes is None
         else [scenario.eval.seed + k for k in range(episodes)]
     )
-    factory = policy_factory(scenario, network, run_dir, jobs)
+    learned = policy_factory(scenario, network, run_dir, jobs)
+    choice = run_choice(scenario, network, run_dir, learned, seeds)
+    factory = chosen_factory(learned, choice)
     t0 = time.perf_counter()
-    policy = evaluate_controller(scenario, network, factory, seeds)
+    policy, alone = evaluate_fleet(scenario, network, learned, seeds, choice)
     policy_s = time.perf_counter() - t0
     found = evaluate_baselines(scenario, network, seeds)
     timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
@@ -179,6 +187,10 @@ def evaluate_run(
         "baselines": found,
         "margins": margins(policy["fleet"], found),
     }
+    if choice is not None:
+        result["choice"] = choice
+    if alone is not None:
+        result["policy_alone"], result["margins_alone"] = alone, margins(alone["fleet"], found)
     same = against_metrics(run_dir, seeds, policy)
     if same is not None:
         result["reproduces_metrics"] = same
@@ -206,6 +218,20 @@ def evaluate_run(
 
             print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
+
+
+def run_choice(scenario, network, run_dir: Path, learned, seeds: list[int]):
+    """The run's ``eval.choice`` (its ``choice.json``; made anew for a run that predates the
+    file), or None; its selection seeds must lie apart from ``seeds``."""
+    if not scenario.agent.learned or scenario.eval.choice.rule is None:
+        return None
+    shared = sorted(set(scenario.eval.choice.seeds) & set(seeds))
+    if shared:
+        raise UserError(
+            f"--episodes: evaluation seed {shared[0]} is one of eval.choice's selection seeds"
+        )
+    choice = read_choice(run_dir)
+    return make_choice(scenario, network, learned) if choice is None else choice
 
 
 def against_metrics(run_dir: Path, seeds: list[int], policy: dict[str, Any]) -> bool | None:
@@ -259,7 +285,7 @@ def with_evaluation(scenario, baselines: list[str] | None, torch_threads: int | 
 
 def _print(console, scenario, policy, baselines, result, labels, out: Path, timing) -> None:
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.run.tables import fitted_table, margin_lines
+    from multiswipt.orchestration.run.tables import alone_lines, fitted_table, margin_lines
 
     def of(b, c):
         return next(x for x in b["clusters"] if x["cluster"] == c["cluster"])
@@ -289,7 +315,7 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
             keep=3,
         )
     )
-    for line in margin_lines(result["margins"], timing):
+    for line in margin_lines(result["margins"], timing) + alone_lines(result):
         console.print(line)
     if result["run_status"] != "done":
         console.print(f"run status: {result['run_status']} (its latest checkpoints were evaluated)")

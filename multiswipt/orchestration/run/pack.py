@@ -23,6 +23,7 @@ KEPT_FILES = (
     "scenario.yaml",
     "run.json",
     "metrics.json",
+    "choice.json",
     "timing.json",
     "partition.csv",
     "clusters.csv",

@@ -35,6 +35,11 @@ from multiswipt.config import Scenario, scenario_to_yaml
 from multiswipt.network import Network, build_network
 from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import Job, JobResult, make_jobs
+from multiswipt.orchestration.run.choice import (
+    CHOICE_FILE,
+    evaluate_fleet,
+    make_choice,
+)
 from multiswipt.orchestration.run.evaluation import (
     cluster_table,
     evaluate_baselines,
@@ -62,7 +67,7 @@ from multiswipt.orchestration.run.log import RunLog, logging_to, tell
 from multiswipt.orchestration.run.plan import plan_run
 from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.state import read_trainer_state
-from multiswipt.orchestration.run.tables import summary_table
+from multiswipt.orchestration.run.tables import rule_help, summary_table
 from multiswipt.orchestration.run.train_phase import job_reports, train_run
 from multiswipt.orchestration.stop import STOP
 
@@ -258,8 +263,6 @@ def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str
             r.name: {"status": r.status, "episodes": r.episodes, "steps": r.steps} for r in results
         },
     }
-    from multiswipt.config import rule_help
-
     if rule_help(scenario):
         # A fleet that a rule helps is labelled as such wherever it is shown.
         record["rule_help"] = rule_help(scenario)
@@ -314,6 +317,13 @@ def _metrics(
         metrics["eval_training_seed"] = ev["training_seed"]
     if policy["fleet"] is not None:
         metrics["margins"] = margins(policy["fleet"], baselines)
+    if ev["choice"] is not None:
+        # The fleet flies the choice; the learned policy in every cluster is reported beside it.
+        metrics["choice"] = ev["choice"]
+        metrics["rule_help"] = rule_help(scenario, ev["choice"])
+    if ev["policy_alone"] is not None:
+        metrics["eval"]["policy_alone"] = ev["policy_alone"]
+        metrics["margins_alone"] = margins(ev["policy_alone"]["fleet"], baselines)
     if messages:
         metrics["messages"] = messages
     return metrics
@@ -339,15 +349,13 @@ def _evaluate(
     seeds = scenario.eval.seed_list
     ok_jobs = [j for j, r in zip(jobs, results) if r.status == "done"]
     failed = len(ok_jobs) < len(jobs)
-    trails = batteries = None
+    trails = batteries = choice = alone = None
     if not failed:
-        policy = evaluate_controller(
-            scenario,
-            network,
-            policy_factory(scenario, network, run_dir, jobs),
-            seeds,
-            keep_trails=True,
-        )
+        learned = policy_factory(scenario, network, run_dir, jobs)
+        if scenario.agent.learned and scenario.eval.choice.rule is not None:
+            choice = make_choice(scenario, network, learned)
+            write_json(run_dir / CHOICE_FILE, choice)
+        policy, alone = evaluate_fleet(scenario, network, learned, seeds, choice, keep_trails=True)
         trails, batteries = policy.pop("trails"), policy.pop("batteries")
     else:
         # Some clusters have no policy: evaluate the others, each on its own cluster.
@@ -370,9 +378,7 @@ def _evaluate(
         # held-out evaluation seeds.
         train_seeds = [scenario.train.reset_seed]
         own = (
-            evaluate_controller(
-                scenario, network, policy_factory(scenario, network, run_dir, jobs), train_seeds
-            )
+            evaluate_fleet(scenario, network, learned, train_seeds, choice)[0]
             if not failed
             else {"clusters": [], "fleet": None}
         )
@@ -384,6 +390,8 @@ def _evaluate(
         pop_plan_times(on_training_seed["baselines"])
     return {
         "policy": policy,
+        "policy_alone": alone,
+        "choice": choice,
         "baselines": baselines,
         "training_seed": on_training_seed,
         "trails": trails,

@@ -1,5 +1,6 @@
 """Console tables that never cut a number: columns that do not fit the console's width are left
-out (the rightmost first, named in the caption) rather than squeezed into ``-1359…``; and the
+out (the rightmost first, named in the caption) rather than squeezed into ``-1359…``, and the
+first column's labels wrap; and the
 summary a run ends with (``summary_table``: the console after ``run``, and ``run.log``)."""
 
 from __future__ import annotations
@@ -7,33 +8,82 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+#: The narrowest the first column of a fitted table gets (its labels wrap within it).
+LABEL_MIN_WIDTH = 20
+
 
 def fitted_table(
     console, title: str, headers: Sequence[str], rows: Sequence[Sequence[str]], keep: int = 2
 ):
-    """A rich ``Table`` of ``rows`` under ``headers`` (the first column left-aligned text, the
-    others right-aligned numbers) as wide as fits ``console``; at least ``keep`` columns stay."""
+    """A rich ``Table`` of ``rows`` under ``headers`` (the first column left-aligned text that
+    wraps, the others right-aligned numbers) as wide as fits ``console``; at least ``keep``
+    columns stay."""
     from rich.measure import Measurement
     from rich.table import Table
 
     n = len(headers)
+    # the first column's narrowest: its longest word, and never under LABEL_MIN_WIDTH
+    words = [len(w) for text in (headers[0], *(r[0] for r in rows)) for w in str(text).split()]
+    short_by = max(0, min(LABEL_MIN_WIDTH, max(len(str(r[0])) for r in rows) if rows else 0)
+                   - max(words, default=0))  # fmt: skip
     while True:
         table = Table(title=title)
         for j, h in enumerate(headers[:n]):
-            table.add_column(h, justify="left" if j == 0 else "right", no_wrap=True)
+            # the first column's text wraps (a long label is never cut); numbers never do
+            if j == 0:
+                table.add_column(h, overflow="fold", min_width=LABEL_MIN_WIDTH)
+            else:
+                table.add_column(h, justify="right", no_wrap=True)
         for r in rows:
             table.add_row(*r[:n])
         if n < len(headers):
             table.caption = f"left out at this width: {', '.join(headers[n:])}"
-        width = Measurement.get(console, console.options.update_width(10**4), table).maximum
-        if width <= console.width or n <= keep:
+        width = Measurement.get(console, console.options.update_width(10**4), table).minimum
+        if width + short_by <= console.width or n <= keep:
             return table
         n -= 1
 
 
+def rule_help(scenario, choice: dict[str, Any] | None = None) -> str:
+    """What a rule gives a learned fleet, said wherever its figures are shown (``""``: none);
+    ``choice``: the clusters ``eval.choice`` gave the rule, once it is made (``choice.json``)."""
+    a, parts = scenario.action, []
+    if a.residual != "none":
+        parts.append(f"{a.residual} {'anchor' if a.snap != 'none' else 'residual'}")
+    if scenario.observation.mode == "rich" and scenario.observation.triage:
+        parts.append("sees triage's target")
+    if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
+        first, n = hp.get("demo_pretrain", 0), hp.get("demo_episodes", 20)
+        cloned = f", cloned ({first} steps first)" if first else ""
+        cloned = cloned or (", cloned" if hp.get("demo_bc") else "")
+        parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
+    if scenario.eval.choice.rule is not None:
+        parts.append(choice_text(scenario.eval.choice.rule, scenario.eval.choice.seeds, choice))
+    return ", ".join(parts)
+
+
+def choice_text(rule: str, seeds: list[int], choice: dict[str, Any] | None) -> str:
+    """Which clusters fly ``rule`` (``eval.choice``), or where it would, before the choice."""
+    on = seed_text(seeds)
+    if choice is None:
+        return f"{rule} in each cluster where the policy is not above it on {on}"
+    ruled = [c["cluster"] for c in choice["clusters"] if c["flies"] != "policy"]
+    if not ruled:
+        return f"{rule} in no cluster (the policy above it in each on {on})"
+    if len(ruled) == len(choice["clusters"]):
+        return f"{rule} flies every cluster (the policy above it in none on {on})"
+    named = f"cluster{'s' * (len(ruled) > 1)} {', '.join(map(str, ruled))}"
+    return f"{rule} flies {named} (the policy not above it there on {on})"
+
+
+def seed_text(seeds: list[int]) -> str:
+    """``seeds 0-19``, ``seed 4`` or ``seeds 1, 5, 9``."""
+    return f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {_seed_range(seeds)}"
+
+
 def policy_label(metrics: dict[str, Any]) -> str:
     """``algorithm/sharing``, with ``+ what a rule gives it`` for a fleet a rule helps
-    (``config.rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``,
+    (``rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``,
     ``40 rollout episodes in replay, cloned``)."""
     label = f"{metrics['algorithm']}/{metrics['sharing']}"
     if metrics.get("rule_help"):
@@ -61,6 +111,8 @@ def summary_table(
     named = []
     if ev["policy"]["fleet"] is not None:
         named.append((policy_label(metrics), ev["policy"]["fleet"]))
+    if ev.get("policy_alone"):  # eval.choice gave the rule a cluster: the policy alone beside it
+        named.append((ALONE_LABEL, ev["policy_alone"]["fleet"]))
     named += list((HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items())
     rows = [
         (
@@ -88,6 +140,35 @@ def summary_table(
         return
     for line in margin_lines(metrics.get("margins") or {}, timing):
         console.print(line)
+    for line in alone_lines(metrics):
+        console.print(line)
+
+
+#: How tables name the learned policy flying every cluster, beside a fleet that ``eval.choice``
+#: gave the rule some clusters.
+ALONE_LABEL = "the learned policy in every cluster"
+
+
+def alone_lines(metrics: dict[str, Any]) -> list[str]:
+    """``eval.choice``'s selection margins and who flies each cluster, and the learned policy in
+    every cluster against the rule (``margins_alone``) when the rule flies some of them."""
+    from multiswipt.orchestration.run.evaluation import RULE
+
+    lines = []
+    choice = metrics.get("choice")
+    if choice:
+        per = ", ".join(f"c{c['cluster']} {c['margin']:+.1f}" for c in choice["clusters"])
+        lines.append(
+            f"choice on {seed_text(choice['seeds'])}, policy minus {choice['rule']} return per "
+            f"cluster: {per} -> {choice_text(choice['rule'], choice['seeds'], choice)}"
+        )
+    m = (metrics.get("margins_alone") or {}).get(RULE)
+    if m is not None:
+        lines.append(
+            f"{ALONE_LABEL}, vs {RULE}: return {margin_text(m, 'return')}, mean battery "
+            f"{margin_text(m, 'mean_energy_uj', ' uJ')}"
+        )
+    return lines
 
 
 def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) -> list[str]:
