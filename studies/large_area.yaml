@@ -31,7 +31,10 @@ agent:
 observation: {triage: true}
 action: {snap: slot, residual: triage}
 train: {steps: 3000, eval_interval: 0, checkpoint_interval: 3000}
-eval: {episodes: 10}             # the ten seeds its cells were evaluated on (the main job now has 50)
+# the ten seeds its cells were evaluated on (the main job now has 50), and the learned policy in
+# every cluster, as the cells were made (the main job chooses each cluster's controller,
+# eval.choice, since the study was run)
+eval: {episodes: 10, choice: {rule: null}}
 report:
   comparisons:
     - [sac_sk_shared, sac_sk_independent]

@@ -186,6 +186,28 @@ def point_row(scenario: Scenario, outcome: Any) -> dict[str, Any]:
         for name, b in ev["baselines"].items():
             row[f"{name}_fleet_return"] = b["fleet"]["return"]
             row[f"{name}_fleet_mean_energy_uj"] = b["fleet"]["mean_energy_uj"]
+        row.update(_against_triage(m))
+    return row
+
+
+def _against_triage(metrics: dict[str, Any]) -> dict[str, Any]:
+    """A point's margins over ``triage`` with their paired 95 % intervals, as flown and, with
+    ``eval.choice``, the clusters the rule flies and the learned policy in every cluster."""
+    from multiswipt.orchestration.run.choice import rule_clusters
+    from multiswipt.orchestration.run.evaluation import RULE
+
+    row: dict[str, Any] = {}
+    for prefix, key in (("", "margins"), ("alone_", "margins_alone")):
+        m = (metrics.get(key) or {}).get(RULE)
+        if key == "margins_alone" and m is None and "choice" in metrics:
+            m = (metrics.get("margins") or {}).get(RULE)  # the policy flies every cluster
+        if m is None:
+            continue
+        for fig in ("return", "mean_energy_uj"):
+            row[f"{prefix}vs_triage_{fig}"] = m[fig]
+            row[f"{prefix}vs_triage_{fig}_ci95"] = m.get(f"{fig}_ci95")
+    if "choice" in metrics:
+        row["triage_clusters"] = " ".join(map(str, rule_clusters(metrics["choice"])))
     return row
 
 

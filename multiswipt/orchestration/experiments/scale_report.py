@@ -120,4 +120,51 @@ def scale_report(rows: list[dict[str, Any]], title: str, budget: str) -> str:
         lines.append(
             f"| {n} | {s['above_triage_on_both']} of {len(s['seeds'])} | {t:.0f} | {t / n:.0f} |"
         )
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + seed_margins(done)) + "\n"
+
+
+def _pm(row: dict[str, Any], key: str, unit: str = "") -> str:
+    value, half = row.get(key), row.get(f"{key}_ci95")
+    if value in (None, ""):
+        return "-"
+    return f"{float(value):+.1f}" + ("" if half in (None, "") else f" +- {float(half):.1f}") + unit
+
+
+def seed_margins(done: list[dict[str, Any]]) -> list[str]:
+    """Each point over ``triage`` with its paired 95 % interval over the evaluation episodes;
+    with ``eval.choice``, the clusters ``triage`` flies and the learned policy in every cluster."""
+    if not any("vs_triage_return" in r for r in done):
+        return []
+    chosen = any("triage_clusters" in r for r in done)
+    head = "| UAVs | seed | return over triage | battery over triage |"
+    rule = "|---|---|---|---|"
+    if chosen:
+        head += " clusters flown by triage | the policy in every cluster: return | battery |"
+        rule += "---|---|---|"
+    lines = [
+        "",
+        "## Each seed over triage",
+        "",
+        "Margins over `triage` on the same evaluation seeds, each with the half-width of its "
+        "paired "
+        "95 % t-interval over the episodes."
+        + (
+            " Each cluster flies the learned policy only where its mean return on the selection "
+            "seeds (`eval.choice`, apart from the evaluation seeds) is above the rule's; the "
+            "learned policy in every cluster is given beside it."
+            if chosen
+            else ""
+        ),
+        "",
+        head,
+        rule,
+    ]
+    for r in sorted(done, key=lambda r: (int(r["n_uavs"]), int(r["seed"]))):
+        cells = [str(r["n_uavs"]), str(r["seed"]), _pm(r, "vs_triage_return")]
+        cells.append(_pm(r, "vs_triage_mean_energy_uj", " uJ"))
+        if chosen:
+            cells.append(str(r.get("triage_clusters") or "none"))
+            cells.append(_pm(r, "alone_vs_triage_return"))
+            cells.append(_pm(r, "alone_vs_triage_mean_energy_uj", " uJ"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines

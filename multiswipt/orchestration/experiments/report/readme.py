@@ -145,15 +145,18 @@ RUN_COLUMNS = (
 
 def run_table(folder: Path) -> str:
     """A run's held-out evaluation (its ``metrics.json``): the policy and every rule, fleet-wide,
-    then the policy's margin over ``triage`` and its share of the ``oracle``."""
+    then the policy's margin over ``triage`` and its share of the ``oracle``; with
+    ``eval.choice``, the learned policy in every cluster beside the fleet as it flies."""
     import json
 
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.run.tables import margin_text, policy_label
+    from multiswipt.orchestration.run.tables import ALONE_LABEL, margin_text, policy_label
 
     m = json.loads((folder / "metrics.json").read_text())
     ev = m["eval"]
     named = [(f"**{policy_label(m)}**", ev["policy"]["fleet"])]
+    if ev.get("policy_alone"):  # eval.choice gave triage some clusters: the policy alone beside
+        named.append((ALONE_LABEL, ev["policy_alone"]["fleet"]))
     named += [(HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items()]
     out = [
         "| policy | " + " | ".join(h for _, h, _ in RUN_COLUMNS) + " |",
@@ -173,6 +176,13 @@ def run_table(folder: Path) -> str:
         lines.append(
             f"Over `triage`{paired}: return {margin_text(g, 'return')}, mean battery "
             f"{margin_text(g, 'mean_energy_uj', ' uJ')}."
+        )
+    alone = (m.get("margins_alone") or {}).get("triage")
+    if alone is not None:
+        lines.append(
+            f"The learned policy in every cluster, over `triage`: return "
+            f"{margin_text(alone, 'return')}, mean battery "
+            f"{margin_text(alone, 'mean_energy_uj', ' uJ')}."
         )
     if "oracle" in got:
         g = got["oracle"]
