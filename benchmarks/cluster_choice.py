@@ -1,4 +1,6 @@
-"""Each cluster's controller chosen on seeds that are not held out: a diagnostic over trained runs.
+"""Each cluster's controller chosen on seeds that are not held out: a diagnostic over trained runs
+made without ``eval.choice`` (the option of a run that makes the same choice, in
+``multiswipt.orchestration.run.choice``, and flies it).
 
     python benchmarks/cluster_choice.py pretrained/large_area
     python benchmarks/cluster_choice.py RUNS/large_area__scale__*/points/*      # a scale batch
@@ -24,35 +26,33 @@ import torch
 
 from multiswipt.network import build_network
 from multiswipt.orchestration.jobs import make_jobs
-from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
+from multiswipt.orchestration.run.choice import make_choice
 from multiswipt.orchestration.run.folder import open_run
 from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.report import t_half_width as interval
 
-#: The seeds the choice is made on: apart from every run's held-out seeds (10000 on).
-SELECTION_SEEDS = list(range(20))
 
-
-def cluster_returns(scenario, network, make_controller) -> np.ndarray:
-    """(clusters, episodes) returns on the selection seeds."""
-    found = evaluate_controller(scenario, network, make_controller, SELECTION_SEEDS)
-    return np.array([c["episode_return"] for c in found["clusters"]])
+def with_choice(scenario):
+    """The run's scenario with ``eval.choice`` on, at its default selection seeds (0-19)."""
+    ev = scenario.eval
+    choice = ev.choice.model_copy(update={"rule": "triage"})
+    return scenario.model_copy(update={"eval": ev.model_copy(update={"choice": choice})})
 
 
 def main(runs: list[str]) -> None:
     torch.set_num_threads(1)
     for run in runs:
         run_dir, scenario = open_run(run)
+        scenario = with_choice(scenario)
         network = build_network(scenario)
         jobs = make_jobs(scenario, run_dir, network)
-        policy = cluster_returns(
-            scenario, network, policy_factory(scenario, network, run_dir, jobs)
-        )
-        rule = cluster_returns(scenario, network, heuristic_factory("triage", SELECTION_SEEDS[0]))
-        selection = policy.mean(axis=1) - rule.mean(axis=1)
-        keep = selection > 0
+        choice = make_choice(scenario, network, policy_factory(scenario, network, run_dir, jobs))
+        selection = np.array([c["margin"] for c in choice["clusters"]])
+        keep = np.array([c["flies"] == "policy" for c in choice["clusters"]])
         held = json.loads((Path(run_dir) / "metrics.json").read_text())["eval"]
-        pol, tri = held["policy"]["clusters"], held["baselines"]["triage"]["clusters"]
+        # the learned policy in every cluster (a run made with eval.choice holds it apart)
+        pol = held.get("policy_alone", held["policy"])["clusters"]
+        tri = held["baselines"]["triage"]["clusters"]
         sizes = np.array([c["n_terminals"] for c in pol])
         d_ret = np.array([c["episode_return"] for c in pol]) - np.array(
             [c["episode_return"] for c in tri]
