@@ -152,7 +152,9 @@ class Fleet:
         from multiswipt.orchestration.run.choice import read_choice, rule_clusters
 
         #: The agents ``eval.choice`` gave its rule (``choice.json``): they fly the rule's move.
-        self.rule_agents = [f"uav_{k}" for k in rule_clusters(read_choice(self.run_dir)) or []]
+        self.rule_agents = [
+            f"uav_{k}" for k in rule_clusters(read_choice(self.run_dir, self.network.n_uavs)) or []
+        ]
         self._env = None
         self.reset()
 

@@ -400,12 +400,16 @@ class TrainConfig(_Section):
     tensorboard: bool = Field(False, description="write TensorBoard logs (tensorboard extra)")
 
 
+#: The rules a cluster may fly instead of the learned policy (``eval.choice.rule``).
+CHOICE_RULES = ("triage",)
+
+
 class ChoiceConfig(_Section):
     """Each cluster's controller chosen after training (docs/SCENARIOS.md): every cluster is
     evaluated on the selection seeds under the learned policy and under ``rule``, and flies the
     policy only where its mean return there is above the rule's (a tie goes to the rule)."""
 
-    rule: Literal["triage"] | None = Field(
+    rule: Literal[CHOICE_RULES] | None = Field(
         None, description="the rule a cluster flies where the policy is not above it (None: off)"
     )
     seeds: list[int] = Field(

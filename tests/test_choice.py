@@ -185,3 +185,36 @@ def test_a_scale_report_gives_each_seed_its_margins_and_its_rule_clusters() -> N
         "| 6 | 1 | +219.0 +- 174.8 | +3.6 +- 1.0 uJ | 2 3 | -39.8 +- 515.1 | +3.5 +- 1.0 uJ |"
     )
     assert seed_margins([{"n_uavs": 2, "seed": 0}]) == []
+
+
+@pytest.mark.parametrize(
+    "text,said",
+    [
+        ("{", "corrupt (not valid JSON)"),
+        ('{"rule": "triage"}', "corrupt (not a choice of controller per cluster)"),
+        (
+            '{"rule": "triage", "clusters": [{"cluster": 0, "flies": "policy"}]}',
+            "names clusters [0]",
+        ),
+        (
+            '{"rule": "triage", "clusters": [{"cluster": 0, "flies": "policy"}, '
+            '{"cluster": 1, "flies": "greedy"}]}',
+            "a cluster flies ['greedy', 'policy']",
+        ),
+    ],
+)
+def test_a_broken_choice_file_is_one_line_and_nothing_is_written(
+    chosen_run, tmp_path, text, said
+) -> None:
+    import shutil
+
+    from tests.helpers import multiswipt as cli
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(chosen_run.run_dir, run_dir)
+    (run_dir / "choice.json").write_text(text)
+    proc = cli("evaluate", run_dir)
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    (line,) = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert "choice.json" in line and said in line, line
+    assert not (run_dir / "evaluations").exists()

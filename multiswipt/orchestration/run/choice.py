@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from multiswipt.config import Scenario
+from multiswipt.config import CHOICE_RULES, Scenario
 from multiswipt.network import Network
 from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
 
@@ -57,12 +57,27 @@ def rule_clusters(choice: dict[str, Any] | None) -> list[int] | None:
     return [c["cluster"] for c in choice["clusters"] if c["flies"] != "policy"]
 
 
-def read_choice(run_dir: Path) -> dict[str, Any] | None:
-    """A run's ``choice.json``, or None when it made none."""
+def read_choice(run_dir: Path, n_clusters: int | None = None) -> dict[str, Any] | None:
+    """A run's ``choice.json`` (checked: a rule, and one entry per cluster of the run's
+    ``n_clusters`` saying who flies it), or None when it made none."""
+    from multiswipt.orchestration.errors import UserError
     from multiswipt.orchestration.run.folder import read_json
 
     path = Path(run_dir) / CHOICE_FILE
-    return read_json(path) if path.exists() else None
+    if not path.exists():
+        return None
+    found = read_json(path)
+    try:
+        rule, clusters = found["rule"], found["clusters"]
+        ids = sorted(int(c["cluster"]) for c in clusters)
+        whom = {c["flies"] for c in clusters}
+    except (KeyError, TypeError, ValueError):
+        raise UserError(f"{path}: corrupt (not a choice of controller per cluster)") from None
+    if n_clusters is not None and ids != list(range(n_clusters)):
+        raise UserError(f"{path}: names clusters {ids}, the run has 0..{n_clusters - 1}")
+    if rule not in CHOICE_RULES or not whom <= {"policy", rule}:
+        raise UserError(f"{path}: a cluster flies {sorted(whom)}: not the policy or {rule!r}")
+    return found
 
 
 def chosen_factory(

@@ -230,7 +230,7 @@ def run_choice(scenario, network, run_dir: Path, learned, seeds: list[int]):
         raise UserError(
             f"--episodes: evaluation seed {shared[0]} is one of eval.choice's selection seeds"
         )
-    choice = read_choice(run_dir)
+    choice = read_choice(run_dir, network.n_uavs)
     return make_choice(scenario, network, learned) if choice is None else choice
 
 
