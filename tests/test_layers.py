@@ -20,6 +20,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         (
             "multiswipt.yaml_safe",
             "multiswipt.scenario_input",
+            "multiswipt.schema",
             "multiswipt.config",
             "multiswipt.streams",
             "multiswipt.layout",
