@@ -121,7 +121,7 @@ train:
   jobs: 1
   tensorboard: false
 eval:
-  episodes: 10
+  episodes: 50
   seed: 10000
   seeds: null
   baselines:
@@ -136,4 +136,27 @@ eval:
     hover: true
     speeds:
     - max
+  choice:
+    rule: triage
+    seeds:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    - 13
+    - 14
+    - 15
+    - 16
+    - 17
+    - 18
+    - 19
   cluster_3d: null
