@@ -4,15 +4,17 @@ made without ``eval.choice`` (the option of a run that makes the same choice, in
 
     python benchmarks/cluster_choice.py pretrained/large_area
     python benchmarks/cluster_choice.py RUNS/large_area__scale__*/points/*      # a scale batch
+    python benchmarks/cluster_choice.py STUDY/cells/large_area/*/s*/*          # a study's cells
 
-For each run (a folder with checkpoints and a ``metrics.json`` that holds ``triage`` among its
-baselines), every cluster is evaluated on the selection seeds 0-19 under the run's policy and
-under ``triage``. A cluster keeps the policy only where its mean return there is above the
-rule's (a tie goes to the rule). Clusters are independent, so the held-out margins of that
-mixture follow exactly from the run's per-cluster, per-episode held-out figures: the script
-prints the margin over ``triage`` as trained and with the choice (return with its paired 95 %
-interval, mean battery), on the run's own evaluation seeds. docs/AGENTS.md ("Each cluster's
-controller chosen on seeds that are not held out") gives what it printed. One torch thread.
+For each run (a folder with checkpoints and a ``metrics.json``; ``triage`` is evaluated on its
+seeds where the file holds no figures of it, as in a study's cells), every cluster is evaluated
+on the selection seeds 0-19 under the run's policy and under ``triage``. A cluster keeps the
+policy only where its mean return there is above the rule's (a tie goes to the rule). Clusters
+are independent, so the held-out margins of that mixture follow exactly from the run's
+per-cluster, per-episode held-out figures: the script prints the margin over ``triage`` as
+trained and with the choice (return with its paired 95 % interval, mean battery), on the run's
+own evaluation seeds. docs/AGENTS.md ("Each cluster's controller chosen on seeds that are not
+held out") gives what it printed. One torch thread.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import torch
 from multiswipt.network import build_network
 from multiswipt.orchestration.jobs import make_jobs
 from multiswipt.orchestration.run.choice import make_choice
+from multiswipt.orchestration.run.evaluation import evaluate_controller, heuristic_factory
 from multiswipt.orchestration.run.folder import open_run
 from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.report import t_half_width as interval
@@ -52,7 +55,11 @@ def main(runs: list[str]) -> None:
         held = json.loads((Path(run_dir) / "metrics.json").read_text())["eval"]
         # the learned policy in every cluster (a run made with eval.choice holds it apart)
         pol = held.get("policy_alone", held["policy"])["clusters"]
-        tri = held["baselines"]["triage"]["clusters"]
+        if "triage" in held["baselines"]:
+            tri = held["baselines"]["triage"]["clusters"]
+        else:  # a study's cell: its rules were evaluated once for the study, not in the cell
+            rule = heuristic_factory("triage", held["seeds"][0])
+            tri = evaluate_controller(scenario, network, rule, held["seeds"])["clusters"]
         sizes = np.array([c["n_terminals"] for c in pol])
         d_ret = np.array([c["episode_return"] for c in pol]) - np.array(
             [c["episode_return"] for c in tri]
