@@ -37,6 +37,7 @@ from multiswipt.orchestration.errors import UserError
 from multiswipt.orchestration.jobs import Job, JobResult, make_jobs
 from multiswipt.orchestration.run.choice import (
     CHOICE_FILE,
+    chosen_factory,
     evaluate_fleet,
     make_choice,
 )
@@ -378,7 +379,7 @@ def _evaluate(
         # held-out evaluation seeds.
         train_seeds = [scenario.train.reset_seed]
         own = (
-            evaluate_fleet(scenario, network, learned, train_seeds, choice)[0]
+            evaluate_controller(scenario, network, chosen_factory(learned, choice), train_seeds)
             if not failed
             else {"clusters": [], "fleet": None}
         )

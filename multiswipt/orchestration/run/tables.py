@@ -1,6 +1,6 @@
 """Console tables that never cut a number: columns that do not fit the console's width are left
 out (the rightmost first, named in the caption) rather than squeezed into ``-1359…``, and the
-first column's labels wrap; and the
+first column's labels wrap; the labels of what a rule gives a fleet (``rule_help``); and the
 summary a run ends with (``summary_table``: the console after ``run``, and ``run.log``)."""
 
 from __future__ import annotations
@@ -22,10 +22,12 @@ def fitted_table(
     from rich.table import Table
 
     n = len(headers)
-    # the first column's narrowest: its longest word, and never under LABEL_MIN_WIDTH
-    words = [len(w) for text in (headers[0], *(r[0] for r in rows)) for w in str(text).split()]
-    short_by = max(0, min(LABEL_MIN_WIDTH, max(len(str(r[0])) for r in rows) if rows else 0)
-                   - max(words, default=0))  # fmt: skip
+    # rich measures the wrapping first column at its longest word; it is drawn at least
+    # LABEL_MIN_WIDTH wide (or as wide as its longest label, if that is narrower)
+    labels = [str(r[0]) for r in rows]
+    longest_word = max((len(w) for text in (headers[0], *labels) for w in text.split()), default=0)
+    drawn = min(LABEL_MIN_WIDTH, max(map(len, labels), default=0))
+    short_by = max(0, drawn - longest_word)
     while True:
         table = Table(title=title)
         for j, h in enumerate(headers[:n]):
@@ -67,7 +69,9 @@ def choice_text(rule: str, seeds: list[int], choice: dict[str, Any] | None) -> s
     on = seed_text(seeds)
     if choice is None:
         return f"{rule} in each cluster where the policy is not above it on {on}"
-    ruled = [c["cluster"] for c in choice["clusters"] if c["flies"] != "policy"]
+    from multiswipt.orchestration.run.choice import rule_clusters
+
+    ruled = rule_clusters(choice)
     if not ruled:
         return f"{rule} in no cluster (the policy above it in each on {on})"
     if len(ruled) == len(choice["clusters"]):
