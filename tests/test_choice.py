@@ -154,10 +154,10 @@ def test_a_mixed_choice_is_what_evaluate_and_load_fly(chosen_run, tmp_path) -> N
 
     fleet = multiswipt.load(run_dir)
     assert fleet.rule_agents == ["uav_1"]
-    obs, _ = fleet.env().reset(seed=fleet.scenario.eval.seed_list[0])
+    env = fleet.env()
+    obs, _ = env.reset(seed=fleet.scenario.eval.seed_list[0])
     fleet.reset()
     total = 0.0
-    env = fleet._env
     while env.agents:
         obs, rewards, *_ = env.step(fleet.act(obs))
         total += sum(rewards.values())
