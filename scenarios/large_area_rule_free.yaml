@@ -2,9 +2,10 @@
 # 52 terminals in six uneven groups plus a sparse background, partitioned by k-means into six
 # clusters, one UAV each, all flown by ONE shared SAC-SK policy. Each slot each UAV chooses to
 # hover or to fly to one terminal of its cluster (the pointer); a set encoder reads every
-# terminal with one network and scores every choice, and discrete SAC learns a Q-value per
-# choice. It learns from its own episodes alone: no rule's move, target, episodes or fallback.
-# docs/AGENTS.md, "The rule-free pointer fleet", measures its levers on the validation seeds.
+# terminal with one network, one self-attention block lets each terminal's score see the others',
+# and discrete SAC learns a Q-value per choice. It learns from its own episodes alone: no rule's
+# move, target, episodes or fallback. docs/AGENTS.md ("The rule-free pointer fleet") measures
+# each setting below on the validation seeds 20000-20049 (this file is e58's configuration).
 name: large_area
 seed: 7                      # scenario seed: k-means and every cluster's random stream
 
@@ -40,13 +41,18 @@ agent:
   profile: cpu               # actor SRU 1x64 -> KAN (64, 64), critics SRU 1x64 -> KAN 64 -> KAN -> Q, batch 256
   hyperparameters:
     set_encoder: true        # one network for every terminal slot, attention-pooled
+    set_attention: 1         # one self-attention block over the terminals (e55: the best mean of
+                             # the 3000-step rows with e48's target)
     policy_head: categorical # discrete SAC over the choices, a Q-value per choice
+    entropy_ratio: 0.1       # target entropy: 0.1 x log(number of valid choices) (e48, e56)
     learning_starts: 3000    # transitions (all UAVs together) of uniform random choices first
     reward_scale: 0.01       # rewards of hundreds per slot -> Q-values of tens
     window: 1                # the SRU reads the newest observation (it shows batteries and tasks)
 
 train:
-  steps: 3000                # env steps per UAV (100 episodes; 18000 transitions in all)
+  steps: 6000                # env steps per UAV (200 episodes; 36000 transitions in all): at 3000
+                             # every setting stayed 0.6 % or more below triage on return (e45-e57),
+                             # at 6000 it is level (e58)
   eval_interval: 3000        # a short deterministic evaluation on validation seeds 20000-20001
   eval_episodes: 2
   checkpoint_interval: 6000

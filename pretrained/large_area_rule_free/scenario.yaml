@@ -105,8 +105,10 @@ agent:
     learning_starts: 3000
     reward_scale: 0.01
     window: 1
+    set_attention: 1
+    entropy_ratio: 0.1
 train:
-  steps: 3000
+  steps: 6000
   eval_interval: 3000
   eval_episodes: 2
   checkpoint_interval: 6000
