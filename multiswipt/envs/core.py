@@ -6,6 +6,7 @@ so with one UAV they produce the same numbers step for step.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterator, Mapping
 from typing import Any
 
@@ -281,14 +282,38 @@ class FleetCore:
         goal = np.where((terminal >= 0)[:, None], chosen, anchor)
         return move_towards(w.position_m, goal, p.max_speed_mps, p.slot_s, mode=self.action_mode)
 
+    def pointer_choices(self, actions: np.ndarray, slots: np.ndarray | None = None) -> np.ndarray:
+        """(N,) the choice each pointer action (``action.snap: slot``) makes: its best-scored
+        valid one (the first of a tie), 0 the anchor, 1 + j the terminal in observation slot j."""
+        scores = np.asarray(actions, dtype=float).reshape(self.n_uavs, 1 + self.world.width)
+        return np.argmax(np.where(self.choice_mask(slots), scores, -np.inf), axis=1)
+
     def pointed_terminals(self, actions: np.ndarray) -> np.ndarray:
         """(N,) the padded terminal each pointer action (``action.snap: slot``) names: that of
         its best-scored valid choice (the first of a tie), -1 for choice 0, the anchor."""
-        scores = np.asarray(actions, dtype=float).reshape(self.n_uavs, 1 + self.world.width)
         slots = self.choice_slots()
-        choice = np.argmax(np.where(self.choice_mask(slots), scores, -np.inf), axis=1)
+        choice = self.pointer_choices(actions, slots)
         terminal = slots[np.arange(self.n_uavs), np.maximum(choice - 1, 0)]
         return np.where(choice > 0, terminal, -1)
+
+    def view(self, world: Any, rows: np.ndarray) -> FleetCore:
+        """This core over ``world``, a planning copy of its world whose row r is UAV ``rows[r]``
+        (``World.take``): the observations, choices and coding of actions of the copy's rows are
+        what those UAVs would see and fly in its state. For planning only: it keeps no metrics."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        view = copy.copy(self)
+        view.world, view.n_uavs = world, int(world.n_uavs)
+        view.cluster_ids = self.cluster_ids[rows]
+        view._cluster_list = view.cluster_ids.tolist()
+        view.region_centre_m = self.region_centre_m[rows]
+        view.region_half_m = self.region_half_m[rows]
+        view._mask3 = world.mask[..., None].astype(float)
+        view._index_ext = np.concatenate(
+            [world.index, np.full((view.n_uavs, 1), -1)], axis=1
+        ).ravel()
+        view._index_base = np.arange(view.n_uavs) * (world.width + 1)
+        view.metrics, view.last_outcome, view.trails = None, None, []
+        return view
 
     def action_for_goal(self, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,) goals -> (N, 2) agent actions that fly them, and (N,) whether each flies its goal

@@ -1,0 +1,113 @@
+"""Decision-time search over a pointer policy (multiswipt.search): a planning view sees what its
+UAVs see, the search flies the policy's own choice unless another's gain is clear, improves a
+poor policy, and never reads the episode's future."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from multiswipt.config import scenario_from_dict
+from multiswipt.envs.core import FleetCore
+from multiswipt.search import SEARCH_LABEL, PolicySearch, learned_scores
+
+POINTER = {
+    "layout": {"kind": "blobs", "blob_counts": [6, 4, 3], "n_background": 2, "seed": 3},
+    "fleet": {"n_uavs": 3},
+    "observation": {"mode": "rich"},
+    "action": {"mode": "velocity", "snap": "slot"},
+    "physics": {"horizon_slots": 12},
+}
+
+
+def _core(**sections) -> FleetCore:
+    return FleetCore(scenario_from_dict({**POINTER, **sections}))
+
+
+def hover(core, obs: np.ndarray) -> np.ndarray:
+    """A policy that always hovers: choice 0 scored highest."""
+    scores = np.zeros((core.n_uavs, 1 + core.world.width), np.float32)
+    scores[:, 0] = 1.0
+    return scores
+
+
+def episode(core: FleetCore, act, seed: int) -> float:
+    """One episode's fleet return; ``act(obs, start)`` gives motions already coded."""
+    obs, total, start = core.reset_seeded(seed), 0.0, np.ones(core.n_uavs, bool)
+    while not core.world.done:
+        obs, rewards, _, _ = core.step(act(obs, start), coded=True)
+        total, start = total + float(rewards.sum()), None
+    return total
+
+
+def test_a_planning_view_sees_and_flies_what_its_uavs_would():
+    core = _core()
+    core.reset_seeded(4)
+    for _ in range(3):  # a few slots in, so batteries, tasks and positions differ by UAV
+        core.step(np.random.default_rng(1).uniform(-1, 1, (3, 1 + core.world.width)))
+    rows = np.array([2, 0, 0, 1, 2])
+    view = core.view(core.world.take(rows), rows)
+    np.testing.assert_array_equal(view.observations(), core.observations()[rows])
+    np.testing.assert_array_equal(view.choice_mask(), core.choice_mask()[rows])
+    scores = np.random.default_rng(2).uniform(-1, 1, (3, 1 + core.world.width))
+    np.testing.assert_array_equal(view.coded_motion(scores[rows]), core.coded_motion(scores)[rows])
+    np.testing.assert_array_equal(view.cluster_ids, core.cluster_ids[rows])
+    assert view.n_uavs == 5 and core.n_uavs == 3  # the core itself is untouched
+
+
+def test_the_search_flies_the_choice_it_names_and_else_the_policys_own():
+    core = _core()
+    search = PolicySearch(core, hover, samples=4)
+    obs, departed = core.reset_seeded(5), 0
+    for _ in range(6):
+        motions = search.act(obs)
+        onehot = np.eye(1 + core.world.width, dtype=np.float32)[search.choices]
+        np.testing.assert_array_equal(motions, core.coded_motion(onehot))
+        same = search.choices == search.own
+        policy = core.coded_motion(hover(core, obs))
+        np.testing.assert_array_equal(motions[same], policy[same])
+        assert (search.own == 0).all() and core.choice_mask()[np.arange(3), search.choices].all()
+        departed += int((~same).sum())
+        obs, *_ = core.step(motions, coded=True)
+    assert departed > 0  # hovering is rarely the best move: the search leaves it
+
+
+def test_the_search_lifts_a_policy_that_only_hovers_far_above_it():
+    core = _core()
+    alone = episode(core, lambda obs, start: core.coded_motion(hover(core, obs)), seed=6)
+    search = PolicySearch(core, hover, samples=8)
+    searched = episode(core, lambda obs, start: search.act(obs, episode_start=start), seed=6)
+    assert alone > 0 and searched > 4 * alone  # 3292 -> 24483 here: the search serves
+    assert (search.choices >= 0).all() and search.label == SEARCH_LABEL
+
+
+def test_the_search_does_not_read_the_future_arrivals():
+    # two worlds in the same state with the same task flags now but other arrivals later: the
+    # search flies the same choice in both (it draws its own futures)
+    core = _core()
+    core.reset_seeded(3)
+    obs = core.observations()
+    first = PolicySearch(core, hover, samples=8).act(obs, episode_start=np.ones(3, bool))
+    w = core.world
+    w.redraw_arrivals(w.slot, np.random.default_rng(7).random((12, 3, w.width)))
+    assert np.array_equal(w.tasks, w._task_plan[0])
+    second = PolicySearch(core, hover, samples=8).act(obs, episode_start=np.ones(3, bool))
+    np.testing.assert_array_equal(first, second)
+
+
+def test_what_the_search_cannot_use_is_a_one_line_error():
+    with pytest.raises(ValueError, match=r"action\.snap: slot"):
+        PolicySearch(_core(action={"mode": "velocity"}), hover)
+    with pytest.raises(ValueError, match=r"action\.residual: none"):
+        PolicySearch(
+            _core(action={"mode": "velocity", "snap": "slot", "residual": "triage"}), hover
+        )
+    two = SimpleNamespace(pm=SimpleNamespace(learners={"a": 1, "b": 2}, id_in_obs=False))
+    with pytest.raises(ValueError, match=r"agent\.sharing: shared"):
+        learned_scores(two)
+    windowed = SimpleNamespace(config=SimpleNamespace(window=31))
+    one = SimpleNamespace(pm=SimpleNamespace(learners={"a": windowed}, id_in_obs=False))
+    with pytest.raises(ValueError, match=r"window: 1"):
+        learned_scores(one)
