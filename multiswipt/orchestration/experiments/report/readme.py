@@ -2,9 +2,12 @@
 ``<!-- claims: FOLDER -->`` and ``<!-- /claims -->`` is the table of ``FOLDER/claims.csv`` (a study
 report's claims, per condition), each between ``<!-- summary: FOLDER FIGURE PREFIX -->`` and
 ``<!-- /summary -->`` a table of ``FOLDER/summary.csv`` (every configuration and rule per layout),
-each between ``<!-- run: FOLDER -->`` and ``<!-- /run -->`` the held-out evaluation of the run
-folder ``FOLDER`` (a shipped, packed run: ``FOLDER/metrics.json``), and
-``tests/test_readme_figures.py`` fails when a block and its file differ.
+each between ``<!-- run: FOLDER [EVALUATION] [rules=A,B] -->`` and ``<!-- /run -->`` the held-out
+evaluation of the run folder ``FOLDER`` (a shipped, packed run: ``FOLDER/metrics.json``; with
+``EVALUATION``, a folder ``multiswipt evaluate FOLDER --baselines ...`` wrote, relative to
+``FOLDER``, that evaluation instead: the same policy on the same seeds with more rules beside it;
+with ``rules=``, only those rules' rows, in that order), and ``tests/test_readme_figures.py``
+fails when a block and its file differ.
 
     python -m multiswipt.orchestration.experiments.report.readme README.md   # rewrite the blocks
 """
@@ -155,21 +158,55 @@ RUN_COLUMNS = (
 )
 
 
-def run_table(folder: Path) -> str:
-    """A run's held-out evaluation (its ``metrics.json``): the policy and every rule, fleet-wide,
-    then the policy's margin over ``triage`` and its share of the ``oracle``; with
-    ``eval.choice``, the learned policy in every cluster beside the fleet as it flies."""
+def run_record(folder: Path, evaluation: str | None = None) -> dict[str, Any]:
+    """``folder``'s ``metrics.json``; with ``evaluation`` (a folder of ``multiswipt evaluate``'s,
+    relative to ``folder``), its held-out evaluation and margins taken from that folder's
+    ``evaluation.json`` instead, which must say it reproduces ``metrics.json`` (the same policy
+    on the same seeds: the evaluation adds rules, not a new policy)."""
     import json
 
+    m = json.loads((folder / "metrics.json").read_text())
+    if evaluation is None:
+        return m
+    path = folder / evaluation / "evaluation.json"
+    e = json.loads(path.read_text())
+    if e.get("reproduces_metrics") is not True:
+        raise ValueError(f"{path}: does not reproduce {folder / 'metrics.json'}")
+    ev = {k: e[k] for k in ("seeds", "policy", "baselines", "policy_alone") if e.get(k)}
+    return {**m, "eval": ev, "margins": e["margins"], "margins_alone": e.get("margins_alone")}
+
+
+def _rules(found: dict[str, Any], rules: list[str] | None) -> list[str]:
+    """The rules a run table shows: ``rules`` in their order (each must have been evaluated),
+    else every evaluated rule in the project's order."""
+    from multiswipt.heuristics import HEURISTIC_NAMES
+
+    if rules is None:
+        order = {n: k for k, n in enumerate(HEURISTIC_NAMES)}
+        return sorted(found, key=lambda n: order.get(n, len(order)))
+    missing = [r for r in rules if r not in found]
+    if missing:
+        raise ValueError(
+            f"rules=: {missing[0]!r} was not evaluated (evaluated: {', '.join(found)})"
+        )
+    return list(rules)
+
+
+def run_table(folder: Path, evaluation: str | None = None, rules: list[str] | None = None) -> str:
+    """A run's held-out evaluation (its ``metrics.json``, or the ``evaluation`` folder's
+    ``evaluation.json``: ``run_record``): the policy and every rule (or ``rules``), fleet-wide,
+    then the policy's margin over ``triage`` and its share of the ``oracle``; with
+    ``eval.choice``, the learned policy in every cluster beside the fleet as it flies."""
     from multiswipt.heuristics import HEURISTIC_LABELS
     from multiswipt.orchestration.run.tables import ALONE_LABEL, margin_text, policy_label
 
-    m = json.loads((folder / "metrics.json").read_text())
+    m = run_record(folder, evaluation)
     ev = m["eval"]
     named = [(f"**{policy_label(m)}**", ev["policy"]["fleet"])]
     if ev.get("policy_alone"):  # eval.choice gave triage some clusters: the policy alone beside
         named.append((ALONE_LABEL, ev["policy_alone"]["fleet"]))
-    named += [(HEURISTIC_LABELS.get(n, n), r["fleet"]) for n, r in ev["baselines"].items()]
+    found = ev["baselines"]
+    named += [(HEURISTIC_LABELS.get(n, n), found[n]["fleet"]) for n in _rules(found, rules)]
     out = [
         "| policy | " + " | ".join(h for _, h, _ in RUN_COLUMNS) + " |",
         "|---|" + "---|" * len(RUN_COLUMNS),
@@ -210,6 +247,16 @@ def run_table(folder: Path) -> str:
     return "\n".join(out) + "\n" + " ".join(lines) + "\n"
 
 
+def run_block(folder: Path, args: list[str]) -> str:
+    """A ``run:`` block's table from the arguments after its folder: at most one evaluation
+    folder and ``rules=A,B``, each optional."""
+    rules = [a.removeprefix("rules=").split(",") for a in args if a.startswith("rules=")]
+    evaluation = [a for a in args if not a.startswith("rules=")]
+    if len(evaluation) > 1 or len(rules) > 1:
+        raise ValueError(f"run: {folder}: one evaluation folder and one rules= at most, not {args}")
+    return run_table(folder, *evaluation, rules=rules[0] if rules else None)
+
+
 def _num(text: str) -> str:
     from multiswipt.orchestration.experiments.report.tables import fmt_value
 
@@ -228,7 +275,7 @@ def refresh(readme: Path, root: Path | None = None) -> str:
         if kind == "claims":
             body = claims_table(folder)
         elif kind == "run":
-            body = run_table(folder)
+            body = run_block(folder, args[1:])
         else:
             body = summary_table(folder, *args[1:])
         return m.group(1) + body + m.group(5)
