@@ -37,7 +37,11 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "multiswipt.planner",
         ),
     ),
-    ("envs", ("multiswipt.envs", "multiswipt.inspect", "multiswipt.demonstrations")),
+    # the search plans over a core's planning views (FleetCore.view), as demonstrations play rules
+    (
+        "envs",
+        ("multiswipt.envs", "multiswipt.inspect", "multiswipt.demonstrations", "multiswipt.search"),
+    ),
     # the orchestrator's own layers: its bottom (errors, the stop flag, jobs, a folder's files as
     # data, the storage of checkpoints, the backends' map),
     # a run, and the experiments over many runs
