@@ -19,6 +19,7 @@ from multiswipt.cli_guard import EXIT_INTERRUPTED, fail, guard
 from multiswipt.config import HEURISTICS, LEARNERS, AgentConfig
 from multiswipt.orchestration.backends import BACKENDS
 from multiswipt.orchestration.storage import STORAGE_HELP, checked_storage
+from multiswipt.search import SEARCH_HELP
 
 if TYPE_CHECKING:  # the runner's imports are heavy: a command loads it only once its input is good
     from multiswipt.config import Scenario
@@ -71,6 +72,24 @@ def _consoles(quiet: bool):
 
 #: Most slots ``evaluate --render`` and ``render`` draw (a frame each, and one of the start).
 MAX_RENDER_FRAMES = 2000
+
+
+def _evaluated(run_dir: Path, episodes: int | None, frames: str | None) -> None:
+    """Refuse an evaluation of ``episodes`` that would not fit in memory, and with ``frames``
+    (the option that draws a frame a slot) an episode of more than MAX_RENDER_FRAMES slots."""
+    from multiswipt.orchestration.run.folder import open_run
+    from multiswipt.orchestration.run.memory import check_memory
+
+    _, sc = open_run(run_dir)
+    if episodes is not None:
+        update = {"episodes": episodes, "seeds": None}
+        sc = sc.model_copy(update={"eval": sc.eval.model_copy(update=update)})
+    check_memory(sc, training=False)
+    if frames and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
+        fail(
+            f"{frames}: an episode of {sc.physics.horizon_slots} slots would make as many "
+            f"frames (at most {MAX_RENDER_FRAMES})"
+        )
 
 
 def _version(value: bool) -> None:
@@ -438,27 +457,15 @@ def evaluate(
         help="test | validation: the seeds read (default: the run's eval.split; test seeds "
         "are for a fixed configuration's figures, validation seeds for choosing one)",
     ),
+    search: int | None = typer.Option(
+        None, "--search", min=1, max=1024, metavar="SAMPLES", help=SEARCH_HELP
+    ),
     quiet: bool = QuietOpt,
 ) -> None:
     """Load a run's checkpoints and evaluate every cluster's policy on its cluster."""
 
     def body() -> int:
-        from multiswipt.orchestration.run.folder import open_run
-
-        _, sc = open_run(run_dir)
-        from multiswipt.orchestration.run.memory import check_memory
-
-        if episodes is not None:
-            sc = sc.model_copy(
-                update={"eval": sc.eval.model_copy(update={"episodes": episodes, "seeds": None})}
-            )
-        check_memory(sc, training=False)
-        if render and sc.physics.horizon_slots > MAX_RENDER_FRAMES:
-            fail(
-                f"--render: an episode of {sc.physics.horizon_slots} slots would write as many "
-                "frames "
-                f"(at most {MAX_RENDER_FRAMES})"
-            )
+        _evaluated(run_dir, episodes, "--render" if render else None)
         from multiswipt.orchestration.run.evaluate import evaluate_run
 
         out_console, _ = _consoles(quiet)
@@ -473,6 +480,7 @@ def evaluate(
             baselines=extra,
             torch_threads=threads,
             split=split,
+            search=search,
         )
         if quiet:
             print(outcome)
@@ -506,14 +514,7 @@ def render(
     eval.choice as evaluate flies it."""
 
     def body() -> int:
-        from multiswipt.orchestration.run.folder import open_run
-
-        _, sc = open_run(run_dir)
-        if sc.physics.horizon_slots > MAX_RENDER_FRAMES:
-            fail(
-                f"render: an episode of {sc.physics.horizon_slots} slots would make as many "
-                f"frames (at most {MAX_RENDER_FRAMES})"
-            )
+        _evaluated(run_dir, None, "render")
         from multiswipt.orchestration.run.animation import render_run
 
         done = render_run(run_dir, episode, out, policy)

@@ -23,12 +23,25 @@ from multiswipt.planner import SCORE_RESOLUTION
 
 #: How a fleet that searches is labelled, after its own label.
 SEARCH_LABEL = "+ search (samples arrivals)"
+#: ``multiswipt evaluate --search SAMPLES``.
+SEARCH_HELP = (
+    "also fly the policy with decision-time search over SAMPLES sampled futures a choice (a "
+    "rule-free pointer fleet; labelled + search (samples arrivals))"
+)
 #: Futures drawn per choice and UAV by default, and the gain's threshold in standard errors.
 DEFAULT_SAMPLES, DEFAULT_Z = 16, 2.0
 
 #: A policy's pointer scores ``(rows, 1 + width)`` for the rows of a core (or a planning view of
 #: it, ``FleetCore.view``) from their observations.
 Scores = Callable[[Any, np.ndarray], np.ndarray]
+
+
+def check_searchable(core: Any) -> None:
+    """The search's choices are the rule-free pointer's: a one-line error for another coding."""
+    if not core.pointer:
+        raise ValueError("search: needs the pointer coding (action.snap: slot)")
+    if core.residual is not None:
+        raise ValueError("search: its choices are the rule-free pointer's (action.residual: none)")
 
 
 class PolicySearch(_Controller):
@@ -53,12 +66,7 @@ class PolicySearch(_Controller):
     ) -> None:
         if samples < 1:
             raise ValueError(f"search: samples {samples} is below 1")
-        if not core.pointer:
-            raise ValueError("search: needs the pointer coding (action.snap: slot)")
-        if core.residual is not None:
-            raise ValueError(
-                "search: its choices are the rule-free pointer's (action.residual: none)"
-            )
+        check_searchable(core)
         self.policy, self.samples, self.z, self.seed = policy, int(samples), float(z), int(seed)
         super().__init__(core)
 
@@ -129,6 +137,7 @@ def search_factory(
     """``core -> PolicySearch`` over the learned policy that ``make(core)`` builds."""
 
     def factory(core: Any) -> PolicySearch:
+        check_searchable(core)
         return PolicySearch(core, learned_scores(make(core)), samples=samples, z=z)
 
     return factory

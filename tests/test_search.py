@@ -111,3 +111,40 @@ def test_what_the_search_cannot_use_is_a_one_line_error():
     one = SimpleNamespace(pm=SimpleNamespace(learners={"a": windowed}, id_in_obs=False))
     with pytest.raises(ValueError, match=r"window: 1"):
         learned_scores(one)
+
+
+@pytest.mark.slow  # a tiny run trained, then evaluated with the search
+def test_evaluate_search_flies_a_trained_fleet_with_no_rule_inside(tmp_path, monkeypatch):
+    import json
+
+    from multiswipt.orchestration.run.evaluate import evaluate_run
+    from tests.test_rule_free import _calls_of_a_run
+
+    calls, metrics = _calls_of_a_run(tmp_path, False, monkeypatch)  # the rules, spied on
+    assert sum(calls.values()) == 0
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    out = evaluate_run(run_dir, episodes=2, search=3)
+    assert sum(calls.values()) == 0, dict(calls)  # the search computed no rule either
+    result = json.loads((out / "evaluation.json").read_text())
+    found = result["search"]
+    assert found["samples"] == 3 and found["label"] == f"sac {SEARCH_LABEL}"
+    assert len(found["fleet"]["episode_returns"]) == 2
+    assert set(result["margins_search"]) == {"hover"}
+    diff = found["fleet"]["return"] - result["baselines"]["hover"]["fleet"]["return"]
+    assert result["margins_search"]["hover"]["return"] == pytest.approx(diff)
+
+
+@pytest.mark.slow
+def test_evaluate_search_of_a_fleet_without_the_pointer_is_a_one_line_error(tmp_path):
+    from tests.helpers import TINY, cli
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    assert cli("run", path, "--out", tmp_path / "runs", "--quiet", "--no-plots").exit_code == 0
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    res = cli("evaluate", run_dir, "--episodes", "1", "--search", "2", "--quiet")
+    assert res.exit_code != 0
+    assert res.stderr.strip() == (
+        "error: --search: needs the pointer coding (action.snap: slot)"
+    ), res.stderr
+    assert not (run_dir / "evaluations").exists()  # nothing written

@@ -153,6 +153,7 @@ def evaluate_run(
     baselines: list[str] | None = None,
     torch_threads: int | None = None,
     split: str | None = None,
+    search: int | None = None,
 ) -> Path:
     """Evaluate a finished (or interrupted, with checkpoints) run; returns the output folder.
 
@@ -163,7 +164,8 @@ def evaluate_run(
     row, on the evaluation seeds and, with ``train.reset_seed``, on the training episode.
     ``baselines``: rules evaluated besides the run's own ``eval.baselines`` (e.g. ``triage`` and
     ``oracle`` for a run made before they existed). ``torch_threads``: instead of the run's
-    ``train.torch_threads``."""
+    ``train.torch_threads``. ``search``: also fly the learned policy with decision-time search
+    (``multiswipt.search``, this many sampled futures per choice), labelled as such."""
     run_dir, scenario = open_run(run_dir)
     scenario = with_evaluation(scenario, baselines, torch_threads, split)
     network = build_network(scenario)
@@ -174,6 +176,11 @@ def evaluate_run(
     policy_s = time.perf_counter() - t0
     found = evaluate_baselines(scenario, network, seeds)
     timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
+    searched = None
+    if search is not None:  # before the folder: what the search cannot use leaves no folder
+        t_search = time.perf_counter()
+        searched = searched_fleet(scenario, network, learned, seeds, search)
+        timing["search_s"] = time.perf_counter() - t_search
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
     result: dict[str, Any] = {
         "run": run_dir.name,
@@ -185,6 +192,8 @@ def evaluate_run(
     }
     if choice is not None:
         result["choice"] = choice
+    if searched is not None:
+        result["search"], result["margins_search"] = searched, margins(searched["fleet"], found)
     if alone is not None:
         result["policy_alone"], result["margins_alone"] = alone, margins(alone["fleet"], found)
     same = against_metrics(run_dir, seeds, policy)
@@ -216,6 +225,20 @@ def evaluate_run(
 
             print_paper_table(console, scenario.agent.algorithm, network.n_uavs, paper_rows_)
     return out
+
+
+def searched_fleet(scenario, network, learned, seeds: list[int], samples: int) -> dict[str, Any]:
+    """The learned policy with decision-time search on ``seeds``, ``samples`` futures a choice;
+    what the search cannot use is a one-line error naming ``--search``."""
+    from multiswipt.search import SEARCH_LABEL, search_factory
+
+    try:
+        res = evaluate_controller(scenario, network, search_factory(learned, samples), seeds)
+    except ValueError as err:
+        if not str(err).startswith("search:"):
+            raise
+        raise UserError(f"--search: {str(err).removeprefix('search: ')}") from None
+    return {"label": f"{scenario.agent.algorithm} {SEARCH_LABEL}", "samples": samples, **res}
 
 
 def evaluation_seeds(ev, episodes: int | None) -> list[int]:
@@ -327,7 +350,12 @@ def with_evaluation(
 
 def _print(console, scenario, policy, baselines, result, labels, out: Path, timing) -> None:
     from multiswipt.heuristics import HEURISTIC_LABELS
-    from multiswipt.orchestration.run.tables import alone_lines, fitted_table, margin_lines
+    from multiswipt.orchestration.run.tables import (
+        alone_lines,
+        fitted_table,
+        margin_lines,
+        search_lines,
+    )
 
     def of(b, c):
         return next(x for x in b["clusters"] if x["cluster"] == c["cluster"])
@@ -357,7 +385,9 @@ def _print(console, scenario, policy, baselines, result, labels, out: Path, timi
             keep=3,
         )
     )
-    for line in margin_lines(result["margins"], timing) + alone_lines(result):
+    for line in (
+        margin_lines(result["margins"], timing) + alone_lines(result) + search_lines(result)
+    ):
         console.print(line)
     if result["run_status"] != "done":
         console.print(f"run status: {result['run_status']} (its latest checkpoints were evaluated)")

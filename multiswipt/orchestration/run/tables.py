@@ -175,6 +175,20 @@ def alone_lines(metrics: dict[str, Any]) -> list[str]:
     return lines
 
 
+def search_lines(metrics: dict[str, Any]) -> list[str]:
+    """The learned policy with decision-time search (``evaluate --search``) against every rule,
+    labelled as such."""
+    found = metrics.get("search")
+    if found is None:
+        return []
+    label = f"{found['label']}, {found['samples']} futures a choice"
+    return [
+        f"{label}, vs {name}: return {margin_text(m, 'return')}, mean battery "
+        f"{margin_text(m, 'mean_energy_uj', ' uJ')}"
+        for name, m in metrics["margins_search"].items()
+    ]
+
+
 def margin_lines(margins: dict[str, Any], timing: dict[str, Any] | None = None) -> list[str]:
     """The policy against every rule (the claim is to beat each on both figures), its share of
     the upper reference (``oracle``) and, from ``timing``, how long the oracle planned."""
