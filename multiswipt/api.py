@@ -171,13 +171,19 @@ class Fleet:
         self._fresh = set(self.agents)
 
     def act(
-        self, obs: Mapping[str, np.ndarray], deterministic: bool = True
+        self, obs: Mapping[str, np.ndarray], deterministic: bool = True, search: int | None = None
     ) -> dict[str, np.ndarray]:
         """Actions ``{agent: (2,) float32}`` for the agents in ``obs``; ``deterministic=False``
-        samples from the policy. A shared policy acts for every agent at once."""
+        samples from the policy. A shared policy acts for every agent at once.
+
+        ``search``: the policy with decision-time search over this many sampled futures a choice
+        (``multiswipt.search``, labelled "+ search (samples arrivals)"; a rule-free pointer
+        fleet), acting for every agent of the env that ``env()`` made, whose state it reads."""
         unknown = sorted(set(obs) - set(self.agents))
         if unknown:
             raise KeyError(f"unknown agents {unknown} (this fleet has {', '.join(self.agents)})")
+        if search is not None:
+            return self._searched(obs, search)
         out: dict[str, np.ndarray] = {}
         for pm in {id(m): m for m in self._maps.values()}.values():
             mine = [a for a in pm.agent_ids if a in obs]
@@ -197,6 +203,28 @@ class Fleet:
         if ruled := [a for a in self.rule_agents if a in obs]:
             out.update(self._rule_actions(ruled))
         return {a: out[a] for a in obs}
+
+    def _searched(self, obs: Mapping[str, np.ndarray], samples: int) -> dict[str, np.ndarray]:
+        """Each agent's choice of the policy with search, as its pointer action (one-hot)."""
+        from types import SimpleNamespace
+
+        from multiswipt.search import PolicySearch, learned_scores
+
+        if self._env is None or set(obs) != set(self.agents):
+            raise RuntimeError(
+                "the search reads the world and acts for every agent at once: act on the "
+                "observations of every agent of the env that fleet.env() made"
+            )
+        core, maps = self._env.core, list({id(m): m for m in self._maps.values()}.values())
+        if getattr(self, "_search", (None,))[0] != (id(core), samples):
+            scores = learned_scores(SimpleNamespace(pm=maps[0] if len(maps) == 1 else None))
+            self._search = ((id(core), samples), PolicySearch(core, scores, samples=samples))
+        search = self._search[1]
+        starts = np.array([a in self._fresh for a in self.agents])
+        search.act(np.stack([obs[a] for a in self.agents]), episode_start=starts)
+        self._fresh -= set(obs)
+        eye = np.eye(1 + core.world.width, dtype=np.float32)
+        return {a: eye[c] for a, c in zip(self.agents, search.choices)}
 
     def _rule_actions(self, agents: list[str]) -> dict[str, np.ndarray]:
         """The actions that fly ``triage``'s move now, in the env ``env()`` made."""

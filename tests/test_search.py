@@ -132,6 +132,23 @@ def test_evaluate_search_flies_a_trained_fleet_with_no_rule_inside(tmp_path, mon
     assert set(result["margins_search"]) == {"hover"}
     diff = found["fleet"]["return"] - result["baselines"]["hover"]["fleet"]["return"]
     assert result["margins_search"]["hover"]["return"] == pytest.approx(diff)
+    # the same search as an option of Fleet.act, on the env that fleet.env() made
+    import multiswipt
+
+    fleet = multiswipt.load(run_dir)
+    with pytest.raises(RuntimeError, match=r"fleet\.env\(\)"):
+        fleet.act({a: np.zeros(1) for a in fleet.agents}, search=3)
+    env = fleet.env()
+    obs, _ = env.reset(seed=10000)
+    core, chosen = env.core, []
+    while env.agents:
+        acts = fleet.act(obs, search=3)
+        choice = np.array([np.argmax(acts[a]) for a in fleet.agents])
+        assert all(acts[a].sum() == 1.0 for a in fleet.agents)
+        assert core.choice_mask()[np.arange(core.n_uavs), choice].all()
+        chosen.append(choice)
+        obs, *_ = env.step(acts)
+    assert len(chosen) == core.scenario.physics.horizon_slots
 
 
 @pytest.mark.slow
