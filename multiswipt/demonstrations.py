@@ -29,8 +29,10 @@ import numpy as np
 
 from multiswipt.envs.core import HOVER, RULE_MOVE
 
-#: The rules that can demonstrate (``agent.hyperparameters.demonstrations``).
-DEMONSTRATORS: tuple[str, ...] = ("rollout", "triage")
+#: What can demonstrate (``agent.hyperparameters.demonstrations``): two rules, and ``search``,
+#: decision-time search over a trained rule-free pointer fleet (``demo_policy``), whose
+#: episodes distil the search back into a policy (expert iteration), with no rule inside.
+DEMONSTRATORS: tuple[str, ...] = ("rollout", "triage", "search")
 #: Episodes played unless ``agent.hyperparameters.demo_episodes`` says otherwise.
 DEFAULT_DEMO_EPISODES = 20
 
@@ -45,6 +47,9 @@ def _goals(rule: str, controller: Any, core: Any) -> np.ndarray:
     from multiswipt.heuristics import triage_targets
 
     controller.act(core.observations())
+    if rule == "search":  # choice 0 hovers, 1 + j flies to the terminal in observation slot j
+        slots = core.choice_slots()[np.arange(core.n_uavs), np.maximum(controller.choices - 1, 0)]
+        return np.where(controller.choices > 0, slots, HOVER)
     if rule == "triage":
         return np.full(core.n_uavs, RULE_MOVE)
     target = triage_targets(core.world)  # acting leaves the world as it is
@@ -63,13 +68,19 @@ def _never() -> bool:
 
 
 def play_demonstrations(
-    env: Any, rule: str, episodes: int, train_seed: int, stop: Callable[[], bool] = _never
+    env: Any,
+    rule: str,
+    episodes: int,
+    train_seed: int,
+    stop: Callable[[], bool] = _never,
+    teacher: Callable[[Any], Any] | None = None,
 ) -> list[tuple]:
     """``episodes`` episodes of ``rule`` on the fleet env ``env`` (``FleetEnv``): each step's
     ``(obs, actions, rewards, next_obs, terminations, truncations)`` dicts, as training observes
     them. ``stop`` is asked before every episode: True raises ``KeyboardInterrupt``, as a signal
     during any other set-up does (the play is minutes long, and nothing of it is kept: a resume
-    plays the same episodes again)."""
+    plays the same episodes again). ``teacher``: ``core -> controller`` of ``search``, the
+    search over ``demo_policy`` that ``orchestration.run.policies.search_teacher`` makes."""
     from multiswipt.heuristics import make_heuristic
 
     if rule not in DEMONSTRATORS:
@@ -78,7 +89,12 @@ def play_demonstrations(
             f"(expected one of {DEMONSTRATORS})"
         )
     core = env.core
-    controller = make_heuristic(rule, core)
+    if rule == "search":
+        if teacher is None:
+            raise ValueError("demonstrations: search needs its teacher (demo_policy)")
+        controller = teacher(core)
+    else:
+        controller = make_heuristic(rule, core)
     steps = []
     for i in range(episodes):
         if stop():
@@ -88,7 +104,8 @@ def play_demonstrations(
         while env.agents:
             actions, exact = core.action_for_goal(_goals(rule, controller, core))
             # a move the action space cannot fly is demonstrated as the rule's (anchor's) move
-            actions[~exact] = core.action_for_goal(np.full(core.n_uavs, RULE_MOVE))[0][~exact]
+            if not exact.all():
+                actions[~exact] = core.action_for_goal(np.full(core.n_uavs, RULE_MOVE))[0][~exact]
             act = dict(zip(env.agents, actions, strict=True))
             nxt, rewards, terms, truncs, _ = env.step(act)
             steps.append((obs, act, rewards, nxt, terms, truncs))
@@ -97,7 +114,10 @@ def play_demonstrations(
 
 
 def scenario_demonstrations(
-    scenario: Any, env: Any, stop: Callable[[], bool] = _never
+    scenario: Any,
+    env: Any,
+    stop: Callable[[], bool] = _never,
+    teacher: Callable[[Any], Any] | None = None,
 ) -> list[tuple] | None:
     """The steps of ``scenario``'s demonstrations (``agent.hyperparameters.demonstrations`` and
     ``demo_episodes``, checked by the run's plan) played on ``env`` (``stop``: as in
@@ -106,4 +126,5 @@ def scenario_demonstrations(
     if hp.get("demonstrations") is None:
         return None
     episodes = int(hp.get("demo_episodes", DEFAULT_DEMO_EPISODES))
-    return play_demonstrations(env, str(hp["demonstrations"]), episodes, scenario.train.seed, stop)
+    rule = str(hp["demonstrations"])
+    return play_demonstrations(env, rule, episodes, scenario.train.seed, stop, teacher)

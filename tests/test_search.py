@@ -165,3 +165,70 @@ def test_evaluate_search_of_a_fleet_without_the_pointer_is_a_one_line_error(tmp_
         "error: --search: needs the pointer coding (action.snap: slot)"
     ), res.stderr
     assert not (run_dir / "evaluations").exists()  # nothing written
+
+
+def test_search_demonstrates_its_own_choices():
+    from multiswipt.demonstrations import play_demonstrations
+    from multiswipt.envs.fleet_v0 import FleetEnv
+
+    env = FleetEnv(scenario_from_dict(POINTER))
+    made: list[PolicySearch] = []
+
+    def teacher(core):
+        made.append(PolicySearch(core, hover, samples=4))
+        return made[-1]
+
+    steps = play_demonstrations(env, "search", 1, train_seed=0, teacher=teacher)
+    assert len(steps) == 12 and len(made) == 1
+    core = env.core
+    # each stored action is the one-hot pointer action of a valid choice; the search left hover
+    picked = np.array([[np.argmax(a) for a in act.values()] for _, act, *_ in steps])
+    assert ((picked >= 0) & (picked <= core.world.width)).all() and (picked > 0).any()
+    with pytest.raises(ValueError, match="demo_policy"):
+        play_demonstrations(env, "search", 1, train_seed=0)
+
+
+def test_search_demonstrations_need_a_teacher_and_nothing_else_takes_one(tmp_path):
+    from multiswipt.orchestration.errors import UserError
+    from multiswipt.orchestration.run.plan import plan_run
+
+    pointer = {**POINTER, "agent": {"algorithm": "sac", "hyperparameters": {"window": 1}}}
+
+    def plan(**hp):
+        data = {**pointer, "agent": {"algorithm": "sac", "hyperparameters": hp}}
+        return plan_run(scenario_from_dict(data))
+
+    with pytest.raises(UserError, match=r"^agent\.hyperparameters\.demo_policy: demonstrations"):
+        plan(demonstrations="search")
+    with pytest.raises(UserError, match=r"only demonstrations: search plays a policy"):
+        plan(demonstrations="rollout", demo_policy=str(tmp_path))
+    (tmp_path / "scenario.yaml").write_text("name: x\n")
+    with pytest.raises(UserError, match=r"demo_samples: expected a whole number"):
+        plan(demonstrations="search", demo_policy=str(tmp_path), demo_samples=0)
+
+
+@pytest.mark.slow  # a rule-free run trained, then a second one on its search's episodes
+def test_a_fleet_trained_on_its_teachers_search_computes_no_rule(tmp_path, monkeypatch):
+    import yaml
+
+    import multiswipt
+    from tests.test_rule_free import _calls_of_a_run, _rule_free_file
+
+    calls, _ = _calls_of_a_run(tmp_path, False, monkeypatch)
+    (teacher,) = (tmp_path / "runs").iterdir()
+    path = _rule_free_file(tmp_path, False)
+    data = yaml.safe_load(path.read_text())
+    data["agent"]["hyperparameters"].update(
+        demonstrations="search",
+        demo_policy=str(teacher),
+        demo_episodes=2,
+        demo_samples=2,
+        demo_bc=1.0,
+    )
+    path.write_text(yaml.safe_dump(data))
+    over = {"train.steps": 40, "train.eval_interval": 0, "train.checkpoint_interval": 0}
+    outcome = multiswipt.run(path, over, out=tmp_path / "student", plots=False)
+    assert sum(calls.values()) == 0, dict(calls)  # neither the search nor the student ran a rule
+    m = outcome.metrics
+    assert m["status"] == "done" and not m.get("rule_help")
+    assert m["teacher"] == f"2 episodes of search over {teacher} in replay, cloned"

@@ -330,7 +330,10 @@ class FleetCore:
         w, p = self.world, self.world.physics
         rows = np.arange(self.n_uavs)
         goal = np.asarray(goal, dtype=np.int64).reshape(self.n_uavs)
-        rule_xy = triage_goal_m(w)
+        # the rule's goal only where a move or the anchor needs it: a rule-free coding of other
+        # goals (hover, a terminal) computes no rule
+        ruled = (goal == RULE_MOVE).any() or (self.snap and self.residual is not None)
+        rule_xy = triage_goal_m(w) if ruled else w.position_m
         goal_xy = np.where(
             (goal >= 0)[:, None], w.terminal_xy_m[rows, np.maximum(goal, 0)], w.position_m
         )

@@ -176,11 +176,8 @@ def evaluate_run(
     policy_s = time.perf_counter() - t0
     found = evaluate_baselines(scenario, network, seeds)
     timing: dict[str, Any] = {"policy_s": policy_s, "plan_s": pop_plan_times(found)}
-    searched = None
-    if search is not None:  # before the folder: what the search cannot use leaves no folder
-        t_search = time.perf_counter()
-        searched = searched_fleet(scenario, network, learned, seeds, search)
-        timing["search_s"] = time.perf_counter() - t_search
+    # before the folder is made: what the search cannot use leaves no folder
+    searched = searched_fleet(scenario, network, learned, seeds, search, timing) if search else None
     out = create_unique_dir(run_dir / "evaluations", time.strftime("%Y%m%d-%H%M%S"))
     result: dict[str, Any] = {
         "run": run_dir.name,
@@ -227,17 +224,22 @@ def evaluate_run(
     return out
 
 
-def searched_fleet(scenario, network, learned, seeds: list[int], samples: int) -> dict[str, Any]:
-    """The learned policy with decision-time search on ``seeds``, ``samples`` futures a choice;
-    what the search cannot use is a one-line error naming ``--search``."""
+def searched_fleet(
+    scenario, network, learned, seeds: list[int], samples: int, timing: dict[str, Any]
+) -> dict[str, Any]:
+    """The learned policy with decision-time search on ``seeds``, ``samples`` futures a choice
+    (its seconds into ``timing``); what the search cannot use is a one-line error naming
+    ``--search``."""
     from multiswipt.search import SEARCH_LABEL, search_factory
 
+    start = time.perf_counter()
     try:
         res = evaluate_controller(scenario, network, search_factory(learned, samples), seeds)
     except ValueError as err:
         if not str(err).startswith("search:"):
             raise
         raise UserError(f"--search: {str(err).removeprefix('search: ')}") from None
+    timing["search_s"] = time.perf_counter() - start
     return {"label": f"{scenario.agent.algorithm} {SEARCH_LABEL}", "samples": samples, **res}
 
 

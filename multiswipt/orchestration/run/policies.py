@@ -17,6 +17,7 @@ from multiswipt.demonstrations import DEFAULT_DEMO_EPISODES, DEMONSTRATORS
 from multiswipt.orchestration.errors import UserError, cause
 from multiswipt.orchestration.jobs import agent_seed
 from multiswipt.orchestration.run.folder import latest_dir
+from multiswipt.search import DEFAULT_SAMPLES
 
 if TYPE_CHECKING:
     from multiswipt.network import Network
@@ -29,6 +30,8 @@ ORCHESTRATOR_HYPERPARAMETERS: dict[str, Any] = {
     "set_encoder": False,
     "demonstrations": None,
     "demo_episodes": DEFAULT_DEMO_EPISODES,
+    "demo_policy": None,
+    "demo_samples": DEFAULT_SAMPLES,
 }
 #: Most demonstration episodes a run may play before training.
 MAX_DEMO_EPISODES = 100_000
@@ -72,6 +75,7 @@ def _demonstration_overrides(scenario: Scenario, hp: dict[str, Any]) -> None:
     rule = hp.pop("demonstrations", None)
     episodes = hp.pop("demo_episodes", ORCHESTRATOR_HYPERPARAMETERS["demo_episodes"])
     key = "agent.hyperparameters"
+    _teacher_overrides(rule, hp.pop("demo_policy", None), hp.pop("demo_samples", DEFAULT_SAMPLES))
     if rule is None:
         if hp.get("demo_fraction", 0.0) not in (0, 0.0):
             raise UserError(
@@ -94,6 +98,26 @@ def _demonstration_overrides(scenario: Scenario, hp: dict[str, Any]) -> None:
     if not 1 <= episodes <= MAX_DEMO_EPISODES:
         raise UserError(f"{key}.demo_episodes: {episodes} is outside [1, {MAX_DEMO_EPISODES}]")
     hp.setdefault("demo_fraction", 0.5)
+
+
+def _teacher_overrides(rule: Any, policy: Any, samples: Any) -> None:
+    """``demonstrations: search`` plays decision-time search over the trained pointer fleet
+    ``demo_policy`` (a run folder or pack), ``demo_samples`` futures a choice; no other rule
+    takes a policy."""
+    key = "agent.hyperparameters"
+    if rule != "search":
+        if policy is not None:
+            raise UserError(f"{key}.demo_policy: only demonstrations: search plays a policy")
+        return
+    if policy is None or not (Path(str(policy)) / "scenario.yaml").is_file():
+        raise UserError(
+            f"{key}.demo_policy: demonstrations: search needs the run folder or pack of a "
+            f"trained pointer fleet (a folder with scenario.yaml), not {policy!r}"
+        )
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 1024:
+        raise UserError(
+            f"{key}.demo_samples: expected a whole number in [1, 1024], got {samples!r}"
+        )
 
 
 def _set_layout(scenario: Scenario) -> dict[str, int]:
@@ -331,6 +355,34 @@ def policy_factory(scenario: Scenario, network: Network, run_dir: Path, jobs: li
                 rows = rows_of[job.name]
                 parts.append((rows, PolicyController(pm, [f"uav_{ids[n]}" for n in rows])))
         return RowsController(parts, len(ids))
+
+    return make
+
+
+def search_teacher(scenario: Scenario, network: Network):
+    """``core -> PolicySearch`` over the trained pointer fleet ``demo_policy`` (``demo_samples``
+    futures a choice): the teacher of ``demonstrations: search``; None for other rules. Its
+    fleet must see, act and be partitioned as this scenario's."""
+    from multiswipt.orchestration.jobs import make_jobs
+    from multiswipt.orchestration.run.folder import open_run
+    from multiswipt.search import PolicySearch, learned_scores
+
+    hp = scenario.agent.hyperparameters
+    if hp.get("demonstrations") != "search":
+        return None
+    run_dir, teacher = open_run(Path(str(hp["demo_policy"])))
+    key = "agent.hyperparameters.demo_policy"
+    same = ("observation", "action", "layout", "fleet", "physics")
+    if any(getattr(teacher, s) != getattr(scenario, s) for s in same):
+        raise UserError(f"{key}: {run_dir} sees, acts or was partitioned otherwise than this fleet")
+    learned = policy_factory(teacher, network, run_dir, make_jobs(teacher, run_dir, network))
+    samples = int(hp.get("demo_samples", DEFAULT_SAMPLES))
+
+    def make(core):
+        try:
+            return PolicySearch(core, learned_scores(learned(core)), samples=samples)
+        except ValueError as err:
+            raise UserError(f"{key}: {str(err).removeprefix('search: ')}") from None
 
     return make
 

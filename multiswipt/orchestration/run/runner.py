@@ -68,7 +68,7 @@ from multiswipt.orchestration.run.log import RunLog, logging_to, tell
 from multiswipt.orchestration.run.plan import plan_run
 from multiswipt.orchestration.run.policies import policy_factory
 from multiswipt.orchestration.run.state import read_trainer_state
-from multiswipt.orchestration.run.tables import rule_help, summary_table
+from multiswipt.orchestration.run.tables import rule_help, summary_table, teacher_help
 from multiswipt.orchestration.run.train_phase import job_reports, train_run
 from multiswipt.orchestration.stop import STOP
 
@@ -271,6 +271,8 @@ def _run_record(scenario: Scenario, network: Network, results: list) -> dict[str
     if rule_help(scenario):
         # A fleet that a rule helps is labelled as such wherever it is shown.
         record["rule_help"] = rule_help(scenario)
+    if teacher_help(scenario):  # a fleet that distils a search over a policy, so too
+        record["teacher"] = teacher_help(scenario)
     return record
 
 

@@ -54,14 +54,28 @@ def rule_help(scenario, choice: dict[str, Any] | None = None) -> str:
         parts.append(f"{a.residual} {'anchor' if a.snap != 'none' else 'residual'}")
     if scenario.observation.mode == "rich" and scenario.observation.triage:
         parts.append("sees triage's target")
-    if (hp := scenario.agent.hyperparameters).get("demonstrations") is not None:
-        first, n = hp.get("demo_pretrain", 0), hp.get("demo_episodes", 20)
-        cloned = f", cloned ({first} steps first)" if first else ""
-        cloned = cloned or (", cloned" if hp.get("demo_bc") else "")
-        parts.append(f"{n} {hp['demonstrations']} episodes in replay{cloned}")
+    if (hp := scenario.agent.hyperparameters).get("demonstrations") not in (None, "search"):
+        parts.append(_in_replay(hp, f"{hp['demonstrations']} episodes"))
     if scenario.eval.choice.rule is not None:
         parts.append(choice_text(scenario.eval.choice.rule, scenario.eval.choice.seeds, choice))
     return ", ".join(parts)
+
+
+def _in_replay(hp: dict[str, Any], what: str) -> str:
+    """``40 rollout episodes in replay, cloned (10000 steps first)``: demonstrations' label."""
+    n, first = hp.get("demo_episodes", 20), hp.get("demo_pretrain", 0)
+    cloned = f", cloned ({first} steps first)" if first else ""
+    return f"{n} {what} in replay{cloned or (', cloned' if hp.get('demo_bc') else '')}"
+
+
+def teacher_help(scenario) -> str:
+    """What a fleet trained on the episodes of decision-time search over a trained policy
+    (``demonstrations: search``, expert iteration) learned from, said wherever it is shown
+    (``""``: none). No rule is inside it: the search plays its teacher, ``demo_policy``."""
+    hp = scenario.agent.hyperparameters
+    if hp.get("demonstrations") != "search":
+        return ""
+    return _in_replay(hp, f"episodes of search over {hp['demo_policy']}")
 
 
 def choice_text(rule: str, seeds: list[int], choice: dict[str, Any] | None) -> str:
@@ -90,6 +104,8 @@ def policy_label(metrics: dict[str, Any]) -> str:
     (``rule_help``: ``+ triage residual``, ``+ triage anchor, sees triage's target``,
     ``40 rollout episodes in replay, cloned``)."""
     label = f"{metrics['algorithm']}/{metrics['sharing']}"
+    if metrics.get("teacher"):
+        label = f"{label} + {metrics['teacher']}"
     if metrics.get("rule_help"):
         return f"{label} + {metrics['rule_help']}"
     if metrics.get("residual"):  # metrics written before rule_help

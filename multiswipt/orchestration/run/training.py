@@ -277,9 +277,11 @@ class Trainer:
         """The scenario's demonstrations played on this trainer's env, again on a resume (None:
         none, or nothing left to train)."""
         from multiswipt.demonstrations import scenario_demonstrations
+        from multiswipt.orchestration.run.policies import search_teacher
 
         done, stop = self.result.episodes >= self.n_episodes, lambda: bool(STOP or self.stop)
-        return None if done else scenario_demonstrations(self.scenario, self.env, stop)
+        teacher = None if done else search_teacher(self.scenario, self.env.core.network)
+        return None if done else scenario_demonstrations(self.scenario, self.env, stop, teacher)
 
     def run(self) -> JobResult:
         r = self.result
