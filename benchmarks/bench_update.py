@@ -3,6 +3,7 @@
     python benchmarks/bench_update.py            # everything (a few minutes on one core)
     python benchmarks/bench_update.py \
         --only memory,kan,sb3,updates,shared,window,profiles,members,encoder,choice,fleet,seeds
+    python benchmarks/bench_update.py --only paper_budget   # SAC-SK's paper profile at 150000 steps
     python benchmarks/bench_update.py --only ppo_choice   # PPO over the pointer, against SAC-SK
     python benchmarks/bench_update.py --only n_step       # n-step returns (3) against one-step
     python benchmarks/bench_update.py --only memory --device cuda   # the memory cost on a GPU
@@ -241,6 +242,27 @@ def bench_updates() -> None:
     ]:
         row = [ms_per_update(_filled(algo, profile, {"batch_size": b})) for b in (256, 1024)]
         print(f"| {name} | {row[0]:.2f} | {row[1]:.2f} |")
+
+
+def bench_paper_budget() -> None:
+    """What SAC-SK at the paper's own network sizes would cost at the paper's budget: ms per
+    update of each profile at its own batch and window (measured side by side), and the hours
+    of updates alone for 150,000 env steps (one update a step)."""
+    steps = 150_000
+    print(f"\n## SAC-SK at the paper's budget ({steps} steps, one update a step), by profile")
+    print("| profile | batch | window | ms per update | hours of updates | vs cpu |")
+    print("|---|---|---|---|---|---|")
+    base = None
+    for profile in ("cpu", "paper"):
+        learner = _filled("sac_sk", profile, {})
+        ms = ms_per_update(learner, n=10)
+        base = base or ms
+        cfg = learner.config
+        hours = ms * steps / 3.6e6
+        print(
+            f"| {profile} | {cfg.batch_size} | {cfg.window} | {ms:.1f} | {hours:.1f} | "
+            f"{ms / base:.1f}x |"
+        )
 
 
 def cycle_ms(learners: dict, rounds: int = 4, cycles: int = 2) -> dict[str, float]:
@@ -624,6 +646,7 @@ SECTIONS = {
     "sb3": bench_sb3,
     "updates": bench_updates,
     "profiles": bench_profiles,
+    "paper_budget": bench_paper_budget,
     "window": bench_window,
     "shared": bench_shared,
     "members": bench_members,
