@@ -380,3 +380,17 @@ def test_a_fleet_started_from_demonstrations_says_so_and_whether_it_clones_them(
     ):
         sc = scenario_from_dict({**base, "agent": {"hyperparameters": hp}})
         assert rule_help(sc) == said
+
+
+def test_a_scales_warm_up_plays_no_demonstrations(monkeypatch):
+    # the warm-up is start-up only: minutes of demonstrations' play and cloning are not start-up
+    import multiswipt.orchestration.run.runner as runner
+    from multiswipt.orchestration.experiments.scale import warm_up
+
+    seen = []
+    monkeypatch.setattr(runner, "start_run", lambda sc, *a, **k: seen.append(sc))
+    hp = {"window": 1, "demonstrations": "rollout", "demo_episodes": 40, "demo_bc": 10.0}
+    warm_up(_scenario({"mode": "velocity"}, agent={"algorithm": "sac", "hyperparameters": hp}))
+    (sc,) = seen
+    horizon = sc.physics.horizon_slots
+    assert sc.agent.hyperparameters == {"window": 1, "learning_starts": horizon}

@@ -227,6 +227,9 @@ def warm_up(scenario: Scenario) -> None:
         hp["learning_starts"] = horizon  # updates in the second episode
     if "n_steps" in names:
         hp.update(n_steps=horizon, batch_size=horizon)
+    # no demonstrations: their play and cloning are minutes of one-off work, not start-up
+    for key in [k for k in hp if k.startswith("demo")]:
+        del hp[key]
     data["agent"]["hyperparameters"] = hp
     data["train"].update(
         steps=2 * horizon, eval_interval=0, checkpoint_interval=0, tensorboard=False
