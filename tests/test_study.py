@@ -681,3 +681,29 @@ def test_eta_counts_a_seed_batch_once_for_the_cells_it_trained():
         progress.finish(f"a/sac/s{k}", "done", 1800.0, together=3)
     # three cells left at 10 min each (the batch's 30 min over its three cells)
     assert lines[-1].endswith("(ETA 30 min 00 s)"), lines[-1]
+
+
+def test_a_part_killed_outright_ends_at_the_last_write_of_a_cells_log(tmp_path):
+    from multiswipt.orchestration.experiments.report.tables import logged_ends, study_wall
+
+    log = tmp_path / "cells" / "a" / "sac" / "s0" / "run_1" / "run.log"
+    log.parent.mkdir(parents=True)
+    log.write_text(
+        "2026-01-01 10:00:05  run: a\n"
+        "2026-01-01 10:50:00  train: 100/200 steps\n"  # the first part's last write (killed)
+        "2026-01-01 12:00:10  resumed from its last checkpoint\n"
+        "2026-01-01 12:20:00  train: 200/200 steps\n"
+    )
+    cmds = [
+        {"version": "v1", "started": "2026-01-01 10:00:00 UTC"},  # killed: no end recorded
+        {"version": "v1", "started": "2026-01-01 12:00:00 UTC"},  # still under way
+        {"version": "v1", "started": "2026-01-01 14:00:00 UTC", "ended": "2026-01-01 14:00:30 UTC"},
+    ]
+    logged_ends(cmds, tmp_path)
+    assert [c.get("ended_logged") for c in cmds] == [
+        "2026-01-01 10:50:00 UTC",
+        "2026-01-01 12:20:00 UTC",
+        None,
+    ]
+    # 50 min + 20 min + 30 s, none of it between the parts
+    assert study_wall(cmds) == (3000.0 + 1200.0 + 30.0, 3, 0)

@@ -46,13 +46,19 @@ from multiswipt.orchestration.experiments.report.markdown import conditions, ren
 from multiswipt.orchestration.experiments.report.plots import fig8_plot, learning_plot
 from multiswipt.orchestration.experiments.report.readme import CLAIM_COLUMNS, claim_rows
 from multiswipt.orchestration.experiments.report.references import load_references
-from multiswipt.orchestration.experiments.report.tables import cell_columns, cell_rows, summary_rows
+from multiswipt.orchestration.experiments.report.tables import (
+    cell_columns,
+    cell_rows,
+    logged_ends,
+    summary_rows,
+)
 from multiswipt.orchestration.run.folder import atomic_write_text, read_json, write_csv
 
 
 def write_report(study, out: Path, emit=None) -> Path:
     """Write cells.csv, summary.csv, the plots and report.md into the study folder ``out``."""
     info = read_json(out / "study.json") if (out / "study.json").exists() else {}
+    logged_ends(info.get("commands") or [], out)
     rows = cell_rows(study, out, info.get("commands"))
     write_csv(out / "cells.csv", rows, cell_columns(rows))
     baselines = {

@@ -220,8 +220,9 @@ def _head(study, rows, info: dict[str, Any]) -> list[str]:
         f"(shared by every cell and by the heuristics): {', '.join(map(str, seeds))}",
         f"- cells: {done} of {len(rows)} done",
         f"- wall time: {duration_text(wall)} over {parts} part(s) (each invocation from its "
-        "start to its end in `study.json`, parts that overlapped counted once; the time between "
-        "parts is not counted)"
+        "start to its end in `study.json`, or to the last write of a cell's log in it where no "
+        "end was recorded, parts that overlapped counted once; the time between parts is not "
+        "counted)"
         + (f"; {open_parts} invocation(s) without a recorded end left out" if open_parts else ""),
         # a Ray task run again (a lost node): whether it resumed from --storage or from zero
         *(f"- {note}" for c in cmds for note in (c.get("retried") or {}).values()),

@@ -205,14 +205,39 @@ def cell_version(commands: list[dict[str, Any]], done_s: float | None) -> str:
     return version
 
 
-def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
-    """``(seconds, parts, parts without an end)`` over the invocations that trained: the union
-    of their spans, each from its start to its recorded end, so the time between parts does not
-    count and parts that ran side by side (``--only`` in copies of the folder) count once."""
+def logged_ends(commands: list[dict[str, Any]], out: Path) -> None:
+    """Give each invocation without a recorded end (a process killed outright, or one under
+    way) ``ended_logged``: the last stamp a cell's ``run.log`` in ``out`` wrote after its start
+    and before the next invocation's, where there is one."""
     from multiswipt.orchestration.experiments.cells import stamp_epoch
 
-    timed = [c for c in commands if c.get("ended")]
-    spans = sorted((stamp_epoch(c["started"]), stamp_epoch(c["ended"])) for c in timed)
+    stamps = sorted(
+        line[:19]
+        for log in out.glob("cells/*/*/*/*/run.log")
+        for line in log.read_text(errors="replace").splitlines()
+        if line[:4].isdigit() and line[4:5] == "-"
+    )
+    starts = [stamp_epoch(c["started"]) for c in commands]
+    for k, c in enumerate(commands):
+        if c.get("ended"):
+            continue
+        nxt = min((s for s in starts if s > starts[k]), default=float("inf"))
+        inside = [s for s in stamps if starts[k] <= stamp_epoch(s) < nxt]
+        if inside:
+            c["ended_logged"] = f"{inside[-1]} UTC"
+
+
+def study_wall(commands: list[dict[str, Any]]) -> tuple[float, int, int]:
+    """``(seconds, parts, parts without an end)`` over the invocations that trained: the union
+    of their spans, each from its start to its recorded end (else to the last write of a cell's
+    log in it, ``logged_ends``), so the time between parts does not count and parts that ran
+    side by side (``--only`` in copies of the folder) count once."""
+    from multiswipt.orchestration.experiments.cells import stamp_epoch
+
+    timed = [c for c in commands if c.get("ended") or c.get("ended_logged")]
+    spans = sorted(
+        (stamp_epoch(c["started"]), stamp_epoch(c.get("ended") or c["ended_logged"])) for c in timed
+    )
     wall, reached = 0.0, -float("inf")
     for start, end in spans:
         wall += max(end - max(start, reached), 0.0)
