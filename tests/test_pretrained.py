@@ -37,3 +37,23 @@ def test_a_pretrained_fleet_reproduces_its_metrics(folder: Path, tmp_path) -> No
     shipped = json.loads((copy / "metrics.json").read_text())["eval"]["policy"]["fleet"]
     ours = got["policy"]["fleet"]["return"]
     assert abs(ours - shipped["return"]) <= 1e-9 * abs(shipped["return"])
+
+
+def test_the_paper_pack_reproduces_its_training_episode(tmp_path) -> None:
+    """pretrained/paper_uniform_sac_sk (seed 0 of results/paper_fig8): `evaluate --paper` flies
+    the episode it trained on (train.reset_seed) to the figures its metrics.json holds."""
+    folder = ROOT / "pretrained" / "paper_uniform_sac_sk"
+    copy = tmp_path / folder.name
+    shutil.copytree(folder, copy, ignore=shutil.ignore_patterns("evaluations"))
+    multiswipt("evaluate", copy, "--paper", timeout=300, check=True)
+    (result,) = copy.glob("evaluations/*/evaluation.json")
+    rows = {r["figure"]: r for r in json.loads(result.read_text())["paper"]}
+    shipped = json.loads((copy / "metrics.json").read_text())["eval_training_seed"]
+    fleet = shipped["policy"]["fleet"]
+    column = f"ours, training episode (seed {shipped['seeds'][0]})"
+    for figure, key in (
+        ("mean terminal energy, final", "final_energy_uj"),
+        ("Jain fairness, final", "final_jain"),
+    ):
+        assert rows[figure][column] == pytest.approx(fleet[key], rel=1e-9, abs=0.0)
+    assert "profile: cpu" in (copy / "scenario.yaml").read_text()  # labelled with its profile

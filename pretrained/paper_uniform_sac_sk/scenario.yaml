@@ -86,8 +86,12 @@ observation:
   max_terminals: null
   order: index
   rank: false
+  triage: false
 action:
   mode: polar
+  residual: none
+  residual_scale: 0.5
+  snap: none
 agent:
   algorithm: sac_sk
   sharing: shared
@@ -115,4 +119,27 @@ eval:
     hover: true
     speeds:
     - max
+  choice:
+    rule: null
+    seeds:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    - 13
+    - 14
+    - 15
+    - 16
+    - 17
+    - 18
+    - 19
   cluster_3d: null
