@@ -12,7 +12,7 @@ import dataclasses
 import math
 from typing import Any
 
-from agents.config import NETWORKS, POLICY_HEADS, SEQUENCE_STEPS
+from agents.config import NETWORKS, POLICY_HEADS, SEQUENCE_STEPS, TIME_LIMITS
 
 #: name -> (low, high, low is open): the value must lie in [low, high] (or (low, high]).
 BOUNDS: dict[str, tuple[float, float, bool]] = {
@@ -175,6 +175,10 @@ def checked(cfg: Any) -> Any:
     if getattr(cfg, "sequence_steps", "sample") not in SEQUENCE_STEPS:
         raise ValueError(
             f"agent.hyperparameters.sequence_steps: expected one of {', '.join(SEQUENCE_STEPS)}"
+        )
+    if getattr(cfg, "time_limit", "truncation") not in TIME_LIMITS:
+        raise ValueError(
+            f"agent.hyperparameters.time_limit: expected one of {', '.join(TIME_LIMITS)}"
         )
     if getattr(cfg, "critic_gate", None) is not None and getattr(cfg, "window", 1) != 1:
         raise ValueError(

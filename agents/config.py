@@ -119,6 +119,12 @@ class OffPolicyConfig(NetArch):
     """rewards are stored times this factor, so Q-values (and the temperature's balance against
     them) live near unit scale; returns of tens of thousands otherwise leave the entropy term,
     the critic's initial outputs and Adam's step sizes orders of magnitude apart"""
+    time_limit: str = "truncation"
+    """what the end of an episode by the env's time limit (every agent truncated after T slots)
+    is to the critics' targets: "truncation" bootstraps from the state after it (gymnasium's
+    convention for a limit outside the task), "termination" bootstraps nothing: the task is
+    finite, and an observation that shows the time left (``observation.mode: rich``) makes that
+    end part of the state"""
     n_step: int = 1
     """steps of the critics' targets (n-step returns): the discounted sum of the next n scaled
     rewards of the episode, bootstrapped with gamma^n from the state n steps on; fewer where the
@@ -155,6 +161,8 @@ CHOICE_ENTROPY_RATIO = 0.3
 STEPS_PER_SEQUENCE = 16
 #: Where sequence replay takes its losses (``OffPolicyConfig.sequence_steps``).
 SEQUENCE_STEPS: tuple[str, ...] = ("sample", "all")
+#: What the env's time limit is to a replay learner's targets (``OffPolicyConfig.time_limit``).
+TIME_LIMITS: tuple[str, ...] = ("truncation", "termination")
 
 
 @dataclass

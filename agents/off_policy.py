@@ -167,6 +167,7 @@ class OffPolicyLearner(Learner):
         n = self.streams
         terminated = np.asarray(terminated, dtype=bool).reshape(n)
         truncated = np.asarray(truncated, dtype=bool).reshape(n)
+        terminated = self._ends(terminated, truncated)
         self.buffer.add(
             np.asarray(obs, np.float32).reshape(n, self.obs_dim),
             self.from_env_action(np.asarray(action).reshape(n, self.act_dim)),
@@ -179,6 +180,13 @@ class OffPolicyLearner(Learner):
         self.obs_window.mark_done(terminated | truncated)
         if self.num_timesteps >= self.config.learning_starts:
             self.pending_steps += self.config.gradient_steps
+
+    def _ends(self, terminated: np.ndarray, truncated: np.ndarray) -> np.ndarray:
+        """The terminations the targets see: with ``time_limit: termination`` the env's time
+        limit ends the task too, so nothing is bootstrapped after it."""
+        if self.config.time_limit == "termination":
+            return terminated | truncated
+        return terminated
 
     def set_demonstrations(self, obs, action, reward, next_obs, terminated, truncated) -> None:
         """Store demonstrations apart from the replay: arrays ``(T, streams, ...)`` of T
@@ -211,7 +219,7 @@ class OffPolicyLearner(Learner):
                 self.from_env_action(action[t]),
                 reward[t] * scale,
                 next_obs[t],
-                terminated[t],
+                self._ends(terminated[t], truncated[t]),
                 truncated[t],
             )
         self.demos = demos
