@@ -70,6 +70,14 @@ CRITIC_HEADS = ("linear", "kan")
 MEMBERS_MAX = 4096
 SEED_MAX = 2**63 - 1
 
+#: Fields whose value is one of a few names, and those names.
+NAMED = {
+    "network": NETWORKS,
+    "critic_head": CRITIC_HEADS,
+    "sequence_steps": SEQUENCE_STEPS,
+    "time_limit": TIME_LIMITS,
+}
+
 _DEFAULT_INT = (0, 10**12, False)
 _DEFAULT_FLOAT = (-1e12, 1e12, False)
 
@@ -166,20 +174,9 @@ def checked(cfg: Any) -> Any:
             )
         if value is not getattr(cfg, name):
             changes[name] = value
-    if getattr(cfg, "network", "mlp") not in NETWORKS:
-        raise ValueError(f"agent.hyperparameters.network: expected one of {', '.join(NETWORKS)}")
-    if getattr(cfg, "critic_head", "linear") not in CRITIC_HEADS:
-        raise ValueError(
-            f"agent.hyperparameters.critic_head: expected one of {', '.join(CRITIC_HEADS)}"
-        )
-    if getattr(cfg, "sequence_steps", "sample") not in SEQUENCE_STEPS:
-        raise ValueError(
-            f"agent.hyperparameters.sequence_steps: expected one of {', '.join(SEQUENCE_STEPS)}"
-        )
-    if getattr(cfg, "time_limit", "truncation") not in TIME_LIMITS:
-        raise ValueError(
-            f"agent.hyperparameters.time_limit: expected one of {', '.join(TIME_LIMITS)}"
-        )
+    for name, names in NAMED.items():
+        if hasattr(cfg, name) and getattr(cfg, name) not in names:
+            raise ValueError(f"agent.hyperparameters.{name}: expected one of {', '.join(names)}")
     if getattr(cfg, "critic_gate", None) is not None and getattr(cfg, "window", 1) != 1:
         raise ValueError(
             "agent.hyperparameters.critic_gate: needs window 1 (acting keeps no past actions "
