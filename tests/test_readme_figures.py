@@ -108,3 +108,27 @@ def test_an_evaluation_that_does_not_reproduce_its_pack_is_refused(tmp_path) -> 
         run_table(tmp_path, "ev")
     with pytest.raises(ValueError, match="'rollout' was not evaluated"):
         run_table(pack, rules=["triage", "rollout"])
+
+
+def test_the_rule_free_table_shows_the_search_beside_the_policy_alone() -> None:
+    """The rule-free pack's block reads ``multiswipt evaluate --search 16`` of the pack: the
+    policy alone (the pack's own figures), then the policy with search, labelled as such, and
+    the searched fleet's margins over ``triage`` and ``rollout`` as the evaluation gives them."""
+    import json
+
+    from multiswipt.orchestration.run.tables import margin_text
+
+    text = (ROOT / "README.md").read_text()
+    m = next(
+        b
+        for b in BLOCK.finditer(text)
+        if b.group("kind") == "run" and "large_area_rule_free evaluations/search" in b.group("args")
+    )
+    folder, evaluation = m.group("args").split()[:2]
+    got = json.loads((ROOT / folder / evaluation / "evaluation.json").read_text())
+    assert got["reproduces_metrics"] is True and got["search"]["samples"] == 16
+    rows = m.group("body").splitlines()
+    assert rows[3].startswith("| sac_sk + search (samples arrivals), 16 futures a choice | ")
+    assert f"| {got['search']['fleet']['return']:.1f} |" in rows[3]
+    tri = got["margins_search"]["triage"]
+    assert f"With search, over `triage`: return {margin_text(tri, 'return')}" in m.group("body")

@@ -172,8 +172,9 @@ def run_record(folder: Path, evaluation: str | None = None) -> dict[str, Any]:
     e = json.loads(path.read_text())
     if e.get("reproduces_metrics") is not True:
         raise ValueError(f"{path}: does not reproduce {folder / 'metrics.json'}")
-    ev = {k: e[k] for k in ("seeds", "policy", "baselines", "policy_alone") if e.get(k)}
-    return {**m, "eval": ev, "margins": e["margins"], "margins_alone": e.get("margins_alone")}
+    ev = {k: e[k] for k in ("seeds", "policy", "baselines", "policy_alone", "search") if e.get(k)}
+    extra = {k: e.get(k) for k in ("margins_alone", "margins_search")}
+    return {**m, "eval": ev, "margins": e["margins"], **extra}
 
 
 def _rules(found: dict[str, Any], rules: list[str] | None) -> list[str]:
@@ -205,6 +206,9 @@ def run_table(folder: Path, evaluation: str | None = None, rules: list[str] | No
     named = [(f"**{policy_label(m)}**", ev["policy"]["fleet"])]
     if ev.get("policy_alone"):  # eval.choice gave triage some clusters: the policy alone beside
         named.append((ALONE_LABEL, ev["policy_alone"]["fleet"]))
+    if ev.get("search"):  # evaluate --search: the policy with decision-time search beside it
+        s = ev["search"]
+        named.append((f"{s['label']}, {s['samples']} futures a choice", s["fleet"]))
     found = ev["baselines"]
     named += [(HEURISTIC_LABELS.get(n, n), found[n]["fleet"]) for n in _rules(found, rules)]
     out = [
@@ -238,6 +242,14 @@ def run_table(folder: Path, evaluation: str | None = None, rules: list[str] | No
             f"{margin_text(alone, 'return')}, mean battery "
             f"{margin_text(alone, 'mean_energy_uj', ' uJ')}."
         )
+    searched = m.get("margins_search") or {}
+    for rule in ("triage", "rollout"):
+        if rule in searched:
+            g = searched[rule]
+            lines.append(
+                f"With search, over `{rule}`: return {margin_text(g, 'return')}, mean battery "
+                f"{margin_text(g, 'mean_energy_uj', ' uJ')}."
+            )
     for rule, whose in (("triage", "`triage`'s"), ("oracle", "the `oracle`'s")):
         if rule in got:
             lines.append(
