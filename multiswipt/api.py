@@ -156,6 +156,7 @@ class Fleet:
             f"uav_{k}" for k in rule_clusters(read_choice(self.run_dir, self.network.n_uavs)) or []
         ]
         self._env = None
+        self._search = None  # (env core, samples) and the search bound to it, made on first use
         self.reset()
 
     def env(self, render_mode: str | None = None):
@@ -206,8 +207,6 @@ class Fleet:
 
     def _searched(self, obs: Mapping[str, np.ndarray], samples: int) -> dict[str, np.ndarray]:
         """Each agent's choice of the policy with search, as its pointer action (one-hot)."""
-        from types import SimpleNamespace
-
         from multiswipt.search import PolicySearch, learned_scores
 
         if self._env is None or set(obs) != set(self.agents):
@@ -216,8 +215,8 @@ class Fleet:
                 "observations of every agent of the env that fleet.env() made"
             )
         core, maps = self._env.core, list({id(m): m for m in self._maps.values()}.values())
-        if getattr(self, "_search", (None,))[0] != (id(core), samples):
-            scores = learned_scores(SimpleNamespace(pm=maps[0] if len(maps) == 1 else None))
+        if self._search is None or self._search[0] != (id(core), samples):
+            scores = learned_scores(maps[0] if len(maps) == 1 else None)
             self._search = ((id(core), samples), PolicySearch(core, scores, samples=samples))
         search = self._search[1]
         starts = np.array([a in self._fresh for a in self.agents])

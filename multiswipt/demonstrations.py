@@ -48,8 +48,8 @@ def _goals(rule: str, controller: Any, core: Any) -> np.ndarray:
 
     controller.act(core.observations())
     if rule == "search":  # choice 0 hovers, 1 + j flies to the terminal in observation slot j
-        slots = core.choice_slots()[np.arange(core.n_uavs), np.maximum(controller.choices - 1, 0)]
-        return np.where(controller.choices > 0, slots, HOVER)
+        terminal = core.chosen_terminals(controller.choices)
+        return np.where(terminal >= 0, terminal, HOVER)
     if rule == "triage":
         return np.full(core.n_uavs, RULE_MOVE)
     target = triage_targets(core.world)  # acting leaves the world as it is

@@ -447,11 +447,7 @@ class RolloutController(_Controller):
         # standard error; a move replaces the rule's only where its gain is clear of the noise
         # (``z`` standard errors), else the maximum over tens of noisy means picks luck
         gain = total.reshape(n, c, k) - total.reshape(n, c, k)[:, :1]
-        mean = gain.mean(axis=2)
-        error = gain.std(axis=2, ddof=1) / np.sqrt(k) if k > 1 else np.zeros_like(mean)
-        clear = valid & (mean - self.z * error > planner.SCORE_RESOLUTION)
-        best = np.argmax(np.where(clear, mean, -np.inf), axis=1)
-        best = np.where(clear.any(axis=1), best, 0)
+        best = planner.clear_best(gain, valid, self.z, np.zeros(n, dtype=np.int64))
         self.choices = best  # each UAV's move index in the move set (0: triage's own move)
         return acts[np.arange(n), best].astype(np.float32)
 

@@ -44,6 +44,21 @@ DEFAULT_SPEEDS: tuple[str, ...] = ("max",)
 SPEED_NAMES = ("max", "economy")
 #: Return differences below this (reward units) are ties.
 SCORE_RESOLUTION = 1e-3
+
+
+def clear_best(gain: np.ndarray, valid: np.ndarray, z: float, fallback: np.ndarray) -> np.ndarray:
+    """(N,) each row's choice of best mean gain ``gain`` (N, C, K samples, against the
+    fallback's move on the same futures) among the ``valid`` (N, C) choices whose gain exceeds
+    ``z`` standard errors; else ``fallback``. The ``z`` test keeps the maximum over tens of
+    noisy means from choosing luck."""
+    k = gain.shape[2]
+    mean = gain.mean(axis=2)
+    error = gain.std(axis=2, ddof=1) / np.sqrt(k) if k > 1 else np.zeros_like(mean)
+    clear = valid & (mean - z * error > SCORE_RESOLUTION)
+    best = np.argmax(np.where(clear, mean, -np.inf), axis=1)
+    return np.where(clear.any(axis=1), best, fallback)
+
+
 #: A rule that acts for every row of a world: ``rollout(world) -> (N, 2)`` float32 actions.
 Rollout = Callable[[World], np.ndarray]
 #: Each row's reward of a slot from the slot's outcome: ``slot_reward(outcome) -> (N,)``.

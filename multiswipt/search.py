@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from multiswipt.heuristics import _Controller
-from multiswipt.planner import SCORE_RESOLUTION
+from multiswipt.planner import clear_best
 
 #: How a fleet that searches is labelled, after its own label.
 SEARCH_LABEL = "+ search (samples arrivals)"
@@ -94,14 +94,10 @@ class PolicySearch(_Controller):
             total = total + self._slot(view, self.policy(view, view.observations()))
         # each choice against the policy's own on the same futures: its mean gain and that gain's
         # standard error; a choice replaces the policy's only where its gain is clear of the noise
-        returns = np.full((n, c, k), np.nan)
+        returns = np.zeros((n, c, k))  # the choices that name no goal stay invalid
         returns[uav, choice] = total.reshape(-1, k)
         gain = returns - returns[np.arange(n), self.own][:, None]
-        mean = np.where(valid, np.nan_to_num(gain.mean(axis=2)), 0.0)
-        error = gain.std(axis=2, ddof=1) / np.sqrt(k) if k > 1 else np.zeros_like(mean)
-        clear = valid & (mean - self.z * np.nan_to_num(error) > SCORE_RESOLUTION)
-        best = np.argmax(np.where(clear, mean, -np.inf), axis=1)
-        self.choices = np.where(clear.any(axis=1), best, self.own)
+        self.choices = clear_best(gain, valid, self.z, self.own)
         return core.coded_motion(np.eye(c, dtype=np.float32)[self.choices]).astype(np.float32)
 
     def _slot(self, view: Any, scores: np.ndarray) -> np.ndarray:
@@ -111,10 +107,10 @@ class PolicySearch(_Controller):
         return view.slot_reward(trial.step(*trial.action_to_motion(motion, view.action_mode)))
 
 
-def learned_scores(controller: Any) -> Scores:
-    """The pointer scores of a run's shared learned policy (``policy_factory``'s controller) for
-    any rows: deterministic, memoryless. One-line errors for what the search cannot use."""
-    pm = getattr(controller, "pm", None)
+def learned_scores(pm: Any) -> Scores:
+    """The pointer scores of a run's shared learned policy (its ``PolicyMap``; None where the
+    fleet has several) for any rows: deterministic, memoryless. One-line errors for what the
+    search cannot use."""
     if pm is None or len(pm.learners) != 1:
         raise ValueError("search: needs one shared policy (agent.sharing: shared)")
     if pm.id_in_obs:
@@ -138,6 +134,6 @@ def search_factory(
 
     def factory(core: Any) -> PolicySearch:
         check_searchable(core)
-        return PolicySearch(core, learned_scores(make(core)), samples=samples, z=z)
+        return PolicySearch(core, learned_scores(getattr(make(core), "pm", None)), samples, z)
 
     return factory

@@ -104,11 +104,11 @@ def test_what_the_search_cannot_use_is_a_one_line_error():
         PolicySearch(
             _core(action={"mode": "velocity", "snap": "slot", "residual": "triage"}), hover
         )
-    two = SimpleNamespace(pm=SimpleNamespace(learners={"a": 1, "b": 2}, id_in_obs=False))
+    two = SimpleNamespace(learners={"a": 1, "b": 2}, id_in_obs=False)
     with pytest.raises(ValueError, match=r"agent\.sharing: shared"):
         learned_scores(two)
     windowed = SimpleNamespace(config=SimpleNamespace(window=31))
-    one = SimpleNamespace(pm=SimpleNamespace(learners={"a": windowed}, id_in_obs=False))
+    one = SimpleNamespace(learners={"a": windowed}, id_in_obs=False)
     with pytest.raises(ValueError, match=r"window: 1"):
         learned_scores(one)
 

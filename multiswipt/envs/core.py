@@ -89,7 +89,7 @@ class FleetCore:
         self.rich_scale_m = float(
             max(np.max(0.5 * (all_regions[:, 2:] - all_regions[:, :2])), 1e-9)
         )
-        self._mask3 = self.world.mask[..., None].astype(float)
+        self._bind_rows()
         self.mode = scenario.observation.mode
         self.order = scenario.observation.order
         self.features = rich_terminal_features(scenario.observation)
@@ -111,13 +111,17 @@ class FleetCore:
         #: a terminal below this battery cannot pay for an offload even at the best link
         self.alive_j = p.battery_min_j + p.reserve_j + self.world.best_offload_j
         self.metrics = self._new_metrics()
-        self._index_ext = np.concatenate(
-            [self.world.index, np.full((self.n_uavs, 1), -1)], axis=1
-        ).ravel()
-        self._index_base = np.arange(self.n_uavs) * (self.world.width + 1)
         self.last_outcome: SlotOutcome | None = None
         self.rng: np.random.Generator | None = None
         self.trails: list[np.ndarray] = []
+
+    def _bind_rows(self) -> None:
+        """What the core derives from its world's rows: the padding mask as a factor and the
+        served terminal's global index lookup."""
+        w = self.world
+        self._mask3 = w.mask[..., None].astype(float)
+        self._index_ext = np.concatenate([w.index, np.full((w.n_uavs, 1), -1)], axis=1).ravel()
+        self._index_base = np.arange(w.n_uavs) * (w.width + 1)
 
     def _new_metrics(self) -> EpisodeMetrics:
         return EpisodeMetrics(self.n_uavs, self.scenario.physics.battery_min_j, self.alive_j)
@@ -292,7 +296,12 @@ class FleetCore:
         """(N,) the padded terminal each pointer action (``action.snap: slot``) names: that of
         its best-scored valid choice (the first of a tie), -1 for choice 0, the anchor."""
         slots = self.choice_slots()
-        choice = self.pointer_choices(actions, slots)
+        return self.chosen_terminals(self.pointer_choices(actions, slots), slots)
+
+    def chosen_terminals(self, choice: np.ndarray, slots: np.ndarray | None = None) -> np.ndarray:
+        """(N,) the padded terminal of each pointer choice (1 + j: observation slot j's), -1 for
+        choice 0, the anchor."""
+        slots = self.choice_slots() if slots is None else slots
         terminal = slots[np.arange(self.n_uavs), np.maximum(choice - 1, 0)]
         return np.where(choice > 0, terminal, -1)
 
@@ -307,11 +316,7 @@ class FleetCore:
         view._cluster_list = view.cluster_ids.tolist()
         view.region_centre_m = self.region_centre_m[rows]
         view.region_half_m = self.region_half_m[rows]
-        view._mask3 = world.mask[..., None].astype(float)
-        view._index_ext = np.concatenate(
-            [world.index, np.full((view.n_uavs, 1), -1)], axis=1
-        ).ravel()
-        view._index_base = np.arange(view.n_uavs) * (world.width + 1)
+        view._bind_rows()
         view.metrics, view.last_outcome, view.trails = None, None, []
         return view
 

@@ -365,7 +365,7 @@ def search_teacher(scenario: Scenario, network: Network):
     fleet must see, act and be partitioned as this scenario's."""
     from multiswipt.orchestration.jobs import make_jobs
     from multiswipt.orchestration.run.folder import open_run
-    from multiswipt.search import PolicySearch, learned_scores
+    from multiswipt.search import search_factory
 
     hp = scenario.agent.hyperparameters
     if hp.get("demonstrations") != "search":
@@ -376,11 +376,11 @@ def search_teacher(scenario: Scenario, network: Network):
     if any(getattr(teacher, s) != getattr(scenario, s) for s in same):
         raise UserError(f"{key}: {run_dir} sees, acts or was partitioned otherwise than this fleet")
     learned = policy_factory(teacher, network, run_dir, make_jobs(teacher, run_dir, network))
-    samples = int(hp.get("demo_samples", DEFAULT_SAMPLES))
+    search = search_factory(learned, int(hp.get("demo_samples", DEFAULT_SAMPLES)))
 
     def make(core):
         try:
-            return PolicySearch(core, learned_scores(learned(core)), samples=samples)
+            return search(core)
         except ValueError as err:
             raise UserError(f"{key}: {str(err).removeprefix('search: ')}") from None
 

@@ -212,7 +212,7 @@ def logged_ends(commands: list[dict[str, Any]], out: Path) -> None:
     from multiswipt.orchestration.experiments.cells import stamp_epoch
 
     stamps = sorted(
-        line[:19]
+        (stamp_epoch(line[:19]), line[:19])
         for log in out.glob("cells/*/*/*/*/run.log")
         for line in log.read_text(errors="replace").splitlines()
         if line[:4].isdigit() and line[4:5] == "-"
@@ -222,7 +222,7 @@ def logged_ends(commands: list[dict[str, Any]], out: Path) -> None:
         if c.get("ended"):
             continue
         nxt = min((s for s in starts if s > starts[k]), default=float("inf"))
-        inside = [s for s in stamps if starts[k] <= stamp_epoch(s) < nxt]
+        inside = [stamp for at, stamp in stamps if starts[k] <= at < nxt]
         if inside:
             c["ended_logged"] = f"{inside[-1]} UTC"
 
